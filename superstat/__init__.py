@@ -1,0 +1,42 @@
+"""Superstatistics of granular displacements: the q-Gaussian, its maps, mixtures and fits.
+
+``from superstat import qgaussian`` gives the q-Gaussian (Tsallis) distribution as a
+scipy.stats distribution; see docs/superstat.md for the conventions and equations.
+"""
+
+from . import maps, mixtures
+from .fit import (
+    compare_to_equation_3_1,
+    compare_with_gaussian,
+    fit_qgaussian,
+    log_binned_pdf,
+)
+from .maps import (
+    c_from_q,
+    has_finite_variance,
+    msd_exponent_from_q,
+    nlde_exponent_from_q,
+    q_from_c,
+    q_from_msd_exponent,
+    q_from_nlde_exponent,
+)
+from .qgaussian import qgaussian, tsallis_entropy, unit_variance_scale
+
+__all__ = [
+    "c_from_q",
+    "compare_to_equation_3_1",
+    "compare_with_gaussian",
+    "fit_qgaussian",
+    "has_finite_variance",
+    "log_binned_pdf",
+    "maps",
+    "mixtures",
+    "msd_exponent_from_q",
+    "nlde_exponent_from_q",
+    "q_from_c",
+    "q_from_msd_exponent",
+    "q_from_nlde_exponent",
+    "qgaussian",
+    "tsallis_entropy",
+    "unit_variance_scale",
+]

@@ -1,0 +1,247 @@
+"""numba kernels behind :mod:`superstat.qgaussian`.
+
+The standard q-Gaussian is ``f(y; q) = e_q(-y^2/2) / Z_q`` with
+``e_q(u) = [1 + (1 - q) u]_+^(1/(1 - q))``. With ``z = |1 - q| y^2 / 2`` it has three regimes:
+
+* ``q > 1`` (heavy): ``e_q = (1 + z)^(-p)``, ``p = 1/(q - 1)``; a Student t with
+  ``nu = (3 - q)/(q - 1)`` degrees of freedom, rescaled by ``sqrt(2/(3 - q))``.
+* ``q = 1`` (normal): ``e_q = exp(-y^2/2)``.
+* ``q < 1`` (compact): ``e_q = (1 - z)_+^m``, ``m = 1/(1 - q)``; ``y^2 / a^2`` with
+  ``a^2 = 2/(1 - q)`` is Beta(1/2, m + 1).
+
+Every tail probability is written as an incomplete beta function whose argument is small
+where the probability is small, so both far tails keep full relative precision and the
+upper tail is never ``1 - cdf``:
+
+* heavy: ``P(Y < -y) = I_w(nu/2, 1/2) / 2`` with ``w = 1/(1 + z)``, or equivalently
+  ``(1 - I_v(1/2, nu/2)) / 2`` with ``v = z/(1 + z)``;
+* compact: ``P(Y < -y) = (1 - I_z(1/2, m + 1)) / 2 = I_(1 - z)(m + 1, 1/2) / 2``.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ._special import (
+    betainc,
+    betaincc,
+    betainccinv,
+    betaincinv,
+    digamma_difference,
+    log_gamma_ratio,
+    ndtri,
+    stdtr,
+    stdtrit,
+)
+
+HEAVY, NORMAL, COMPACT = 1, 0, -1
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+_SQRT_HALF = math.sqrt(0.5)
+# Beyond this |y| the square would lose range; ln(1 + z) is ln z to all digits long before.
+_HUGE = 1e100
+# Below this w = 1/(1 + z) the O(w) correction to the far-tail leading term is under 1e-17.
+_TINY_W = 1e-17
+# Tail probabilities from which scipy's stdtrit is used unchecked (see _tail_quantile).
+_TRUST_STDTRIT = 1e-30
+# Where 1 - I loses more than three digits, the complement is computed directly instead.
+_CANCELLATION = 1e-3
+
+
+@njit(cache=True)
+def constants(q: float) -> tuple[int, float, float, float, float, float, float]:
+    """Per-q constants: (regime, k, exponent, log Z_q, beta shape, switch tail, log tail coef).
+
+    ``z = k y^2``; ``exponent`` is p or m; ``beta shape`` is nu/2 (heavy) or m + 1
+    (compact); ``switch tail`` is the tail probability where the quantile changes
+    formulation (z = 1 heavy, z = 1/2 compact); ``log tail coef`` is ln(a B(a, 1/2)),
+    a = nu/2, of the far heavy tail ``I_w(a, 1/2) = w^a / (a B(a, 1/2)) (1 + O(w))``.
+    """
+    if q == 1.0:
+        return NORMAL, 0.5, 0.0, _LOG_SQRT_2PI, 0.0, 0.0, 0.0
+    if q > 1.0:
+        p = 1.0 / (q - 1.0)
+        # nu/2 = p - 1/2, formed without cancelling near q = 3 (3 - q is exact there).
+        shape = (3.0 - q) / (2.0 * (q - 1.0))
+        # Z = sqrt(2 pi p) Gamma(p - 1/2) / Gamma(p), the Student-t normalisation
+        log_z = _LOG_SQRT_2PI + log_gamma_ratio(p, -0.5, shape)
+        switch = 0.5 * betainc(shape, 0.5, 0.5)
+        log_coef = 0.5 * math.log(math.pi * shape) - log_gamma_ratio(shape, 0.5, shape + 0.5)
+        return HEAVY, 0.5 * (q - 1.0), p, log_z, shape, switch, log_coef
+    m = 1.0 / (1.0 - q)
+    # Z = sqrt(2 m) sqrt(pi) Gamma(m + 1) / Gamma(m + 3/2)
+    log_z = _LOG_SQRT_2PI - log_gamma_ratio(m + 1.0, 0.5, m + 1.5) - 0.5 * math.log1p(1.0 / m)
+    switch = 0.5 * betaincc(0.5, m + 1.0, 0.5)
+    return COMPACT, 0.5 * (1.0 - q), m, log_z, m + 1.0, switch, 0.0
+
+
+@njit(cache=True, inline="always")
+def _log_eq(y: float, regime: int, k: float, exponent: float) -> float:
+    """ln e_q(-y^2/2)."""
+    if regime == NORMAL:
+        return -0.5 * y * y
+    ay = abs(y)
+    if regime == HEAVY:
+        if ay > _HUGE:
+            return -exponent * (math.log(k) + 2.0 * math.log(ay))
+        return -exponent * math.log1p(k * ay * ay)
+    z = k * ay * ay
+    if z >= 1.0:
+        return -math.inf
+    return exponent * math.log1p(-z)
+
+
+@njit(cache=True, inline="always")
+def _lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) -> float:
+    """P(Y < -|y|) for the standard q-Gaussian."""
+    ay = abs(y)
+    if regime == NORMAL:
+        return 0.5 * math.erfc(ay * _SQRT_HALF)
+    if regime == HEAVY:
+        if ay > _HUGE:  # w < 1e-200: the leading term of the series is exact in float64
+            return 0.5 * math.exp(-shape * (math.log(k) + 2.0 * math.log(ay)) - log_coef)
+        t = ay * math.sqrt(2.0 * k * shape)  # the Student-t variate, t^2 / nu = z
+        if shape == 0.5:  # Cauchy, where scipy's stdtr loses digits near the centre
+            return math.atan2(1.0, t) / math.pi
+        return stdtr(2.0 * shape, -t)
+    z = k * ay * ay
+    if z >= 1.0:
+        return 0.0
+    if z >= 0.5:
+        return 0.5 * betainc(shape, 0.5, 1.0 - z)
+    # 1 - I_z(1/2, m + 1) is fast; where it cancels, the slower direct complement.
+    complement = 1.0 - betainc(0.5, shape, z)
+    if complement < _CANCELLATION:
+        complement = betaincc(0.5, shape, z)
+    return 0.5 * complement
+
+
+@njit(cache=True, inline="always")
+def _tail_quantile(
+    tail: float,
+    regime: int,
+    k: float,
+    exponent: float,
+    log_z: float,
+    shape: float,
+    switch: float,
+    log_coef: float,
+) -> float:
+    """The y >= 0 with P(Y < -y) = tail, for 0 <= tail <= 1/2."""
+    if tail <= 0.0:
+        return math.inf if regime != COMPACT else math.sqrt(1.0 / k)
+    if tail == 0.5:
+        return 0.0
+    if regime == NORMAL:
+        return -ndtri(tail)
+    if regime == HEAVY:
+        t_per_y = math.sqrt(2.0 * k * shape)
+        if shape == 0.5:  # Cauchy: closed form
+            return 1.0 / (math.tan(math.pi * tail) * t_per_y)
+        # scipy's stdtrit is fast, and exact in the bulk, but wrong (even +inf, or huge and
+        # finite) in far tails: there its answer is checked against stdtr and, if off, the
+        # incomplete-beta inverse is polished by Newton steps on ln P(Y < -y).
+        t = -stdtrit(2.0 * shape, tail)
+        trusted = tail >= _TRUST_STDTRIT and t < _HUGE
+        if trusted or abs(stdtr(2.0 * shape, -t) - tail) <= 1e-13 * tail:
+            return t / t_per_y
+        if tail >= switch:  # z <= 1: solve for v = z/(1 + z)
+            v = betainccinv(0.5, shape, 2.0 * tail)
+            y = math.sqrt(v / (1.0 - v) / k)
+        else:
+            w = betaincinv(shape, 0.5, 2.0 * tail)
+            if w < _TINY_W:
+                # Far tail, where w can underflow: invert the leading term in logarithms;
+                # exact there, and a quantile beyond the float range is honestly inf.
+                log_w = (math.log(2.0 * tail) + log_coef) / shape
+                return math.exp(-0.5 * (log_w + math.log(k)))
+            y = math.sqrt((1.0 - w) / w / k)
+        log_tail = math.log(tail)
+        for _ in range(2):
+            tail_y = _lower_tail(y, regime, k, shape, log_coef)
+            density = math.exp(_log_eq(y, regime, k, exponent) - log_z)
+            if not (tail_y > 0.0 and density > 0.0):
+                break
+            y += (math.log(tail_y) - log_tail) * tail_y / density
+        return y
+    if tail >= switch:  # z <= 1/2
+        z = betainccinv(0.5, shape, 2.0 * tail)
+    else:
+        z = 1.0 - betaincinv(shape, 0.5, 2.0 * tail)
+    return math.sqrt(z / k)
+
+
+@njit(cache=True, parallel=True)
+def logpdf(x, q, loc, scale):
+    regime, k, exponent, log_z, _, _, _ = constants(q)
+    offset = log_z + math.log(scale)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    for i in prange(flat.size):
+        out[i] = _log_eq((flat[i] - loc) / scale, regime, k, exponent) - offset
+    return out.reshape(x.shape)
+
+
+@njit(cache=True, parallel=True)
+def pdf(x, q, loc, scale):
+    regime, k, exponent, log_z, _, _, _ = constants(q)
+    offset = log_z + math.log(scale)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    for i in prange(flat.size):
+        out[i] = math.exp(_log_eq((flat[i] - loc) / scale, regime, k, exponent) - offset)
+    return out.reshape(x.shape)
+
+
+@njit(cache=True, parallel=True)
+def cdf(x, q, loc, scale, upper):
+    """cdf, or the survival function when ``upper``; each from its own small tail."""
+    regime, k, _, _, shape, _, log_coef = constants(q)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    for i in prange(flat.size):
+        y = (flat[i] - loc) / scale
+        if upper:
+            y = -y
+        tail = _lower_tail(y, regime, k, shape, log_coef)
+        out[i] = tail if y < 0.0 else (1.0 - tail if y >= 0.0 else math.nan)
+    return out.reshape(x.shape)
+
+
+@njit(cache=True, parallel=True)
+def ppf(probability, q, loc, scale, upper):
+    """Quantile function, or the inverse survival function when ``upper``."""
+    regime, k, exponent, log_z, shape, switch, log_coef = constants(q)
+    flat = probability.ravel()
+    out = np.empty(flat.size)
+    for i in prange(flat.size):
+        prob = flat[i]
+        if not (0.0 <= prob <= 1.0):
+            out[i] = math.nan
+            continue
+        # 1 - prob is exact for prob >= 1/2 (Sterbenz), so no tail information is lost.
+        if prob <= 0.5:
+            y = -_tail_quantile(prob, regime, k, exponent, log_z, shape, switch, log_coef)
+        else:
+            y = _tail_quantile(1.0 - prob, regime, k, exponent, log_z, shape, switch, log_coef)
+        out[i] = loc + scale * (-y if upper else y)
+    return out.reshape(probability.shape)
+
+
+@njit(cache=True)
+def entropy(q: float) -> float:
+    """Differential (Shannon) entropy of the standard q-Gaussian, -E[ln f]."""
+    regime, _, exponent, log_z, _, _, _ = constants(q)
+    if regime == NORMAL:
+        return log_z + 0.5
+    if regime == HEAVY:
+        # E[ln(1 + z)] = psi(p) - psi(p - 1/2) for the Student-t form.
+        return log_z + exponent * digamma_difference(exponent - 0.5, 0.5)
+    # E[ln(1 - z)] = psi(m + 1) - psi(m + 3/2) for z ~ Beta(1/2, m + 1).
+    return log_z + exponent * digamma_difference(exponent + 1.0, 0.5)
+
+
+@njit(cache=True)
+def log_normalisation(q: float) -> float:
+    """ln Z_q of the standard q-Gaussian."""
+    return constants(q)[3]

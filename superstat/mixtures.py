@@ -1,0 +1,115 @@
+"""Superstatistics: Gaussians whose inverse temperature beta fluctuates (Eqs. 4.1-4.4).
+
+The marginal ``p(u) = int g(beta) f_B(u | beta) d beta`` (Eq. 4.2) with the conditional
+Gaussian ``f_B(u | beta) = sqrt(beta/(2 pi)) exp(-beta u^2/2)`` (Eq. 4.1) and one of the three
+universality classes of Beck & Cohen (Physica A 322, 267, 2003) for g:
+
+* chi-squared (Eq. 4.3): beta ~ Gamma(shape c, scale b), the sum of 2c squared Gaussians; its
+  marginal is exactly ``qgaussian(1 + 1/(c + 1/2), scale=1/sqrt(b (c + 1/2)))`` (Eq. 4.4);
+* inverse chi-squared: 1/beta ~ Gamma(n/2, mean 1/beta0), with n degrees of freedom;
+* log-normal: ln beta ~ Normal(ln beta_median, s^2).
+
+Each class is a frozen scipy distribution of beta; the marginal of any of them comes from
+adaptive quadrature with an error estimate, and the sampler draws beta, then u given beta.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import integrate, stats
+
+from .maps import q_from_c, qgaussian_scale_from_chi_squared
+from .qgaussian import qgaussian
+
+
+def _positive(value: float, name: str, where: str) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{where}: {name} must be finite and > 0, got {name}={value}")
+
+
+def chi_squared_beta(c: float, b: float):
+    """g(beta) of Eq. 4.3: a Gamma law of shape c and scale b (mean c b, variance c b^2)."""
+    _positive(c, "c", "chi_squared_beta")
+    _positive(b, "b", "chi_squared_beta")
+    return stats.gamma(c, scale=b)
+
+
+def inverse_chi_squared_beta(n: float, beta_mean_inverse: float):
+    """Inverse chi-squared class: 1/beta ~ Gamma(n/2, scale 2/(n beta0)), <1/beta> = 1/beta0.
+
+    ``beta_mean_inverse`` is beta0 = 1/<1/beta>. The spread of beta vanishes as n -> inf.
+    """
+    _positive(n, "n", "inverse_chi_squared_beta")
+    _positive(beta_mean_inverse, "beta_mean_inverse", "inverse_chi_squared_beta")
+    return stats.invgamma(0.5 * n, scale=0.5 * n * beta_mean_inverse)
+
+
+def log_normal_beta(beta_median: float, log_width: float):
+    """Log-normal class: ln beta ~ Normal(ln beta_median, log_width^2)."""
+    _positive(beta_median, "beta_median", "log_normal_beta")
+    _positive(log_width, "log_width", "log_normal_beta")
+    return stats.lognorm(log_width, scale=beta_median)
+
+
+def conditional_gaussian(beta: float):
+    """f_B(u | beta) of Eq. 4.1: a Gaussian of variance 1/beta (the mass absorbed in beta)."""
+    _positive(beta, "beta", "conditional_gaussian")
+    return stats.norm(scale=1.0 / math.sqrt(beta))
+
+
+def chi_squared_marginal(c: float, b: float):
+    """The closed form of Eq. 4.4 as a frozen qgaussian: q = 1 + 1/(c + 1/2)."""
+    return qgaussian(q_from_c(c), scale=qgaussian_scale_from_chi_squared(c, b))
+
+
+_LOG_BETA_RANGE = 700.0
+
+
+@dataclass(frozen=True)
+class MarginalEstimate:
+    """Quadrature of Eq. 4.2: the density at each u and the integrator's error bound."""
+
+    density: np.ndarray
+    error: float
+
+
+def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
+    """p(u) = int g(beta) f_B(u | beta) d beta (Eq. 4.2) by adaptive quadrature.
+
+    The integral runs over ln beta on the whole real line (scipy's ``quad_vec``, all u at
+    once), where the integrand is smooth and decays on both sides for the three classes.
+    ``error`` is quad_vec's estimate of the absolute error (max-norm over u).
+    """
+    if not (0.0 < rtol < 1.0):
+        raise ValueError(f"marginal_pdf: rtol must lie in (0, 1), got rtol={rtol}")
+    u = np.asarray(u, dtype=float)
+    half_u2 = 0.5 * u.ravel() ** 2
+    centre = math.log(beta_distribution.median())
+
+    def integrand(log_ratio):
+        log_beta = centre + log_ratio
+        if abs(log_beta) > _LOG_BETA_RANGE:  # g(beta) beta underflows long before
+            return np.zeros_like(half_u2)
+        beta = math.exp(log_beta)
+        weight = beta_distribution.pdf(beta) * beta  # d beta = beta d ln beta
+        if weight == 0.0:
+            return np.zeros_like(half_u2)
+        return weight * math.sqrt(beta / (2.0 * math.pi)) * np.exp(-beta * half_u2)
+
+    density, error = integrate.quad_vec(
+        integrand, -np.inf, np.inf, epsrel=rtol, epsabs=0.0, norm="max", limit=2000
+    )
+    return MarginalEstimate(density.reshape(u.shape), float(error))
+
+
+def sample_superstatistics(
+    beta_distribution, size: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Draw beta from g, then u | beta from Eq. 4.1; returns (u, beta)."""
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError("sample_superstatistics: rng must be a numpy.random.Generator")
+    if size < 1:
+        raise ValueError(f"sample_superstatistics: size must be >= 1, got size={size}")
+    beta = beta_distribution.rvs(size=size, random_state=rng)
+    return rng.standard_normal(size) / np.sqrt(beta), beta

@@ -1,0 +1,81 @@
+"""The q <-> c <-> n <-> dof <-> nu <-> alpha maps: round trips, paper values, domains."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy import stats
+
+from superstat import maps
+from superstat.qgaussian import qgaussian
+
+superstatistical_q = st.floats(1.0 + 1e-9, 3.0 - 1e-9)
+
+
+@given(superstatistical_q)
+def test_round_trips(q):
+    assert maps.q_from_c(maps.c_from_q(q)) == pytest.approx(q, rel=1e-12)
+    assert maps.q_from_squared_gaussians(maps.squared_gaussians_from_q(q)) == pytest.approx(q)
+    assert maps.q_from_student_dof(maps.student_dof_from_q(q)) == pytest.approx(q, rel=1e-12)
+    assert maps.beta_prime_from_b(maps.b_from_beta_prime(2.0, q), q) == pytest.approx(2.0)
+
+
+@given(st.floats(-20.0, 5.0 / 3.0 - 1e-9))
+def test_msd_exponent_round_trip(q):
+    alpha = maps.msd_exponent_from_q(q)
+    assert maps.q_from_msd_exponent(alpha) == pytest.approx(q, rel=1e-9, abs=1e-9)
+    assert maps.q_from_nlde_exponent(maps.nlde_exponent_from_q(q)) == pytest.approx(q)
+
+
+def test_paper_values():
+    # c = 3/2 <-> q = 3/2 <-> three squared Gaussians <-> Student t with 3 dof.
+    assert maps.q_from_c(1.5) == 1.5
+    assert maps.c_from_q(1.5) == 1.5
+    assert maps.squared_gaussians_from_q(1.5) == 3.0
+    assert maps.student_dof_from_q(1.5) == 3.0
+    # <x^2> ~ t^(4/3) <-> q = 3/2; the 11 d outlet's 1.5 is q = 5/3, no finite variance.
+    assert maps.q_from_msd_exponent(4.0 / 3.0) == pytest.approx(1.5, rel=1e-15)
+    assert maps.q_from_msd_exponent(1.5) == pytest.approx(5.0 / 3.0, rel=1e-15)
+    assert not maps.has_finite_variance(maps.q_from_msd_exponent(1.5))
+    assert maps.nlde_exponent_from_q(1.5) == 0.5
+    # Eq. 4.4 at c = 3/2, b = 2 is qgaussian(1.5, scale=0.5) (Eq. 4.5).
+    assert maps.qgaussian_scale_from_chi_squared(1.5, 2.0) == 0.5
+
+
+@pytest.mark.parametrize("dof", [0.5, 1.0, 3.0, 10.0, 1e4])
+def test_student_dof_matches_scipy_t(dof):
+    q = maps.q_from_student_dof(dof)
+    x = np.linspace(-4, 4, 9)
+    # qgaussian(q) is t(dof) rescaled by sqrt(2/(3 - q)).
+    t = stats.t(dof, scale=math.sqrt(2 / (3 - q)))
+    np.testing.assert_allclose(qgaussian.cdf(x, q), t.cdf(x), rtol=1e-12)
+
+
+@pytest.mark.parametrize("order", [0, 1, 2, 3, 4])
+def test_moment_conditions_match_scipy(order):
+    for q in (0.5, 1.2, 1.45, 1.6, 1.7, 1.95, 2.5):
+        finite = maps.moment_is_finite(q, order)
+        if q > 1:
+            dof = maps.student_dof_from_q(q)
+            assert finite == (order < dof)
+        else:
+            assert finite
+
+
+@pytest.mark.parametrize(
+    ("function", "argument", "fragment"),
+    [
+        (maps.c_from_q, 3.0, "q must lie in \\(1, 3\\)"),
+        (maps.c_from_q, 1.0, "q must lie in \\(1, 3\\)"),
+        (maps.q_from_c, -1.0, "c must be finite and > 0"),
+        (maps.msd_exponent_from_q, 5.0 / 3.0, "q < 5/3"),
+        (maps.q_from_msd_exponent, 0.0, "alpha must be finite and > 0"),
+        (maps.q_from_nlde_exponent, 0.0, "nu must be > 0"),
+        (maps.student_dof_from_q, math.nan, "q must lie in"),
+    ],
+)
+def test_domain_errors_name_the_parameter(function, argument, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        function(argument)

@@ -1,0 +1,299 @@
+"""superstat.qgaussian against mpmath (tests/mpref.py), closed forms and scipy's own families."""
+
+import math
+
+import mpmath as mp
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from scipy import integrate, stats
+
+import mpref
+from superstat import qgaussian, tsallis_entropy, unit_variance_scale
+
+EPS = np.finfo(float).eps
+NEAR_ONE = [1 - 1e-12, 1.0, 1 + 1e-12]
+Q_GRID = [-5.0, -1.0, 0.0, 0.5, 0.9, *NEAR_ONE, 1.2, 1.5, 5 / 3, 1.9, 2.0, 2.5, 2.9, 2.999]
+X_GRID = [0.0, 1e-8, 0.3, 1.0, 2.0, 5.0, 37.0, 1e3, 1e8, 1e15, 1e30]
+
+
+def _inside_support(q, x):
+    return q >= 1 or x * x < 2 / (1 - q)
+
+
+def _relative(value, reference):
+    reference = mp.mpf(reference)
+    return float(abs((mp.mpf(value) - reference) / reference))
+
+
+@pytest.mark.parametrize("q", Q_GRID)
+def test_logpdf_and_pdf_against_mpmath(q):
+    x = np.array([v for v in X_GRID if _inside_support(q, v)] + [-2.0])
+    x = x[[_inside_support(q, v) for v in x]]
+    logpdf, pdf = qgaussian.logpdf(x, q), qgaussian.pdf(x, q)
+    for xi, lp, p in zip(x, logpdf, pdf, strict=True):
+        reference = mpref.logpdf(xi, q)
+        assert _relative(lp, reference) <= 1e-12 or abs(lp - float(reference)) <= 1e-15
+        if mp.exp(reference) > 1e-300:
+            assert _relative(p, mp.exp(reference)) <= 1e-12, (q, xi)
+
+
+@pytest.mark.parametrize("q", Q_GRID)
+def test_cdf_and_sf_in_both_far_tails_against_mpmath(q):
+    x = np.array([v for v in X_GRID if _inside_support(q, v)])
+    x = np.concatenate([-x[::-1], x])
+    cdf, sf = qgaussian.cdf(x, q), qgaussian.sf(x, q)
+    checked = 0
+    for xi, c, s in zip(x, cdf, sf, strict=True):
+        for value, reference in ((c, mpref.cdf(xi, q)), (s, mpref.sf(xi, q))):
+            if reference > 1e-300:
+                assert _relative(value, reference) <= 1e-11, (q, xi, value, reference)
+                checked += 1
+    assert checked >= len(x)  # each point has at least one representable side
+
+
+def test_upper_tail_is_not_one_minus_cdf():
+    # numba-stats' 1 - cdf gives 0 here; the exact value is 1.7e-24.
+    value = qgaussian.sf(np.array([1e8]), 1.5)[0]
+    assert _relative(value, mpref.sf(1e8, 1.5)) <= 1e-12
+    assert 1.6e-24 < value < 1.8e-24
+
+
+@pytest.mark.parametrize("q", NEAR_ONE)
+def test_continuity_across_q_equal_one(q):
+    x = np.linspace(-8, 8, 161)
+    normal = stats.norm
+    # The exact change of ln f between q = 1 and q = 1 + d is d (x^4/8 + ...), here < 1e-9.
+    np.testing.assert_allclose(qgaussian.logpdf(x, q), normal.logpdf(x), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(qgaussian.cdf(x, q), normal.cdf(x), rtol=1e-9, atol=0)
+    np.testing.assert_allclose(qgaussian.sf(x, q), normal.sf(x), rtol=1e-9, atol=0)
+
+
+def _round_trip_measurable(x, q, probability):
+    """Is the quantile resolvable in float64? One float spacing must move the tail by < 1e-12."""
+    inward = np.nextafter(x, 0.0)
+    return np.isfinite(x) & (
+        np.abs(qgaussian.cdf(inward, q) - qgaussian.cdf(x, q)) <= 1e-12 * probability
+    )
+
+
+@pytest.mark.parametrize(
+    "q", [-5.0, -0.5, 0.5, 0.99, *NEAR_ONE, 1.0018, 1.3, 1.5, 5 / 3, 2.0, 2.5, 2.9, 2.999]
+)
+def test_ppf_isf_round_trip_down_to_1e_300(q):
+    probability = np.geomspace(1e-300, 0.5, 301)
+    x = qgaussian.ppf(probability, q)
+    measurable = _round_trip_measurable(x, q, probability)
+    back = qgaussian.cdf(x[measurable], q)
+    np.testing.assert_allclose(back, probability[measurable], rtol=1e-10)
+    upper = qgaussian.isf(probability, q)
+    np.testing.assert_array_equal(upper, -x)
+    back_upper = qgaussian.sf(upper[measurable], q)
+    np.testing.assert_allclose(back_upper, probability[measurable], rtol=1e-10)
+    # Unresolvable quantiles are only those beyond the float range or so near the support
+    # edge that one float spacing moves the tail by 1e-12: there the tail ~ (edge - |x|)^(m+1),
+    # so the relative distance to the edge is below (m + 1) eps / 1e-12 ~ (m + 1) 2.2e-4.
+    lost = x[~measurable]
+    if q < 1:
+        edge, shape = math.sqrt(2 / (1 - q)), 1 / (1 - q) + 1
+        assert np.all(np.abs(lost) > edge * (1 - 1e-3 * shape))
+    else:
+        assert np.all(np.isinf(lost))
+
+
+@pytest.mark.parametrize("q", [-1.0, 0.5, 1.0, 1.5, 2.5])
+def test_ppf_against_mpmath_quantile(q):
+    for probability in (1e-200, 1e-20, 0.01, 0.3, 0.7):
+        x = qgaussian.ppf(np.array([probability]), q)
+        if not _round_trip_measurable(x, q, probability)[0]:
+            continue
+        x = x[0]
+        # The exact cdf at our quantile equals the probability to within the cdf's condition.
+        assert _relative(mpref.cdf(x, q), probability) <= 1e-11
+
+
+def test_paper_equation_3_1_is_q_three_halves_scale_half():
+    u = np.linspace(-10, 10, 101)
+    np.testing.assert_allclose(
+        qgaussian.pdf(u, 1.5, scale=0.5), (2 / np.pi) / (1 + u**2) ** 2, rtol=1e-14
+    )
+    # ... which is Student's t with 3 degrees of freedom and scale 1/sqrt(3), unit variance.
+    np.testing.assert_allclose(
+        qgaussian.cdf(u, 1.5, scale=0.5), stats.t.cdf(u, 3, scale=1 / math.sqrt(3)), rtol=1e-13
+    )
+    assert unit_variance_scale(1.5) == 0.5
+    assert qgaussian.var(1.5, scale=0.5) == pytest.approx(1.0, rel=1e-15)
+
+
+def test_special_members_of_the_family():
+    x = np.linspace(-5, 5, 41)
+    np.testing.assert_allclose(qgaussian.pdf(x, 1.0), stats.norm.pdf(x), rtol=1e-15)
+    # q = 2: (1 + x^2/2)^-1, a Cauchy of scale sqrt(2).
+    cauchy = stats.cauchy(scale=math.sqrt(2))
+    np.testing.assert_allclose(qgaussian.pdf(x, 2.0), cauchy.pdf(x), rtol=1e-14)
+    # q = 0: e_0(-x^2/2) = 1 - x^2/2 on |x| <= sqrt(2), an Epanechnikov kernel.
+    inside = x[np.abs(x) < math.sqrt(2)]
+    expected = (1 - inside**2 / 2) / (4 * math.sqrt(2) / 3)
+    np.testing.assert_allclose(qgaussian.pdf(inside, 0.0), expected, rtol=1e-14)
+    assert qgaussian.support(0.0) == (-math.sqrt(2), math.sqrt(2))
+    assert qgaussian.pdf(np.array([1.5]), 0.0)[0] == 0.0
+
+
+@pytest.mark.parametrize("q", [-3.0, 0.0, 0.7, 1.0, 1.3, 1.6, 1.9, 2.5])
+def test_density_integrates_to_one_and_moments(q):
+    low, high = qgaussian.support(q)
+    total, _ = integrate.quad(lambda v: qgaussian.pdf(np.array([v]), q)[0], low, high)
+    assert total == pytest.approx(1.0, abs=1e-8)
+    mean, variance, skewness, kurtosis = qgaussian.stats(q, moments="mvsk")
+    if q < 5 / 3:
+        second, _ = integrate.quad(lambda v: v * v * qgaussian.pdf(np.array([v]), q)[0], low, high)
+        assert variance == pytest.approx(second, rel=1e-7)
+        assert variance == pytest.approx(2 / (5 - 3 * q), rel=1e-14)
+    elif q < 2:
+        assert variance == np.inf
+    else:
+        assert np.isnan(variance) and np.isnan(mean)
+    assert skewness == 0.0 if q < 1.5 else np.isnan(skewness)
+    if q < 1.4:
+        fourth, _ = integrate.quad(lambda v: v**4 * qgaussian.pdf(np.array([v]), q)[0], low, high)
+        assert kurtosis == pytest.approx(fourth / variance**2 - 3, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("q", [-5.0, 0.5, *NEAR_ONE, 1.5, 2.0, 2.9])
+def test_entropy_against_mpmath(q):
+    def integrand(v):
+        lp = mpref.logpdf(v, q)
+        return -lp * mp.exp(lp) if lp > -mp.inf else mp.mpf(0)
+
+    if q < 1:
+        edge = mp.sqrt(2 / (1 - mp.mpf(q)))
+        reference = mp.quad(integrand, [-edge, 0, edge])
+    elif q < 2.5:
+        reference = 2 * mp.quad(integrand, [0, 1, 10, 100, mp.inf])
+    else:
+        # Tails too slow for quadrature: the textbook Student-t entropy, in mpmath, rescaled.
+        q_mp = mp.mpf(q)
+        nu = (3 - q_mp) / (q_mp - 1)
+        reference = (
+            (nu + 1) / 2 * (mp.digamma((nu + 1) / 2) - mp.digamma(nu / 2))
+            + mp.log(mp.sqrt(nu) * mp.beta(nu / 2, mp.mpf(1) / 2))
+            + mp.log(mp.sqrt(2 / (3 - q_mp)))
+        )
+    assert qgaussian.entropy(q) == pytest.approx(float(reference), rel=1e-9)
+
+
+@pytest.mark.parametrize("q", [-2.0, 0.5, 1.0, 1 + 1e-12, 1.5, 2.5])
+@pytest.mark.parametrize("scale", [0.3, 2.0])
+def test_tsallis_entropy_against_mpmath(q, scale):
+    log_z = mpref.log_normalisation(q)
+    if q == 1 or abs(q - 1) < 1e-9:
+        reference = log_z + mp.log(scale) + mp.mpf(1) / 2  # Shannon (to O(q - 1))
+        assert tsallis_entropy(q, scale) == pytest.approx(float(reference), rel=1e-9)
+        return
+
+    def density_power(v):
+        lp = mpref.logpdf(v / scale, q) - mp.log(scale)
+        return mp.exp(q * lp) if lp > -mp.inf else mp.mpf(0)
+
+    if q < 1:
+        edge = scale * mp.sqrt(2 / (1 - mp.mpf(q)))
+        integral = mp.quad(density_power, [-edge, 0, edge])
+    else:
+        integral = 2 * mp.quad(density_power, [0, scale, 10 * scale, mp.inf])
+    reference = (1 - integral) / (mp.mpf(q) - 1)
+    assert tsallis_entropy(q, scale) == pytest.approx(float(reference), rel=1e-10)
+
+
+def test_scipy_machinery_works_through_the_generic_path():
+    frozen = qgaussian(1.5, loc=2.0, scale=0.5)
+    low, high = frozen.interval(0.9)
+    assert frozen.cdf(high) - frozen.cdf(low) == pytest.approx(0.9, rel=1e-12)
+    assert frozen.expect(lambda v: (v - 2.0) ** 2) == pytest.approx(1.0, rel=1e-7)
+    assert frozen.median() == pytest.approx(2.0, abs=1e-14)
+    # Lists, scalars and broadcast q take scipy's generic path and agree with the fast one.
+    x = np.linspace(-3, 3, 7)
+    np.testing.assert_allclose(qgaussian.pdf(list(x), 1.3), qgaussian.pdf(x, 1.3), rtol=1e-15)
+    grid = qgaussian.cdf(x[:, None], np.array([0.5, 1.0, 1.5]))
+    for column, q in enumerate((0.5, 1.0, 1.5)):
+        np.testing.assert_allclose(grid[:, column], qgaussian.cdf(x, q), rtol=1e-15)
+    assert qgaussian.pdf(0.0, 1.5) == pytest.approx(qgaussian.pdf(np.array([0.0]), 1.5)[0])
+
+
+def test_invalid_shape():
+    assert np.isnan(qgaussian.pdf(0.5, 3.0))
+    assert np.isnan(qgaussian.cdf(np.array([0.5]), 3.5)).all()
+    assert np.isnan(qgaussian.pdf(np.array([0.5]), np.nan)).all()
+    with pytest.raises(ValueError, match=r"q must be finite and < 3"):
+        qgaussian(3.0)
+    with pytest.raises(ValueError, match=r"q must be finite and < 3"):
+        qgaussian(q=4.0, scale=2.0)
+    with pytest.raises(ValueError, match="q < 5/3"):
+        unit_variance_scale(5 / 3)
+
+
+def test_huge_arguments_stay_finite_and_exact():
+    x = np.array([1e100, 1e200, 1e300])
+    for q in (1.5, 2.5):
+        for xi, lp, s in zip(x, qgaussian.logpdf(x, q), qgaussian.sf(x, q), strict=True):
+            assert _relative(lp, mpref.logpdf(xi, q)) <= 1e-13
+            reference = mpref.sf(xi, q)
+            if reference > 1e-300:
+                assert _relative(s, reference) <= 1e-12
+
+
+@pytest.mark.parametrize("q", [-2.0, 0.5, 1.0, 1.5, 2.5])
+def test_sampler_matches_the_distribution(q):
+    rng = np.random.default_rng(20261212)
+    sample = qgaussian.rvs(q, size=20_000, random_state=rng)
+    assert stats.kstest(sample, lambda v: qgaussian.cdf(np.asarray(v), q)).pvalue > 1e-3
+    again = qgaussian.rvs(q, size=20_000, random_state=np.random.default_rng(20261212))
+    np.testing.assert_array_equal(sample, again)
+
+
+unit_q = st.floats(-5.0, 2.99, allow_nan=False)
+finite_x = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=unit_q, a=finite_x, b=finite_x)
+def test_cdf_is_monotone(q, a, b):
+    low, high = sorted((a, b))
+    c = qgaussian.cdf(np.array([low, high]), q)
+    assert c[0] <= c[1]
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=unit_q, x=st.floats(-5.0, 5.0))
+def test_cdf_plus_sf_is_one_and_symmetric(q, x):
+    point = np.array([x])
+    cdf, sf = qgaussian.cdf(point, q)[0], qgaussian.sf(point, q)[0]
+    assert cdf + sf == pytest.approx(1.0, abs=4 * EPS)
+    assert qgaussian.cdf(-point, q)[0] == sf
+    assert qgaussian.pdf(-point, q)[0] == qgaussian.pdf(point, q)[0]
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=unit_q, probability=st.floats(1e-12, 1 - 1e-12))
+def test_ppf_inverts_cdf(q, probability):
+    x = qgaussian.ppf(np.array([probability]), q)
+    assume(np.isfinite(x[0]))  # near q = 3 most quantiles lie beyond 1e308
+    assert qgaussian.cdf(x, q)[0] == pytest.approx(probability, rel=1e-10)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    q=unit_q,
+    x=st.floats(-50.0, 50.0),
+    loc=st.floats(-10.0, 10.0),
+    scale=st.floats(1e-3, 1e3),
+)
+def test_location_scale_invariance(q, x, loc, scale):
+    point = np.array([loc + scale * x])
+    standard = np.array([x])
+    assert qgaussian.cdf(point, q, loc, scale)[0] == pytest.approx(
+        qgaussian.cdf(standard, q)[0], rel=1e-9, abs=1e-300
+    )
+    assert qgaussian.pdf(point, q, loc=loc, scale=scale)[0] * scale == pytest.approx(
+        qgaussian.pdf(standard, q)[0], rel=1e-9, abs=1e-300
+    )

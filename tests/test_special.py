@@ -1,0 +1,77 @@
+"""The numba bindings of scipy.special and the stable Gamma/digamma differences."""
+
+import math
+
+import mpmath as mp
+import numpy as np
+import pytest
+from numba import njit
+from scipy import special
+
+from superstat import _special
+
+
+@njit
+def _call(which, a, b, c):
+    if which == 0:
+        return _special.betainc(a, b, c)
+    if which == 1:
+        return _special.betaincc(a, b, c)
+    if which == 2:
+        return _special.betaincinv(a, b, c)
+    if which == 3:
+        return _special.betainccinv(a, b, c)
+    if which == 4:
+        return _special.stdtr(a, b)
+    if which == 5:
+        return _special.stdtrit(a, b)
+    if which == 6:
+        return _special.ndtri(a)
+    return _special.psi(a)
+
+
+@pytest.mark.parametrize(
+    ("which", "reference", "args"),
+    [
+        (0, special.betainc, (2.5, 0.5, 0.3)),
+        (1, special.betaincc, (0.5, 2.5, 0.3)),
+        (2, special.betaincinv, (2.5, 0.5, 0.3)),
+        (3, special.betainccinv, (0.5, 2.5, 0.3)),
+        (4, special.stdtr, (3.0, -1.5)),
+        (5, special.stdtrit, (3.0, 0.1)),
+        (6, special.ndtri, (0.1,)),
+        (7, special.psi, (1.5,)),
+    ],
+)
+def test_bindings_are_the_double_precision_scipy_functions(which, reference, args):
+    padded = (*args, 0.0, 0.0)[:3]
+    assert _call(which, *padded) == reference(*args)
+
+
+@pytest.mark.parametrize("x", [0.7, 5.0, 9.9, 10.0, 19.9, 20.0, 21.0, 1e3, 1e8, 1e12, 1e15])
+@pytest.mark.parametrize("a", [-0.5, 0.5, 1.5])
+def test_log_gamma_ratio_against_mpmath(x, a):
+    with mp.workdps(60):
+        mx, ma = mp.mpf(x), mp.mpf(a)
+        reference = mp.loggamma(mx + ma) - mp.loggamma(mx) - ma * mp.log(mx)
+    value = _special.log_gamma_ratio(x, a, x + a)
+    # Below the Stirling range the value is an lgamma difference: a few ulps of lgamma(x).
+    ulps_of_lgamma = 4 * np.finfo(float).eps * (1.0 + abs(math.lgamma(x)) if x + a < 10 else 1.0)
+    assert abs(value - float(reference)) <= ulps_of_lgamma
+
+
+@pytest.mark.parametrize("x", [0.25, 1.5, 19.9, 20.0, 50.0, 1e4, 1e12, 1e15])
+def test_digamma_difference_against_mpmath(x):
+    with mp.workdps(60):
+        reference = mp.digamma(mp.mpf(x) + mp.mpf(1) / 2) - mp.digamma(mp.mpf(x))
+    value = _special.digamma_difference(x, 0.5)
+    assert value == pytest.approx(float(reference), rel=1e-14)
+
+
+def test_plain_lgamma_difference_would_fail_near_q_equal_one():
+    # The reason log_gamma_ratio exists: at p = 1e12 the naive difference has no digits left.
+    p = 1e12
+    naive = math.lgamma(p - 0.5) - math.lgamma(p) + 0.5 * math.log(p)
+    exact = _special.log_gamma_ratio(p, -0.5, p - 0.5)
+    assert abs(naive - exact) > 1e-6
+    assert np.isfinite(exact)
