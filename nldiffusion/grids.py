@@ -1,0 +1,147 @@
+"""Finite-volume geometry of py-pde grids, with an optional sinh-stretched coordinate.
+
+Fast diffusion (nu < 1) has power-law tails ``|x|^(-2/(1 - nu))`` whose second moment
+converges slowly, so a domain must reach 1e6-1e15 widths while the core stays resolved. On a
+uniform py-pde grid in ``s`` the physical coordinate is ``x = length * sinh(s)``: cells of
+width ``length * ds`` in the core and of constant *relative* width ``ds`` in the tails.
+
+For every grid the finite volumes are built from the face positions in physical space, so
+the same code serves the line (CartesianGrid, 1D), the disk (PolarSymGrid) and the ball
+(SphericalSymGrid), stretched or not.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pde import CartesianGrid, PolarSymGrid, SphericalSymGrid
+
+
+@dataclass(frozen=True)
+class SinhStretch:
+    """The map x = length * sinh(s) from the grid coordinate s to physical space."""
+
+    length: float
+
+    def __post_init__(self):
+        if not (math.isfinite(self.length) and self.length > 0):
+            raise ValueError(f"SinhStretch: length must be finite and > 0, got {self.length}")
+
+    def to_physical(self, s):
+        return self.length * np.sinh(s)
+
+    def to_grid(self, x):
+        return np.arcsinh(np.asarray(x) / self.length)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Finite volumes in physical space: what the conservative flux form needs.
+
+    ``faces`` has one more entry than ``centres``; ``volumes`` and ``face_areas`` carry the
+    measure of the dimension (2 pi r, 4 pi r^2), so ``sum(p * volumes)`` is the mass.
+    """
+
+    dimension: int
+    centres: np.ndarray
+    faces: np.ndarray
+    volumes: np.ndarray
+    face_areas: np.ndarray
+
+    @property
+    def centre_spacing(self) -> np.ndarray:
+        """Distance between neighbouring centres: the gradient stencil at interior faces."""
+        return np.diff(self.centres)
+
+    def mass(self, density: np.ndarray) -> float:
+        return float(np.dot(density, self.volumes))
+
+    def second_moment(self, density: np.ndarray) -> float:
+        """<x^2> (1D) or <r^2> (radial) of a density given as cell averages."""
+        return self.moment(density, 2) / self.mass(density)
+
+    def moment(self, density: np.ndarray, order: int) -> float:
+        """int |x|^order p dV, with |x|^order averaged exactly over each cell."""
+        d = self.dimension
+        if d == 1:
+            a, b = self.faces[:-1], self.faces[1:]
+            # exact cell average of |x|^k (cells may straddle 0)
+            k = order + 1
+            primitive = lambda x: np.sign(x) * np.abs(x) ** k / k  # noqa: E731
+            return float(np.dot(density, primitive(b) - primitive(a)))
+        k = order + d
+        measure = _sphere_area(d)
+        shell = measure * (self.faces[1:] ** k - self.faces[:-1] ** k) / k
+        return float(np.dot(density, shell))
+
+
+def _sphere_area(dimension: int) -> float:
+    """Area of the unit sphere in `dimension` dimensions (2 for the line's two ends)."""
+    return 2.0 * math.pi ** (dimension / 2) / math.gamma(dimension / 2)
+
+
+def geometry_of(grid, stretch: SinhStretch | None = None) -> Geometry:
+    """Finite-volume geometry of a 1D CartesianGrid, PolarSymGrid or SphericalSymGrid."""
+    if isinstance(grid, CartesianGrid) and grid.dim == 1:
+        dimension = 1
+    elif isinstance(grid, PolarSymGrid):
+        dimension = 2
+    elif isinstance(grid, SphericalSymGrid):
+        dimension = 3
+    else:
+        raise TypeError(
+            "geometry_of: grid must be a 1D CartesianGrid, a PolarSymGrid or a "
+            f"SphericalSymGrid, got {type(grid).__name__}"
+        )
+    if grid.periodic[0]:
+        raise ValueError("geometry_of: the grid must not be periodic (the walls carry no flux)")
+    low, high = grid.axes_bounds[0]
+    faces_s = np.linspace(low, high, grid.shape[0] + 1)
+    centres_s = grid.axes_coords[0]
+    to_x = (lambda s: np.asarray(s, dtype=float)) if stretch is None else stretch.to_physical
+    faces, centres = to_x(faces_s), to_x(centres_s)
+    if dimension == 1:
+        volumes = np.diff(faces)
+        face_areas = np.ones_like(faces)
+    else:
+        if faces[0] < 0:
+            raise ValueError("geometry_of: a radial grid must start at r >= 0")
+        area = _sphere_area(dimension)
+        volumes = area * np.diff(faces**dimension) / dimension
+        face_areas = area * faces ** (dimension - 1)
+    if np.any(volumes <= 0):
+        raise ValueError("geometry_of: cells must have positive volume")
+    return Geometry(dimension, centres, faces, volumes, face_areas)
+
+
+def line_grid(
+    half_width: float, cells: int, *, stretch_length: float | None = None
+) -> tuple[CartesianGrid, SinhStretch | None]:
+    """A py-pde grid for the line [-half_width, half_width], uniform or sinh-stretched."""
+    _check_grid(half_width, cells)
+    if stretch_length is None:
+        return CartesianGrid([(-half_width, half_width)], cells), None
+    stretch = SinhStretch(stretch_length)
+    edge = float(stretch.to_grid(half_width))
+    return CartesianGrid([(-edge, edge)], cells), stretch
+
+
+def radial_grid(
+    radius: float, cells: int, dimension: int, *, stretch_length: float | None = None
+) -> tuple[PolarSymGrid | SphericalSymGrid, SinhStretch | None]:
+    """A py-pde radial grid on [0, radius] in 2 or 3 dimensions, uniform or stretched."""
+    _check_grid(radius, cells)
+    kinds = {2: PolarSymGrid, 3: SphericalSymGrid}
+    if dimension not in kinds:
+        raise ValueError(f"radial_grid: dimension must be 2 or 3, got {dimension}")
+    if stretch_length is None:
+        return kinds[dimension](radius, cells), None
+    stretch = SinhStretch(stretch_length)
+    return kinds[dimension](float(stretch.to_grid(radius)), cells), stretch
+
+
+def _check_grid(extent: float, cells: int) -> None:
+    if not (math.isfinite(extent) and extent > 0):
+        raise ValueError(f"the domain extent must be finite and > 0, got {extent}")
+    if not (isinstance(cells, int | np.integer) and cells >= 8):
+        raise ValueError(f"cells must be an integer >= 8, got {cells!r}")

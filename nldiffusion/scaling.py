@@ -1,0 +1,288 @@
+"""The scaling check ``<x^2> ~ t^(2/(3 - q))`` and its inverse use on measured exponents."""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pde import FixedInterrupts, ScalarField
+from pde.solvers.scipy import ScipySolverError
+from scipy import optimize
+
+from superstat.maps import FINITE_VARIANCE_LIMIT
+
+from . import exact
+from .equation import NonlinearDiffusionPDE
+from .grids import SinhStretch, line_grid, radial_grid
+from .trackers import MomentTracker, UnstableRunError
+
+# Grid-design targets: exact share of <x^2> (or of the mass, if <x^2> is infinite) beyond the
+# domain at t1, and the cell width in the stretched coordinate.
+_TRUNCATION_TARGET = 1e-7
+_MASS_TRUNCATION_TARGET = 1e-8
+_CELL_WIDTH_S = 0.03
+_MAX_DOMAIN = 1e30  # in widths sigma(t1); beyond, tails fall below 1e-100 anyway
+
+
+@dataclass(frozen=True)
+class Domain:
+    """A grid designed for one nu and time span (see :func:`design_grid`)."""
+
+    grid: object
+    stretch: SinhStretch
+    half_width: float  # half-width of the line, or radius of the disk / ball
+
+
+def design_grid(
+    nu: float, t0: float, t1: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1
+) -> Domain:
+    """A sinh-stretched grid (line, disk or ball) that resolves sigma(t0) and holds the
+    solution until t1.
+
+    * core scale ``length = sigma(t0)``;
+    * half-width: 1.1 front(t1) where the porous-medium front lies within 12 sigma(t1);
+      otherwise the distance beyond which the exact solution at t1 holds less than 1e-7 of
+      <x^2> (1e-8 of the mass where <x^2> is infinite), found from the closed-form tail
+      shares, at least 12 sigma(t1), at most 1e30 sigma(t1) and the front;
+    * cells: ``ds = 0.03`` in the stretched coordinate, 400 to 6000 (600 on a front).
+    """
+    sigma0 = float(exact.barenblatt_scale(t0, nu, D, mass, dimension))
+    sigma1 = float(exact.barenblatt_scale(t1, nu, D, mass, dimension))
+    front = 1.1 * float(exact.front_position(t1, nu, D, mass, dimension))  # inf for nu <= 1
+    if front < 12.0 * sigma1:
+        half_width, cells = front, 600  # porous medium: the support, on a fixed grid
+    else:
+        finite = np.isfinite(float(exact.second_moment(t1, nu, D, mass, dimension)))
+        order, target = (2, _TRUNCATION_TARGET) if finite else (0, _MASS_TRUNCATION_TARGET)
+
+        def excess(log_width):
+            width = sigma1 * math.exp(log_width)
+            share = exact.share_beyond(width, t1, nu, D, mass, dimension, order=order)
+            return math.log(max(share, 1e-300)) - math.log(target)
+
+        low, high = math.log(12.0), math.log(_MAX_DOMAIN)
+        if excess(low) <= 0:
+            log_width = low
+        elif excess(high) >= 0:
+            log_width = high
+        else:
+            log_width = optimize.brentq(excess, low, high, xtol=1e-3)
+        half_width = min(sigma1 * math.exp(log_width), front)
+        edge = math.asinh(half_width / sigma0)
+        span = 2 * edge if dimension == 1 else edge
+        cells = int(min(max(span / _CELL_WIDTH_S, 400), 6000))
+    if dimension == 1:
+        grid, stretch = line_grid(half_width, cells, stretch_length=sigma0)
+    else:
+        grid, stretch = radial_grid(half_width, cells, dimension, stretch_length=sigma0)
+    return Domain(grid, stretch, half_width)
+
+
+@dataclass(frozen=True)
+class ScalingCheck:
+    """Outcome of :func:`scaling_check`; ``alpha`` is nan where <x^2> is infinite."""
+
+    nu: float
+    q: float
+    alpha: float
+    alpha_exact: float
+    q_from_alpha: float
+    l1_error: float
+    mass_error: float
+    wall_time: float
+    truncation: float
+    cells: int
+    half_width: float
+    second_moment_finite: bool
+    note: str
+    times: np.ndarray = field(repr=False)
+    second_moments: np.ndarray = field(repr=False)
+
+    @property
+    def alpha_relative_error(self) -> float:
+        return (self.alpha - self.alpha_exact) / self.alpha_exact
+
+
+def scaling_check(
+    nu: float,
+    D: float = 1.0,
+    t0: float = 1.0,
+    t1: float = 10.0,
+    *,
+    mass: float = 1.0,
+    dimension: int = 1,
+    samples: int = 40,
+    rtol: float = 1e-8,
+    progress: bool = False,
+) -> ScalingCheck:
+    """Solve from the exact profile at t0 to t1 and check <x^2> ~ t^(2/(3 - q)), q = 2 - nu.
+
+    In ``dimension`` 2 or 3 the radial problem checks ``<r^2> ~ t^(2/(d (nu - 1) + 2))``.
+    The default method (scipy BDF with the tridiagonal Jacobian, on a sinh-stretched grid
+    from :func:`design_grid`) tracks <x^2> at ``samples`` log-spaced times with a py-pde
+    tracker and fits the exponent against absolute time (the source acts at t = 0). The L1
+    error is against the exact cell averages at t1, relative to the mass. For nu <= 1/3
+    (q >= 5/3) the second moment is infinite (log-divergent at nu = 1/3): no exponent is
+    fitted, ``alpha`` is nan and ``note`` says why; the L1 and mass checks still run.
+    Radial cell averages near nu = 1 come from scipy's incomplete beta with a parameter
+    ~ 1/|nu - 1|, which loses digits within ~1e-6 of nu = 1 (1D uses superstat's exact cdf).
+    """
+    if not (math.isfinite(t0) and math.isfinite(t1) and 0 < t0 < t1):
+        raise ValueError(f"scaling_check: need 0 < t0 < t1, got t0={t0}, t1={t1}")
+    if samples < 3:
+        raise ValueError(f"scaling_check: samples must be >= 3, got {samples}")
+    q = 2.0 - nu
+    domain = design_grid(nu, t0, t1, D, mass, dimension)  # validates nu, D, mass, dimension
+    equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
+    geometry = equation.geometry(domain.grid)
+    initial_masses = exact.cell_masses(geometry.faces, t0, nu, D, mass, dimension)
+    state = ScalarField(domain.grid, initial_masses / geometry.volumes)
+    tracker = MomentTracker(geometry, FixedInterrupts(np.geomspace(t0, t1, samples)))
+    trackers = [tracker, "progress"] if progress else [tracker]
+    start = time.perf_counter()
+    try:
+        final = equation.solve(state, t_range=(t0, t1), tracker=trackers, rtol=rtol)
+    except (ScipySolverError, RuntimeError) as error:
+        if isinstance(error, UnstableRunError):
+            raise
+        raise UnstableRunError(
+            f"nonlinear diffusion at nu = {nu} stopped: {error} (recorded up to "
+            f"t = {tracker.times[-1] if tracker.times else t0:.6g})"
+        ) from error
+    wall = time.perf_counter() - start
+    reference = exact.cell_masses(geometry.faces, t1, nu, D, mass, dimension) / geometry.volumes
+    l1 = float(np.dot(np.abs(final.data - reference), geometry.volumes)) / mass
+    masses = np.array(tracker.masses)
+    mass_error = float(np.max(np.abs(masses - masses[0])) / masses[0])
+    finite = bool(np.isfinite(float(exact.second_moment(t1, nu, D, mass, dimension))))
+    if finite:
+        alpha = tracker.fitted_exponent()
+        alpha_exact = exact.msd_exponent(nu, dimension)
+        # invert 2/(d (nu - 1) + 2) for nu, then q = 2 - nu (d = 1: q = 3 - 2/alpha)
+        q_from_alpha = 2.0 - (1.0 + (2.0 / alpha - 2.0) / dimension)
+        truncation = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=2)
+        note = ""
+        if truncation > 1e-5:
+            note = (
+                f"the domain holds all but {truncation:.1e} of the exact <x^2>: near "
+                "nu = d/(d + 2) the second moment converges too slowly for any float64 domain"
+            )
+    else:
+        alpha = alpha_exact = q_from_alpha = math.nan
+        truncation = exact.share_beyond(domain.half_width, t1, nu, D, mass, order=0)
+        note = (
+            f"<x^2> is infinite for nu <= 1/3 (q = {q:.6g} >= 5/3)"
+            + (
+                ": at nu = 1/3 it diverges logarithmically with the domain size"
+                if nu == 1 / 3
+                else ""
+            )
+            + "; no MSD exponent exists"
+        )
+    return ScalingCheck(
+        nu=nu,
+        q=q,
+        alpha=alpha,
+        alpha_exact=alpha_exact,
+        q_from_alpha=q_from_alpha,
+        l1_error=l1,
+        mass_error=mass_error,
+        wall_time=wall,
+        truncation=truncation,
+        cells=domain.grid.shape[0],
+        half_width=domain.half_width,
+        second_moment_finite=finite,
+        note=note,
+        times=np.array(tracker.times),
+        second_moments=np.array(tracker.second_moments),
+    )
+
+
+@dataclass(frozen=True)
+class Relaxation:
+    """L1 distance to the Barenblatt solution along a run from a non-self-similar start."""
+
+    times: np.ndarray
+    l1_distance: np.ndarray
+
+
+def relaxation_check(
+    nu: float,
+    *,
+    start: str = "gaussian",
+    width: float = 0.1,
+    t1: float = 100.0,
+    D: float = 1.0,
+    samples: int = 12,
+) -> Relaxation:
+    """Intermediate asymptotics: a narrow Gaussian or box of unit mass at t = 0 approaches
+    the point-source Barenblatt solution; returns its L1 distance at log-spaced times.
+    """
+    if start not in {"gaussian", "box"}:
+        raise ValueError(f"relaxation_check: start must be 'gaussian' or 'box', got {start!r}")
+    if not (width > 0 and t1 > 0):
+        raise ValueError("relaxation_check: width and t1 must be > 0")
+    t_first = t1 * 1e-3
+    domain = design_grid(nu, min(t_first, width**2), t1, D)
+    equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
+    geometry = equation.geometry(domain.grid)
+    faces = geometry.faces
+    if start == "gaussian":
+        from scipy import special
+
+        masses = 0.5 * np.diff(special.erf(faces / (width * math.sqrt(2.0))))
+    else:
+        masses = np.diff(np.clip(faces, -width, width)) / (2.0 * width)
+    state = ScalarField(domain.grid, masses / geometry.volumes)
+    times = np.geomspace(t_first, t1, samples)
+    distances = []
+
+    def record(field_state, t):
+        reference = exact.cell_masses(faces, t, nu, D) / geometry.volumes
+        distances.append(float(np.dot(np.abs(field_state.data - reference), geometry.volumes)))
+
+    from pde.trackers import CallbackTracker
+
+    # The start has no fat tail to protect: an absolute tolerance suffices (L1 is measured).
+    equation.solve(
+        state,
+        t_range=(0.0, t1),
+        tracker=[CallbackTracker(record, FixedInterrupts(times))],
+        atol=1e-12 * float(state.data.max()),
+    )
+    return Relaxation(times[: len(distances)], np.array(distances))
+
+
+@dataclass(frozen=True)
+class ExponentInterpretation:
+    """What a measured MSD exponent implies for the NLDE: q, nu, and whether it is consistent."""
+
+    alpha: float
+    q: float
+    nu: float
+    finite_variance: bool
+    note: str
+
+
+def interpret_msd_exponent(alpha: float) -> ExponentInterpretation:
+    """q = 3 - 2/alpha and nu = 2 - q from a measured exponent of <x^2> ~ t^alpha.
+
+    The law presupposes a finite variance (q < 5/3, alpha < 3/2). At alpha = 3/2 (the paper's
+    11 d outlet) q = 5/3 sits exactly on the edge, where <x^2> of the NLDE solution diverges
+    logarithmically: the interpretation is reported as inconsistent, not silently accepted.
+    """
+    if not (math.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"interpret_msd_exponent: alpha must be finite and > 0, got {alpha}")
+    q = 3.0 - 2.0 / alpha
+    nu = 2.0 - q
+    finite = q < FINITE_VARIANCE_LIMIT
+    if finite:
+        note = f"consistent: the NLDE with nu = {nu:.6g} has <x^2> ~ t^{alpha:.6g}"
+    elif math.isclose(q, FINITE_VARIANCE_LIMIT, rel_tol=1e-12):
+        note = (
+            "q = 5/3 is the edge of finite variance: the NLDE solution's <x^2> diverges "
+            "(logarithmically), so no finite <x^2> ~ t^1.5 law follows from it"
+        )
+    else:
+        note = f"inconsistent: q = {q:.6g} >= 5/3 has no finite <x^2> to scale"
+    return ExponentInterpretation(alpha, q, nu, finite, note)

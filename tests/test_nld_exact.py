@@ -1,0 +1,138 @@
+"""The Barenblatt solution against an independent mpmath construction and the PDE itself."""
+
+import math
+
+import mpmath as mp
+import numpy as np
+import pytest
+
+from nldiffusion import exact
+from superstat import qgaussian
+
+
+def _mp_barenblatt(nu, dimension=1, D=1, mass=1):
+    """p(r, t) = (D t)^-alpha [C - k xi^2]_+^(1/(nu - 1)), with C found from the mass by
+    mpmath quadrature and root finding: nothing shared with nldiffusion.exact."""
+    nu, D, mass = mp.mpf(nu), mp.mpf(D), mp.mpf(mass)
+    d = dimension
+    alpha = d / (d * (nu - 1) + 2)
+    beta = alpha / d
+    k = alpha * (nu - 1) / (2 * nu * d)
+    area = 2 * mp.pi ** (mp.mpf(d) / 2) / mp.gamma(mp.mpf(d) / 2)
+
+    def profile(xi, c):
+        base = c - k * xi**2
+        return base ** (1 / (nu - 1)) if base > 0 else mp.mpf(0)
+
+    def total(c):
+        if nu > 1:
+            edge = mp.sqrt(c / k)
+            return area * mp.quad(lambda r: r ** (d - 1) * profile(r, c), [0, edge / 2, edge])
+        return area * mp.quad(lambda r: r ** (d - 1) * profile(r, c), [0, 1, 10, mp.inf])
+
+    c = mp.findroot(lambda c: total(c) - mass, mp.mpf(1))
+    return lambda r, t: (D * t) ** (-alpha) * profile(r * (D * t) ** (-beta), c)
+
+
+@pytest.mark.parametrize("nu", [0.4, 0.5, 0.8, 1.5, 2.0, 3.0])
+@pytest.mark.parametrize("dimension", [1, 2, 3])
+def test_barenblatt_against_independent_mpmath(nu, dimension):
+    if nu <= (dimension - 2) / dimension:
+        pytest.skip("no finite-mass solution")
+    reference = _mp_barenblatt(nu, dimension, D=1.7, mass=2.5)
+    t = 3.0
+    front = float(exact.front_position(t, nu, 1.7, 2.5, dimension))
+    r = np.linspace(0, min(5.0, 0.95 * front), 9)
+    ours = exact.barenblatt(r, t, nu, 1.7, 2.5, dimension)
+    for value, point in zip(ours, r, strict=True):
+        assert value == pytest.approx(float(reference(point, t)), rel=1e-10)
+
+
+@pytest.mark.parametrize("nu", [0.5, 2.0])
+@pytest.mark.parametrize("dimension", [1, 2, 3])
+def test_barenblatt_solves_the_pde(nu, dimension):
+    # residual of p_t - D r^(1-d) (r^(d-1) (p^nu)_r)_r by mpmath differentiation, D = 0.7
+    d, D = dimension, 0.7
+    sigma = lambda t: float(exact.barenblatt_scale(t, nu, D, 1.0, d))  # noqa: E731
+
+    def p(r, t):
+        with mp.workdps(30):
+            return mp.mpf(float(exact.barenblatt(np.array([float(r)]), float(t), nu, D, 1.0, d)[0]))
+
+    # The float implementation limits the finite differences: compare the two sides of the
+    # PDE at a relative step of 1e-4, where truncation and rounding are both ~1e-7.
+    t = 2.0
+    for r in (0.3 * sigma(t), 1.1 * sigma(t)):
+        h_t, h_r = 1e-4 * t, 1e-4 * sigma(t)
+        dp_dt = (p(r, t + h_t) - p(r, t - h_t)) / (2 * h_t)
+
+        def flux(x, h=h_r):
+            u = lambda y: p(y, t) ** nu  # noqa: E731
+            return x ** (d - 1) * (u(x + h / 2) - u(x - h / 2)) / h
+
+        rhs = D * (flux(r + h_r / 2) - flux(r - h_r / 2)) / h_r / r ** (d - 1)
+        assert float(dp_dt) == pytest.approx(float(rhs), rel=2e-5)
+
+
+@pytest.mark.parametrize("nu", [0.3, 0.5, 1.0, 1.0 + 1e-9, 1.0 - 1e-9, 2.0])
+def test_one_dimensional_solution_is_superstats_qgaussian(nu):
+    t, D, mass = 4.0, 2.0, 3.0
+    sigma = float(exact.barenblatt_scale(t, nu, D, mass))
+    x = np.linspace(-6 * sigma, 6 * sigma, 25)
+    expected = mass * qgaussian.pdf(x, 2 - nu, scale=sigma)
+    np.testing.assert_allclose(exact.barenblatt(x, t, nu, D, mass), expected, rtol=1e-14)
+
+
+def test_scale_is_continuous_through_nu_equal_one():
+    at_one = float(exact.barenblatt_scale(5.0, 1.0, 0.5))
+    assert at_one == pytest.approx(math.sqrt(2 * 0.5 * 5.0), rel=1e-15)  # heat kernel
+    for nu in (1 - 1e-9, 1 + 1e-9):
+        assert float(exact.barenblatt_scale(5.0, nu, 0.5)) == pytest.approx(at_one, rel=1e-8)
+
+
+@pytest.mark.parametrize("dimension", [1, 2, 3])
+@pytest.mark.parametrize("nu", [0.7, 1.0, 2.5])
+def test_moments_and_cell_masses(dimension, nu):
+    t = 1.5
+    r = np.concatenate([[0.0], np.geomspace(1e-3, 1e4, 3000)])
+    if dimension == 1:
+        r = np.concatenate([-r[::-1], r[1:]])
+    masses = exact.cell_masses(r, t, nu, 1.0, 2.0, dimension)
+    assert masses.sum() == pytest.approx(
+        2.0 * (1 - exact.share_beyond(1e4, t, nu, 1.0, 2.0, dimension))
+    )
+    assert np.all(masses >= 0)
+    # second moment: integrate the exact density with mpmath
+    area = 2 * mp.pi ** (dimension / 2) / mp.gamma(dimension / 2) if dimension > 1 else 2
+    density = lambda x: float(exact.barenblatt(np.array([float(x)]), t, nu, 1.0, 2.0, dimension)[0])  # noqa: E731
+    front = float(exact.front_position(t, nu, 1.0, 2.0, dimension))
+    upper = front if np.isfinite(front) else mp.inf
+    m2 = area * mp.quad(lambda x: x ** (dimension + 1) * density(x), [0, 1, upper])
+    assert float(exact.second_moment(t, nu, 1.0, 2.0, dimension)) == pytest.approx(
+        float(m2) / 2.0, rel=1e-8
+    )
+
+
+def test_msd_exponent_and_its_domain():
+    assert exact.msd_exponent(0.5) == pytest.approx(4 / 3)  # q = 3/2: the paper's t^1.33
+    assert exact.msd_exponent(1.5, dimension=2) == pytest.approx(2 / 3)
+    with pytest.raises(ValueError, match="infinite for nu <= d/\\(d \\+ 2\\)"):
+        exact.msd_exponent(1 / 3)
+    assert np.isinf(exact.second_moment(1.0, 0.3))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"nu": 0.0}, "not a forward diffusion"),
+        ({"nu": -1.0}, "not a forward diffusion"),
+        ({"nu": 0.3, "dimension": 3}, "finite-mass"),
+        ({"nu": 0.5, "D": -1.0}, "diffusivity must be"),
+        ({"nu": 0.5, "mass": 0.0}, "mass must be"),
+        ({"nu": 0.5, "dimension": 4}, "dimension must be"),
+    ],
+)
+def test_invalid_parameters_are_refused(kwargs, fragment):
+    args = {"x": np.array([0.0]), "t": 1.0, **kwargs}
+    with pytest.raises(ValueError, match=fragment):
+        exact.barenblatt(**args)
