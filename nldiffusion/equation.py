@@ -32,9 +32,9 @@ class NonlinearDiffusionPDE(PDEBase):
 
     The right-hand side is compiled once per grid by numba (``make_evolution_rate``) and works
     with every py-pde solver, tracker and storage. :meth:`solve` also accepts
-    ``solver="banded-bdf"``: scipy's BDF through py-pde's ``scipy`` solver with the tridiagonal
-    Jacobian sparsity, the method chosen from the work-precision measurements in
-    ``docs/nldiffusion.md``.
+    ``solver="banded-lsoda"`` (its default) and ``"banded-bdf"``: scipy's LSODA or BDF through
+    py-pde's ``scipy`` solver, told that the Jacobian is tridiagonal; the default was chosen
+    from the work-precision measurements in ``docs/nldiffusion.md``.
     """
 
     explicit_time_dependence = False
@@ -91,10 +91,12 @@ class NonlinearDiffusionPDE(PDEBase):
         n = state.data.size
         return sparse.diags_array([1.0, 1.0, 1.0], offsets=[-1, 0, 1], shape=(n, n), format="csr")
 
-    def solve(self, state, t_range, dt=None, tracker="auto", *, solver="banded-bdf", **kwargs):
-        """py-pde's solve; ``solver="banded-bdf"`` (the default) is BDF with the band.
+    def solve(self, state, t_range, dt=None, tracker="auto", *, solver="banded-lsoda", **kwargs):
+        """py-pde's solve, plus two banded implicit solvers through py-pde's ``scipy`` solver.
 
-        With "banded-bdf", ``rtol`` (default 1e-8) and ``atol`` go to scipy's ``solve_ivp``.
+        ``"banded-lsoda"`` (the default): scipy's LSODA told the Jacobian is tridiagonal
+        (``lband = uband = 1``); ``"banded-bdf"``: scipy's BDF with the tridiagonal
+        ``jac_sparsity``. Both get ``rtol`` (default 1e-8) and ``atol``.
         The default ``atol`` is 1e-12 times the initial maximum of p for nu >= 1 and, for
         fast diffusion (nu < 1), per cell: 1e-10 times the initial density there. A single
         absolute tolerance would let the solver ignore the far tails (densities of 1e-40 at
@@ -102,7 +104,11 @@ class NonlinearDiffusionPDE(PDEBase):
         where cells go from 0 to positive, collapse the step size instead.
         Other solvers take py-pde's arguments unchanged.
         """
-        if solver == "banded-bdf":
+        if solver in ("banded-lsoda", "banded-bdf"):
+            if solver == "banded-lsoda":
+                kwargs.update(method="LSODA", lband=1, uband=1)
+            else:
+                kwargs.update(method="BDF", jac_sparsity=self.jacobian_sparsity(state))
             solver = "scipy"
             kwargs.setdefault("rtol", 1e-8)
             if "atol" not in kwargs:
@@ -111,7 +117,6 @@ class NonlinearDiffusionPDE(PDEBase):
                 # below 1e-100 of the peak a cell cannot matter, even weighted by x^2 ~ 1e60
                 tail_floor = 1e-100 * float(scale.max())
                 kwargs["atol"] = 1e-10 * np.maximum(scale, tail_floor) if self.nu < 1 else floor
-            kwargs.update(method="BDF", jac_sparsity=self.jacobian_sparsity(state))
         return super().solve(state, t_range, dt, tracker, solver=solver, **kwargs)
 
 

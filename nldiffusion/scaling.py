@@ -97,6 +97,8 @@ class ScalingCheck:
     note: str
     times: np.ndarray = field(repr=False)
     second_moments: np.ndarray = field(repr=False)
+    centres: np.ndarray = field(repr=False)  # cell centres (x, or r) of the final state
+    density: np.ndarray = field(repr=False)  # the numerical cell averages at t1
 
     @property
     def alpha_relative_error(self) -> float:
@@ -118,7 +120,7 @@ def scaling_check(
     """Solve from the exact profile at t0 to t1 and check <x^2> ~ t^(2/(3 - q)), q = 2 - nu.
 
     In ``dimension`` 2 or 3 the radial problem checks ``<r^2> ~ t^(2/(d (nu - 1) + 2))``.
-    The default method (scipy BDF with the tridiagonal Jacobian, on a sinh-stretched grid
+    The default method (scipy LSODA with the tridiagonal Jacobian, on a sinh-stretched grid
     from :func:`design_grid`) tracks <x^2> at ``samples`` log-spaced times with a py-pde
     tracker and fits the exponent against absolute time (the source acts at t = 0). The L1
     error is against the exact cell averages at t1, relative to the mass. For nu <= 1/3
@@ -195,6 +197,8 @@ def scaling_check(
         note=note,
         times=np.array(tracker.times),
         second_moments=np.array(tracker.second_moments),
+        centres=geometry.centres,
+        density=np.array(final.data),
     )
 
 

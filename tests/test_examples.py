@@ -11,7 +11,13 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 @pytest.mark.parametrize(
     ("script", "arguments", "figure"),
-    [("eq31_from_chi_squared.py", ["--samples", "20000"], "eq31_superstatistics.png")],
+    [
+        ("eq31_from_chi_squared.py", ["--samples", "20000"], "eq31_superstatistics.png"),
+        ("nld_fast_diffusion.py", [], "nld_fast_diffusion.png"),
+        ("nld_porous_medium_front.py", [], "nld_porous_medium_front.png"),
+        ("nld_q_from_exponent.py", [], "nld_q_from_exponent.png"),
+        ("nld_radial_2d.py", [], "nld_radial_2d.png"),
+    ],
 )
 def test_example_runs(tmp_path, script, arguments, figure):
     completed = subprocess.run(
