@@ -1,0 +1,225 @@
+"""A simulation: a state, the contact law, the velocity-Verlet integrator and writers."""
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from . import integrator
+from .contact import ContactLaw
+from .neighbours import build_half_list, cell_size_for, cell_sort_order
+from .state import State
+
+PAPER_TIME_STEP = 1.25e-4
+
+
+class DEMError(RuntimeError):
+    """The run left the range where the integration is trustworthy; the state is kept."""
+
+
+@dataclass(frozen=True)
+class StabilityEstimate:
+    """Largest stable dt of the explicit scheme, term by term (``limit`` is the smallest).
+
+    * ``spring``: 2/omega with omega^2 = k_eff (1/m_i + 1/m_j), the Hertz stiffness
+      k_eff = (3/2) k_n sqrt(xi) taken at the largest allowed overlap;
+    * ``normal_damping``: 2/(gamma_n (1/m_i + 1/m_j));
+    * ``tangential_damping``: 2/(gamma_s (1/m_i + 1/m_j + (a_i/2)^2/I_i + (a_j/2)^2/I_j)),
+      the stiff one: with both spins the effective inverse mass of two equal disks is 6/m.
+    """
+
+    spring: float
+    normal_damping: float
+    tangential_damping: float
+
+    @property
+    def limit(self) -> float:
+        return min(self.spring, self.normal_damping, self.tangential_damping)
+
+
+def stability_estimate(
+    law: ContactLaw, diameter: float = 1.0, overlap_fraction: float = 0.1
+) -> StabilityEstimate:
+    mass = diameter**2
+    inverse_mass = 2.0 / mass
+    stiffness = 1.5 * law.k_n * math.sqrt(overlap_fraction * diameter)
+    spring = 2.0 / math.sqrt(stiffness * inverse_mass)
+    normal = 2.0 / (law.gamma_n * inverse_mass) if law.gamma_n > 0 else math.inf
+    tangential = 2.0 / (law.gamma_s * 6.0 / mass) if law.frictional else math.inf
+    return StabilityEstimate(spring, normal, tangential)
+
+
+@dataclass
+class Writer:
+    """Calls ``function(simulation)`` every ``every`` steps (and at the start of a run)."""
+
+    every: int
+    function: Callable
+
+    def __post_init__(self):
+        if self.every < 1:
+            raise ValueError(f"Writer: every must be >= 1 step, got {self.every}")
+
+
+@dataclass
+class Simulation:
+    """Disks under the paper's contact law and gravity, integrated by velocity Verlet.
+
+    ``removal_height``: mobile disks below it are removed at neighbour-list rebuilds (the
+    outlet), at no per-step cost. ``overlap_limit``: the run stops with :class:`DEMError`
+    when any overlap exceeds this fraction of the smaller diameter.
+    """
+
+    state: State
+    law: ContactLaw = field(default_factory=ContactLaw)
+    dt: float = PAPER_TIME_STEP
+    gravity: tuple[float, float] = (0.0, -1.0)
+    skin: float = 0.15
+    overlap_limit: float = 0.1
+    removal_height: float | None = None
+    steps: int = 0
+    rebuilds: int = 0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"Simulation: dt must be finite and > 0, got {self.dt}")
+        if not (math.isfinite(self.skin) and self.skin > 0):
+            raise ValueError(f"Simulation: skin must be finite and > 0, got {self.skin}")
+        if not 0 < self.overlap_limit < 0.5:
+            raise ValueError(
+                f"Simulation: overlap_limit must lie in (0, 0.5), got {self.overlap_limit}"
+            )
+        self._law = np.array([self.law.k_n, self.law.gamma_n, self.law.gamma_s, self.law.mu])
+        self._gravity = np.asarray(self.gravity, dtype=float)
+        _, self._advance = integrator.kernels(self.law.frictional, self.law.clip_attractive)
+        self._compute_forces = integrator.kernels(self.law.frictional, self.law.clip_attractive)[0]
+        self._pending = False
+        self._rebuild()
+        self._initial_forces()
+
+    # -- the neighbour list -------------------------------------------------------------
+    def _rebuild(self):
+        s = self.state
+        keep = np.ones(s.n, dtype=np.bool_)
+        if self.removal_height is not None:
+            keep &= s.fixed | (s.positions[:, 1] >= self.removal_height)
+        cell = cell_size_for(s.diameters, self.skin)
+        order = cell_sort_order(s.positions, keep, cell)
+        for name in (
+            "positions",
+            "velocities",
+            "spins",
+            "diameters",
+            "fixed",
+            "ids",
+            "forces",
+            "torques",
+        ):
+            setattr(s, name, np.ascontiguousarray(getattr(s, name)[order]))
+        if hasattr(self, "_predicted"):
+            self._predicted = np.ascontiguousarray(self._predicted[order])
+            self._predicted_spins = np.ascontiguousarray(self._predicted_spins[order])
+        else:
+            self._predicted = s.velocities.copy()
+            self._predicted_spins = s.spins.copy()
+        self._inverse_mass = 1.0 / s.masses
+        self._inverse_inertia = 1.0 / s.inertias
+        self._mobile = ~s.fixed
+        self._start, self._partners = build_half_list(
+            s.positions, s.diameters, s.fixed, self.skin, cell
+        )
+        self._reference = s.positions.copy()
+        self.rebuilds += 1
+
+    def _initial_forces(self):
+        s = self.state
+        status, i, j, overlap = self._compute_forces(
+            s.positions,
+            s.velocities,
+            s.spins,
+            s.diameters,
+            self._start,
+            self._partners,
+            self._law,
+            s.forces,
+            s.torques,
+            self.overlap_limit,
+        )
+        if status != integrator.DONE:
+            self._raise(status, i, j, overlap)
+
+    # -- running -------------------------------------------------------------------------
+    def run(self, steps: int, *, writers: tuple[Writer, ...] = (), progress: bool = False):
+        """Advance ``steps`` time steps, calling the writers on schedule."""
+        if steps < 0:
+            raise ValueError(f"run: steps must be >= 0, got {steps}")
+        end = self.steps + steps
+        for writer in writers:
+            if self.steps % writer.every == 0:
+                writer.function(self)
+        bar = tqdm(total=steps, unit="step", disable=not progress, leave=False)
+        while self.steps < end:
+            next_write = min([end] + [(self.steps // w.every + 1) * w.every for w in writers])
+            done = self._advance_until(next_write)
+            bar.update(done)
+            for writer in writers:
+                if self.steps % writer.every == 0:
+                    writer.function(self)
+        bar.close()
+
+    def _advance_until(self, target: int) -> int:
+        s = self.state
+        before = self.steps
+        while self.steps < target:
+            completed, status, i, j, overlap = self._advance(
+                s.positions,
+                s.velocities,
+                s.spins,
+                s.forces,
+                s.torques,
+                self._predicted,
+                self._predicted_spins,
+                self._reference,
+                s.diameters,
+                self._inverse_mass,
+                self._inverse_inertia,
+                self._mobile,
+                self._start,
+                self._partners,
+                self._law,
+                self._gravity,
+                self.dt,
+                self.skin,
+                self.overlap_limit,
+                target - self.steps,
+                self._pending,
+            )
+            self._pending = False
+            self.steps += completed
+            s.time = self.steps * self.dt
+            if status == integrator.NEEDS_REBUILD:
+                self._rebuild()
+                self._pending = True
+            elif status != integrator.DONE:
+                self._raise(status, i, j, overlap)
+        return self.steps - before
+
+    def _raise(self, status, i, j, overlap):
+        s = self.state
+        estimate = stability_estimate(self.law, float(np.min(s.diameters)), self.overlap_limit)
+        advice = (
+            f"largest stable dt estimate {estimate.limit:.3g} (spring {estimate.spring:.3g}, "
+            f"normal damping {estimate.normal_damping:.3g}, tangential damping "
+            f"{estimate.tangential_damping:.3g}); dt = {self.dt:.3g}"
+        )
+        where = f"at step {self.steps + 1} (t = {(self.steps + 1) * self.dt:.6g})"
+        if status == integrator.OVERLAP_TOO_LARGE:
+            message = (
+                f"grains {s.ids[i]} and {s.ids[j]} overlap by {overlap:.4g} (more than "
+                f"{self.overlap_limit:g} of a diameter) {where}; {advice}"
+            )
+        else:
+            message = f"grain {s.ids[i]} has a non-finite position {where}; {advice}"
+        raise DEMError(message)
