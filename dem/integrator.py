@@ -15,106 +15,157 @@ velocity lags by dt/2 and biases the restitution coefficient at first order in d
 The compiled step contains only what the scene uses: a frictionless law (mu = 0 or
 gamma_s = 0) compiles without slip velocities, torques and spin updates, and the cut of
 attractive normal forces is compiled in or out.
+
+Threads: with ``chunks > 1`` the half list is cut into that many particle ranges holding
+about equal numbers of pairs; each chunk accumulates into its own force buffer, and the
+buffers are summed in chunk order inside the (parallel) velocity update. The summation order
+depends on ``chunks`` only, never on how many threads run them: the same configuration gives
+bitwise the same trajectory on 1 or 16 threads. ``chunks = 1`` is the serial kernel.
 """
 
 import math
 from functools import cache
 
-from numba import njit
+import numpy as np
+from numba import njit, prange
 
 from .contact import normal_force_eq_2_1, slip_velocity_eq_2_3, tangential_force_eq_2_2
 
 DONE, NEEDS_REBUILD, OVERLAP_TOO_LARGE, NOT_FINITE = 0, 1, 2, 3
+# fastmath without 'nnan'/'ninf': the NaN and overlap checks must survive optimisation.
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+def balanced_chunks(start: np.ndarray, chunks: int) -> np.ndarray:
+    """Particle bounds of ``chunks`` ranges with about equal numbers of list entries."""
+    targets = np.linspace(0, start[-1], chunks + 1)
+    bounds = np.searchsorted(start, targets).astype(np.int64)
+    bounds[0], bounds[-1] = 0, len(start) - 1
+    return np.maximum.accumulate(bounds)
 
 
 @cache
-def kernels(frictional: bool, clip_attractive: bool):
-    """(compute_forces, advance) compiled for one contact-law variant."""
+def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
+    """(compute_forces, advance) compiled for one contact-law variant and chunk count."""
 
-    @njit(cache=False)
-    def compute_forces(
-        positions, velocities, spins, diameters, start, partners, law, forces, torques, limit
-    ):
-        """Contact forces and torques of all listed pairs; returns (status, i, j, overlap)."""
+    @njit(inline="always", fastmath=_FASTMATH)
+    def pair_row(i, positions, velocities, spins, diameters, start, partners, law, forces,
+                 torques, limit):  # fmt: skip
+        """Forces of the listed pairs (i, j): added to i and (with opposite sign) to j."""
         k_n, gamma_n, gamma_s, mu = law[0], law[1], law[2], law[3]
-        n = positions.shape[0]
+        xi, yi = positions[i, 0], positions[i, 1]
+        vxi, vyi = velocities[i, 0], velocities[i, 1]
+        ai = diameters[i]
+        fxi = 0.0
+        fyi = 0.0
+        ti = 0.0
+        for m in range(start[i], start[i + 1]):
+            j = partners[m]
+            dx = xi - positions[j, 0]
+            dy = yi - positions[j, 1]
+            contact = 0.5 * (ai + diameters[j])
+            distance2 = dx * dx + dy * dy
+            if distance2 >= contact * contact:
+                continue
+            distance = math.sqrt(distance2)
+            overlap = contact - distance
+            if overlap > limit * min(ai, diameters[j]):
+                return j, overlap
+            nx, ny = dx / distance, dy / distance
+            dvx = vxi - velocities[j, 0]
+            dvy = vyi - velocities[j, 1]
+            normal = normal_force_eq_2_1(
+                overlap, dvx * nx + dvy * ny, k_n, gamma_n, clip_attractive
+            )
+            fx = normal * nx
+            fy = normal * ny
+            if frictional:
+                # s = (n_y, -n_x)
+                slip = slip_velocity_eq_2_3(
+                    dvx * ny - dvy * nx, ai, spins[i], diameters[j], spins[j]
+                )
+                tangential = tangential_force_eq_2_2(normal, slip, mu, gamma_s)
+                fx += tangential * ny
+                fy -= tangential * nx
+                ti += 0.5 * ai * tangential
+                torques[j] += 0.5 * diameters[j] * tangential
+            fxi += fx
+            fyi += fy
+            forces[j, 0] -= fx
+            forces[j, 1] -= fy
+        forces[i, 0] += fxi
+        forces[i, 1] += fyi
+        if frictional:
+            torques[i] += ti
+        return -1, 0.0
+
+    @njit(fastmath=_FASTMATH)
+    def compute_forces(positions, velocities, spins, diameters, start, partners, law, forces,
+                       torques, limit):  # fmt: skip
+        """Contact forces and torques of all listed pairs; returns (status, i, j, overlap)."""
         forces[:] = 0.0
         if frictional:
             torques[:] = 0.0
-        for i in range(n):
-            xi, yi = positions[i, 0], positions[i, 1]
-            vxi, vyi = velocities[i, 0], velocities[i, 1]
-            ai = diameters[i]
-            fxi = 0.0
-            fyi = 0.0
-            ti = 0.0
-            for m in range(start[i], start[i + 1]):
-                j = partners[m]
-                dx = xi - positions[j, 0]
-                dy = yi - positions[j, 1]
-                contact = 0.5 * (ai + diameters[j])
-                distance2 = dx * dx + dy * dy
-                if distance2 >= contact * contact:
-                    continue
-                distance = math.sqrt(distance2)
-                overlap = contact - distance
-                if overlap > limit * min(ai, diameters[j]):
-                    return OVERLAP_TOO_LARGE, i, j, overlap
-                nx, ny = dx / distance, dy / distance
-                dvx = vxi - velocities[j, 0]
-                dvy = vyi - velocities[j, 1]
-                normal = normal_force_eq_2_1(
-                    overlap, dvx * nx + dvy * ny, k_n, gamma_n, clip_attractive
-                )
-                fx = normal * nx
-                fy = normal * ny
-                if frictional:
-                    # s = (n_y, -n_x)
-                    slip = slip_velocity_eq_2_3(
-                        dvx * ny - dvy * nx, ai, spins[i], diameters[j], spins[j]
-                    )
-                    tangential = tangential_force_eq_2_2(normal, slip, mu, gamma_s)
-                    fx += tangential * ny
-                    fy -= tangential * nx
-                    ti += 0.5 * ai * tangential
-                    torques[j] += 0.5 * diameters[j] * tangential
-                fxi += fx
-                fyi += fy
-                forces[j, 0] -= fx
-                forces[j, 1] -= fy
-            forces[i, 0] += fxi
-            forces[i, 1] += fyi
-            if frictional:
-                torques[i] += ti
+        for i in range(positions.shape[0]):
+            j, overlap = pair_row(i, positions, velocities, spins, diameters, start, partners,
+                                  law, forces, torques, limit)  # fmt: skip
+            if j >= 0:
+                return OVERLAP_TOO_LARGE, i, j, overlap
         return DONE, -1, -1, 0.0
 
-    @njit(cache=False)
-    def advance(
-        positions,
-        velocities,
-        spins,
-        forces,
-        torques,
-        predicted,
-        predicted_spins,
-        reference,
-        diameters,
-        inverse_mass,
-        inverse_inertia,
-        mobile,
-        start,
-        partners,
-        law,
-        gravity,
-        dt,
-        skin,
-        limit,
-        max_steps,
-        pending,
-    ):
+    @njit(parallel=True, fastmath=_FASTMATH)
+    def compute_forces_chunked(positions, velocities, spins, diameters, start, partners, law,
+                               bounds, force_buffers, torque_buffers, limit, problems):  # fmt: skip
+        """Each chunk of particles into its own buffer; ``problems[c] = (i, j, overlap)``."""
+        for c in prange(chunks):
+            forces, torques = force_buffers[c], torque_buffers[c]
+            forces[:] = 0.0
+            if frictional:
+                torques[:] = 0.0
+            problems[c, 0] = -1.0
+            for i in range(bounds[c], bounds[c + 1]):
+                j, overlap = pair_row(i, positions, velocities, spins, diameters, start,
+                                      partners, law, forces, torques, limit)  # fmt: skip
+                if j >= 0:
+                    problems[c, 0], problems[c, 1], problems[c, 2] = i, j, overlap
+                    break
+
+    @njit(inline="always")
+    def drift(i, positions, velocities, spins, forces, torques, predicted, predicted_spins,
+              reference, inverse_mass, inverse_inertia, gx, gy, dt, half):  # fmt: skip
+        """First half kick and drift of disk i; returns its squared displacement."""
+        ax = forces[i, 0] * inverse_mass[i] + gx
+        ay = forces[i, 1] * inverse_mass[i] + gy
+        vx = velocities[i, 0] + half * ax
+        vy = velocities[i, 1] + half * ay
+        velocities[i, 0], velocities[i, 1] = vx, vy
+        positions[i, 0] += dt * vx
+        positions[i, 1] += dt * vy
+        predicted[i, 0] = vx + half * ax
+        predicted[i, 1] = vy + half * ay
+        if frictional:
+            alpha = torques[i] * inverse_inertia[i]
+            spins[i] += half * alpha
+            predicted_spins[i] = spins[i] + half * alpha
+        ddx = positions[i, 0] - reference[i, 0]
+        ddy = positions[i, 1] - reference[i, 1]
+        return ddx * ddx + ddy * ddy
+
+    @njit(inline="always")
+    def kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy,
+             half):  # fmt: skip
+        velocities[i, 0] += half * (forces[i, 0] * inverse_mass[i] + gx)
+        velocities[i, 1] += half * (forces[i, 1] * inverse_mass[i] + gy)
+        if frictional:
+            spins[i] += half * torques[i] * inverse_inertia[i]
+
+    @njit(fastmath=_FASTMATH)
+    def advance(positions, velocities, spins, forces, torques, predicted, predicted_spins,
+                reference, diameters, inverse_mass, inverse_inertia, mobile, start, partners,
+                law, gravity, dt, skin, limit, max_steps, pending):  # fmt: skip
         """Up to max_steps steps; stops early when the list needs a rebuild or on an error.
 
-        Returns (steps completed, status, i, j, overlap). With ``pending`` the first call
+        Returns (steps completed, status, i, j, overlap). With ``pending`` the first pass
         completes a step whose drift was done before a rebuild.
         """
         n = positions.shape[0]
@@ -126,51 +177,93 @@ def kernels(frictional: bool, clip_attractive: bool):
             if not pending:
                 largest2 = 0.0
                 for i in range(n):
-                    if not mobile[i]:
-                        continue
-                    ax = forces[i, 0] * inverse_mass[i] + gx
-                    ay = forces[i, 1] * inverse_mass[i] + gy
-                    vx = velocities[i, 0] + half * ax
-                    vy = velocities[i, 1] + half * ay
-                    velocities[i, 0], velocities[i, 1] = vx, vy
-                    positions[i, 0] += dt * vx
-                    positions[i, 1] += dt * vy
-                    predicted[i, 0] = vx + half * ax
-                    predicted[i, 1] = vy + half * ay
-                    if frictional:
-                        alpha = torques[i] * inverse_inertia[i]
-                        spins[i] += half * alpha
-                        predicted_spins[i] = spins[i] + half * alpha
-                    ddx = positions[i, 0] - reference[i, 0]
-                    ddy = positions[i, 1] - reference[i, 1]
-                    moved2 = ddx * ddx + ddy * ddy
-                    if not moved2 < 1e300:
-                        return steps, NOT_FINITE, i, -1, 0.0
-                    largest2 = max(largest2, moved2)
+                    if mobile[i]:
+                        moved2 = drift(i, positions, velocities, spins, forces, torques,
+                                       predicted, predicted_spins, reference, inverse_mass,
+                                       inverse_inertia, gx, gy, dt, half)  # fmt: skip
+                        if not moved2 < 1e300:
+                            return steps, NOT_FINITE, i, -1, 0.0
+                        largest2 = max(largest2, moved2)
                 if largest2 > allowed2:
                     return steps, NEEDS_REBUILD, -1, -1, 0.0
             pending = False
             status, bad_i, bad_j, overlap = compute_forces(
-                positions,
-                predicted,
-                predicted_spins,
-                diameters,
-                start,
-                partners,
-                law,
-                forces,
-                torques,
-                limit,
-            )
+                positions, predicted, predicted_spins, diameters, start, partners, law,
+                forces, torques, limit,
+            )  # fmt: skip
             if status != DONE:
                 return steps, status, bad_i, bad_j, overlap
             for i in range(n):
                 if mobile[i]:
-                    velocities[i, 0] += half * (forces[i, 0] * inverse_mass[i] + gx)
-                    velocities[i, 1] += half * (forces[i, 1] * inverse_mass[i] + gy)
-                    if frictional:
-                        spins[i] += half * torques[i] * inverse_inertia[i]
+                    kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia,
+                         gx, gy, half)  # fmt: skip
             steps += 1
         return steps, DONE, -1, -1, 0.0
 
-    return compute_forces, advance
+    @njit(parallel=True, fastmath=_FASTMATH)
+    def advance_chunked(positions, velocities, spins, forces, torques, predicted,
+                        predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
+                        mobile, start, partners, law, gravity, dt, skin, limit, max_steps,
+                        pending, bounds, force_buffers, torque_buffers):  # fmt: skip
+        """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges."""
+        n = positions.shape[0]
+        half = 0.5 * dt
+        allowed2 = (0.5 * skin) ** 2
+        gx, gy = gravity[0], gravity[1]
+        ranges = np.linspace(0, n, chunks + 1).astype(np.int64)
+        largest = np.zeros(chunks)
+        problems = np.zeros((chunks, 3))
+        steps = 0
+        while steps < max_steps or pending:
+            if not pending:
+                for c in prange(chunks):
+                    local = 0.0
+                    for i in range(ranges[c], ranges[c + 1]):
+                        if mobile[i]:
+                            moved2 = drift(
+                                i, positions, velocities, spins, forces, torques, predicted,
+                                predicted_spins, reference, inverse_mass, inverse_inertia,
+                                gx, gy, dt, half,
+                            )  # fmt: skip
+                            if not moved2 < 1e300:
+                                local = np.inf
+                            elif moved2 > local:
+                                local = moved2
+                    largest[c] = local
+                worst = largest.max()
+                if not worst < 1e300:
+                    for i in range(n):
+                        if mobile[i] and not np.isfinite(positions[i, 0] + positions[i, 1]):
+                            return steps, NOT_FINITE, i, -1, 0.0
+                if worst > allowed2:
+                    return steps, NEEDS_REBUILD, -1, -1, 0.0
+            pending = False
+            compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
+                                   partners, law, bounds, force_buffers, torque_buffers,
+                                   limit, problems)  # fmt: skip
+            for c in range(chunks):
+                if problems[c, 0] >= 0:
+                    return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
+                            problems[c, 2])  # fmt: skip
+            for c in prange(chunks):
+                for i in range(ranges[c], ranges[c + 1]):
+                    fx = 0.0
+                    fy = 0.0
+                    tq = 0.0
+                    for b in range(chunks):  # fixed order: independent of the thread count
+                        fx += force_buffers[b, i, 0]
+                        fy += force_buffers[b, i, 1]
+                        if frictional:
+                            tq += torque_buffers[b, i]
+                    forces[i, 0], forces[i, 1] = fx, fy
+                    if frictional:
+                        torques[i] = tq
+                    if mobile[i]:
+                        kick(i, velocities, spins, forces, torques, inverse_mass,
+                             inverse_inertia, gx, gy, half)  # fmt: skip
+            steps += 1
+        return steps, DONE, -1, -1, 0.0
+
+    if chunks == 1:
+        return compute_forces, advance
+    return compute_forces, advance_chunked

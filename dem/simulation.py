@@ -4,6 +4,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -69,7 +70,9 @@ class Simulation:
 
     ``removal_height``: mobile disks below it are removed at neighbour-list rebuilds (the
     outlet), at no per-step cost. ``overlap_limit``: the run stops with :class:`DEMError`
-    when any overlap exceeds this fraction of the smaller diameter.
+    when any overlap exceeds this fraction of the smaller diameter. ``chunks``: how many
+    pair-balanced ranges the force loop is cut into (default: numba's thread count; 1 is
+    the serial kernel). The trajectory depends on ``chunks``, not on the thread count.
     """
 
     state: State
@@ -79,6 +82,7 @@ class Simulation:
     skin: float = 0.15
     overlap_limit: float = 0.1
     removal_height: float | None = None
+    chunks: int | None = None
     steps: int = 0
     rebuilds: int = 0
 
@@ -91,10 +95,15 @@ class Simulation:
             raise ValueError(
                 f"Simulation: overlap_limit must lie in (0, 0.5), got {self.overlap_limit}"
             )
+        if self.chunks is None:
+            self.chunks = numba.get_num_threads()
+        if not (isinstance(self.chunks, int | np.integer) and self.chunks >= 1):
+            raise ValueError(f"Simulation: chunks must be an integer >= 1, got {self.chunks}")
         self._law = np.array([self.law.k_n, self.law.gamma_n, self.law.gamma_s, self.law.mu])
         self._gravity = np.asarray(self.gravity, dtype=float)
-        _, self._advance = integrator.kernels(self.law.frictional, self.law.clip_attractive)
-        self._compute_forces = integrator.kernels(self.law.frictional, self.law.clip_attractive)[0]
+        self._compute_forces, self._advance = integrator.kernels(
+            self.law.frictional, self.law.clip_attractive, int(self.chunks)
+        )
         self._pending = False
         self._rebuild()
         self._initial_forces()
@@ -131,6 +140,10 @@ class Simulation:
             s.positions, s.diameters, s.fixed, self.skin, cell
         )
         self._reference = s.positions.copy()
+        if self.chunks > 1:
+            self._bounds = integrator.balanced_chunks(self._start, self.chunks)
+            self._force_buffers = np.zeros((self.chunks, s.n, 2))
+            self._torque_buffers = np.zeros((self.chunks, s.n))
         self.rebuilds += 1
 
     def _initial_forces(self):
@@ -173,29 +186,16 @@ class Simulation:
         s = self.state
         before = self.steps
         while self.steps < target:
-            completed, status, i, j, overlap = self._advance(
-                s.positions,
-                s.velocities,
-                s.spins,
-                s.forces,
-                s.torques,
-                self._predicted,
-                self._predicted_spins,
-                self._reference,
-                s.diameters,
-                self._inverse_mass,
-                self._inverse_inertia,
-                self._mobile,
-                self._start,
-                self._partners,
-                self._law,
-                self._gravity,
-                self.dt,
-                self.skin,
-                self.overlap_limit,
-                target - self.steps,
+            arguments = (
+                s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
+                self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
+                self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
+                self._gravity, self.dt, self.skin, self.overlap_limit, target - self.steps,
                 self._pending,
-            )
+            )  # fmt: skip
+            if self.chunks > 1:
+                arguments += (self._bounds, self._force_buffers, self._torque_buffers)
+            completed, status, i, j, overlap = self._advance(*arguments)
             self._pending = False
             self.steps += completed
             s.time = self.steps * self.dt

@@ -1,0 +1,80 @@
+"""DEM throughput on a discharging silo: particle-steps per second.
+
+    python benchmarks/dem_throughput.py [--threads N] [--particles 5000] [--steps 4000] [--json]
+
+Builds a settled packing like the paper's silo (grains on a lattice in a box 50 d wide with
+walls and floor of fixed disks, settled for 2 tau), opens an 11 d outlet, warms up for
+1000 steps of discharge and then times ``--steps`` steps. Prints particle-steps per second
+(mobile grains only, summed over the timed steps) and ns per particle-step.
+"""
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numba
+import numpy as np
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--particles", type=int, default=5000)
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--settle", type=float, default=2.0, help="settling time [tau]")
+    parser.add_argument("--chunks", type=int, default=None, help="force-loop chunks")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    if args.threads:
+        numba.set_num_threads(args.threads)
+    from dem.scenes.silo import open_outlet, settled_silo
+
+    settled = settled_silo(args.particles, settle_time=args.settle)
+    simulation = open_outlet(settled, 50.0, 11.0, chunks=args.chunks)
+    simulation.run(1000)  # warm-up, and the outlet flow gets going
+    mobile_before = int(np.sum(~simulation.state.fixed))
+    counts = []
+    start = time.perf_counter()
+    chunk = 100
+    for _ in range(args.steps // chunk):
+        simulation.run(chunk)
+        counts.append(int(np.sum(~simulation.state.fixed)))
+    elapsed = time.perf_counter() - start
+    particle_steps = chunk * float(np.sum(counts))
+    state = simulation.state
+    contacts = 0
+    start_, partners = simulation._start, simulation._partners
+    for i in range(state.n):
+        others = partners[start_[i] : start_[i + 1]]
+        reach = 0.5 * (state.diameters[i] + state.diameters[others])
+        distance = np.linalg.norm(state.positions[others] - state.positions[i], axis=1)
+        touching = distance < reach
+        contacts += int(np.sum(touching & ~state.fixed[others])) * (1 if state.fixed[i] else 2)
+        contacts += int(np.sum(touching & state.fixed[others])) if not state.fixed[i] else 0
+    result = {
+        "particle_steps_per_s": particle_steps / elapsed,
+        "ns_per_particle_step": 1e9 * elapsed / particle_steps,
+        "particles": mobile_before,
+        "particles_at_end": counts[-1],
+        "fixed": int(np.sum(simulation.state.fixed)),
+        "steps": chunk * len(counts),
+        "threads": numba.get_num_threads(),
+        "chunks": simulation.chunks,
+        "seconds": elapsed,
+        "rebuilds": simulation.rebuilds,
+        "pairs_in_list": int(simulation._start[-1]),
+        "contacts_per_grain": contacts / counts[-1],
+        "cpus": os.cpu_count(),
+        "machine": platform.machine(),
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:22s} {value:.4g}" if isinstance(value, float) else f"{key:22s} {value}")
+
+
+if __name__ == "__main__":
+    main()

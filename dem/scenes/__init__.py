@@ -1,0 +1,1 @@
+"""Scenes: initial states built from fixed-disk walls and mobile grains."""
