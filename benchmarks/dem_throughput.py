@@ -25,13 +25,16 @@ def main():
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--settle", type=float, default=2.0, help="settling time [tau]")
     parser.add_argument("--chunks", type=int, default=None, help="force-loop chunks")
+    parser.add_argument("--frictionless", action="store_true", help="mu = 0 (no spins)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if args.threads:
         numba.set_num_threads(args.threads)
+    from dem.contact import ContactLaw
     from dem.scenes.silo import open_outlet, settled_silo
 
-    settled = settled_silo(args.particles, settle_time=args.settle)
+    law = ContactLaw(mu=0.0) if args.frictionless else ContactLaw()
+    settled = settled_silo(args.particles, settle_time=args.settle, law=law)
     simulation = open_outlet(settled, 50.0, 11.0, chunks=args.chunks)
     simulation.run(1000)  # warm-up, and the outlet flow gets going
     mobile_before = int(np.sum(~simulation.state.fixed))
@@ -62,6 +65,7 @@ def main():
         "steps": chunk * len(counts),
         "threads": numba.get_num_threads(),
         "chunks": simulation.chunks,
+        "frictional": simulation.law.frictional,
         "seconds": elapsed,
         "rebuilds": simulation.rebuilds,
         "pairs_in_list": int(simulation._start[-1]),

@@ -1,0 +1,236 @@
+"""The DEM engine against independent references: ODE collisions, conservation, statics."""
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dem import verify
+from dem.contact import (
+    ContactLaw,
+    normal_force_eq_2_1,
+    slip_velocity_eq_2_3,
+    tangential_force_eq_2_2,
+)
+from dem.scenes.silo import open_outlet, settled_silo
+from dem.simulation import DEMError, Simulation, stability_estimate
+from dem.state import State, disks, wall_of_disks
+
+
+@pytest.mark.parametrize("speed", [0.1, 1.0, 3.0])
+@pytest.mark.parametrize("clip", [True, False])
+def test_head_on_collision_against_the_ode(speed, clip):
+    law = ContactLaw(clip_attractive=clip)
+    ours, ode = verify.collision(speed, law), verify.collision_ode(speed, law)
+    assert ours.max_overlap == pytest.approx(ode.max_overlap, rel=1e-3)
+    if clip:
+        assert ours.restitution == pytest.approx(ode.restitution, rel=1e-3)
+        assert ours.contact_duration == pytest.approx(ode.contact_duration, rel=1e-3)
+        assert 0.005 < ours.restitution < 0.06  # "a few percent"
+    else:
+        # the paper's damping glues the pair: neither separates within the window
+        assert ode.contact_duration is None and ours.contact_duration is None
+        assert ours.restitution == 0.0
+
+
+def test_second_order_in_dt_when_contacts_start_on_a_step():
+    ode = verify.collision_ode(1.0)
+    errors = [
+        abs(verify.collision(1.0, dt=dt).restitution / ode.restitution - 1)
+        for dt in (2.5e-4, 1.25e-4)
+    ]
+    assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.1)
+
+
+@pytest.mark.parametrize(
+    ("tangential", "spins"), [(0.5, (2.0, -1.0)), (3.0, (0.0, 0.0)), (0.05, (0.0, 0.0))]
+)
+def test_oblique_collision_with_spin_against_the_ode(tangential, spins):
+    ours = verify.collision(1.0, tangential_speed=tangential, spins=spins)
+    ode = verify.collision_ode(1.0, tangential_speed=tangential, spins=spins)
+    assert ours.restitution == pytest.approx(ode.restitution, rel=1e-3)
+    assert ours.tangential_impulse == pytest.approx(ode.tangential_impulse, rel=1e-3)
+    for mine, theirs in zip(ours.final_spins, ode.final_spins, strict=True):
+        assert mine == pytest.approx(theirs, rel=1e-3, abs=1e-9)
+
+
+def test_friction_opposes_slip_and_damping_resists_approach():
+    tangential, spins = 0.5, (2.0, -1.0)
+    result = verify.collision(1.0, tangential_speed=tangential, spins=spins)
+    slip_before = tangential + 0.5 * (spins[0] + spins[1])  # Eq. 2.3, unit disks
+    # the impulse on disk 0 along s = +y is against the slip, and both spins drop
+    assert slip_before > 0 and result.tangential_impulse < 0
+    assert result.final_spins[0] < spins[0] and result.final_spins[1] < spins[1]
+    slip_after = (tangential + 2 * result.tangential_impulse) + 0.5 * sum(result.final_spins)
+    assert abs(slip_after) < abs(slip_before)
+    # damping while approaching (v_n < 0) adds repulsion; while separating it removes it
+    assert normal_force_eq_2_1(1e-3, -1.0, 1e4, 100.0, True) > 1e4 * 1e-3**1.5
+    assert normal_force_eq_2_1(1e-3, +1.0, 1e4, 100.0, False) < 0
+    assert normal_force_eq_2_1(1e-3, +1.0, 1e4, 100.0, True) == 0.0
+    assert tangential_force_eq_2_2(10.0, 1.0, 0.5, 300.0) == -5.0  # Coulomb cap
+    assert tangential_force_eq_2_2(10.0, -1e-3, 0.5, 300.0) == pytest.approx(0.3)  # viscous
+    assert slip_velocity_eq_2_3(0.2, 1.0, 1.0, 1.0, 1.0) == pytest.approx(1.2)
+
+
+def test_elastic_energy_is_conserved_to_second_order():
+    rows = verify.elastic_energy()
+    assert rows[0].max_relative_energy_error < 1e-5
+    orders = [
+        math.log(b.max_relative_energy_error / a.max_relative_energy_error) / math.log(b.dt / a.dt)
+        for a, b in itertools.pairwise(rows)
+    ]
+    assert all(1.8 < order < 2.3 for order in orders)
+
+
+def test_resting_grain_and_column_carry_their_weight():
+    resting = verify.resting_grain()
+    assert resting["floor_force"] == pytest.approx([0.0, -1.0], abs=1e-9)
+    stack = verify.column(count=10)
+    assert stack["floor_force"][1] == pytest.approx(-10.0, rel=1e-9)
+    assert stack["wall_force"] == pytest.approx([0.0, 0.0], abs=1e-12)
+
+
+def test_disk_on_a_rough_incline():
+    trapped = verify.trapped_on_incline(15.0)
+    assert trapped["incline_force"] == pytest.approx(trapped["expected"], abs=1e-9)
+    rolling = verify.rolling_on_incline(33.0, duration=10.0)
+    # the row's recorded reaction is the exact momentum balance of the disk ...
+    assert rolling["mean_normal_force"] == pytest.approx(rolling["momentum_balance"], rel=1e-6)
+    # ... and on average close to m g cos(theta); the disk moves downhill and spins
+    assert rolling["mean_normal_force"] == pytest.approx(rolling["weight_normal"], rel=0.1)
+    assert rolling["mean_speed"] > 0 and rolling["mean_rolling_speed"] > 0
+
+
+def test_stability_estimate_names_the_tangential_damping_as_the_stiff_term():
+    estimate = stability_estimate(ContactLaw())
+    assert estimate.limit == estimate.tangential_damping == pytest.approx(2 / 1800)
+    # a frictionless law has no tangential limit
+    assert stability_estimate(ContactLaw(mu=0.0)).tangential_damping == math.inf
+
+
+def test_measured_stability_is_within_a_factor_of_the_estimate():
+    row = verify.stability_map((1.0,))[0]
+    assert row.estimate / 3 < row.measured < 3 * row.estimate
+
+
+def test_too_large_a_step_stops_with_a_clear_error():
+    state = disks([[0.0, 0.0], [1.0 + 1e-9, 0.0]], velocities=[[20.0, 0.0], [-20.0, 0.0]])
+    simulation = Simulation(state, ContactLaw(), dt=2e-3, gravity=(0.0, 0.0))
+    with pytest.raises(DEMError, match=r"grains [01] and [01] overlap by .* largest stable dt"):
+        simulation.run(100)
+    assert simulation.steps > 0  # what it had is kept
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="k_n must be finite"):
+        ContactLaw(k_n=-1.0)
+    with pytest.raises(ValueError, match="dt must be finite and > 0"):
+        Simulation(disks([[0.0, 0.0]]), dt=0.0)
+    with pytest.raises(ValueError, match="diameter must be finite"):
+        disks([[0.0, 0.0]], diameter=0.0)
+    with pytest.raises(ValueError, match="fixed disks must have zero velocity"):
+        State([[0.0, 0.0]], [[1.0, 0.0]], [0.0], [1.0], [True])
+
+
+def _small_silo(chunks, seed=4):
+    rng = np.random.default_rng(seed)
+    positions = np.column_stack([rng.uniform(1, 9, 60), rng.uniform(1, 30, 60)])
+    positions = positions[np.argsort(positions[:, 1])]
+    keep = [0]
+    for k in range(1, len(positions)):  # drop overlapping starts
+        if np.min(np.linalg.norm(positions[keep] - positions[k], axis=1)) > 1.05:
+            keep.append(k)
+    grains = disks(positions[keep], velocities=rng.normal(scale=0.3, size=(len(keep), 2)))
+    walls = State.concatenate(
+        wall_of_disks((-0.5, -0.5), (10.5, -0.5)),
+        wall_of_disks((-0.5, 0.5), (-0.5, 35.0)),
+        wall_of_disks((10.5, 0.5), (10.5, 35.0)),
+    )
+    return Simulation(State.concatenate(grains, walls), chunks=chunks)
+
+
+def _trajectory(chunks):
+    simulation = _small_silo(chunks)
+    simulation.run(4000)
+    order = np.argsort(simulation.state.ids)
+    return simulation.state.positions[order], simulation.rebuilds
+
+
+def test_same_configuration_same_trajectory():
+    first, rebuilds = _trajectory(2)
+    second, _ = _trajectory(2)
+    np.testing.assert_array_equal(first, second)
+    assert rebuilds > 1  # the neighbour list was rebuilt (and re-sorted) on the way
+
+
+def test_chunked_forces_equal_serial_forces_to_rounding():
+    serial, chunked = _small_silo(1), _small_silo(3)
+    serial.run(200)
+    chunked.run(200)
+    a, b = np.argsort(serial.state.ids), np.argsort(chunked.state.ids)
+    np.testing.assert_allclose(
+        serial.state.positions[a], chunked.state.positions[b], rtol=0, atol=1e-9
+    )
+
+
+def test_trajectory_does_not_depend_on_the_thread_count():
+    code = (
+        "import numba, numpy as np, sys; sys.path.insert(0, 'tests');"
+        "from test_dem_engine import _trajectory;"
+        "numba.set_num_threads(int(sys.argv[1]));"
+        "p, _ = _trajectory(2); print(p.tobytes().hex()[:4000], float(p.sum()))"
+    )
+    outputs = [
+        subprocess.run(
+            [sys.executable, "-c", code, str(threads)],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for threads in (1, 2)
+    ]
+    assert outputs[0] == outputs[1]
+
+
+def test_outlet_removes_grains_without_rebuilding_every_step():
+    closed = settled_silo(300, width=20.0, settle_time=1.0)
+    opened = open_outlet(closed, 20.0, 6.0, chunks=1)
+    before = int(np.sum(~opened.state.fixed))
+    opened.run(int(4.0 / opened.dt))
+    after = int(np.sum(~opened.state.fixed))
+    assert after < before  # grains left through the outlet and were removed
+    assert opened.rebuilds < opened.steps / 10
+
+
+def test_frictionless_law_compiles_without_the_tangential_work():
+    from dem import integrator
+
+    frictional = integrator.kernels(True, True, 1)[1]
+    frictionless = integrator.kernels(False, True, 1)[1]
+    assert frictional is not frictionless
+    # the frictionless pile keeps zero spins: no torque code ran
+    simulation = _small_silo(1)
+    simulation = Simulation(simulation.state, ContactLaw(mu=0.0), chunks=1)
+    simulation.run(500)
+    assert np.all(simulation.state.spins == 0.0)
+
+
+def test_cli_collision_json():
+    completed = subprocess.run(
+        [sys.executable, "-m", "dem.cli", "verify", "collision", "--speed", "1", "--json"],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    result = json.loads(completed.stdout)
+    assert set(result) >= {"restitution", "contact_duration", "max_overlap"}
+    assert result["restitution"] == pytest.approx(verify.collision_ode(1.0).restitution, rel=1e-3)
+    glued = subprocess.run(
+        [sys.executable, "-m", "dem.cli", "verify", "collision", "--speed", "1", "--no-clip",
+         "--json"],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    result = json.loads(glued.stdout)
+    assert result["restitution"] == 0 and result["contact_duration"] is None
