@@ -17,7 +17,11 @@ def _collision(args) -> int:
     law = ContactLaw(clip_attractive=not args.no_clip)
     result = verify.collision(args.speed, law, tangential_speed=args.tangential)
     if args.json:
-        print(json.dumps(result.as_dict()))
+        print(
+            json.dumps(
+                {**result.as_dict(), "contact_law": law.as_dict(), "dt": verify.PAPER_TIME_STEP}
+            )
+        )
         return 0
     reference = verify.collision_ode(args.speed, law, tangential_speed=args.tangential)
     print(

@@ -24,6 +24,13 @@ def _cell_grid(positions, cell_size):
     return x_low, y_low, columns, rows
 
 
+@njit(cache=True, inline="always")
+def _cell_of(positions, i, x_low, y_low, cell_size, columns):
+    column = int((positions[i, 0] - x_low) / cell_size)
+    row = int((positions[i, 1] - y_low) / cell_size)
+    return row * columns + column
+
+
 @njit(cache=True)
 def cell_sort_order(positions, keep, cell_size):
     """Indices of the kept disks, sorted by cell (a counting sort, row-major cells)."""
@@ -33,9 +40,7 @@ def cell_sort_order(positions, keep, cell_size):
     counts = np.zeros(columns * rows + 1, dtype=np.int64)
     for i in range(n):
         if keep[i]:
-            column = int((positions[i, 0] - x_low) / cell_size)
-            row = int((positions[i, 1] - y_low) / cell_size)
-            cell[i] = row * columns + column
+            cell[i] = _cell_of(positions, i, x_low, y_low, cell_size, columns)
             counts[cell[i] + 1] += 1
     for c in range(columns * rows):
         counts[c + 1] += counts[c]
@@ -55,9 +60,7 @@ def build_half_list(positions, diameters, fixed, skin, cell_size):
     cell_start = np.zeros(columns * rows + 1, dtype=np.int64)
     cell_of = np.empty(n, dtype=np.int64)
     for i in range(n):
-        column = int((positions[i, 0] - x_low) / cell_size)
-        row = int((positions[i, 1] - y_low) / cell_size)
-        cell_of[i] = row * columns + column
+        cell_of[i] = _cell_of(positions, i, x_low, y_low, cell_size, columns)
         cell_start[cell_of[i] + 1] += 1
     for c in range(columns * rows):
         cell_start[c + 1] += cell_start[c]

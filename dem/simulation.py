@@ -163,6 +163,22 @@ class Simulation:
         if status != integrator.DONE:
             self._raise(status, i, j, overlap)
 
+    def add_grains(self, grains: State) -> None:
+        """Add disks (a hopper feed, say): one neighbour-list rebuild, no per-step cost.
+
+        Call between runs (a run always ends on a completed step); the new disks get ids
+        after the largest present.
+        """
+        s = self.state
+        offset = int(s.ids.max()) + 1 if s.n else 0
+        for name in ("positions", "velocities", "spins", "diameters", "fixed", "forces", "torques"):
+            setattr(s, name, np.concatenate([getattr(s, name), getattr(grains, name)]))
+        s.ids = np.concatenate([s.ids, grains.ids + offset])
+        self._predicted = np.concatenate([self._predicted, grains.velocities])
+        self._predicted_spins = np.concatenate([self._predicted_spins, grains.spins])
+        self._rebuild()
+        self._initial_forces()
+
     # -- running -------------------------------------------------------------------------
     def run(self, steps: int, *, writers: tuple[Writer, ...] = (), progress: bool = False):
         """Advance ``steps`` time steps, calling the writers on schedule."""

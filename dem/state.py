@@ -43,10 +43,8 @@ class State:
         for name in ("positions", "velocities", "spins"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"State: {name} must be finite")
-        moving = ~self.fixed
         if np.any(self.velocities[self.fixed] != 0) or np.any(self.spins[self.fixed] != 0):
             raise ValueError("State: fixed disks must have zero velocity and spin")
-        del moving
 
     @property
     def n(self) -> int:
@@ -83,14 +81,13 @@ class State:
     @staticmethod
     def concatenate(*states: "State") -> "State":
         """Join states (e.g. mobile grains and a wall); ids are renumbered in order."""
-        joined = State(
+        return State(
             np.concatenate([s.positions for s in states]),
             np.concatenate([s.velocities for s in states]),
             np.concatenate([s.spins for s in states]),
             np.concatenate([s.diameters for s in states]),
             np.concatenate([s.fixed for s in states]),
         )
-        return joined
 
 
 def disks(positions, *, diameter=1.0, velocities=None, spins=None, fixed=False) -> State:

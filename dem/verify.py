@@ -25,7 +25,7 @@ from .state import State, disks, wall_of_disks
 # Unclipped, the paper's damping glues two disks together: "never separate" means still in
 # contact after this time (a clipped contact lasts 0.1-0.5 tau at impact speeds 0.1-3).
 SEPARATION_WINDOW = 1.0
-_GAP = -1e-12  # initial gap of the colliding pair (negative: touching, contact active at t = 0)
+_INITIAL_OVERLAP = 1e-12  # the pair starts touching: the contact is active at t = 0
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,9 @@ def collision(
     if not (math.isfinite(speed) and speed > 0):
         raise ValueError(f"collision: speed must be finite and > 0, got {speed}")
     half = 0.5 * np.array([speed, tangential_speed])
-    state = disks([[0.0, 0.0], [1.0 + _GAP, 0.0]], velocities=[half, -half], spins=list(spins))
+    state = disks(
+        [[0.0, 0.0], [1.0 - _INITIAL_OVERLAP, 0.0]], velocities=[half, -half], spins=list(spins)
+    )
     simulation = Simulation(state, law, dt=dt, gravity=(0.0, 0.0), skin=0.5)
     record = {"t": [], "overlap": [], "separation_speed": []}
 

@@ -206,6 +206,17 @@ def test_outlet_removes_grains_without_rebuilding_every_step():
     assert opened.rebuilds < opened.steps / 10
 
 
+def test_added_grains_join_the_contacts():
+    floor = wall_of_disks((-2.0, 0.0), (3.0, 0.0))
+    simulation = Simulation(State.concatenate(disks([[0.5, 0.9]]), floor), chunks=1)
+    simulation.run(int(4.0 / simulation.dt))
+    simulation.add_grains(disks([[0.5, 2.2]]))  # lands on the first grain
+    simulation.run(int(8.0 / simulation.dt))
+    s = simulation.state
+    assert s.forces[s.fixed].sum(axis=0) == pytest.approx([0.0, -2.0], abs=1e-8)
+    assert sorted(s.ids[~s.fixed]) == [0, floor.n + 1]
+
+
 def test_frictionless_law_compiles_without_the_tangential_work():
     from dem import integrator
 
@@ -226,6 +237,7 @@ def test_cli_collision_json():
     )  # fmt: skip
     result = json.loads(completed.stdout)
     assert set(result) >= {"restitution", "contact_duration", "max_overlap"}
+    assert result["contact_law"]["clip_attractive"] is True
     assert result["restitution"] == pytest.approx(verify.collision_ode(1.0).restitution, rel=1e-3)
     glued = subprocess.run(
         [sys.executable, "-m", "dem.cli", "verify", "collision", "--speed", "1", "--no-clip",

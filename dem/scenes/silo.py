@@ -36,14 +36,12 @@ def lattice_grains(
     """``count`` unit grains on a triangular lattice filling the width from y = 0.6 up,
     with Gaussian velocities of standard deviation ``speed``."""
     per_row = int((width - 1.0) // spacing)
-    rows = -(-count // per_row)
     k = np.arange(count)
     row, column = k // per_row, k % per_row
     x = 0.5 + spacing * column + 0.5 * spacing * (row % 2)
     x = np.minimum(x, width - 0.5)
     y = 0.6 + row * spacing * np.sqrt(3.0) / 2.0
     velocities = rng.normal(scale=speed, size=(count, 2))
-    del rows
     return disks(np.column_stack([x, y]), velocities=velocities)
 
 
