@@ -44,6 +44,14 @@ def balanced_chunks(start: np.ndarray, chunks: int) -> np.ndarray:
     return np.maximum.accumulate(bounds)
 
 
+@njit(cache=True)
+def _first_not_finite(positions, mobile):
+    for i in range(positions.shape[0]):
+        if mobile[i] and not (np.isfinite(positions[i, 0]) and np.isfinite(positions[i, 1])):
+            return i
+    return 0
+
+
 @cache
 def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     """(compute_forces, advance) compiled for one contact-law variant and chunk count."""
@@ -165,19 +173,26 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 law, gravity, dt, skin, limit, max_steps, pending):  # fmt: skip
         """Up to max_steps steps; stops early when the list needs a rebuild or on an error.
 
-        Returns (steps completed, status, i, j, overlap). With ``pending`` the first pass
-        completes a step whose drift was done before a rebuild.
+        Returns (steps completed, status, i, j, overlap). The closing kick of one step and
+        the drift of the next share one pass over the disks. ``pending``: the drift of the
+        next step was done before a rebuild; the call starts with its forces.
         """
         n = positions.shape[0]
         half = 0.5 * dt
         allowed2 = (0.5 * skin) ** 2
         gx, gy = gravity[0], gravity[1]
         steps = 0
-        while steps < max_steps or pending:
-            if not pending:
+        if max_steps <= 0 and not pending:
+            return steps, DONE, -1, -1, 0.0
+        drifting = not pending
+        while True:
+            if drifting:
                 largest2 = 0.0
                 for i in range(n):
                     if mobile[i]:
+                        if steps > 0:  # close the previous step first
+                            kick(i, velocities, spins, forces, torques, inverse_mass,
+                                 inverse_inertia, gx, gy, half)  # fmt: skip
                         moved2 = drift(i, positions, velocities, spins, forces, torques,
                                        predicted, predicted_spins, reference, inverse_mass,
                                        inverse_inertia, gx, gy, dt, half)  # fmt: skip
@@ -186,26 +201,28 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                         largest2 = max(largest2, moved2)
                 if largest2 > allowed2:
                     return steps, NEEDS_REBUILD, -1, -1, 0.0
-            pending = False
+            drifting = True
             status, bad_i, bad_j, overlap = compute_forces(
                 positions, predicted, predicted_spins, diameters, start, partners, law,
                 forces, torques, limit,
             )  # fmt: skip
             if status != DONE:
                 return steps, status, bad_i, bad_j, overlap
-            for i in range(n):
-                if mobile[i]:
-                    kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia,
-                         gx, gy, half)  # fmt: skip
             steps += 1
-        return steps, DONE, -1, -1, 0.0
+            if steps >= max_steps:
+                for i in range(n):
+                    if mobile[i]:
+                        kick(i, velocities, spins, forces, torques, inverse_mass,
+                             inverse_inertia, gx, gy, half)  # fmt: skip
+                return steps, DONE, -1, -1, 0.0
 
     @njit(parallel=True, fastmath=_FASTMATH)
     def advance_chunked(positions, velocities, spins, forces, torques, predicted,
                         predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
                         mobile, start, partners, law, gravity, dt, skin, limit, max_steps,
                         pending, bounds, force_buffers, torque_buffers):  # fmt: skip
-        """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges."""
+        """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges; the
+        buffer sum, the closing kick and the next drift share one parallel pass."""
         n = positions.shape[0]
         half = 0.5 * dt
         allowed2 = (0.5 * skin) ** 2
@@ -214,30 +231,25 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
         largest = np.zeros(chunks)
         problems = np.zeros((chunks, 3))
         steps = 0
-        while steps < max_steps or pending:
-            if not pending:
-                for c in prange(chunks):
-                    local = 0.0
-                    for i in range(ranges[c], ranges[c + 1]):
-                        if mobile[i]:
-                            moved2 = drift(
-                                i, positions, velocities, spins, forces, torques, predicted,
-                                predicted_spins, reference, inverse_mass, inverse_inertia,
-                                gx, gy, dt, half,
-                            )  # fmt: skip
-                            if not moved2 < 1e300:
-                                local = np.inf
-                            elif moved2 > local:
-                                local = moved2
-                    largest[c] = local
-                worst = largest.max()
-                if not worst < 1e300:
-                    for i in range(n):
-                        if mobile[i] and not np.isfinite(positions[i, 0] + positions[i, 1]):
-                            return steps, NOT_FINITE, i, -1, 0.0
-                if worst > allowed2:
-                    return steps, NEEDS_REBUILD, -1, -1, 0.0
-            pending = False
+        if max_steps <= 0 and not pending:
+            return steps, DONE, -1, -1, 0.0
+        if not pending:
+            for c in prange(chunks):
+                local = 0.0
+                for i in range(ranges[c], ranges[c + 1]):
+                    if mobile[i]:
+                        moved2 = drift(
+                            i, positions, velocities, spins, forces, torques, predicted,
+                            predicted_spins, reference, inverse_mass, inverse_inertia,
+                            gx, gy, dt, half,
+                        )  # fmt: skip
+                        local = max(local, moved2) if moved2 < 1e300 else np.inf
+                largest[c] = local
+            if not largest.max() < 1e300:
+                return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
+            if largest.max() > allowed2:
+                return steps, NEEDS_REBUILD, -1, -1, 0.0
+        while True:
             compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
                                    partners, law, bounds, force_buffers, torque_buffers,
                                    limit, problems)  # fmt: skip
@@ -245,7 +257,10 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 if problems[c, 0] >= 0:
                     return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
                             problems[c, 2])  # fmt: skip
+            steps += 1
+            more = steps < max_steps
             for c in prange(chunks):
+                local = 0.0
                 for i in range(ranges[c], ranges[c + 1]):
                     fx = 0.0
                     fy = 0.0
@@ -261,8 +276,20 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                     if mobile[i]:
                         kick(i, velocities, spins, forces, torques, inverse_mass,
                              inverse_inertia, gx, gy, half)  # fmt: skip
-            steps += 1
-        return steps, DONE, -1, -1, 0.0
+                        if more:
+                            moved2 = drift(
+                                i, positions, velocities, spins, forces, torques, predicted,
+                                predicted_spins, reference, inverse_mass, inverse_inertia,
+                                gx, gy, dt, half,
+                            )  # fmt: skip
+                            local = max(local, moved2) if moved2 < 1e300 else np.inf
+                largest[c] = local
+            if not more:
+                return steps, DONE, -1, -1, 0.0
+            if not largest.max() < 1e300:
+                return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
+            if largest.max() > allowed2:
+                return steps, NEEDS_REBUILD, -1, -1, 0.0
 
     if chunks == 1:
         return compute_forces, advance
