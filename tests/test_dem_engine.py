@@ -220,14 +220,17 @@ def test_added_grains_join_the_contacts():
 def test_frictionless_law_compiles_without_the_tangential_work():
     from dem import integrator
 
-    frictional = integrator.kernels(True, True, 1)[1]
-    frictionless = integrator.kernels(False, True, 1)[1]
-    assert frictional is not frictionless
-    # the frictionless pile keeps zero spins: no torque code ran
     simulation = _small_silo(1)
-    simulation = Simulation(simulation.state, ContactLaw(mu=0.0), chunks=1)
-    simulation.run(500)
-    assert np.all(simulation.state.spins == 0.0)
+    s = simulation.state
+    arguments = (s.positions, s.velocities + 0.1, s.spins + 1.0, s.diameters, simulation._start,
+                 simulation._partners, simulation._law)  # fmt: skip
+    for frictional in (True, False):
+        compute_forces = integrator.kernels(frictional, True, 1)[0]
+        forces, torques = np.zeros((s.n, 2)), np.full(s.n, np.nan)  # NaN: never written
+        compute_forces(*arguments, forces, torques, 0.1)
+        # the frictional kernel writes every torque; the frictionless one has no torque code
+        assert np.all(np.isfinite(torques)) == frictional
+        assert np.all(np.isnan(torques)) == (not frictional)
 
 
 def test_cli_collision_json():
