@@ -26,6 +26,7 @@ def main():
     parser.add_argument("--settle", type=float, default=2.0, help="settling time [tau]")
     parser.add_argument("--chunks", type=int, default=None, help="force-loop chunks")
     parser.add_argument("--frictionless", action="store_true", help="mu = 0 (no spins)")
+    parser.add_argument("--skin", type=float, default=0.15, help="Verlet skin [d]")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if args.threads:
@@ -35,6 +36,7 @@ def main():
 
     law = ContactLaw(mu=0.0) if args.frictionless else ContactLaw()
     settled = settled_silo(args.particles, settle_time=args.settle, law=law)
+    settled.skin = args.skin
     simulation = open_outlet(settled, 50.0, 11.0, chunks=args.chunks)
     simulation.run(1000)  # warm-up, and the outlet flow gets going
     mobile_before = int(np.sum(~simulation.state.fixed))
@@ -68,6 +70,7 @@ def main():
         "frictional": simulation.law.frictional,
         "seconds": elapsed,
         "rebuilds": simulation.rebuilds,
+        "skin": simulation.skin,
         "pairs_in_list": int(simulation._start[-1]),
         "contacts_per_grain": contacts / counts[-1],
         "cpus": os.cpu_count(),
