@@ -297,3 +297,16 @@ def test_location_scale_invariance(q, x, loc, scale):
     assert qgaussian.pdf(point, q, loc=loc, scale=scale)[0] * scale == pytest.approx(
         qgaussian.pdf(standard, q)[0], rel=1e-9, abs=1e-300
     )
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=unit_q, x=st.floats(-20.0, 20.0))
+def test_cdf_then_ppf_returns_x(q, x):
+    point = np.array([x])
+    probability = qgaussian.cdf(point, q)
+    # keep to where the cdf can resolve x: inside the support and off its flat far tails
+    assume(1e-200 < probability[0] < 1 - 1e-12 and qgaussian.pdf(point, q)[0] > 1e-200)
+    back = qgaussian.ppf(probability, q)[0]
+    # the relative spacing of the probability limits how well x is determined
+    condition = probability[0] / (qgaussian.pdf(point, q)[0] * max(abs(x), 1e-3))
+    assert back == pytest.approx(x, rel=1e-12 * max(condition, 1.0), abs=1e-12)
