@@ -160,6 +160,17 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
         return ddx * ddx + ddy * ddy
 
     @njit(inline="always")
+    def tracked_drift(largest2, i, positions, velocities, spins, forces, torques, predicted,
+                      predicted_spins, reference, inverse_mass, inverse_inertia, gx, gy, dt,
+                      half):  # fmt: skip
+        """:func:`drift` of disk i, folded into the running largest squared displacement
+        (inf once any displacement is not finite)."""
+        moved2 = drift(i, positions, velocities, spins, forces, torques, predicted,
+                       predicted_spins, reference, inverse_mass, inverse_inertia, gx, gy, dt,
+                       half)  # fmt: skip
+        return max(largest2, moved2) if moved2 < 1e300 else np.inf
+
+    @njit(inline="always")
     def kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy,
              half):  # fmt: skip
         velocities[i, 0] += half * (forces[i, 0] * inverse_mass[i] + gx)
@@ -238,12 +249,11 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 local = 0.0
                 for i in range(ranges[c], ranges[c + 1]):
                     if mobile[i]:
-                        moved2 = drift(
-                            i, positions, velocities, spins, forces, torques, predicted,
+                        local = tracked_drift(
+                            local, i, positions, velocities, spins, forces, torques, predicted,
                             predicted_spins, reference, inverse_mass, inverse_inertia,
                             gx, gy, dt, half,
                         )  # fmt: skip
-                        local = max(local, moved2) if moved2 < 1e300 else np.inf
                 largest[c] = local
             if not largest.max() < 1e300:
                 return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
@@ -277,12 +287,11 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                         kick(i, velocities, spins, forces, torques, inverse_mass,
                              inverse_inertia, gx, gy, half)  # fmt: skip
                         if more:
-                            moved2 = drift(
-                                i, positions, velocities, spins, forces, torques, predicted,
-                                predicted_spins, reference, inverse_mass, inverse_inertia,
-                                gx, gy, dt, half,
+                            local = tracked_drift(
+                                local, i, positions, velocities, spins, forces, torques,
+                                predicted, predicted_spins, reference, inverse_mass,
+                                inverse_inertia, gx, gy, dt, half,
                             )  # fmt: skip
-                            local = max(local, moved2) if moved2 < 1e300 else np.inf
                 largest[c] = local
             if not more:
                 return steps, DONE, -1, -1, 0.0
