@@ -75,3 +75,20 @@ def test_plain_lgamma_difference_would_fail_near_q_equal_one():
     exact = _special.log_gamma_ratio(p, -0.5, p - 0.5)
     assert abs(naive - exact) > 1e-6
     assert np.isfinite(exact)
+
+
+def test_public_home_of_log_gamma_ratio_is_callable_from_numba():
+    # superstat.special is the seam other packages import (nldiffusion.exact): it must work
+    # inside their numba kernels, and agree with mpmath like the private one.
+    from numba import njit
+
+    from superstat.special import log_gamma_ratio
+
+    @njit
+    def inside_a_kernel(x):
+        return log_gamma_ratio(x, 1.5, x + 1.5)
+
+    with mp.workdps(40):
+        reference = mp.loggamma(mp.mpf(3.5)) - mp.loggamma(mp.mpf(2)) - mp.mpf(1.5) * mp.log(2)
+    assert inside_a_kernel(2.0) == pytest.approx(float(reference), rel=1e-14)
+    assert log_gamma_ratio(2.0, 1.5, 3.5) == pytest.approx(float(reference), rel=1e-14)
