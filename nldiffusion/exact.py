@@ -25,7 +25,7 @@ import math
 import numpy as np
 from scipy import special
 
-from superstat._special import log_gamma_ratio
+from superstat.special import log_gamma_ratio
 from superstat.qgaussian import qgaussian
 
 
