@@ -11,6 +11,55 @@ import sys
 
 from . import __version__, verify
 from .contact import ContactLaw
+from .simulation import DEMError
+
+
+class BadInput(ValueError):
+    """A bad argument or input file: ``main`` prints ``dem: <message>`` and exits with 2."""
+
+
+def _fail(message: str) -> int:
+    """Print ``dem: <message>`` (one line) on stderr; the exit status of bad input, 2."""
+    print(f"dem: {message}", file=sys.stderr)
+    return 2
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite real number (no nan, no inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite real number > 0."""
+    value = finite_float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors become :class:`BadInput` (one line, exit 2) instead of usage + exit."""
+
+    def error(self, message: str):
+        command = self.prog.removeprefix("dem").strip()  # "verify collision", or ""
+        raise BadInput(f"{command}: {message}" if command else message)
 
 
 def _collision(args) -> int:
@@ -58,14 +107,16 @@ def _table(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dem", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="dem", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"dem {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     verify_parser = commands.add_parser("verify", help="verification scenes")
     scenes = verify_parser.add_subparsers(dest="scene", required=True)
     collision = scenes.add_parser("collision", help="two-disk head-on collision vs an ODE")
-    collision.add_argument("--speed", type=float, required=True, help="impact speed, sqrt(g d)")
-    collision.add_argument("--tangential", type=float, default=0.0, help="tangential speed")
+    collision.add_argument(
+        "--speed", type=positive_float, required=True, help="impact speed, sqrt(g d)"
+    )
+    collision.add_argument("--tangential", type=finite_float, default=0.0, help="tangential speed")
     collision.add_argument("--no-clip", action="store_true", help="keep attractive F_n")
     collision.add_argument("--json", action="store_true", help="one JSON object")
     collision.set_defaults(handler=_collision)
@@ -76,13 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.command == "verify" and args.scene == "collision":
-        if not (math.isfinite(args.speed) and args.speed > 0):
-            print(f"dem verify collision: --speed must be finite and > 0, got {args.speed}",
-                  file=sys.stderr)  # fmt: skip
-            return 2
-    return args.handler(args)
+    """Bad input (a usage error, :class:`BadInput`, a library ``ValueError`` naming its
+    parameter) exits with 2, a run that left the trustworthy range (:class:`DEMError`) with
+    1; each with one line ``dem: <message>`` on stderr, no traceback."""
+    try:
+        args = build_parser().parse_args(argv)
+        return args.handler(args)
+    except (BadInput, ValueError, TypeError) as error:
+        return _fail(str(error))
+    except DEMError as error:
+        _fail(str(error))
+        return 1
 
 
 if __name__ == "__main__":
