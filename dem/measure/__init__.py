@@ -1,0 +1,5 @@
+"""Measurements on DEM states: coarse-grained fields (the velocity fields of Fig. 1)."""
+
+from .velocity_field import coarse_grained_fields, velocity_from
+
+__all__ = ["coarse_grained_fields", "velocity_from"]
