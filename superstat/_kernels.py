@@ -30,6 +30,7 @@ from ._special import (
     betaincinv,
     digamma_difference,
     log_gamma_ratio,
+    log_ndtr,
     ndtri,
     stdtr,
     stdtrit,
@@ -46,6 +47,10 @@ _TINY_W = 1e-17
 _TRUST_STDTRIT = 1e-30
 # Where 1 - I loses more than three digits, the complement is computed directly instead.
 _CANCELLATION = 1e-3
+# Above this a tail probability is a normal float of full precision: its log is taken as is.
+_LOG_DIRECT = 1e-290
+# The far-tail series of _log_lower_tail stops at this relative size of its terms.
+_SERIES_TOLERANCE = 1e-17
 
 
 @njit(cache=True)
@@ -54,8 +59,9 @@ def constants(q: float) -> tuple[int, float, float, float, float, float, float]:
 
     ``z = k y^2``; ``exponent`` is p or m; ``beta shape`` is nu/2 (heavy) or m + 1
     (compact); ``switch tail`` is the tail probability where the quantile changes
-    formulation (z = 1 heavy, z = 1/2 compact); ``log tail coef`` is ln(a B(a, 1/2)),
-    a = nu/2, of the far heavy tail ``I_w(a, 1/2) = w^a / (a B(a, 1/2)) (1 + O(w))``.
+    formulation (z = 1 heavy, z = 1/2 compact); ``log tail coef`` is ln(a B(a, 1/2)) of
+    the far tail ``I_x(a, 1/2) = x^a / (a B(a, 1/2)) (1 + O(x))``, with a = nu/2, x = w
+    (heavy) or a = m + 1, x = 1 - z (compact).
     """
     if q == 1.0:
         return NORMAL, 0.5, 0.0, _LOG_SQRT_2PI, 0.0, 0.0, 0.0
@@ -70,9 +76,11 @@ def constants(q: float) -> tuple[int, float, float, float, float, float, float]:
         return HEAVY, 0.5 * (q - 1.0), p, log_z, shape, switch, log_coef
     m = 1.0 / (1.0 - q)
     # Z = sqrt(2 m) sqrt(pi) Gamma(m + 1) / Gamma(m + 3/2)
-    log_z = _LOG_SQRT_2PI - log_gamma_ratio(m + 1.0, 0.5, m + 1.5) - 0.5 * math.log1p(1.0 / m)
+    ratio = log_gamma_ratio(m + 1.0, 0.5, m + 1.5)
+    log_z = _LOG_SQRT_2PI - ratio - 0.5 * math.log1p(1.0 / m)
     switch = 0.5 * betaincc(0.5, m + 1.0, 0.5)
-    return COMPACT, 0.5 * (1.0 - q), m, log_z, m + 1.0, switch, 0.0
+    log_coef = 0.5 * math.log(math.pi * (m + 1.0)) - ratio
+    return COMPACT, 0.5 * (1.0 - q), m, log_z, m + 1.0, switch, log_coef
 
 
 @njit(cache=True, inline="always")
@@ -114,6 +122,44 @@ def _lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) 
     if complement < _CANCELLATION:
         complement = betaincc(0.5, shape, z)
     return 0.5 * complement
+
+
+@njit(cache=True)
+def _log_lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) -> float:
+    """ln P(Y < -|y|), finite wherever the tail itself underflows.
+
+    Where the tail is below 1e-290 it is ``I_x(a, 1/2)/2`` (x = w heavy, 1 - z compact),
+    written with Pfaff's transformation as
+    ``x^a (1 - x)^(-1/2) / (a B(a, 1/2)) * 2F1(1, 1/2; a + 1; -x/(1 - x))``, and the
+    hypergeometric series is summed in logarithms: there ``x/(1 - x)`` (= 1/z heavy) over
+    a + 1 is small, so the series converges in a few terms (DLMF 15.12.2, large a).
+    """
+    ay = abs(y)
+    if regime == NORMAL:
+        return log_ndtr(-ay)
+    tail = _lower_tail(y, regime, k, shape, log_coef)
+    if tail >= _LOG_DIRECT:
+        return math.log(tail)
+    if regime == HEAVY:
+        log_z = math.log(k) + 2.0 * math.log(ay)
+        inverse_z = math.exp(-log_z)
+        log_x = -(log_z + math.log1p(inverse_z))  # x = w = 1/(1 + z)
+        log_one_minus_x = -math.log1p(inverse_z)
+        ratio = inverse_z  # x / (1 - x)
+    else:
+        z = k * ay * ay
+        if z >= 1.0:
+            return -math.inf
+        log_x = math.log1p(-z)
+        log_one_minus_x = math.log(z)
+        ratio = (1.0 - z) / z
+    total, term = 1.0, 1.0
+    for n in range(200):
+        term *= -(n + 0.5) / (shape + 1.0 + n) * ratio
+        total += term
+        if abs(term) < _SERIES_TOLERANCE * total:
+            break
+    return -math.log(2.0) + shape * log_x - 0.5 * log_one_minus_x - log_coef + math.log(total)
 
 
 @njit(cache=True, inline="always")
@@ -205,6 +251,25 @@ def cdf(x, q, loc, scale, upper):
             y = -y
         tail = _lower_tail(y, regime, k, shape, log_coef)
         out[i] = tail if y < 0.0 else (1.0 - tail if y >= 0.0 else math.nan)
+    return out.reshape(x.shape)
+
+
+@njit(cache=True, parallel=True)
+def logcdf(x, q, loc, scale, upper):
+    """ln cdf, or ln sf when ``upper``: the near side by log1p, the far side in logarithms."""
+    regime, k, _, _, shape, _, log_coef = constants(q)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    for i in prange(flat.size):
+        y = (flat[i] - loc) / scale
+        if upper:
+            y = -y
+        if y < 0.0:
+            out[i] = _log_lower_tail(y, regime, k, shape, log_coef)
+        elif y >= 0.0:
+            out[i] = math.log1p(-_lower_tail(y, regime, k, shape, log_coef))
+        else:
+            out[i] = math.nan
     return out.reshape(x.shape)
 
 

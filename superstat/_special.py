@@ -30,6 +30,7 @@ betaincc = _bind("__pyx_fuse_0betaincc", 3)  # 1 - I_x(a, b), computed directly
 betaincinv = _bind("__pyx_fuse_0betaincinv", 3)  # x with I_x(a, b) = y
 betainccinv = _bind("__pyx_fuse_0betainccinv", 3)  # x with 1 - I_x(a, b) = y
 ndtri = _bind("ndtri", 1)  # inverse of the standard normal cdf
+log_ndtr = _bind("__pyx_fuse_1log_ndtr", 1)  # ln of the standard normal cdf (fuse_0: complex)
 psi = _bind("__pyx_fuse_1psi", 1)  # digamma (fuse_0 is its complex version)
 stdtr = _bind("__pyx_fuse_0stdtr", 2)  # Student-t cdf (df, t)
 stdtrit = _bind("__pyx_fuse_0stdtrit", 2)  # Student-t quantile (df, p)

@@ -12,12 +12,17 @@ import math
 from numbers import Real
 
 import numpy as np
-from scipy import stats
+from scipy import optimize, stats
 
 from . import _kernels
 
 # Samples in one call of the generalised Box-Muller transform: bounded memory for any size.
 _RVS_CHUNK = 1 << 20
+
+
+def _valid_q(q):
+    """The family's shapes: finite q < 3."""
+    return np.isfinite(q) & (np.asarray(q) < 3.0)
 
 
 def _q_prime(q):
@@ -67,9 +72,11 @@ class qgaussian_gen(stats.rv_continuous):
         return [stats._distn_infrastructure._ShapeInfo("q", False, (-np.inf, 3.0), (False, False))]
 
     def _argcheck(self, q):
-        return np.isfinite(q) & (q < 3.0)
+        return _valid_q(q)
 
     def _get_support(self, q):
+        # An array even for a Python scalar q, where 2/(1 - 1.0) would raise.
+        q = np.asarray(q, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             edge = np.where(q < 1.0, np.sqrt(2.0 / (1.0 - q)), np.inf)
         return -edge, edge
@@ -79,7 +86,8 @@ class qgaussian_gen(stats.rv_continuous):
     def _per_q(kernel, x, q, *flags):
         x, q = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(q, dtype=float))
         out = np.empty(x.shape)
-        for q_value in np.unique(q):
+        out[~_valid_q(q)] = np.nan  # scipy evaluates invalid shapes too (expect, entropy)
+        for q_value in np.unique(q[_valid_q(q)]):
             selected = q == q_value
             out[selected] = kernel(np.ascontiguousarray(x[selected]), q_value, 0.0, 1.0, *flags)
         return out
@@ -134,7 +142,50 @@ class qgaussian_gen(stats.rv_continuous):
         return mean, variance, skewness, kurtosis
 
     def _entropy(self, q):
-        return np.vectorize(_kernels.entropy, otypes=[float])(q)
+        q = np.asarray(q, dtype=float)
+        entropy = np.vectorize(_kernels.entropy, otypes=[float])
+        return np.where(_valid_q(q), entropy(np.where(_valid_q(q), q, 0.0)), np.nan)
+
+    def _logcdf(self, x, q):
+        return self._per_q(_kernels.logcdf, x, q, False)
+
+    def _logsf(self, x, q):
+        return self._per_q(_kernels.logcdf, x, q, True)
+
+    def _fitstart(self, data, args=None):
+        """Start of scipy's fit: q from a quantile ratio, robust to any tail weight.
+
+        The default (q = 1, loc and scale from the moments) fails on heavy tails, where
+        the sample moments diverge (a q = 2.9 fit ran away to loc ~ 5e35). Here q solves
+        ``r(q) = ppf(0.95; q)/ppf(0.75; q)`` against the same ratio of the sample's
+        half-ranges, loc is the median and scale matches the interquartile range.
+        """
+        if isinstance(data, stats.CensoredData):
+            data = data._uncensor()
+        data = np.asarray(data, dtype=float).ravel()
+        low, quartile_low, centre, quartile_high, high = np.quantile(
+            data, [0.05, 0.25, 0.5, 0.75, 0.95]
+        )
+        half_iqr = 0.5 * (quartile_high - quartile_low)
+        if args is not None and len(args):
+            q = float(args[0])
+        elif half_iqr > 0.0:
+            observed = 0.5 * (high - low) / half_iqr
+            lowest, highest = _FITSTART_Q_RANGE
+            ratio = lambda q: _quantile_ratio(q) - observed  # noqa: E731
+            observed_in_range = ratio(lowest) < 0.0 < ratio(highest)
+            if observed_in_range:
+                q = optimize.brentq(ratio, lowest, highest, xtol=1e-6)
+            else:
+                q = lowest if ratio(lowest) >= 0.0 else highest
+        else:
+            q = 1.0
+        quartile = float(_kernels.ppf(np.array([0.75]), q, 0.0, 1.0, False)[0])
+        scale = half_iqr / quartile if half_iqr > 0.0 else float(np.std(data)) or 1.0
+        if q < 1.0:  # every point inside the compact support, or the likelihood is 0
+            edge = math.sqrt(2.0 / (1.0 - q))
+            scale = max(scale, 1.01 * float(np.max(np.abs(data - centre))) / edge)
+        return (q, float(centre), scale)
 
     # -- the fast path: plain arrays and scalar parameters skip scipy's machinery ----------
     def _fast(self, x, args, kwds):
@@ -156,38 +207,109 @@ class qgaussian_gen(stats.rv_continuous):
             if x.dtype.kind not in "iuf":
                 return None
             x = x.astype(np.float64)
-        return np.ascontiguousarray(x), float(q), float(loc), float(scale)
+        # 0-d input: the kernels run on shape (1,) (one compiled signature), a scalar returns.
+        return np.ascontiguousarray(x.reshape(x.shape or (1,))), float(q), float(loc), float(scale)
+
+    def _evaluate(self, method, kernel, flags, x, args, kwds):
+        """Validate the types, then the numba kernel (fast path) or scipy's generic one."""
+        _check_real(x, _FIRST_ARGUMENT[method], method)
+        for name, value in zip(("q", "loc", "scale"), args, strict=False):
+            _check_real(value, name, method)
+        for name, value in kwds.items():
+            _check_real(value, name, method)
+        fast = self._fast(x, args, kwds)
+        if fast is None:
+            try:
+                return getattr(super(), method)(x, *args, **kwds)
+            except ValueError as error:
+                if "broadcast" not in str(error):
+                    raise
+                raise ValueError(
+                    f"qgaussian.{method}: {_FIRST_ARGUMENT[method]}, q, loc and scale must "
+                    f"broadcast to one shape ({error})"
+                ) from None
+        out = kernel(*fast, *flags)
+        return out[0] if np.ndim(x) == 0 else out
 
     def pdf(self, x, *args, **kwds):
-        fast = self._fast(x, args, kwds)
-        return super().pdf(x, *args, **kwds) if fast is None else _kernels.pdf(*fast)
+        return self._evaluate("pdf", _kernels.pdf, (), x, args, kwds)
 
     def logpdf(self, x, *args, **kwds):
-        fast = self._fast(x, args, kwds)
-        return super().logpdf(x, *args, **kwds) if fast is None else _kernels.logpdf(*fast)
+        return self._evaluate("logpdf", _kernels.logpdf, (), x, args, kwds)
 
     def cdf(self, x, *args, **kwds):
-        fast = self._fast(x, args, kwds)
-        return super().cdf(x, *args, **kwds) if fast is None else _kernels.cdf(*fast, False)
+        return self._evaluate("cdf", _kernels.cdf, (False,), x, args, kwds)
 
     def sf(self, x, *args, **kwds):
-        fast = self._fast(x, args, kwds)
-        return super().sf(x, *args, **kwds) if fast is None else _kernels.cdf(*fast, True)
+        return self._evaluate("sf", _kernels.cdf, (True,), x, args, kwds)
 
-    def ppf(self, q, *args, **kwds):
-        fast = self._fast(q, args, kwds)
-        return super().ppf(q, *args, **kwds) if fast is None else _kernels.ppf(*fast, False)
+    def logcdf(self, x, *args, **kwds):
+        return self._evaluate("logcdf", _kernels.logcdf, (False,), x, args, kwds)
 
-    def isf(self, q, *args, **kwds):
-        fast = self._fast(q, args, kwds)
-        return super().isf(q, *args, **kwds) if fast is None else _kernels.ppf(*fast, True)
+    def logsf(self, x, *args, **kwds):
+        return self._evaluate("logsf", _kernels.logcdf, (True,), x, args, kwds)
+
+    # scipy names the probability of ppf/isf ``q``, which is this family's shape. Here the
+    # probability is always the first positional argument and the keyword ``q`` always the
+    # shape; scipy's median, interval and frozen methods pass the probability by position.
+    def ppf(self, *args, **kwds):
+        probability, args = _probability_and_shape("ppf", args, kwds)
+        return self._evaluate("ppf", _kernels.ppf, (False,), probability, args, kwds)
+
+    def isf(self, *args, **kwds):
+        probability, args = _probability_and_shape("isf", args, kwds)
+        return self._evaluate("isf", _kernels.ppf, (True,), probability, args, kwds)
 
     def freeze(self, *args, **kwds):
+        for name, value in zip(("q", "loc", "scale"), args, strict=False):
+            _check_real(value, name, "freeze")
+        for name, value in kwds.items():
+            _check_real(value, name, "freeze")
         frozen = super().freeze(*args, **kwds)
         q = frozen.args[0] if frozen.args else frozen.kwds.get("q")
         if q is None or not np.all(np.isfinite(q) & (np.asarray(q) < 3.0)):
             raise ValueError(f"qgaussian: the shape parameter q must be finite and < 3, got {q!r}")
         return frozen
+
+
+_FIRST_ARGUMENT = dict.fromkeys(("pdf", "logpdf", "cdf", "sf", "logcdf", "logsf"), "x")
+_FIRST_ARGUMENT.update(ppf="probability", isf="probability")
+# q searched by _fitstart; beyond 2.95 the quantile ratio exceeds any sample's resolution.
+_FITSTART_Q_RANGE = (-10.0, 2.95)
+
+
+def _quantile_ratio(q: float) -> float:
+    """ppf(0.95; q)/ppf(0.75; q) of the standard q-Gaussian, increasing in q."""
+    upper, quartile = _kernels.ppf(np.array([0.95, 0.75]), q, 0.0, 1.0, False)
+    return float(upper / quartile)
+
+
+def _check_real(value, name: str, method: str) -> None:
+    """TypeError naming the parameter unless ``value`` is real numbers (a scalar or array)."""
+    try:
+        kind = np.asarray(value).dtype.kind
+    except ValueError:  # a ragged nested list
+        kind = "O"
+    if kind not in "biuf":
+        raise TypeError(
+            f"qgaussian.{method}: {name} must be a real number or an array of real numbers, "
+            f"got {type(value).__name__} {value!r:.60}"
+        )
+
+
+def _probability_and_shape(method: str, args: tuple, kwds: dict) -> tuple:
+    """Split ppf/isf arguments: the probability first by position, the shape q by keyword."""
+    if not args:
+        raise TypeError(
+            f"qgaussian.{method}: pass the probability as the first positional argument "
+            "(the keyword q is the shape)"
+        )
+    probability, shapes = args[0], args[1:]
+    if "q" in kwds:
+        if shapes:
+            raise TypeError(f"qgaussian.{method}: the shape q given both by position and keyword")
+        shapes = (kwds.pop("q"),)
+    return probability, shapes
 
 
 qgaussian = qgaussian_gen(name="qgaussian", shapes="q")

@@ -310,3 +310,127 @@ def test_cdf_then_ppf_returns_x(q, x):
     # the relative spacing of the probability limits how well x is determined
     condition = probability[0] / (qgaussian.pdf(point, q)[0] * max(abs(x), 1e-3))
     assert back == pytest.approx(x, rel=1e-12 * max(condition, 1.0), abs=1e-12)
+
+
+def _log_lower_tail_reference(x, q):
+    """ln P(X < -|x|) in mpmath, where the tail itself is far below the float range."""
+    q, x = mp.mpf(q), abs(mp.mpf(x))
+    with mp.workdps(60):
+        if q == 1:
+            return mp.log(mp.erfc(x / mp.sqrt(2)) / 2)
+        z = abs(1 - q) * x * x / 2
+        if q > 1:
+            shape, argument = (3 - q) / (q - 1) / 2, 1 / (1 + z)
+        else:
+            shape, argument = 1 / (1 - q) + 1, 1 - z
+        return mp.log(mp.betainc(shape, mp.mpf(1) / 2, 0, argument, regularized=True) / 2)
+
+
+@pytest.mark.parametrize(
+    ("q", "xs"),
+    [
+        (1.0, [3.0, 38.0, 40.0, 100.0, 1e3]),
+        (1.0001, [3.0, 30.0, 40.0, 60.0]),
+        (1.01, [5.0, 40.0, 100.0, 1e3]),
+        (1.5, [10.0, 1e80, 1e120, 1e200]),
+        (2.5, [1e10, 1e250, 1e300]),
+        (0.999, [30.0, 40.0, 44.0]),
+        (0.9, [4.0, 4.4, 4.47]),
+        (0.3, [1.5, 1.65, 1.689]),
+    ],
+)
+def test_logcdf_and_logsf_in_closed_form_where_the_tail_underflows(q, xs):
+    # scipy's generic logsf is log(sf): -inf once sf underflows (q = 1: beyond |x| ~ 38).
+    x = np.array(xs)
+    reference = np.array([float(_log_lower_tail_reference(v, q)) for v in xs])
+    assert qgaussian.logcdf(-x, q) == pytest.approx(reference, rel=1e-13)
+    assert qgaussian.logsf(x, q) == pytest.approx(reference, rel=1e-13)
+    # the scipy path (list input, array q) uses the same closed form
+    assert qgaussian.logsf(list(xs), np.full(x.size, q)) == pytest.approx(reference, rel=1e-13)
+    # the near side: ln(1 - tail), as precise as the tail itself (see the edge test below)
+    rel = 1e-13 if q >= 1 else max(1e-13, _edge_error_bound(x, q).max())
+    assert qgaussian.logcdf(x, q) == pytest.approx(np.log1p(-np.exp(reference)), rel=rel, abs=0)
+
+
+def _edge_error_bound(x, q):
+    """4 (m + 1) eps / delta, delta = 1 - |x|/a: the q < 1 problem's own conditioning.
+
+    An ulp of x (or of the edge a = sqrt(2/(1 - q)) itself) moves ln(tail) by
+    (m + 1)/delta ulps, m = 1/(1 - q): no method on float64 input does better.
+    """
+    delta = 1.0 - np.abs(x) / math.sqrt(2.0 / (1.0 - q))
+    return 4.0 * (1.0 / (1.0 - q) + 1.0) * np.finfo(float).eps / delta
+
+
+@pytest.mark.parametrize("q", [0.9, 0.5, 0.3, -2.0])
+def test_precision_near_the_compact_edge_is_the_stated_conditioning(q):
+    edge = math.sqrt(2.0 / (1.0 - q))
+    x = edge * (1.0 - np.array([1e-1, 1e-3, 1e-6, 1e-9, 1e-12]))
+    tail = np.array([float(mpref.lower_tail(v, q)) for v in x])
+    density = np.array([float(mp.exp(mpref.logpdf(v, q))) for v in x])
+    bound = _edge_error_bound(x, q)
+    assert np.all(np.abs(qgaussian.cdf(-x, q) / tail - 1.0) <= bound)
+    assert np.all(np.abs(qgaussian.sf(x, q) / tail - 1.0) <= bound)
+    assert np.all(np.abs(qgaussian.pdf(x, q) / density - 1.0) <= bound)
+
+
+def test_logsf_at_q_equal_one_is_scipy_norm_logsf():
+    assert qgaussian.logsf(100.0, 1.0) == pytest.approx(stats.norm.logsf(100.0), rel=1e-15)
+    assert qgaussian.logsf(100, 1) == pytest.approx(-5005.524208694205, rel=1e-15)
+
+
+def test_q_equal_one_as_python_scalar_through_scipy_machinery():
+    import pickle
+
+    sample = stats.norm.rvs(size=200, random_state=np.random.default_rng(5))
+    for q in (1, 1.0):
+        frozen = qgaussian(q)
+        assert frozen.support() == (-np.inf, np.inf)
+        assert frozen.cdf(0.3) == pytest.approx(stats.norm.cdf(0.3), rel=1e-15)
+        assert pickle.loads(pickle.dumps(frozen)).ppf(0.975) == pytest.approx(1.959963984540054)
+        assert qgaussian.nnlf((q, 0.0, 1.0), sample) == pytest.approx(
+            -stats.norm.logpdf(sample).sum(), rel=1e-13
+        )
+        assert qgaussian.expect(lambda y: y**2, args=(q,)) == pytest.approx(1.0, rel=1e-10)
+
+
+def test_keyword_q_is_the_shape_in_every_method():
+    assert qgaussian.ppf(0.9, q=1.5) == qgaussian.ppf(0.9, 1.5)
+    assert qgaussian.isf(0.9, q=1.5, scale=2.0) == qgaussian.isf(0.9, 1.5, 0.0, 2.0)
+    assert qgaussian(q=1.5).median() == 0.0
+    low, high = qgaussian(q=1.5).interval(0.9)
+    # q = 3/2 is a Student t with nu = 3 whose variate is t = y sqrt((q - 1) nu / 2)
+    nu = 3.0
+    expected = stats.t.ppf(0.95, nu) / math.sqrt(0.5 * nu * 0.5)
+    assert (low, high) == pytest.approx((-expected, expected), rel=1e-14)
+    assert qgaussian.interval(0.9, q=1.5) == pytest.approx((-expected, expected), rel=1e-14)
+    with pytest.raises(TypeError, match="both by position and keyword"):
+        qgaussian.ppf(0.5, 1.5, q=1.5)
+    with pytest.raises(TypeError, match="probability as the first positional"):
+        qgaussian.ppf(q=0.5)
+
+
+@pytest.mark.parametrize("method", ["pdf", "logpdf", "cdf", "sf", "logcdf", "logsf", "ppf", "isf"])
+def test_zero_dimensional_input_returns_a_scalar_like_scipy(method):
+    ours = getattr(qgaussian, method)(np.array(0.25), 1.5)
+    reference = getattr(stats.t, method)(np.array(0.25), 3.0)  # scipy's own 0-d behaviour
+    assert np.ndim(ours) == np.ndim(reference) == 0
+    assert ours == getattr(qgaussian, method)(np.array([0.25]), 1.5)[0]
+
+
+def test_invalid_shapes_give_nan_like_scipy():
+    assert np.isnan(qgaussian.entropy(np.inf))
+    assert np.isnan(stats.t.entropy(-1.0))  # scipy's own contract for an invalid shape
+    with np.errstate(all="ignore"), pytest.warns(integrate.IntegrationWarning):
+        assert np.isnan(qgaussian.expect(lambda y: y, args=(-np.inf,)))
+
+
+@pytest.mark.parametrize("q", [0.5, 1.0, 1.5, 2.5, 2.9])
+def test_scipy_fit_from_the_quantile_start_does_not_run_away(q):
+    sample = qgaussian.rvs(q, loc=1.0, scale=2.0, size=2000, random_state=np.random.default_rng(7))
+    fitted = qgaussian.fit(sample)
+    # q of 2000 draws is known to ~0.1 (profile-likelihood width measured in test_fit)
+    assert fitted[0] == pytest.approx(q, abs=0.15)
+    # a maximum of the likelihood is at least as likely as the truth (a run-away is not)
+    assert qgaussian.nnlf(fitted, sample) <= qgaussian.nnlf((q, 1.0, 2.0), sample)
+    assert fitted[2] == pytest.approx(2.0, rel=0.2)

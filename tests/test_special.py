@@ -27,7 +27,9 @@ def _call(which, a, b, c):
         return _special.stdtrit(a, b)
     if which == 6:
         return _special.ndtri(a)
-    return _special.psi(a)
+    if which == 7:
+        return _special.psi(a)
+    return _special.log_ndtr(a)
 
 
 @pytest.mark.parametrize(
@@ -41,6 +43,7 @@ def _call(which, a, b, c):
         (5, special.stdtrit, (3.0, 0.1)),
         (6, special.ndtri, (0.1,)),
         (7, special.psi, (1.5,)),
+        (8, special.log_ndtr, (-40.0,)),
     ],
 )
 def test_bindings_are_the_double_precision_scipy_functions(which, reference, args):
