@@ -13,13 +13,14 @@ from .scaling import (
     relaxation_check,
     scaling_check,
 )
-from .trackers import MomentTracker, UnstableRunError
+from .trackers import MomentTracker, UnstableRunError, WallReachedError
 
 __all__ = [
     "MomentTracker",
     "NonlinearDiffusionPDE",
     "SinhStretch",
     "UnstableRunError",
+    "WallReachedError",
     "barenblatt",
     "barenblatt_scale",
     "design_grid",

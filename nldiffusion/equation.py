@@ -7,7 +7,9 @@ import numpy as np
 from pde import PDEBase, ScalarField
 from scipy import sparse
 
+from . import _validate
 from .grids import Geometry, SinhStretch, geometry_of
+from .trackers import UnstableRunError
 
 
 class NonlinearDiffusionPDE(PDEBase):
@@ -42,18 +44,14 @@ class NonlinearDiffusionPDE(PDEBase):
 
     def __init__(self, nu: float, diffusivity: float = 1.0, *, stretch: SinhStretch | None = None):
         super().__init__()
-        if not (math.isfinite(nu) and nu > 0):
-            raise ValueError(
-                f"NonlinearDiffusionPDE: nu must be finite and > 0 (forward diffusion), got {nu}"
-            )
-        if not (math.isfinite(diffusivity) and diffusivity > 0):
-            raise ValueError(
-                f"NonlinearDiffusionPDE: diffusivity must be finite and > 0, got {diffusivity}"
-            )
+        nu = _validate.real("nu", nu)
+        if not nu > 0:
+            raise ValueError(f"nu must be finite and > 0 (forward diffusion), got {nu}")
+        diffusivity = _validate.real("diffusivity", diffusivity, positive=True)
         if stretch is not None and not isinstance(stretch, SinhStretch):
-            raise TypeError("NonlinearDiffusionPDE: stretch must be a SinhStretch or None")
-        self.nu = float(nu)
-        self.diffusivity = float(diffusivity)
+            raise TypeError(f"stretch must be a SinhStretch or None, got {type(stretch).__name__}")
+        self.nu = nu
+        self.diffusivity = diffusivity
         self.stretch = stretch
 
     @property
@@ -91,7 +89,16 @@ class NonlinearDiffusionPDE(PDEBase):
         n = state.data.size
         return sparse.diags_array([1.0, 1.0, 1.0], offsets=[-1, 0, 1], shape=(n, n), format="csr")
 
-    def solve(self, state, t_range, dt=None, tracker="auto", *, solver="banded-lsoda", **kwargs):
+    def solve(
+        self,
+        state: ScalarField,
+        t_range,
+        dt: float | None = None,
+        tracker="auto",
+        *,
+        solver="banded-lsoda",
+        **kwargs,
+    ) -> ScalarField:
         """py-pde's solve, plus two banded implicit solvers through py-pde's ``scipy`` solver.
 
         ``"banded-lsoda"`` (the default): scipy's LSODA told the Jacobian is tridiagonal
@@ -101,9 +108,43 @@ class NonlinearDiffusionPDE(PDEBase):
         fast diffusion (nu < 1), per cell: 1e-10 times the initial density there. A single
         absolute tolerance would let the solver ignore the far tails (densities of 1e-40 at
         x ~ 1e12), which carry much of <x^2>; per-cell tolerances at a porous-medium front,
-        where cells go from 0 to positive, collapse the step size instead.
-        Other solvers take py-pde's arguments unchanged.
+        where cells go from 0 to positive, collapse the step size instead. A state that is
+        zero everywhere (nothing to diffuse) stays zero, the exact solution.
+
+        Fixed-step explicit solvers (``"euler"``, ``"explicit"``, ``"runge-kutta"``,
+        ``"adams-bashforth"``, without ``adaptive=True``) are refused with ``ValueError``
+        when ``dt`` exceeds their stability limit for the initial state (see
+        :meth:`explicit_step_limit`), and a run that still goes unstable is stopped with
+        :class:`~nldiffusion.UnstableRunError` naming dt. Other solvers take py-pde's
+        arguments unchanged.
         """
+        if not isinstance(state, ScalarField):
+            raise TypeError(f"state must be a py-pde ScalarField, got {type(state).__name__}")
+        data = np.asarray(state.data)
+        if data.dtype.kind != "f" or not np.all(np.isfinite(data)):
+            raise ValueError("state must hold finite real densities (float, no NaN or inf)")
+        peak = float(np.max(np.abs(data)))
+        if np.any(data < -1e-6 * peak):
+            raise ValueError(f"state must be a density >= 0, got min {float(data.min()):.3g}")
+        self.geometry(state.grid)  # validates the grid
+        t_start, t_end = _time_range(t_range)
+        if dt is not None:
+            dt = _validate.real("dt", dt, positive=True)
+        if not isinstance(solver, str):
+            raise TypeError(f"solver must be a solver name (str), got {type(solver).__name__}")
+        scheme = kwargs.get("scheme", "euler") if solver == "explicit" else solver
+        step_factor = _EXPLICIT_STABILITY.get(scheme)
+        fixed_step = step_factor is not None and not kwargs.get("adaptive", False)
+        if fixed_step:
+            step = 1e-3 if dt is None else dt  # py-pde's default step for fixed-step solvers
+            limit = self.explicit_step_limit(state) * step_factor
+            if step > limit:
+                raise ValueError(
+                    f"dt = {step:g} is beyond the stability limit {limit:.3g} of the explicit "
+                    f"{solver!r} solver for this state and grid (the diffusivity "
+                    f"nu p^(nu - 1) D over the cell size squared): take dt <= {limit:.3g}, "
+                    "adaptive=True, or the default implicit solver"
+                )
         if solver in ("banded-lsoda", "banded-bdf"):
             if solver == "banded-lsoda":
                 kwargs.update(method="LSODA", lband=1, uband=1)
@@ -112,12 +153,77 @@ class NonlinearDiffusionPDE(PDEBase):
             solver = "scipy"
             kwargs.setdefault("rtol", 1e-8)
             if "atol" not in kwargs:
-                scale = np.abs(np.asarray(state.data, dtype=float)).ravel()
-                floor = 1e-12 * float(scale.max())
+                scale = np.abs(data).ravel()
+                # p = 0 everywhere: scipy needs a positive tolerance; the zero field is exact
+                floor = 1e-12 * peak if peak > 0 else np.finfo(float).tiny
                 # below 1e-100 of the peak a cell cannot matter, even weighted by x^2 ~ 1e60
-                tail_floor = 1e-100 * float(scale.max())
+                tail_floor = 1e-100 * peak
                 kwargs["atol"] = 1e-10 * np.maximum(scale, tail_floor) if self.nu < 1 else floor
-        return super().solve(state, t_range, dt, tracker, solver=solver, **kwargs)
+        if solver == "scipy" and dt is None and 1e-8 < 16 * np.finfo(float).eps * abs(t_end):
+            # py-pde fires trackers within an absolute 1e-8 of their times unless dt is
+            # given: beyond t ~ 1e7 that is below float resolution and it calls scipy with an
+            # empty interval (AttributeError). dt sets the tolerance; for scipy it is only the
+            # first step of each interval, which the adaptive integrator corrects.
+            dt = 16 * np.finfo(float).eps * abs(t_end)
+        try:
+            final = super().solve(state, (t_start, t_end), dt, tracker, solver=solver, **kwargs)
+        except UnstableRunError as error:
+            if fixed_step:
+                raise type(error)(
+                    f"{error} (explicit {solver!r} solver at fixed dt = {step:g}: the step "
+                    "may be beyond stability; take a smaller dt or the default solver)"
+                ) from error
+            raise
+        if fixed_step and not np.all(np.isfinite(final.data)):
+            raise UnstableRunError(
+                f"the explicit {solver!r} solver at fixed dt = {step:g} went unstable "
+                "(non-finite densities): take a smaller dt or the default implicit solver"
+            )
+        return final
+
+    def explicit_step_limit(self, state: ScalarField) -> float:
+        """2 / |lambda|_max of the right-hand side linearised about ``state`` (Euler's limit).
+
+        |lambda|_max is bounded by Gershgorin's discs of the tridiagonal Jacobian
+        ``G (u'_{i-1}, -2 u'_i, u'_{i+1}) / V_i`` with ``u' = nu p^(nu - 1)`` (0 in empty
+        cells) and G the face conductances; for the heat equation this is the familiar
+        ``dt <= h^2 / (2 D)``.
+        """
+        conductance, inverse_volume = self._coefficients(state.grid)
+        density = np.maximum(np.asarray(state.data, dtype=float), 0.0)
+        with np.errstate(divide="ignore"):
+            slope = np.where(density > 0, self.nu * density ** (self.nu - 1.0), 0.0)
+        if self.nu == 1.0:
+            slope = np.ones_like(density)
+        left = np.concatenate([[0.0], conductance * (slope[:-1] + slope[1:])])
+        right = np.concatenate([conductance * (slope[:-1] + slope[1:]), [0.0]])
+        largest = float(np.max((left + right) * inverse_volume))
+        return math.inf if largest == 0 else 2.0 / largest
+
+
+# Length of each fixed-step explicit scheme's stability interval on the negative real axis,
+# in units of Euler's (2 / |lambda|): classical RK4 2.785, two-step Adams-Bashforth 1.
+_EXPLICIT_STABILITY = {
+    "euler": 1.0,
+    "explicit_mpi": 1.0,
+    "runge-kutta": 2.785 / 2.0,
+    "rk": 2.785 / 2.0,
+    "adams-bashforth": 0.5,
+}
+
+
+def _time_range(t_range) -> tuple[float, float]:
+    """(t_start, t_end) from a number (t_end, start 0) or a pair, validated."""
+    if isinstance(t_range, tuple | list) and len(t_range) == 2:
+        t_start = _validate.real("t_range[0]", t_range[0])
+        t_end = _validate.real("t_range[1]", t_range[1])
+    elif isinstance(t_range, tuple | list):
+        raise ValueError(f"t_range must be t_end or a pair (t_start, t_end), got {t_range!r}")
+    else:
+        t_start, t_end = 0.0, _validate.real("t_range", t_range)
+    if not t_end > t_start:
+        raise ValueError(f"t_range must have t_end > t_start, got ({t_start}, {t_end})")
+    return t_start, t_end
 
 
 @numba.njit(cache=True)

@@ -25,14 +25,19 @@ import math
 import numpy as np
 from scipy import special
 
-from superstat.special import log_gamma_ratio
 from superstat.qgaussian import qgaussian
+from superstat.special import log_gamma_ratio
+
+from . import _validate
 
 
-def _check(nu: float, diffusivity: float, mass: float, dimension: int) -> None:
-    if dimension not in (1, 2, 3):
-        raise ValueError(f"dimension must be 1, 2 or 3, got {dimension}")
-    if not (math.isfinite(nu) and nu > 0):
+def _check(
+    nu, diffusivity, mass, dimension, *, diffusivity_name: str = "D"
+) -> tuple[float, float, float, int]:
+    """Validated (nu, diffusivity, mass, dimension); each error names its parameter."""
+    dimension = _validate.dimension(dimension)
+    nu = _validate.real("nu", nu)
+    if not nu > 0:
         raise ValueError(
             f"nu must be finite and > 0: nu <= 0 is not a forward diffusion with D > 0, got {nu}"
         )
@@ -41,14 +46,21 @@ def _check(nu: float, diffusivity: float, mass: float, dimension: int) -> None:
             f"nu must exceed (d - 2)/d = {(dimension - 2) / dimension:.4g} in d = {dimension} "
             f"for a finite-mass Barenblatt solution, got {nu}"
         )
-    for name, value in (("diffusivity", diffusivity), ("mass", mass)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {value}")
+    diffusivity = _validate.real(diffusivity_name, diffusivity, positive=True)
+    mass = _validate.real("mass", mass, positive=True)
+    return nu, diffusivity, mass, dimension
+
+
+def _times(t) -> np.ndarray:
+    t = _validate.real_array("t", t)
+    if np.any(t <= 0):
+        raise ValueError(f"t must be finite and > 0 (the source acts at t = 0), got {t}")
+    return t
 
 
 def exponents(nu: float, dimension: int = 1) -> tuple[float, float]:
     """(alpha, beta): amplitude ~ t^-alpha, width ~ t^beta; <r^2> ~ t^(2 beta)."""
-    _check(nu, 1.0, 1.0, dimension)
+    nu, _, _, dimension = _check(nu, 1.0, 1.0, dimension)
     alpha = dimension / (dimension * (nu - 1.0) + 2.0)
     return alpha, alpha / dimension
 
@@ -73,14 +85,8 @@ def log_normalisation(q: float, dimension: int) -> float:
     )
 
 
-def barenblatt_scale(
-    t, nu: float, diffusivity: float = 1.0, mass: float = 1.0, dimension: int = 1
-) -> np.ndarray:
-    """sigma(t): the profile is ``mass * e_q(-r^2/(2 sigma^2)) / (sigma^d Z_q)``, q = 2 - nu."""
-    _check(nu, diffusivity, mass, dimension)
-    t = np.asarray(t, dtype=float)
-    if np.any(t <= 0):
-        raise ValueError("barenblatt_scale: t must be > 0 (the source acts at t = 0)")
+def _sigma(t: np.ndarray, nu: float, diffusivity: float, mass: float, dimension: int):
+    """sigma(t) from validated arguments (see :func:`barenblatt_scale`)."""
     alpha, beta = exponents(nu, dimension)
     q = 2.0 - nu
     # s^2 = C nu d / alpha and M = C^(1/(nu - 1)) s^d Z  =>  ln s below (exact also at nu = 1)
@@ -91,17 +97,30 @@ def barenblatt_scale(
     return np.exp(log_s + beta * np.log(diffusivity * t))
 
 
+def barenblatt_scale(
+    t, nu: float, diffusivity: float = 1.0, mass: float = 1.0, dimension: int = 1
+) -> np.ndarray:
+    """sigma(t): the profile is ``mass * e_q(-r^2/(2 sigma^2)) / (sigma^d Z_q)``, q = 2 - nu."""
+    nu, diffusivity, mass, dimension = _check(
+        nu, diffusivity, mass, dimension, diffusivity_name="diffusivity"
+    )
+    return _sigma(_times(t), nu, diffusivity, mass, dimension)
+
+
 def barenblatt(
     x, t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1
 ) -> np.ndarray:
     """The exact density p(x, t) (1D, x signed) or p(r, t) (radial, d = 2, 3)."""
-    sigma = float(barenblatt_scale(t, nu, D, mass, dimension))
-    x = np.asarray(x, dtype=float)
+    nu, D, mass, dimension = _check(nu, D, mass, dimension)
+    sigma = float(_sigma(_validate.real("t", t, positive=True), nu, D, mass, dimension))
+    x = _validate.real_array("x", x)
+    if dimension > 1 and np.any(x < 0):
+        raise ValueError(f"x is the radius r >= 0 in dimension {dimension}, got min {x.min()}")
     q = 2.0 - nu
     if dimension == 1:
-        return mass * qgaussian.pdf(np.atleast_1d(x).astype(float), q, 0.0, sigma).reshape(x.shape)
+        return mass * qgaussian.pdf(np.atleast_1d(x), q, 0.0, sigma).reshape(x.shape)
     # e_q(-r^2/(2 sigma^2)) / (sigma^d Z_d), through the 1D kernel: pdf_1 * Z_1 = e_q.
-    standard = np.atleast_1d(x / sigma).astype(float)
+    standard = np.atleast_1d(x / sigma)
     log_eq = qgaussian.logpdf(standard, q) + log_normalisation(q, 1)
     log_density = log_eq - dimension * math.log(sigma) - log_normalisation(q, dimension)
     return (mass * np.exp(log_density)).reshape(x.shape)
@@ -128,17 +147,27 @@ def _radial_probabilities(r, q: float, dimension: int):
     return special.betainc(half_d, shape, z), special.betainc(shape, half_d, 1.0 - z)
 
 
-def share_beyond(radius, t, nu: float, D=1.0, mass=1.0, dimension: int = 1, order: int = 0):
+def share_beyond(
+    radius: float,
+    t: float,
+    nu: float,
+    D: float = 1.0,
+    mass: float = 1.0,
+    dimension: int = 1,
+    order: int = 0,
+) -> float:
     """Exact share of the mass (order 0) or of <r^2> (order 2) at |x| or r beyond ``radius``.
 
     Weighting by r^2 turns the radial Beta(d/2, b) law of the heavy (or compact) regime into
     Beta(d/2 + 1, b - 1) (or Beta(d/2 + 1, m + 1)): both shares are incomplete beta functions.
     """
-    if order not in (0, 2):
-        raise ValueError(f"share_beyond: order must be 0 or 2, got {order}")
-    sigma = float(barenblatt_scale(t, nu, D, mass, dimension))
+    nu, D, mass, dimension = _check(nu, D, mass, dimension)
+    order = _validate.integer("order", order, "0 or 2", lambda k: k in (0, 2))
+    radius = _validate.real("radius", radius, non_negative=True)
+    t = _validate.real("t", t, positive=True)
+    sigma = float(_sigma(t, nu, D, mass, dimension))
     q = 2.0 - nu
-    r = float(radius) / sigma
+    r = radius / sigma
     if order == 0:
         return float(_radial_probabilities(np.array(r), q, dimension)[1])
     if not np.isfinite(float(second_moment(t, nu, D, mass, dimension))):
@@ -152,15 +181,26 @@ def share_beyond(radius, t, nu: float, D=1.0, mass=1.0, dimension: int = 1, orde
     return 0.0 if z >= 1.0 else float(special.betaincc(half_d + 1.0, 1.0 / (1.0 - q) + 1.0, z))
 
 
-def cell_masses(faces, t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1):
+def cell_masses(
+    faces, t: float, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1
+) -> np.ndarray:
     """Exact mass of the solution in each cell between consecutive ``faces``.
 
     Differences are taken of the cdf on the inner side and of the survival function on the
     outer side, so that tail cells keep their full relative precision (a difference of two
     numbers near 1 would lose it). In 1D the faces are signed x; radially, r >= 0.
     """
-    faces = np.asarray(faces, dtype=float)
-    sigma = float(barenblatt_scale(t, nu, D, mass, dimension))
+    nu, D, mass, dimension = _check(nu, D, mass, dimension)
+    faces = _validate.real_array("faces", faces)
+    if faces.ndim != 1 or faces.size < 2:
+        raise ValueError(
+            f"faces must be a 1D array of at least 2 positions, got shape {faces.shape}"
+        )
+    if np.any(np.diff(faces) <= 0):
+        raise ValueError("faces must be strictly increasing (each cell between two faces)")
+    if dimension > 1 and faces[0] < 0:
+        raise ValueError(f"faces are radii r >= 0 in dimension {dimension}, got {faces[0]}")
+    sigma = float(_sigma(_validate.real("t", t, positive=True), nu, D, mass, dimension))
     q = 2.0 - nu
     if dimension == 1:
         # superstat's qgaussian: each tail from its own small argument, exact near q = 1
@@ -180,7 +220,8 @@ def second_moment(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: in
 
     ``<r^2> = 2 d sigma^2 / (2 - (q - 1)(d + 2))``, finite for nu > d/(d + 2).
     """
-    sigma = barenblatt_scale(t, nu, D, mass, dimension)
+    nu, D, mass, dimension = _check(nu, D, mass, dimension)
+    sigma = _sigma(_times(t), nu, D, mass, dimension)
     q = 2.0 - nu
     denominator = 2.0 - (q - 1.0) * (dimension + 2)
     if denominator <= 0:
@@ -190,7 +231,8 @@ def second_moment(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: in
 
 def front_position(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1):
     """Edge of the support for nu > 1 (porous medium): sigma sqrt(2/(nu - 1)); inf otherwise."""
-    sigma = barenblatt_scale(t, nu, D, mass, dimension)
+    nu, D, mass, dimension = _check(nu, D, mass, dimension)
+    sigma = _sigma(_times(t), nu, D, mass, dimension)
     if nu <= 1:
         return np.full_like(sigma, np.inf)
     return sigma * math.sqrt(2.0 / (nu - 1.0))
@@ -198,6 +240,7 @@ def front_position(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: i
 
 def msd_exponent(nu: float, dimension: int = 1) -> float:
     """2 beta = 2/(d (nu - 1) + 2), the exponent of <r^2> ~ t^(2 beta) (finite moment only)."""
+    nu, _, _, dimension = _check(nu, 1.0, 1.0, dimension)
     if not nu > dimension / (dimension + 2):
         raise ValueError(
             f"<r^2> is infinite for nu <= d/(d + 2) = {dimension / (dimension + 2):.4g} "

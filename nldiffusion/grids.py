@@ -12,9 +12,12 @@ the same code serves the line (CartesianGrid, 1D), the disk (PolarSymGrid) and t
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from pde import CartesianGrid, PolarSymGrid, SphericalSymGrid
+
+from . import _validate
 
 
 @dataclass(frozen=True)
@@ -24,8 +27,7 @@ class SinhStretch:
     length: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.length) and self.length > 0):
-            raise ValueError(f"SinhStretch: length must be finite and > 0, got {self.length}")
+        object.__setattr__(self, "length", _validate.real("length", self.length, positive=True))
 
     def to_physical(self, s):
         return self.length * np.sinh(s)
@@ -57,22 +59,32 @@ class Geometry:
         return float(np.dot(density, self.volumes))
 
     def second_moment(self, density: np.ndarray) -> float:
-        """<x^2> (1D) or <r^2> (radial) of a density given as cell averages."""
-        return self.moment(density, 2) / self.mass(density)
+        """<x^2> (1D) or <r^2> (radial) of a density given as cell averages, to second order.
 
-    def moment(self, density: np.ndarray, order: int) -> float:
-        """int |x|^order p dV, with |x|^order averaged exactly over each cell."""
-        d = self.dimension
-        if d == 1:
-            a, b = self.faces[:-1], self.faces[1:]
-            # exact cell average of |x|^k (cells may straddle 0)
-            k = order + 1
-            primitive = lambda x: np.sign(x) * np.abs(x) ** k / k  # noqa: E731
-            return float(np.dot(density, primitive(b) - primitive(a)))
-        k = order + d
-        measure = _sphere_area(d)
-        shell = measure * (self.faces[1:] ** k - self.faces[:-1] ** k) / k
-        return float(np.dot(density, shell))
+        Within each cell the density is reconstructed as a line through the cell average at
+        the cell's centroid (so the cell keeps its mass), with the slope from the neighbours
+        (``np.gradient``, second order on non-uniform cells); ``int r^2 (line) dV`` is then
+        exact by 3-point Gauss-Legendre in d = 1, 2, 3. A piecewise-constant density would
+        carry an O(h^2) bias instead: 5e-4 of <x^2> at nu = 0.5 on the stretched grid of
+        ``scaling_check``, 7e-4 radially (the reconstruction's own error is measured in
+        ``docs/nldiffusion.md``).
+        """
+        points, weights, centroids = self._cell_quadrature
+        slopes = np.gradient(density, centroids)
+        line = density[:, None] + slopes[:, None] * (points - centroids[:, None])
+        return float(np.sum(weights * points**2 * line)) / self.mass(density)
+
+    @cached_property
+    def _cell_quadrature(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """3-point Gauss-Legendre nodes and weights (times the measure r^(d-1)) per cell."""
+        nodes, node_weights = np.polynomial.legendre.leggauss(3)
+        low, high = self.faces[:-1, None], self.faces[1:, None]
+        points = 0.5 * (low + high) + 0.5 * (high - low) * nodes
+        weights = 0.5 * (high - low) * node_weights
+        if self.dimension > 1:
+            weights = weights * _sphere_area(self.dimension) * points ** (self.dimension - 1)
+        centroids = np.sum(weights * points, axis=1) / np.sum(weights, axis=1)
+        return points, weights, centroids
 
 
 def _sphere_area(dimension: int) -> float:
@@ -93,6 +105,8 @@ def geometry_of(grid, stretch: SinhStretch | None = None) -> Geometry:
             "geometry_of: grid must be a 1D CartesianGrid, a PolarSymGrid or a "
             f"SphericalSymGrid, got {type(grid).__name__}"
         )
+    if stretch is not None and not isinstance(stretch, SinhStretch):
+        raise TypeError(f"stretch must be a SinhStretch or None, got {type(stretch).__name__}")
     if grid.periodic[0]:
         raise ValueError("geometry_of: the grid must not be periodic (the walls carry no flux)")
     low, high = grid.axes_bounds[0]
@@ -118,10 +132,11 @@ def line_grid(
     half_width: float, cells: int, *, stretch_length: float | None = None
 ) -> tuple[CartesianGrid, SinhStretch | None]:
     """A py-pde grid for the line [-half_width, half_width], uniform or sinh-stretched."""
-    _check_grid(half_width, cells)
+    half_width = _validate.real("half_width", half_width, positive=True)
+    cells = _check_cells(cells)
     if stretch_length is None:
         return CartesianGrid([(-half_width, half_width)], cells), None
-    stretch = SinhStretch(stretch_length)
+    stretch = SinhStretch(_validate.real("stretch_length", stretch_length, positive=True))
     edge = float(stretch.to_grid(half_width))
     return CartesianGrid([(-edge, edge)], cells), stretch
 
@@ -130,18 +145,15 @@ def radial_grid(
     radius: float, cells: int, dimension: int, *, stretch_length: float | None = None
 ) -> tuple[PolarSymGrid | SphericalSymGrid, SinhStretch | None]:
     """A py-pde radial grid on [0, radius] in 2 or 3 dimensions, uniform or stretched."""
-    _check_grid(radius, cells)
+    radius = _validate.real("radius", radius, positive=True)
+    cells = _check_cells(cells)
     kinds = {2: PolarSymGrid, 3: SphericalSymGrid}
-    if dimension not in kinds:
-        raise ValueError(f"radial_grid: dimension must be 2 or 3, got {dimension}")
+    dimension = _validate.integer("dimension", dimension, "2 or 3", lambda d: d in kinds)
     if stretch_length is None:
         return kinds[dimension](radius, cells), None
-    stretch = SinhStretch(stretch_length)
+    stretch = SinhStretch(_validate.real("stretch_length", stretch_length, positive=True))
     return kinds[dimension](float(stretch.to_grid(radius)), cells), stretch
 
 
-def _check_grid(extent: float, cells: int) -> None:
-    if not (math.isfinite(extent) and extent > 0):
-        raise ValueError(f"the domain extent must be finite and > 0, got {extent}")
-    if not (isinstance(cells, int | np.integer) and cells >= 8):
-        raise ValueError(f"cells must be an integer >= 8, got {cells!r}")
+def _check_cells(cells) -> int:
+    return _validate.integer("cells", cells, ">= 8", lambda n: n >= 8)

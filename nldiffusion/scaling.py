@@ -11,7 +11,7 @@ from scipy import optimize
 
 from superstat.maps import FINITE_VARIANCE_LIMIT
 
-from . import exact
+from . import _validate, exact
 from .equation import NonlinearDiffusionPDE
 from .grids import SinhStretch, line_grid, radial_grid
 from .trackers import MomentTracker, UnstableRunError
@@ -22,6 +22,14 @@ _TRUNCATION_TARGET = 1e-7
 _MASS_TRUNCATION_TARGET = 1e-8
 _CELL_WIDTH_S = 0.03
 _MAX_DOMAIN = 1e30  # in widths sigma(t1); beyond, tails fall below 1e-100 anyway
+
+
+def _time_span(t0, t1) -> tuple[float, float]:
+    t0 = _validate.real("t0", t0, positive=True)
+    t1 = _validate.real("t1", t1, positive=True)
+    if not t0 < t1:
+        raise ValueError(f"need 0 < t0 < t1, got t0={t0}, t1={t1}")
+    return t0, t1
 
 
 @dataclass(frozen=True)
@@ -46,6 +54,8 @@ def design_grid(
       shares, at least 12 sigma(t1), at most 1e30 sigma(t1) and the front;
     * cells: ``ds = 0.03`` in the stretched coordinate, 400 to 6000 (600 on a front).
     """
+    nu, D, mass, dimension = exact._check(nu, D, mass, dimension)
+    t0, t1 = _time_span(t0, t1)
     sigma0 = float(exact.barenblatt_scale(t0, nu, D, mass, dimension))
     sigma1 = float(exact.barenblatt_scale(t1, nu, D, mass, dimension))
     front = 1.1 * float(exact.front_position(t1, nu, D, mass, dimension))  # inf for nu <= 1
@@ -124,17 +134,22 @@ def scaling_check(
     from :func:`design_grid`) tracks <x^2> at ``samples`` log-spaced times with a py-pde
     tracker and fits the exponent against absolute time (the source acts at t = 0). The L1
     error is against the exact cell averages at t1, relative to the mass. For nu <= 1/3
-    (q >= 5/3) the second moment is infinite (log-divergent at nu = 1/3): no exponent is
-    fitted, ``alpha`` is nan and ``note`` says why; the L1 and mass checks still run.
+    (q >= 5/3), in d dimensions for nu <= d/(d + 2), the second moment is infinite
+    (log-divergent at the edge): no exponent is fitted, ``alpha`` is nan and ``note`` says
+    why; ``truncation`` is then the exact share of the mass beyond the domain; the L1 and
+    mass checks still run. The recorded <x^2> is integrated to second order (see
+    :meth:`~nldiffusion.grids.Geometry.second_moment`): its own error is ~1e-6 relative.
     Radial cell averages near nu = 1 come from scipy's incomplete beta with a parameter
     ~ 1/|nu - 1|, which loses digits within ~1e-6 of nu = 1 (1D uses superstat's exact cdf).
     """
-    if not (math.isfinite(t0) and math.isfinite(t1) and 0 < t0 < t1):
-        raise ValueError(f"scaling_check: need 0 < t0 < t1, got t0={t0}, t1={t1}")
-    if samples < 3:
-        raise ValueError(f"scaling_check: samples must be >= 3, got {samples}")
+    nu, D, mass, dimension = exact._check(nu, D, mass, dimension)
+    t0, t1 = _time_span(t0, t1)
+    samples = _validate.integer("samples", samples, ">= 3", lambda n: n >= 3)
+    rtol = _validate.real("rtol", rtol, positive=True)
+    if not isinstance(progress, bool):
+        raise TypeError(f"progress must be True or False, got {type(progress).__name__}")
     q = 2.0 - nu
-    domain = design_grid(nu, t0, t1, D, mass, dimension)  # validates nu, D, mass, dimension
+    domain = design_grid(nu, t0, t1, D, mass, dimension)
     equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
     geometry = equation.geometry(domain.grid)
     initial_masses = exact.cell_masses(geometry.faces, t0, nu, D, mass, dimension)
@@ -171,12 +186,14 @@ def scaling_check(
             )
     else:
         alpha = alpha_exact = q_from_alpha = math.nan
-        truncation = exact.share_beyond(domain.half_width, t1, nu, D, mass, order=0)
+        truncation = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=0)
+        edge = dimension / (dimension + 2)  # nu at which the r^2-weighted tail stops converging
         note = (
-            f"<x^2> is infinite for nu <= 1/3 (q = {q:.6g} >= 5/3)"
+            f"<x^2> is infinite for nu <= d/(d + 2) = {edge:.6g} in d = {dimension} "
+            f"(q = {q:.6g} >= {2 - edge:.6g})"
             + (
-                ": at nu = 1/3 it diverges logarithmically with the domain size"
-                if nu == 1 / 3
+                ": at nu = d/(d + 2) it diverges logarithmically with the domain size"
+                if math.isclose(nu, edge, rel_tol=1e-12)
                 else ""
             )
             + "; no MSD exponent exists"
@@ -222,10 +239,14 @@ def relaxation_check(
     """Intermediate asymptotics: a narrow Gaussian or box of unit mass at t = 0 approaches
     the point-source Barenblatt solution; returns its L1 distance at log-spaced times.
     """
+    if not isinstance(start, str):
+        raise TypeError(f"start must be 'gaussian' or 'box' (a str), got {type(start).__name__}")
     if start not in {"gaussian", "box"}:
-        raise ValueError(f"relaxation_check: start must be 'gaussian' or 'box', got {start!r}")
-    if not (width > 0 and t1 > 0):
-        raise ValueError("relaxation_check: width and t1 must be > 0")
+        raise ValueError(f"start must be 'gaussian' or 'box', got {start!r}")
+    nu, D, _, _ = exact._check(nu, D, 1.0, 1)
+    width = _validate.real("width", width, positive=True)
+    t1 = _validate.real("t1", t1, positive=True)
+    samples = _validate.integer("samples", samples, ">= 2", lambda n: n >= 2)
     t_first = t1 * 1e-3
     domain = design_grid(nu, min(t_first, width**2), t1, D)
     equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
@@ -275,8 +296,12 @@ def interpret_msd_exponent(alpha: float) -> ExponentInterpretation:
     11 d outlet) q = 5/3 sits exactly on the edge, where <x^2> of the NLDE solution diverges
     logarithmically: the interpretation is reported as inconsistent, not silently accepted.
     """
-    if not (math.isfinite(alpha) and alpha > 0):
-        raise ValueError(f"interpret_msd_exponent: alpha must be finite and > 0, got {alpha}")
+    alpha = _validate.real("alpha", alpha, positive=True)
+    # below ~1e-308, 2/alpha overflows and q = -inf would pass as "consistent"
+    if not math.isfinite(2.0 / alpha):
+        raise ValueError(
+            f"alpha must be > {2.0 / np.finfo(float).max:.3g} (q = 3 - 2/alpha finite), got {alpha}"
+        )
     q = 3.0 - 2.0 / alpha
     nu = 2.0 - q
     finite = q < FINITE_VARIANCE_LIMIT

@@ -5,6 +5,7 @@ import math
 import numpy as np
 from pde.trackers.base import TrackerBase
 
+from . import _validate
 from .grids import Geometry
 
 
@@ -12,12 +13,22 @@ class UnstableRunError(RuntimeError):
     """The solution left the range where the method is trustworthy (NaN, negative mass...)."""
 
 
+class WallReachedError(UnstableRunError):
+    """Mass reached a zero-flux wall of the grid: the wall reflects what should flow on."""
+
+
 class MomentTracker(TrackerBase):
     """Records ``t``, mass, ``<x^2>`` (or ``<r^2>``) and the smallest density.
 
     Stops the run with :class:`UnstableRunError` when the density holds NaN or inf, when
     the mass drifts by more than ``mass_tolerance`` (relative) from its first recorded value,
-    or when a density below ``-negative_tolerance * max(p)`` appears.
+    or when a density below ``-negative_tolerance * max(p)`` appears; and with
+    :class:`WallReachedError` when a cell next to a zero-flux wall holds more than
+    ``wall_tolerance`` of the mass. The walls of the grid stand for an unbounded domain (the
+    Barenblatt solution of Eq. 4.9 has none); mass that reaches one is reflected, so the
+    solution, its <x^2> and the exponent are wrong from then on although the mass stays
+    exact. On the grids of :func:`nldiffusion.design_grid` the wall cells hold < 1e-9 of the
+    mass (measured: 7e-10 at nu = 1/3, 1e-23 at nu = 0.5).
     """
 
     name = "nld-moments"
@@ -29,11 +40,25 @@ class MomentTracker(TrackerBase):
         *,
         mass_tolerance: float = 1e-6,
         negative_tolerance: float = 1e-6,
+        wall_tolerance: float = 1e-7,
     ):
+        if not isinstance(geometry, Geometry):
+            raise TypeError(
+                "geometry must be a Geometry (from nldiffusion.geometry_of or "
+                f"NonlinearDiffusionPDE.geometry), got {type(geometry).__name__}"
+            )
         super().__init__(interrupts=interrupts)
         self.geometry = geometry
-        self.mass_tolerance = mass_tolerance
-        self.negative_tolerance = negative_tolerance
+        self.mass_tolerance = _validate.real("mass_tolerance", mass_tolerance, positive=True)
+        self.negative_tolerance = _validate.real(
+            "negative_tolerance", negative_tolerance, positive=True
+        )
+        self.wall_tolerance = _validate.real("wall_tolerance", wall_tolerance, positive=True)
+        # every outer face is a zero-flux wall, except the axis r = 0 of a radial grid
+        faces = geometry.faces
+        self._walls = [(-1, faces[-1])]
+        if geometry.dimension == 1 or faces[0] > 0:
+            self._walls.insert(0, (0, faces[0]))
         self.times: list[float] = []
         self.masses: list[float] = []
         self.second_moments: list[float] = []
@@ -41,6 +66,11 @@ class MomentTracker(TrackerBase):
 
     def handle(self, field, t: float) -> None:
         density = np.asarray(field.data)
+        if density.shape != self.geometry.volumes.shape:
+            raise ValueError(
+                f"field has {density.shape} cells, the tracker's geometry "
+                f"{self.geometry.volumes.shape}: track the grid the tracker was made for"
+            )
         if not np.all(np.isfinite(density)):
             bad = int(np.flatnonzero(~np.isfinite(density))[0])
             raise UnstableRunError(f"non-finite density in cell {bad} at t = {t:.6g}")
@@ -55,6 +85,15 @@ class MomentTracker(TrackerBase):
             raise UnstableRunError(
                 f"negative density {smallest:.3g} in cell {int(density.argmin())} at t = {t:.6g}"
             )
+        for cell, position in self._walls:
+            share = density[cell] * self.geometry.volumes[cell] / mass
+            if share > self.wall_tolerance:
+                raise WallReachedError(
+                    f"the density reached the zero-flux wall at {position:.6g} by t = {t:.6g}: "
+                    f"p = {density[cell]:.3g} in the cell next to it, {share:.3g} of the mass "
+                    f"(wall_tolerance {self.wall_tolerance:g}); the wall reflects the flow, so "
+                    "the solution is not the free one from here on: widen the domain"
+                )
         self.times.append(float(t))
         self.masses.append(mass)
         self.second_moments.append(self.geometry.second_moment(density))

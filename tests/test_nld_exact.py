@@ -127,7 +127,7 @@ def test_msd_exponent_and_its_domain():
         ({"nu": 0.0}, "not a forward diffusion"),
         ({"nu": -1.0}, "not a forward diffusion"),
         ({"nu": 0.3, "dimension": 3}, "finite-mass"),
-        ({"nu": 0.5, "D": -1.0}, "diffusivity must be"),
+        ({"nu": 0.5, "D": -1.0}, "D must be"),
         ({"nu": 0.5, "mass": 0.0}, "mass must be"),
         ({"nu": 0.5, "dimension": 4}, "dimension must be"),
     ],

@@ -131,16 +131,32 @@ def test_works_with_py_pde_solvers_trackers_and_storage():
     assert np.dot(np.abs(final.data - implicit.data), geometry.volumes) < 1e-3
 
 
-def test_unstable_explicit_run_stops_loudly():
+def test_explicit_step_beyond_stability_is_refused_naming_dt():
     grid, stretch = line_grid(10.0, 200)
     equation = NonlinearDiffusionPDE(2.0, stretch=stretch)
     geometry = equation.geometry(grid)
     state = ScalarField(grid, exact.cell_masses(geometry.faces, 1.0, 2.0) / geometry.volumes)
-    tracker = MomentTracker(geometry, 0.01)
-    with pytest.raises(UnstableRunError, match=r"(negative density|non-finite|mass changed)"):
-        equation.solve(
-            state, t_range=(1.0, 2.0), dt=0.05, solver="euler", adaptive=False, tracker=[tracker]
-        )
+    # independent limit: Euler needs dt <= h^2 / (2 max D_eff), D_eff = nu p^(nu - 1) = 2 p
+    h = 20.0 / 200
+    limit = h**2 / (2 * 2.0 * state.data.max())
+    assert equation.explicit_step_limit(state) == pytest.approx(limit, rel=0.02)
+    with pytest.raises(ValueError, match=r"dt = 0\.05 is beyond the stability limit"):
+        equation.solve(state, t_range=(1.0, 2.0), dt=0.05, solver="euler", tracker=None)
+    # within the limit the run is stable and conserves the mass
+    tracker = MomentTracker(geometry, 0.1)
+    final = equation.solve(
+        state, t_range=(1.0, 2.0), dt=0.9 * limit, solver="euler", tracker=[tracker]
+    )
+    assert np.all(np.isfinite(final.data))
+    np.testing.assert_allclose(tracker.masses, tracker.masses[0], rtol=1e-12)
+
+
+def test_tracker_stops_non_finite_density():
+    grid, _ = line_grid(10.0, 50)
+    geometry = NonlinearDiffusionPDE(2.0).geometry(grid)
+    tracker = MomentTracker(geometry)
+    with pytest.raises(UnstableRunError, match="non-finite density in cell 7"):
+        tracker.handle(ScalarField(grid, np.where(np.arange(50) == 7, np.nan, 1.0)), 0.0)
 
 
 def test_negative_values_never_become_nan():

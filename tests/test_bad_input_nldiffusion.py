@@ -1,0 +1,380 @@
+"""Bad input to every public entry point of nldiffusion: a TypeError or ValueError that names
+the parameter, quickly.
+
+Each call runs in a worker thread with a deadline, so a hang fails the test instead of
+stalling CI. ``CASES`` lists representative bad values for every parameter (the issue's
+reproducers among them); the hypothesis test draws further bad values of the same kinds.
+``python tests/test_bad_input_nldiffusion.py`` prints how many cases end in a clear error,
+an obscure one, a hang or a silent answer.
+"""
+
+import inspect
+import math
+import re
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pde import CartesianGrid, ScalarField
+
+import nldiffusion
+from nldiffusion import exact
+
+DEADLINE_S = 20.0  # every case fails in milliseconds; only a hang gets near this
+
+GRID, _ = nldiffusion.line_grid(10.0, 50)
+EQUATION = nldiffusion.NonlinearDiffusionPDE(2.0)
+GEOMETRY = EQUATION.geometry(GRID)
+STATE = ScalarField(GRID, exact.cell_masses(GEOMETRY.faces, 1.0, 2.0) / GEOMETRY.volumes)
+nan, inf = math.nan, math.inf
+
+# kind -> representative (bad value, expected error type)
+BAD = {
+    "positive": [
+        ("1.5", TypeError),
+        (None, TypeError),
+        ([1.0, 2.0], TypeError),
+        (1 + 1j, TypeError),
+        (nan, ValueError),
+        (inf, ValueError),
+        (-1.0, ValueError),
+        (0.0, ValueError),
+    ],
+    "optional_positive": [  # None is valid here
+        ("1.5", TypeError),
+        ([1.0, 2.0], TypeError),
+        (1j, TypeError),
+        (nan, ValueError),
+        (0.0, ValueError),
+    ],
+    "non_negative": [
+        ("1.5", TypeError),
+        (None, TypeError),
+        ([1.0], TypeError),
+        (1j, TypeError),
+        (nan, ValueError),
+        (-1.0, ValueError),
+    ],
+    "times": [
+        ("1.5", TypeError),
+        (None, TypeError),
+        (1 + 1j, TypeError),
+        (nan, ValueError),
+        (-1.0, ValueError),
+        ([1.0, -1.0], ValueError),
+    ],
+    "dimension": [
+        ("1", TypeError),
+        (None, TypeError),
+        (1.5, TypeError),
+        (1 + 0j, TypeError),
+        (4, ValueError),
+        (-2, ValueError),
+        (0, ValueError),
+    ],
+    "radial_dimension": [("2", TypeError), (None, TypeError), (2.0, TypeError), (1, ValueError)],
+    "cells": [("400", TypeError), (None, TypeError), (400.5, TypeError), (3, ValueError)],
+    "array": [
+        ("abc", TypeError),
+        (None, TypeError),
+        ([[0.0, 1.0], [2.0]], ValueError),
+        (np.array([1j]), TypeError),
+        ([0.0, nan], ValueError),
+    ],
+    "faces": [
+        ("abc", TypeError),
+        (None, TypeError),
+        (np.array([0.0, 1j]), TypeError),
+        ([0.0, nan], ValueError),
+        ([1.0, 0.0, -1.0], ValueError),
+        ([[0.0, 1.0], [2.0, 3.0]], ValueError),
+        ([0.0], ValueError),
+    ],
+    "stretch": [("sinh", TypeError), (1.0, TypeError)],
+    "grid": [
+        ("grid", TypeError),
+        (None, TypeError),
+        (CartesianGrid([(0, 1), (0, 1)], 8), TypeError),
+    ],
+    "geometry": [("geometry", TypeError), (None, TypeError), (GRID, TypeError)],
+    "state": [
+        ("state", TypeError),
+        (None, TypeError),
+        (np.ones(50), TypeError),
+        (ScalarField(GRID, np.where(np.arange(50) == 3, nan, 1.0)), ValueError),
+    ],
+    "t_range": [
+        ("1", TypeError),
+        (None, TypeError),
+        (1j, TypeError),
+        ((1.0, 0.0), ValueError),
+        ((0.0, nan), ValueError),
+        ((0.0, 1.0, 2.0), ValueError),
+    ],
+    "dt": [("0.1", TypeError), (1j, TypeError), (-1.0, ValueError), (nan, ValueError)],
+    "order": [("2", TypeError), (2.0, TypeError), (1, ValueError)],
+    "samples": [("40", TypeError), (40.0, TypeError), (2, ValueError)],
+    "pairs_of_samples": [("12", TypeError), (12.0, TypeError), (1, ValueError)],
+    "start": [(3, TypeError), (None, TypeError), ("triangle", ValueError)],
+    "flag": [("yes", TypeError), (None, TypeError)],
+    "alpha": [
+        ("1.5", TypeError),
+        (None, TypeError),
+        (1j, TypeError),
+        (nan, ValueError),
+        (-1.0, ValueError),
+        (0.0, ValueError),
+        (5e-324, ValueError),
+    ],
+}
+_POSITIONS = {
+    "t": "positive",
+    "nu": "positive",
+    "D": "positive",
+    "mass": "positive",
+    "dimension": "dimension",
+}
+
+# entry point -> (callable, valid keyword arguments, {parameter: kind})
+ENTRY_POINTS = {
+    "NonlinearDiffusionPDE": (
+        nldiffusion.NonlinearDiffusionPDE,
+        {"nu": 0.5},
+        {"nu": "positive", "diffusivity": "positive", "stretch": "stretch"},
+    ),
+    "NonlinearDiffusionPDE.solve": (
+        EQUATION.solve,
+        {"state": STATE, "t_range": (1.0, 1.01), "tracker": None},
+        {"state": "state", "t_range": "t_range", "dt": "dt"},
+    ),
+    "barenblatt": (
+        exact.barenblatt,
+        {"x": [0.0, 1.0], "t": 1.0, "nu": 0.5},
+        {"x": "array", **_POSITIONS},
+    ),
+    "barenblatt_scale": (
+        exact.barenblatt_scale,
+        {"t": 1.0, "nu": 0.5},
+        {**_POSITIONS, "t": "times", "diffusivity": "positive"} | {"D": None},
+    ),
+    "second_moment": (exact.second_moment, {"t": 1.0, "nu": 0.5}, {**_POSITIONS, "t": "times"}),
+    "front_position": (exact.front_position, {"t": 1.0, "nu": 2.0}, {**_POSITIONS, "t": "times"}),
+    "msd_exponent": (exact.msd_exponent, {"nu": 0.5}, {"nu": "positive", "dimension": "dimension"}),
+    "share_beyond": (
+        exact.share_beyond,
+        {"radius": 1.0, "t": 1.0, "nu": 0.5},
+        {"radius": "non_negative", **_POSITIONS, "order": "order"},
+    ),
+    "cell_masses": (
+        exact.cell_masses,
+        {"faces": [-1.0, 0.0, 1.0], "t": 1.0, "nu": 0.5},
+        {"faces": "faces", **_POSITIONS},
+    ),
+    "SinhStretch": (nldiffusion.SinhStretch, {"length": 1.0}, {"length": "positive"}),
+    "line_grid": (
+        nldiffusion.line_grid,
+        {"half_width": 1.0, "cells": 16},
+        {"half_width": "positive", "cells": "cells", "stretch_length": "optional_positive"},
+    ),
+    "radial_grid": (
+        nldiffusion.radial_grid,
+        {"radius": 1.0, "cells": 16, "dimension": 2},
+        {
+            "radius": "positive",
+            "cells": "cells",
+            "dimension": "radial_dimension",
+            "stretch_length": "optional_positive",
+        },
+    ),
+    "geometry_of": (
+        nldiffusion.geometry_of,
+        {"grid": GRID},
+        {"grid": "grid", "stretch": "stretch"},
+    ),
+    "design_grid": (
+        nldiffusion.design_grid,
+        {"nu": 0.5, "t0": 1.0, "t1": 2.0},
+        {**_POSITIONS, "t0": "positive", "t1": "positive"} | {"t": None},
+    ),
+    "scaling_check": (
+        nldiffusion.scaling_check,
+        {"nu": 2.0, "t0": 1.0, "t1": 1.1, "samples": 3},
+        {
+            **_POSITIONS,
+            "t0": "positive",
+            "t1": "positive",
+            "samples": "samples",
+            "rtol": "positive",
+            "progress": "flag",
+        }
+        | {"t": None},
+    ),
+    "relaxation_check": (
+        nldiffusion.relaxation_check,
+        {"nu": 2.0, "width": 0.5, "t1": 0.01, "samples": 2},
+        {
+            "nu": "positive",
+            "D": "positive",
+            "width": "positive",
+            "t1": "positive",
+            "samples": "pairs_of_samples",
+            "start": "start",
+        },
+    ),
+    "interpret_msd_exponent": (
+        nldiffusion.interpret_msd_exponent,
+        {"alpha": 1.2},
+        {"alpha": "alpha"},
+    ),
+    "MomentTracker": (
+        nldiffusion.MomentTracker,
+        {"geometry": GEOMETRY},
+        {
+            "geometry": "geometry",
+            "mass_tolerance": "positive",
+            "negative_tolerance": "positive",
+            "wall_tolerance": "positive",
+        },
+    ),
+}
+PARAMETERS = [
+    (label, name, kind)
+    for label, (_, _, kinds) in ENTRY_POINTS.items()
+    for name, kind in kinds.items()
+    if kind is not None
+]
+CASES = [
+    (label, name, value, expected)
+    for label, name, kind in PARAMETERS
+    for value, expected in BAD[kind]
+]
+
+
+def outcome(label: str, name: str, value) -> tuple[str, BaseException | None]:
+    """'clear', 'obscure', 'hang' or 'silent' for ``label(**valid, name=value)``."""
+    function, valid, _ = ENTRY_POINTS[label]
+    result: dict = {}
+
+    def call():
+        try:
+            function(**{**valid, name: value})
+        except BaseException as error:  # classified below
+            result["error"] = error
+
+    worker = threading.Thread(target=call, daemon=True)
+    worker.start()
+    worker.join(DEADLINE_S)
+    if worker.is_alive():
+        return "hang", None
+    error = result.get("error")
+    if error is None:
+        return "silent", None
+    names_it = re.search(rf"(?<![\w.]){re.escape(name)}(?!\w)", str(error))
+    clear = isinstance(error, TypeError | ValueError) and names_it
+    return ("clear" if clear else "obscure"), error
+
+
+def _ids(case):
+    label, name, value, _ = case
+    return f"{label}-{name}-{type(value).__name__}-{value!r:.20}"
+
+
+@pytest.mark.parametrize("case", CASES, ids=[_ids(case) for case in CASES])
+def test_every_representative_bad_value_gets_a_named_error(case):
+    label, name, value, expected = case
+    verdict, error = outcome(label, name, value)
+    assert verdict == "clear", f"{label}({name}={value!r}): {verdict}: {error!r}"
+    assert isinstance(error, expected), f"{label}({name}={value!r}) raised {error!r}"
+
+
+def _wrong_type():
+    return st.one_of(
+        st.text(max_size=4),
+        st.none(),
+        st.lists(st.floats(), min_size=1, max_size=3),
+        st.complex_numbers(),
+    ).map(lambda value: (value, TypeError))
+
+
+def _not_finite_or_not_positive():
+    return st.one_of(st.floats(max_value=0.0), st.sampled_from([nan, inf])).map(
+        lambda value: (value, ValueError)
+    )
+
+
+def _bad_integer(low, allowed):
+    return st.one_of(
+        st.integers(max_value=low - 1).map(lambda n: (n, ValueError)),
+        st.integers().filter(lambda n: n not in allowed and n >= low).map(lambda n: (n, ValueError))
+        if allowed
+        else st.nothing(),
+        st.floats().map(lambda value: (value, TypeError)),
+        st.text(max_size=3).map(lambda value: (value, TypeError)),
+    )
+
+
+def _not_finite_array():
+    finite = st.floats(allow_nan=False, allow_infinity=False)
+    return st.tuples(st.lists(finite, max_size=4), st.sampled_from([nan, inf, -inf])).map(
+        lambda pair: (pair[0] + [pair[1]], ValueError)
+    )
+
+
+def _not_increasing():
+    finite = st.floats(-1e6, 1e6)
+    return (
+        st.lists(finite, min_size=2, max_size=6)
+        .filter(lambda faces: np.any(np.diff(faces) <= 0))
+        .map(lambda faces: (faces, ValueError))
+    )
+
+
+STRATEGIES = {
+    "positive": st.one_of(_wrong_type(), _not_finite_or_not_positive()),
+    "non_negative": st.one_of(
+        _wrong_type(),
+        st.floats(max_value=-1e-300).map(lambda v: (v, ValueError)),
+        st.just((nan, ValueError)),
+    ),
+    "times": st.one_of(
+        _wrong_type().filter(lambda pair: not isinstance(pair[0], list)),
+        _not_finite_or_not_positive(),
+    ),
+    "alpha": st.one_of(_wrong_type(), _not_finite_or_not_positive()),
+    "dimension": _bad_integer(1, {1, 2, 3}),
+    "radial_dimension": _bad_integer(2, {2, 3}),
+    "cells": _bad_integer(8, set()),
+    "samples": _bad_integer(3, set()),
+    "pairs_of_samples": _bad_integer(2, set()),
+    "array": st.one_of(_not_finite_array(), st.just(("x", TypeError))),
+    "faces": st.one_of(_not_finite_array(), _not_increasing()),
+    "dt": st.one_of(
+        _wrong_type().filter(lambda pair: pair[0] is not None), _not_finite_or_not_positive()
+    ),
+}
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_drawn_bad_values_get_a_named_error(data):
+    label, name, kind = data.draw(
+        st.sampled_from([entry for entry in PARAMETERS if entry[2] in STRATEGIES])
+    )
+    value, expected = data.draw(STRATEGIES[kind], label=f"{label}({name}=...)")
+    verdict, error = outcome(label, name, value)
+    assert verdict == "clear", f"{label}({name}={value!r}): {verdict}: {error!r}"
+    assert isinstance(error, expected), f"{label}({name}={value!r}) raised {error!r}"
+
+
+if __name__ == "__main__":
+    # one line per case from index argv[1] on, so that a driver can restart after a crash
+    import sys
+
+    for index in range(int(sys.argv[1]) if len(sys.argv) > 1 else 0, len(CASES)):
+        label, name, value, _ = CASES[index]
+        if name not in inspect.signature(ENTRY_POINTS[label][0]).parameters:
+            continue  # a parameter the version under test does not have
+        verdict, error = outcome(label, name, value)
+        print(f"{index} {verdict} {label}({name}={value!r:.30}): {error!r:.150}", flush=True)
