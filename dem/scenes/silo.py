@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 
 from ..contact import ContactLaw
-from ..simulation import Simulation
+from ..simulation import Simulation, stability_estimate
 from ..state import State, disks, wall_of_disks
 
 # TOML sections and the SiloScene fields each holds (the file is grouped, the class flat).
@@ -168,7 +168,19 @@ class SiloScene:
                 f"scene: window_size = {self.window_size:g} must be <= silo_width = "
                 f"{self.silo_width:g}"
             )
-        self.law  # noqa: B018 - ContactLaw checks its own parameters
+        estimate = stability_estimate(self.law, 1.0, self.overlap_limit)
+        if self.dt > estimate.limit:
+            raise ValueError(
+                f"scene: dt = {self.dt:g} exceeds the stability estimate {estimate.limit:.3g} "
+                f"of this contact law (spring {estimate.spring:.3g}, normal damping "
+                f"{estimate.normal_damping:.3g}, tangential damping "
+                f"{estimate.tangential_damping:.3g})"
+            )
+        if self.neighbour_gap > self.skin:
+            raise ValueError(
+                f"scene: neighbour_gap = {self.neighbour_gap:g} must be <= skin = {self.skin:g}"
+                " (neighbours are counted on the Verlet list)"
+            )
 
     @property
     def law(self) -> ContactLaw:

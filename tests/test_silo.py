@@ -1,0 +1,200 @@
+"""The silo protocol: scene files, the exact outlet, run files, resume bit for bit, the CLI."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from dem.io import RunRecord, open_run
+from dem.protocol import SiloRun
+from dem.scenes.silo import PRESETS, SiloScene, load_scene, outlet_floor, outlet_gap, silo_walls
+from dem.state import State, disks
+
+TINY = Path(__file__).parent / "data" / "tiny_silo.toml"
+# attributes that differ between two runs of the same data
+VOLATILE = {"wall_time", "created"}
+
+
+def _run_tiny(path, seed=3):
+    run = SiloRun(load_scene(str(TINY)), seed, path, chunks=1)
+    return run.execute()
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    path = tmp_path_factory.mktemp("tiny") / "run.h5"
+    status = _run_tiny(path)
+    return path, status
+
+
+# -- scenes ----------------------------------------------------------------------------------
+def test_scene_toml_round_trip_and_presets():
+    for scene in PRESETS.values():
+        assert SiloScene.from_toml(scene.to_toml()) == scene
+    assert PRESETS["paper-3.8d"].outlet_width == 3.8 and PRESETS["paper-11d"].grains == 5000
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("[silo]\noutlet_width = 60.0", "outlet_width = 60 must be < silo_width - 2"),
+        ("[contact]\nk_n = -1.0", "k_n = -1.0 outside the allowed range"),
+        ("[integration]\ndt = 0.01", "dt"),
+        ("[silo]\ngrains = 1.5", "grains must be an integer"),
+        ("[silo]\nwidth = 3", "unknown key 'width' in [silo]"),
+        ("[hopper]\nangle = 3", "unknown section [hopper]"),
+        ("[fill]\nhopper_angle = 90.0", "hopper_angle = 90.0 outside the allowed range"),
+        ("[discharge]\nunclog = 1", "unclog must be true or false"),
+        ("[silo\n", "not valid TOML"),
+    ],
+)
+def test_bad_scene_files_name_the_field(text, words):
+    with pytest.raises(ValueError, match=None) as caught:
+        SiloScene.from_toml(text)
+    assert words in str(caught.value)
+
+
+def test_missing_scene_file_is_a_clear_error():
+    with pytest.raises(ValueError, match="neither a preset"):
+        load_scene("no/such/scene.toml")
+
+
+@pytest.mark.parametrize("outlet", [3.8, 4.0, 6.3, 11.0, 12.5])
+def test_outlet_clear_width_is_exact(outlet):
+    walls = silo_walls(50.0, 10.0)
+    grains = disks([[25.0 + dx, 0.5 - 2e-3] for dx in np.arange(-15, 16, 1.0)])
+    state = State.concatenate(grains, walls)
+    opened, removed = outlet_floor(state, SiloScene(outlet_width=outlet))
+    assert outlet_gap(opened, 25.0) == pytest.approx(outlet, abs=1e-12)
+    # every removed grain overlapped an edge disk by more than the packing's floor overlap
+    kept = opened.positions[~opened.fixed]
+    assert len(kept) + len(removed) == grains.n
+
+
+# -- a run end to end --------------------------------------------------------------------------
+def test_run_file_holds_the_protocol(tiny_run):
+    path, status = tiny_run
+    assert status == "complete"
+    with open_run(path) as f:
+        assert f.attrs["status"] == "complete"
+        assert SiloScene.from_toml(f.attrs["scene"]) == load_scene(str(TINY))
+        assert f.attrs["seed"] == 3 and f.attrs["library_version"]
+        assert f.attrs["outlet_gap"] == pytest.approx(4.0, abs=1e-12)
+        top_drop = f["observables/top_drop"][()]
+        assert top_drop[-1] >= 1.0 > top_drop[-2]  # ended at the first block past the drop
+        assert f.attrs["drop_time"] == pytest.approx(f["observables/time"][-1])
+        # exits: each grain once, in time order, and gone from the silo
+        exit_ids = f["exits/id"][()]
+        assert len(np.unique(exit_ids)) == len(exit_ids) > 0
+        assert np.all(np.diff(f["exits/time"][()]) >= 0)
+        # frames: CSR offsets consistent; window grains only; mean fall per frame ~ resolution
+        offset, position = f["tracking/offset"][()], f["tracking/position"][()]
+        assert offset[0] == 0 and offset[-1] == len(position) == len(f["tracking/id"])
+        x0, x1, z0, z1 = f["tracking"].attrs["window"]
+        assert np.all((position[:, 0] >= x0) & (position[:, 0] <= x1))
+        assert np.all((position[:, 1] >= z0) & (position[:, 1] <= z1))
+        falls = _mean_falls(f)
+        resolution = f["tracking"].attrs["resolution"]
+        assert np.all(falls[1:] >= resolution)  # sampled once the mean fall reached it
+        assert np.median(falls[1:]) < 1.5 * resolution
+        stages = f["velocity_field/stage_drop"][()]
+        np.testing.assert_allclose(stages, [0.25, 0.5, 0.75, 1.0])
+        assert f["velocity_field/density"].shape[0] == 4
+
+
+def _mean_falls(f):
+    """Mean fall of the grains common to consecutive frames, from the stored frames."""
+    offset, ids, z = f["tracking/offset"][()], f["tracking/id"][()], f["tracking/position"][:, 1]
+    falls = [np.nan]
+    for k in range(1, len(offset) - 1):
+        a, b = slice(offset[k - 1], offset[k]), slice(offset[k], offset[k + 1])
+        common, ia, ib = np.intersect1d(ids[a], ids[b], return_indices=True)
+        falls.append(np.mean(z[a][ia] - z[b][ib]))
+    return np.array(falls)
+
+
+def _datasets(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(
+            lambda n, o: out.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset) else None
+        )
+        attrs = {k: v for k, v in f.attrs.items() if k not in VOLATILE}
+    return out, attrs
+
+
+def test_resume_after_sigkill_gives_the_same_data_bit_for_bit(tiny_run, tmp_path):
+    reference, _ = tiny_run
+    path = tmp_path / "killed.h5"
+    code = (
+        "import sys, numba; numba.set_num_threads(1); sys.path.insert(0, 'tests');"
+        "from test_silo import _run_tiny; _run_tiny(sys.argv[1])"
+    )
+    process = subprocess.Popen(
+        [sys.executable, "-c", code, str(path)], cwd=Path(__file__).parents[1]
+    )
+    deadline = time.monotonic() + 120
+    phase = None
+    while time.monotonic() < deadline and process.poll() is None:
+        if path.is_file():
+            with h5py.File(path, "r") as f:  # written by rename: always a whole file
+                phase = f.attrs["phase"]
+                steps = int(f["checkpoint/counters"][0])
+            if phase == "discharge" and steps > 0:
+                break
+        time.sleep(0.02)
+    assert process.poll() is None, "the run ended before it could be killed"
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    with h5py.File(path, "r") as f:
+        assert f.attrs["status"] == "running"  # killed: no chance to say anything else
+    assert SiloRun.resume(path).execute() == "complete"
+    ours, our_attrs = _datasets(path)
+    theirs, their_attrs = _datasets(reference)
+    assert set(ours) == set(theirs)
+    for name in theirs:
+        np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
+    assert {k: str(v) for k, v in our_attrs.items()} == {k: str(v) for k, v in their_attrs.items()}
+
+
+def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
+    reference, _ = tiny_run
+    packing = tmp_path / "packing.h5"
+    scene = load_scene(str(TINY))
+    SiloRun(scene, 3, tmp_path / "first.h5", chunks=1, packing=packing).execute()
+    assert packing.is_file()
+    second = SiloRun(scene, 3, tmp_path / "second.h5", chunks=1, packing=packing)
+    assert second.execute() == "complete"
+    assert second.record.attrs["packing_reused"]
+    ours, _ = _datasets(tmp_path / "second.h5")
+    theirs, _ = _datasets(reference)
+    for name in theirs:
+        np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
+    other = SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
+    with pytest.raises(ValueError, match="another scene or seed"):
+        other.execute()
+
+
+def test_run_record_round_trip(tmp_path):
+    record = RunRecord({"seed": 1, "wall_time": {"fill": 1.5}})
+    record.append("a/b", [1.0, 2.0])
+    record.append("a/b", [3.0])
+    record.arrays["grid"] = np.arange(3.0)
+    record.group_attrs["a"] = {"window": [1.0, 2.0]}
+    record.save(tmp_path / "r.h5")
+    back = RunRecord.load(tmp_path / "r.h5")
+    np.testing.assert_array_equal(back.column("a/b"), [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(back.arrays["grid"], np.arange(3.0))
+    assert json.loads(back.attrs["wall_time"]) == {"fill": 1.5}
+    assert not (tmp_path / "r.h5.partial").exists()
+    with pytest.raises(ValueError, match="not a silo run file"):
+        with h5py.File(tmp_path / "other.h5", "w"):
+            pass
+        open_run(tmp_path / "other.h5")
