@@ -21,8 +21,10 @@ from .maps import (
     q_from_nlde_exponent,
 )
 from .qgaussian import qgaussian, tsallis_entropy, unit_variance_scale
+from .superstatistics import SuperstatisticsEstimate, superstatistics_from_series
 
 __all__ = [
+    "SuperstatisticsEstimate",
     "c_from_q",
     "compare_to_equation_3_1",
     "compare_with_gaussian",
@@ -37,6 +39,7 @@ __all__ = [
     "q_from_msd_exponent",
     "q_from_nlde_exponent",
     "qgaussian",
+    "superstatistics_from_series",
     "tsallis_entropy",
     "unit_variance_scale",
 ]

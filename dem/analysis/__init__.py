@@ -1,0 +1,46 @@
+"""From tracks and fields to the paper's statistics (sections 3-4): MSDs and their exponents,
+four drift readings, displacement PDFs, velocity-field stages. Plain arrays in (experimental
+tracks work too); thin run-file readers on top (``dem.analysis.runfile``)."""
+
+from .drift import (
+    DriftReading,
+    GriddedVelocity,
+    frame_drift,
+    frame_standardised,
+    global_drift,
+    local_drift,
+)
+from .msd import (
+    MeanSquaredDisplacement,
+    MSDExponentFit,
+    default_fit_range,
+    fit_msd_exponent,
+    mean_squared_displacement,
+)
+from .pdfs import DisplacementPDF, displacement_pdf
+from .runfile import read_local_velocity, read_tracks, read_velocity_stages
+from .tracks import Increments, Tracks, increments
+from .velocity import stage_average_velocity
+
+__all__ = [
+    "DisplacementPDF",
+    "DriftReading",
+    "GriddedVelocity",
+    "Increments",
+    "MSDExponentFit",
+    "MeanSquaredDisplacement",
+    "Tracks",
+    "default_fit_range",
+    "displacement_pdf",
+    "fit_msd_exponent",
+    "frame_drift",
+    "frame_standardised",
+    "global_drift",
+    "increments",
+    "local_drift",
+    "mean_squared_displacement",
+    "read_local_velocity",
+    "read_tracks",
+    "read_velocity_stages",
+    "stage_average_velocity",
+]
