@@ -152,13 +152,13 @@ class NonlinearDiffusionPDE(PDEBase):
                 kwargs.update(method="BDF", jac_sparsity=self.jacobian_sparsity(state))
             solver = "scipy"
             kwargs.setdefault("rtol", 1e-8)
-            if "atol" not in kwargs:
-                scale = np.abs(data).ravel()
-                # p = 0 everywhere: scipy needs a positive tolerance; the zero field is exact
-                floor = 1e-12 * peak if peak > 0 else np.finfo(float).tiny
+            if "atol" not in kwargs and peak == 0:
+                # nothing to diffuse: scipy needs a positive tolerance; p = 0 is exact
+                kwargs["atol"] = np.finfo(float).tiny
+            elif "atol" not in kwargs:
                 # below 1e-100 of the peak a cell cannot matter, even weighted by x^2 ~ 1e60
-                tail_floor = 1e-100 * peak
-                kwargs["atol"] = 1e-10 * np.maximum(scale, tail_floor) if self.nu < 1 else floor
+                per_cell = 1e-10 * np.maximum(np.abs(data).ravel(), 1e-100 * peak)
+                kwargs["atol"] = per_cell if self.nu < 1 else 1e-12 * peak
         if solver == "scipy" and dt is None and 1e-8 < 16 * np.finfo(float).eps * abs(t_end):
             # py-pde fires trackers within an absolute 1e-8 of their times unless dt is
             # given: beyond t ~ 1e7 that is below float resolution and it calls scipy with an

@@ -2,12 +2,15 @@
 
 import numpy as np
 import pytest
+import sympy
 from pde import FixedInterrupts, MemoryStorage, ScalarField
+from scipy import optimize
 
 from nldiffusion import (
     MomentTracker,
     NonlinearDiffusionPDE,
     UnstableRunError,
+    WallReachedError,
     design_grid,
     exact,
     interpret_msd_exponent,
@@ -185,3 +188,112 @@ def test_bad_equation_parameters():
         NonlinearDiffusionPDE(1.0, diffusivity=0.0)
     with pytest.raises(ValueError, match="need 0 < t0 < t1"):
         scaling_check(0.5, t0=2.0, t1=1.0)
+
+
+def _run_until_wall(equation, geometry, state, t_range, interval):
+    tracker = MomentTracker(geometry, interval)
+    with pytest.raises(WallReachedError, match="reached the zero-flux wall") as caught:
+        equation.solve(state, t_range=t_range, tracker=[tracker])
+    return tracker.times[-1] + interval, str(caught.value)  # it fired by this time
+
+
+def test_wall_is_reported_when_the_exact_front_reaches_it():
+    # nu = 2 from the exact profile at t = 1 on a line whose walls sit where the exact front
+    # is at t = 2 (front ~ t^(1/3)): the free solution meets the wall at t = 2 exactly.
+    nu, width = 2.0, float(exact.front_position(2.0, 2.0))
+    grid, _ = line_grid(width, 400)
+    equation = NonlinearDiffusionPDE(nu)
+    geometry = equation.geometry(grid)
+    state = ScalarField(grid, exact.cell_masses(geometry.faces, 1.0, nu) / geometry.volumes)
+    fired, message = _run_until_wall(equation, geometry, state, (1.0, 3.0), 0.01)
+    h = 2 * width / 400
+    # not before the exact front is within two cells of the wall, not after it is there
+    assert 2.0 * (1 - 2 * h / width) ** 3 <= fired <= 2.0 + 0.01
+    assert f"{width:.6g}" in message
+
+
+def test_two_boxes_reaching_the_wall_are_reported():
+    # The reproducer: two boxes of half-width 0.3 at +-3, nu = 2, on the grid
+    # designed for a point source (wall at 4.93). Independent bound: by the comparison
+    # principle the solution lies above the Barenblatt profile of mass m = 0.33 that fits
+    # under the right box at time tau (front 0.3, peak 0.825 < 0.833), centred at 3; its exact
+    # front reaches the wall at t_star, so the free solution has mass beyond it by then.
+    nu = 2.0
+    domain = design_grid(nu, 0.09, 10.0)
+    equation = NonlinearDiffusionPDE(nu, stretch=domain.stretch)
+    geometry = equation.geometry(domain.grid)
+    faces = geometry.faces
+    masses = np.diff(np.clip(faces, -3.3, -2.7)) + np.diff(np.clip(faces, 2.7, 3.3))
+    state = ScalarField(domain.grid, masses / 1.2 / geometry.volumes)
+    m = 0.33
+    tau = optimize.brentq(lambda t: float(exact.front_position(t, nu, mass=m)) - 0.3, 1e-6, 1)
+    assert float(exact.barenblatt(0.0, tau, nu, mass=m)) < 0.5 / 0.6
+    reach = optimize.brentq(
+        lambda t: float(exact.front_position(t, nu, mass=m)) - (domain.half_width - 3), tau, 100
+    )
+    t_star = reach - tau
+    assert t_star < 10.0
+    fired, message = _run_until_wall(equation, geometry, state, (0.0, 10.0), 0.05)
+    assert fired <= t_star
+    assert "4.92955" in message and "of the mass" in message
+
+
+def test_design_grids_keep_the_walls_clear():
+    # the cells next to the walls of a designed grid hold < 1e-9 of the mass (the tracker's
+    # default tolerance is 1e-7): at the slowest-decaying tails, the exact share itself
+    for nu in (0.2, 1 / 3, 0.9):
+        domain = design_grid(nu, 1.0, 10.0)
+        geometry = NonlinearDiffusionPDE(nu, stretch=domain.stretch).geometry(domain.grid)
+        assert exact.cell_masses(geometry.faces, 10.0, nu)[-1] < 1e-9
+
+
+@pytest.mark.parametrize(("nu", "dimension"), [(0.5, 1), (0.6, 2), (0.8, 3)])
+def test_second_moment_is_integrated_to_second_order(nu, dimension):
+    # <x^2> of the exact cell averages against the closed form (minus the exact share
+    # beyond the domain): the piecewise-constant moment was off by 4.5e-4 / 6e-4 / 2.6e-4.
+    domain = design_grid(nu, 1.0, 10.0, dimension=dimension)
+    geometry = NonlinearDiffusionPDE(nu, stretch=domain.stretch).geometry(domain.grid)
+    density = exact.cell_masses(geometry.faces, 10.0, nu, dimension=dimension) / geometry.volumes
+    inside = 1 - exact.share_beyond(domain.half_width, 10.0, nu, dimension=dimension, order=2)
+    expected = float(exact.second_moment(10.0, nu, dimension=dimension)) * inside
+    assert geometry.second_moment(density) == pytest.approx(expected, rel=1e-5)
+
+
+def test_solver_second_moment_matches_the_exact_moment():
+    # measured: 2.2e-5 at worst (the solution's own error); the piecewise-constant moment
+    # of the same solution was 4.8e-4 off
+    result = scaling_check(0.5)
+    expected = exact.second_moment(result.times, 0.5)
+    np.testing.assert_allclose(result.second_moments, expected, rtol=5e-5)
+
+
+def test_radial_infinite_second_moment_limit_and_truncation():
+    # <r^2> = int r^2 r^(d-1) p dr with p ~ r^(-2/(1 - nu)): sympy finds where it stops
+    # converging, nu = d/(d + 2) (0.5 in 2D), not the 1D 1/3.
+    nu_symbol, d = sympy.symbols("nu d", positive=True)
+    edge = sympy.solve(sympy.Eq(d + 1 - 2 / (1 - nu_symbol), -1), nu_symbol)[0]
+    assert sympy.simplify(edge - d / (d + 2)) == 0
+    result = scaling_check(0.45, dimension=2)
+    assert not result.second_moment_finite and np.isnan(result.alpha)
+    assert "d/(d + 2) = 0.5 in d = 2" in result.note
+    # 2D survival function in closed form: (1 + (q - 1) r^2 / (2 sigma^2))^(1 - 1/(q - 1))
+    q, sigma = 2 - 0.45, float(exact.barenblatt_scale(10.0, 0.45, dimension=2))
+    z = (q - 1) * result.half_width**2 / (2 * sigma**2)
+    assert result.truncation == pytest.approx((1 + z) ** (1 - 1 / (q - 1)), rel=1e-10)
+
+
+def test_nothing_to_diffuse_stays_zero():
+    grid, _ = line_grid(10.0, 50)
+    for nu in (0.5, 2.0):
+        final = NonlinearDiffusionPDE(nu).solve(
+            ScalarField(grid, 0.0), t_range=(0, 1), tracker=None
+        )
+        assert np.all(final.data == 0.0)
+
+
+def test_very_long_time_span():
+    # t1/t0 = 1e12: py-pde's absolute tracker tolerance alone would fall below float resolution
+    result = scaling_check(1.5, t0=1.0, t1=1e12)
+    assert abs(result.alpha_relative_error) <= 1e-4
+    assert result.l1_error <= 5e-4
+    assert result.mass_error <= 1e-10
