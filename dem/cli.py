@@ -2,12 +2,18 @@
 
 dem verify collision --speed V [--no-clip] [--tangential VT] [--json]
 dem verify table [--json]      every verification scene against its reference
+dem presets                    the silo presets
+dem run PRESET|SCENE.toml [--seed N] [--out FILE] [--threads N]   one silo run
+dem run --resume FILE          continue an interrupted run, bit for bit
+dem info FILE [--json]         summary of a run file
+dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
 """
 
 import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from . import __version__, verify
 from .contact import ContactLaw
@@ -40,6 +46,17 @@ def positive_float(text: str) -> float:
     value = finite_float(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return value
 
 
@@ -106,6 +123,82 @@ def _table(args) -> int:
     return 0
 
 
+# -- the silo: presets, run, info, ensemble ---------------------------------------------------
+def _presets(args) -> int:
+    from .scenes.silo import PRESETS
+
+    for name, scene in PRESETS.items():
+        print(f"{name:12s} {scene.description}")
+    return 0
+
+
+def _default_out(scene, seed: int) -> Path:
+    return Path("runs") / scene.name / f"seed_{seed:04d}.h5"
+
+
+def _run(args) -> int:
+    import numba
+
+    from .protocol import RunInterrupted, SiloRun
+    from .scenes.silo import load_scene
+
+    if args.threads:
+        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    if args.resume:
+        if args.scene or args.seed is not None or args.packing:
+            raise BadInput("run: --resume FILE takes no scene, --seed or --packing")
+        run = SiloRun.resume(args.resume, progress=not args.quiet)
+    else:
+        if not args.scene:
+            raise BadInput("run: give a preset or a scene file (dem presets lists them)")
+        scene = load_scene(args.scene)
+        seed = 0 if args.seed is None else args.seed
+        out = Path(args.out) if args.out else _default_out(scene, seed)
+        if out.exists() and not args.overwrite:
+            raise BadInput(f"run: {out} exists (--resume it, or --overwrite)")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        run = SiloRun(scene, seed, out, packing=args.packing, progress=not args.quiet)
+    try:
+        status = run.execute()
+    except RunInterrupted as error:
+        print(f"dem: {error}", file=sys.stderr)
+        return 1
+    print(f"{run.path}: {status}")
+    return 0 if status in ("complete", "clogged") else 1
+
+
+def _info(args) -> int:
+    from .protocol import run_summary
+
+    summary = run_summary(args.file)
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    for key, value in summary.items():
+        if isinstance(value, float):
+            value = f"{value:.6g}"
+        print(f"{key:18s} {value}")
+    return 0
+
+
+def _ensemble(args) -> int:
+    from .ensemble import run_ensemble
+    from .scenes.silo import load_scene
+
+    scenes = [load_scene(name) for name in args.scenes]
+    results = run_ensemble(
+        scenes, args.runs, seed0=args.seed0, out=args.out, workers=args.workers,
+        scheduler=args.scheduler, threads=args.threads, reuse_packing=args.reuse_packing,
+    )  # fmt: skip
+    failed = [r for r in results if r.status in ("error", "failed")]
+    for r in results:
+        note = " (already done)" if r.skipped else (f": {r.message}" if r.message else "")
+        print(f"{r.scene:12s} seed {r.seed:4d} {r.status:10s} {r.path}{note}")
+    if failed:
+        print(f"dem: {len(failed)} of {len(results)} runs failed", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="dem", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"dem {__version__}")
@@ -123,6 +216,37 @@ def build_parser() -> argparse.ArgumentParser:
     table = scenes.add_parser("table", help="all verification scenes and their references")
     table.add_argument("--json", action="store_true")
     table.set_defaults(handler=_table)
+
+    presets = commands.add_parser("presets", help="the silo presets")
+    presets.set_defaults(handler=_presets)
+    run = commands.add_parser("run", help="one silo run (fill, settle, discharge) to a run file")
+    run.add_argument("scene", nargs="?", help="a preset (dem presets) or a scene TOML file")
+    run.add_argument("--seed", type=non_negative_int, help="random seed (default 0)")
+    run.add_argument("--out", help="run file (default runs/SCENE/seed_NNNN.h5)")
+    run.add_argument("--threads", type=positive_int, help="numba threads (= force chunks)")
+    run.add_argument("--packing", help="settled packing file: used if present, else written")
+    run.add_argument("--resume", metavar="FILE", help="continue the run in FILE")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=_run)
+    info = commands.add_parser("info", help="summary of a run file")
+    info.add_argument("file")
+    info.add_argument("--json", action="store_true", help="one JSON object")
+    info.set_defaults(handler=_info)
+    ensemble = commands.add_parser("ensemble", help="independent runs on dask.distributed")
+    ensemble.add_argument("scenes", nargs="+", help="presets or scene files")
+    ensemble.add_argument("--runs", type=positive_int, required=True, help="seeds per scene")
+    ensemble.add_argument("--seed0", type=non_negative_int, default=0, help="first seed")
+    where = ensemble.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="local worker processes")
+    where.add_argument("--scheduler", help="address of a running dask scheduler")
+    ensemble.add_argument("--threads", type=positive_int, help="numba threads per run")
+    ensemble.add_argument("--out", default="runs", help="output folder (default runs)")
+    ensemble.add_argument(
+        "--reuse-packing", action="store_true",
+        help="one settled packing per seed for all the scenes (they must share the fill)",
+    )  # fmt: skip
+    ensemble.set_defaults(handler=_ensemble)
     return parser
 
 

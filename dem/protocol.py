@@ -475,3 +475,62 @@ def packing_report(state: State, scene: SiloScene) -> dict:
         "psi6_global": float(np.abs(np.mean(psi6[bulk]))),
         "mean_contacts": float(np.mean(touching[bulk])),
     }  # fmt: skip
+
+
+FINISHED = ("complete", "clogged", "timeout")
+
+
+def flow_rate(exit_times: np.ndarray) -> float | None:
+    """Grains per tau: the least-squares slope of the cumulative exit count against time over
+    the second half of the exits (the first half holds the start-up of the flow); None with
+    fewer than 10 exits."""
+    times = np.sort(np.asarray(exit_times, dtype=float))
+    if times.size < 10:
+        return None
+    late = times[times.size // 2 :]
+    count = np.arange(times.size // 2, times.size) + 1.0
+    if np.ptp(late) == 0:
+        return None
+    return float(np.polyfit(late, count, 1)[0])
+
+
+def run_summary(path: str | Path) -> dict:
+    """The summary of a run file (what ``dem info --json`` prints)."""
+    from .io import open_run
+
+    with open_run(path) as f:
+        attrs = f.attrs
+        wall = json.loads(attrs["wall_time"]) if "wall_time" in attrs else {}
+        exits = f["exits/time"][()] if "exits/time" in f else np.empty(0)
+        packing = dict(f["packing"].attrs) if "packing" in f else {}
+
+        def number(key):
+            value = attrs.get(key)
+            return None if value is None or value == "null" else float(value)
+
+        status = str(attrs["status"])
+        return {
+            "path": str(path),
+            "status": status,
+            "phase": str(attrs.get("phase", "")),
+            "message": str(attrs.get("message", "")),
+            "scene": str(attrs.get("scene_name", "")),
+            "seed": int(attrs["seed"]),
+            "library_version": str(attrs["library_version"]),
+            "chunks": int(attrs["chunks"]),
+            "outlet_width": number("outlet_gap"),
+            "mobile_grains": int(attrs["mobile_grains"]) if "mobile_grains" in attrs else None,
+            "duration": number("duration"),
+            "exits": int(exits.size),
+            "flow_rate": flow_rate(exits),
+            "drop_time": number("drop_time"),
+            "clogged": status == "clogged",
+            "clogs": int(f["clogs/time"].size) if "clogs/time" in f else 0,
+            "unclogs": int(attrs.get("unclogs") or 0),
+            "fill_time": number("fill_time"),
+            "settle_time": number("settle_time"),
+            "packing": {k: float(v) for k, v in packing.items()},
+            "frames": int(f["tracking/time"].size) if "tracking/time" in f else 0,
+            "wall_time": float(sum(wall.values())),
+            "wall_time_phases": wall,
+        }

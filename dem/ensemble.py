@@ -1,0 +1,141 @@
+"""Ensembles of independent silo runs on dask.distributed (PAPER.md: 20 runs per outlet).
+
+Runs with seeds ``seed0 .. seed0 + runs - 1`` go to a ``LocalCluster`` (one single-threaded
+process per worker by default) or to an existing scheduler. Each task sets numba's thread
+count to its share of the cores, so workers x threads never oversubscribes the machine.
+A finished run file is skipped, an interrupted one resumed; a run that fails is retried once
+from scratch and then reported, never dropped.
+
+With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble (the
+scenes must agree on all fill fields, e.g. ``paper-3.8d`` and ``paper-11d``): the fill, most
+of the cost, is done once per seed. Runs of one outlet stay independent of each other.
+"""
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .scenes.silo import SiloScene
+
+
+@dataclass(frozen=True)
+class EnsembleResult:
+    scene: str
+    seed: int
+    path: str
+    status: str  # a run status, or "error" when it failed twice
+    message: str = ""
+    skipped: bool = False
+
+
+def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
+    return Path(out) / scene.name / f"seed_{seed:04d}.h5"
+
+
+def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
+    from .protocol import PACKING_FIELDS
+
+    key = "|".join(f"{name}={getattr(scene, name)!r}" for name in PACKING_FIELDS)
+    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
+    return Path(out) / "packings" / f"{digest}_seed_{seed:04d}.h5"
+
+
+def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse: bool):
+    """Every scene of one seed, in sequence (a dask task); returns EnsembleResults."""
+    import numba
+
+    from .protocol import FINISHED, SiloRun, run_summary
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    results = []
+    for scene in scenes:
+        path = run_path(Path(out), scene, seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        packing = packing_path(Path(out), scene, seed) if reuse else None
+        if packing is not None:
+            packing.parent.mkdir(parents=True, exist_ok=True)
+        status = None
+        if path.is_file():
+            try:
+                status = run_summary(path)["status"]
+            except (ValueError, KeyError, OSError):
+                status = "unreadable"
+            if status in FINISHED:
+                results.append(EnsembleResult(scene.name, seed, str(path), status, skipped=True))
+                continue
+        message = ""
+        for attempt in range(2):
+            try:
+                if attempt == 0 and status in ("running", "interrupted"):
+                    run = SiloRun.resume(path)
+                else:
+                    path.unlink(missing_ok=True)
+                    run = SiloRun(scene, seed, path, chunks=threads, packing=packing)
+                status = run.execute()
+                message = ""
+                break
+            except Exception as error:  # reported below, never dropped
+                status, message = "error", f"{type(error).__name__}: {error}"
+        results.append(EnsembleResult(scene.name, seed, str(path), status, message))
+    return results
+
+
+def run_ensemble(
+    scenes: list[SiloScene], runs: int, *, seed0: int = 0, out: str | Path = "runs",
+    workers: int | None = None, scheduler: str | None = None, threads: int | None = None,
+    reuse_packing: bool = False, progress: bool = True,
+) -> list[EnsembleResult]:  # fmt: skip
+    """``runs`` seeds of every scene; see the module docstring. ``threads``: numba threads
+    per task (default: the machine's cores over the workers; 1 with a scheduler)."""
+    from dask.distributed import Client, LocalCluster, as_completed
+    from tqdm.auto import tqdm
+
+    if not scenes or not all(isinstance(s, SiloScene) for s in scenes):
+        raise ValueError(f"ensemble: scenes must be a non-empty list of SiloScene, got {scenes!r}")
+    for name, value, low in (("runs", runs, 1), ("seed0", seed0, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"ensemble: {name} must be an integer >= {low}, got {value!r}")
+    if workers is not None and scheduler is not None:
+        raise ValueError("ensemble: give workers (a local cluster) or scheduler, not both")
+    if reuse_packing:
+        from .protocol import PACKING_FIELDS
+
+        first = scenes[0]
+        for scene in scenes[1:]:
+            differ = [f for f in PACKING_FIELDS if getattr(scene, f) != getattr(first, f)]
+            if differ:
+                raise ValueError(
+                    f"ensemble: reuse_packing needs scenes that agree on the fill; "
+                    f"{first.name} and {scene.name} differ in {', '.join(differ)}"
+                )
+    cores = os.cpu_count() or 1
+    if scheduler is None:
+        workers = workers or max(1, min(cores, runs))
+        threads = threads or max(1, cores // workers)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)  # fmt: skip
+        client = Client(cluster)
+    else:
+        threads = threads or 1
+        cluster, client = None, Client(scheduler)
+    groups = [scenes] if reuse_packing else [[scene] for scene in scenes]
+    try:
+        futures = [
+            client.submit(
+                _one_seed, group, seed, str(out), threads, reuse_packing, pure=False, retries=1
+            )
+            for seed in range(seed0, seed0 + runs)
+            for group in groups
+        ]
+        results = []
+        bar = tqdm(total=len(futures), unit="task", desc="ensemble", disable=not progress)
+        for future in as_completed(futures):
+            results.extend(future.result())
+            bar.update(1)
+        bar.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return sorted(results, key=lambda r: (r.scene, r.seed))
