@@ -46,7 +46,11 @@ def _measure(nu, grid, stretch, solver, budget, **options):
     state = ScalarField(grid, exact.cell_masses(geometry.faces, T0, nu) / geometry.volumes)
     # compile once outside the timing
     equation.make_pde_rhs(state, backend="numba")(state.data, 0.0)
-    moments = MomentTracker(geometry, FixedInterrupts(np.geomspace(T0, T1, SAMPLES)))
+    # wall_tolerance = 1: the uniform rows measure what a near wall costs, so the tracker's
+    # wall check must not stop them
+    moments = MomentTracker(
+        geometry, FixedInterrupts(np.geomspace(T0, T1, SAMPLES)), wall_tolerance=1.0
+    )
     start = time.perf_counter()
 
     def guard(_state, _t):
