@@ -190,7 +190,7 @@ def superstatistics_from_series(
     if spread == 0.0:
         raise ValueError("superstatistics_from_series: the series is constant")
     standard = [(p - centre) / spread for p in pieces]
-    largest = max(SHORTEST_WINDOW + 1, longest // 5)  # at least 5 windows in the longest series
+    largest = max(SHORTEST_WINDOW + 1, longest // 20)  # >= 20 windows in the longest series
     windows = np.unique(np.round(np.geomspace(SHORTEST_WINDOW, largest, 40)).astype(np.int64))
     kurtosis = np.array([_mean_kurtosis(standard, int(t)) for t in windows])
     if window is None:
