@@ -6,7 +6,7 @@ import numpy as np
 from scipy import stats
 
 from superstat import qgaussian
-from superstat.fit import BinnedPDF, ParameterFreeTest, compare_to_equation_3_1, log_binned_pdf
+from superstat.fit import BinnedPDF, log_binned_pdf
 
 
 @dataclass(frozen=True)
@@ -16,7 +16,6 @@ class DisplacementPDF:
     binned: BinnedPDF  # centres, density, error (one-sigma Poisson), counts
     gaussian: np.ndarray  # unit Gaussian at binned.centres
     equation_3_1: np.ndarray  # (2/pi)/(1 + u^2)^2 = qgaussian(1.5, scale=0.5) at binned.centres
-    test: ParameterFreeTest  # superstat.compare_to_equation_3_1 of the same values
     std: float  # the standard deviation the values were divided by
 
 
@@ -25,7 +24,9 @@ def displacement_pdf(displacements, *, bins: int = 30) -> DisplacementPDF:
 
     ``displacements`` is 1-D: e.g. ``reading.displacement[:, 1]`` of a drift reading (the
     vertical component with the drift removed). The values are divided by their standard
-    deviation (ddof = 1) so that, with no free parameter, Eq. 3.1 applies.
+    deviation (ddof = 1) so that, with no free parameter, Eq. 3.1 applies. The test of the
+    whole sample against Eq. 3.1 is ``superstat.compare_to_equation_3_1`` (kept separate: its
+    calibration costs a parametric bootstrap).
     """
     values = np.asarray(displacements, dtype=np.float64)
     if values.ndim != 1:
@@ -41,6 +42,5 @@ def displacement_pdf(displacements, *, bins: int = 30) -> DisplacementPDF:
         binned,
         stats.norm.pdf(binned.centres),
         qgaussian.pdf(binned.centres, 1.5, 0.0, 0.5),
-        compare_to_equation_3_1(values),
         std,
     )
