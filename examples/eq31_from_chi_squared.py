@@ -5,7 +5,8 @@
 Draws beta from the Gamma law of Eq. 4.3 (c = 3/2, b = 2: three squared Gaussians), then u
 from the Gaussian of Eq. 4.1; fits a q-Gaussian to the u; compares the sample, the quadrature
 of Eq. 4.2 and the closed form Eq. 3.1 with a unit-variance Gaussian on a semilog plot, like
-the paper's Fig. 2. Writes DIR/eq31_superstatistics.png and prints the fit.
+the paper's Fig. 2. Writes DIR/eq31_superstatistics.png and prints the fit and the KS test
+against Eq. 3.1 with its bootstrap p-value (calibrated under the null, see docs/superstat.md).
 """
 
 import argparse
@@ -39,7 +40,10 @@ def main() -> None:
         f"fitted q         {fit.q:.4f}  95% CI [{fit.q_interval[0]:.4f}, {fit.q_interval[1]:.4f}]"
     )
     print(f"fitted scale     {fit.scale:.4f}  (Eq. 3.1: q = 1.5, scale = 0.5)")
-    print(f"KS vs Eq. 3.1    D = {test.statistic:.4f}, p = {test.pvalue:.3f} (no free parameter)")
+    print(
+        f"KS vs Eq. 3.1    D = {test.statistic:.4f}, p = {test.pvalue:.3f} (no free parameter;"
+        f" p from {test.draws} exact Eq. 3.1 samples of the same size, rescaled like the data)"
+    )
 
     binned = log_binned_pdf((u - test.mean) / test.std, bins=30)
     grid = np.linspace(0, binned.centres.max(), 400)

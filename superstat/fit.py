@@ -4,6 +4,8 @@ parameter-free test against Eq. 3.1, model comparison with a Gaussian, log-binne
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
+from numbers import Integral, Real
 
 import numpy as np
 from scipy import optimize, stats
@@ -15,13 +17,51 @@ Q_MIN, Q_MAX = -10.0, 2.95
 
 
 def _sample(values, where: str, minimum: int = 10) -> np.ndarray:
+    try:
+        kind = np.asarray(values).dtype.kind
+    except ValueError:  # a ragged nested list
+        kind = "O"
+    if kind not in "biuf":
+        raise TypeError(
+            f"{where}: values must be an array of real numbers, got {type(values).__name__}"
+            f" {values!r:.60}"
+        )
     sample = np.asarray(values, dtype=float).ravel()
     if sample.size < minimum:
-        raise ValueError(f"{where}: need at least {minimum} values, got {sample.size}")
+        raise ValueError(f"{where}: values needs at least {minimum} values, got {sample.size}")
     if not np.all(np.isfinite(sample)):
         bad = int(np.sum(~np.isfinite(sample)))
-        raise ValueError(f"{where}: the sample holds {bad} non-finite values")
+        raise ValueError(f"{where}: values holds {bad} non-finite values")
     return sample
+
+
+def _finite_real(value, name: str, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise TypeError(f"{where}: {name} must be a real number, got {type(value).__name__}")
+    if not math.isfinite(value):
+        raise ValueError(f"{where}: {name} must be finite, got {name}={value}")
+    return float(value)
+
+
+def _location(loc, where: str) -> float | None:
+    """``loc``: None (fitted) or a finite real number (held fixed)."""
+    return None if loc is None else _finite_real(loc, "loc", where)
+
+
+def _positive_int(value, name: str, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise TypeError(f"{where}: {name} must be an integer, got {type(value).__name__} {value!r}")
+    if value < 1:
+        raise ValueError(f"{where}: {name} must be >= 1, got {name}={value}")
+    return int(value)
+
+
+def _non_negative_int(value, name: str, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise TypeError(f"{where}: {name} must be an integer, got {type(value).__name__} {value!r}")
+    if value < 0:
+        raise ValueError(f"{where}: {name} must be >= 0, got {name}={value}")
+    return int(value)
 
 
 @dataclass(frozen=True)
@@ -84,8 +124,13 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
     (Wilks). They are asymptotic; tests check their coverage at n = 2000.
     """
     sample = _sample(values, "fit_qgaussian")
+    loc = _location(loc, "fit_qgaussian")
+    confidence = _finite_real(confidence, "confidence", "fit_qgaussian")
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"fit_qgaussian: confidence must lie in (0, 1), got {confidence}")
+    if np.ptp(sample) == 0.0:
+        # every value equal: the likelihood grows without bound as scale -> 0
+        raise ValueError("fit_qgaussian: values has zero spread (all values equal)")
     free_loc = loc is None
     centre = float(np.median(sample)) if free_loc else float(loc)
     spread = float(stats.iqr(sample)) / 1.349 or float(np.std(sample)) or 1.0
@@ -154,29 +199,80 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
 
 @dataclass(frozen=True)
 class ParameterFreeTest:
-    """KS comparison of a sample, rescaled to zero mean and unit variance, with Eq. 3.1."""
+    """KS comparison of a sample, rescaled to zero mean and unit variance, with Eq. 3.1.
+
+    ``statistic`` is the raw KS distance; ``pvalue`` is its Monte Carlo p-value under the
+    null of exact Eq. 3.1 samples of the same size put through the same rescaling, from
+    ``draws`` null samples of the Generator seeded with ``seed``.
+    """
 
     statistic: float
     pvalue: float
     mean: float
     std: float
     n: int
+    draws: int
+    seed: int
 
 
-def compare_to_equation_3_1(values) -> ParameterFreeTest:
+# Null samples are made and sorted in blocks of at most this many values (bounded memory).
+_NULL_BLOCK_VALUES = 1 << 22
+_EQUATION_3_1 = {"q": 1.5, "loc": 0.0, "scale": 0.5}  # (2/pi)/(1 + u^2)^2, unit variance
+
+
+def _rescaled_ks_statistics(samples: np.ndarray) -> np.ndarray:
+    """KS distance to Eq. 3.1 of each row, after rescaling the row by its own mean and std."""
+    n = samples.shape[1]
+    mean = samples.mean(axis=1, keepdims=True)
+    std = samples.std(axis=1, ddof=1, keepdims=True)
+    rescaled = np.sort((samples - mean) / std, axis=1)
+    model = qgaussian.cdf(rescaled, **_EQUATION_3_1)
+    ranks = np.arange(1, n + 1)
+    above = np.max(ranks / n - model, axis=1)
+    below = np.max(model - (ranks - 1) / n, axis=1)
+    return np.maximum(above, below)
+
+
+@lru_cache(maxsize=16)
+def _null_statistics(n: int, draws: int, seed: int) -> np.ndarray:
+    """Sorted KS distances of ``draws`` exact Eq. 3.1 samples of size n, rescaled as the data."""
+    rng = np.random.default_rng(seed)
+    rows = max(1, _NULL_BLOCK_VALUES // n)
+    statistics = np.empty(draws)
+    for start in range(0, draws, rows):
+        count = min(rows, draws - start)
+        block = qgaussian.rvs(size=(count, n), random_state=rng, **_EQUATION_3_1)
+        statistics[start : start + count] = _rescaled_ks_statistics(block)
+    statistics.sort()
+    statistics.flags.writeable = False
+    return statistics
+
+
+def compare_to_equation_3_1(values, *, draws: int = 200, seed: int = 0) -> ParameterFreeTest:
     """Rescale by the sample's own mean and standard deviation, then KS against Eq. 3.1.
 
-    This is the paper's comparison: ``P(u) = (2/pi)/(1 + u^2)^2``, i.e.
-    ``qgaussian(1.5, scale=0.5)``, with no free parameter. Because mean and std come from
-    the same sample the KS p-value is conservative (the Lilliefors effect), not exact.
+    This is the paper's comparison: ``P(u) = (2/pi)/(1 + u^2)^2`` (Eq. 3.1), i.e.
+    ``qgaussian(1.5, scale=0.5)``, with no free parameter. The rescaling is part of the
+    statistic's law, and at q = 3/2 (infinite fourth moment) the sample std fluctuates so
+    much that scipy's Kolmogorov p-value is far too small for exact Eq. 3.1 data (anti-
+    conservative: 2e5 exact draws gave p <= 0.11 for six seeds out of six). So the p-value
+    is a parametric bootstrap of the whole procedure: ``draws`` exact Eq. 3.1 samples of the
+    same size, each rescaled by its own mean and std, and ``pvalue = (1 + #{D_null >= D})
+    / (draws + 1)``, exact under the null for any ``draws`` (resolution 1/(draws + 1)).
+    The null distances are cached per (n, draws, seed): one sample size costs about
+    ``draws * n`` draws once (measured in docs/superstat.md).
     """
     sample = _sample(values, "compare_to_equation_3_1")
+    draws = _positive_int(draws, "draws", "compare_to_equation_3_1")
+    seed = _non_negative_int(seed, "seed", "compare_to_equation_3_1")
     mean, std = float(np.mean(sample)), float(np.std(sample, ddof=1))
     if std == 0.0:
-        raise ValueError("compare_to_equation_3_1: the sample has zero spread")
-    rescaled = (sample - mean) / std
-    result = stats.kstest(rescaled, lambda x: qgaussian.cdf(np.asarray(x, float), 1.5, 0.0, 0.5))
-    return ParameterFreeTest(float(result.statistic), float(result.pvalue), mean, std, sample.size)
+        raise ValueError("compare_to_equation_3_1: values has zero spread (all values equal)")
+    statistic = float(_rescaled_ks_statistics(sample[np.newaxis, :])[0])
+    null = _null_statistics(sample.size, draws, seed)
+    exceed = null.size - np.searchsorted(null, statistic, side="left")
+    pvalue = (1.0 + exceed) / (draws + 1.0)
+    return ParameterFreeTest(statistic, float(pvalue), mean, std, sample.size, draws, seed)
 
 
 @dataclass(frozen=True)
@@ -193,6 +289,7 @@ class ModelComparison:
 def compare_with_gaussian(values, *, loc: float | None = 0.0) -> ModelComparison:
     """q-Gaussian against Gaussian by likelihood ratio and AIC (the Gaussian is q = 1)."""
     sample = _sample(values, "compare_with_gaussian")
+    loc = _location(loc, "compare_with_gaussian")
     fit = fit_qgaussian(sample, loc=loc)
     centre = float(np.mean(sample)) if loc is None else float(loc)
     sigma = math.sqrt(float(np.mean((sample - centre) ** 2)))
@@ -228,14 +325,21 @@ def log_binned_pdf(values, *, bins: int = 30, smallest: float | None = None) -> 
     Empty bins are dropped.
     """
     sample = _sample(values, "log_binned_pdf")
+    bins = _positive_int(bins, "bins", "log_binned_pdf")
     if bins < 2:
-        raise ValueError(f"log_binned_pdf: bins must be >= 2, got {bins}")
+        raise ValueError(f"log_binned_pdf: bins must be >= 2, got bins={bins}")
     magnitude = np.abs(sample)
     largest = float(magnitude.max())
     if largest == 0.0:
         raise ValueError("log_binned_pdf: every value is zero")
     if smallest is None:
         smallest = max(float(np.percentile(magnitude, 1)), 1e-3 * largest)
+    smallest = _finite_real(smallest, "smallest", "log_binned_pdf")
+    if not 0.0 < smallest < largest:
+        raise ValueError(
+            f"log_binned_pdf: smallest must lie in (0, max |values| = {largest:g}), "
+            f"got smallest={smallest}"
+        )
     edges = np.concatenate([[0.0], np.geomspace(smallest, largest * (1 + 1e-12), bins)])
     counts, _ = np.histogram(magnitude, edges)
     widths = np.diff(edges)

@@ -15,6 +15,7 @@ adaptive quadrature with an error estimate, and the sampler draws beta, then u g
 
 import math
 from dataclasses import dataclass
+from numbers import Integral, Real
 
 import numpy as np
 from scipy import integrate, stats
@@ -24,6 +25,10 @@ from .qgaussian import qgaussian
 
 
 def _positive(value: float, name: str, where: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise TypeError(
+            f"{where}: {name} must be a real number, got {type(value).__name__} {value!r:.40}"
+        )
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"{where}: {name} must be finite and > 0, got {name}={value}")
 
@@ -81,9 +86,20 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     once), where the integrand is smooth and decays on both sides for the three classes.
     ``error`` is quad_vec's estimate of the absolute error (max-norm over u).
     """
+    if isinstance(rtol, bool) or not isinstance(rtol, Real):
+        raise TypeError(f"marginal_pdf: rtol must be a real number, got {type(rtol).__name__}")
     if not (0.0 < rtol < 1.0):
         raise ValueError(f"marginal_pdf: rtol must lie in (0, 1), got rtol={rtol}")
+    _check_beta_distribution(beta_distribution, "marginal_pdf")
+    try:
+        kind = np.asarray(u).dtype.kind
+    except ValueError:  # a ragged nested list
+        kind = "O"
+    if kind not in "biuf":
+        raise TypeError(f"marginal_pdf: u must be real numbers, got {type(u).__name__} {u!r:.40}")
     u = np.asarray(u, dtype=float)
+    if not np.all(np.isfinite(u)):
+        raise ValueError("marginal_pdf: u must be finite")
     half_u2 = 0.5 * u.ravel() ** 2
     centre = math.log(beta_distribution.median())
 
@@ -103,12 +119,24 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     return MarginalEstimate(density.reshape(u.shape), float(error))
 
 
+def _check_beta_distribution(beta_distribution, where: str) -> None:
+    """TypeError unless it is a frozen scipy law of beta (one of the three classes above)."""
+    if not isinstance(beta_distribution, stats.distributions.rv_frozen):
+        raise TypeError(
+            f"{where}: beta_distribution must be a frozen scipy distribution of beta (e.g. "
+            f"chi_squared_beta(c, b)), got {type(beta_distribution).__name__}"
+        )
+
+
 def sample_superstatistics(
     beta_distribution, size: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
     """Draw beta from g, then u | beta from Eq. 4.1; returns (u, beta)."""
     if not isinstance(rng, np.random.Generator):
         raise TypeError("sample_superstatistics: rng must be a numpy.random.Generator")
+    _check_beta_distribution(beta_distribution, "sample_superstatistics")
+    if isinstance(size, bool) or not isinstance(size, Integral):
+        raise TypeError(f"sample_superstatistics: size must be an integer, got {size!r:.40}")
     if size < 1:
         raise ValueError(f"sample_superstatistics: size must be >= 1, got size={size}")
     beta = beta_distribution.rvs(size=size, random_state=rng)

@@ -18,6 +18,8 @@ from . import _kernels
 
 # Samples in one call of the generalised Box-Muller transform: bounded memory for any size.
 _RVS_CHUNK = 1 << 20
+# ln of the largest float: exp of more overflows.
+_LOG_FLOAT_MAX = math.log(np.finfo(float).max)
 
 
 def _valid_q(q):
@@ -317,7 +319,9 @@ qgaussian = qgaussian_gen(name="qgaussian", shapes="q")
 
 def unit_variance_scale(q: float) -> float:
     """The ``scale`` that gives ``qgaussian(q)`` unit variance: sqrt((5 - 3q)/2), for q < 5/3."""
-    if not q < 5.0 / 3.0:
+    if isinstance(q, bool) or not isinstance(q, Real):
+        raise TypeError(f"unit_variance_scale: q must be a real number, got {type(q).__name__}")
+    if not (math.isfinite(q) and q < 5.0 / 3.0):
         raise ValueError(f"unit_variance_scale: the variance is finite only for q < 5/3, got q={q}")
     return math.sqrt((5.0 - 3.0 * q) / 2.0)
 
@@ -327,14 +331,25 @@ def tsallis_entropy(q: float, scale: float = 1.0) -> float:
 
     With ``int f^q dx = (3 - q)/2 (scale Z_q)^(1 - q)`` (closed form, both regimes) and
     ``L = ln(scale Z_q)``, ``S_q = -expm1(-(q - 1) L)/(q - 1) + exp(-(q - 1) L)/2``, which is
-    continuous through q = 1, where it is the Shannon entropy ``L + 1/2``.
+    continuous through q = 1, where it is the Shannon entropy ``L + 1/2``. Where the value
+    lies beyond the float range (e.g. q = 2.9, scale = 1e-300) it is returned as the
+    infinity of its sign, like a quantile beyond the float range.
     """
+    for name, value in (("q", q), ("scale", scale)):
+        if isinstance(value, bool) or not isinstance(value, Real):
+            raise TypeError(
+                f"tsallis_entropy: {name} must be a real number, got {type(value).__name__}"
+            )
     if not (math.isfinite(q) and q < 3.0):
-        raise ValueError(f"tsallis_entropy: q must be finite and < 3, got {q}")
+        raise ValueError(f"tsallis_entropy: q must be finite and < 3, got q={q}")
     if not (math.isfinite(scale) and scale > 0.0):
-        raise ValueError(f"tsallis_entropy: scale must be finite and > 0, got {scale}")
+        raise ValueError(f"tsallis_entropy: scale must be finite and > 0, got scale={scale}")
     log_width = math.log(scale) + _kernels.log_normalisation(q)
     epsilon = q - 1.0
     if epsilon == 0.0:
         return log_width + 0.5
-    return -math.expm1(-epsilon * log_width) / epsilon + 0.5 * math.exp(-epsilon * log_width)
+    exponent = -epsilon * log_width
+    if exponent > _LOG_FLOAT_MAX:
+        # S_q = exp(exponent) (1/2 - 1/epsilon) beyond the float range: its signed infinity
+        return math.copysign(math.inf, 0.5 - 1.0 / epsilon)
+    return -math.expm1(exponent) / epsilon + 0.5 * math.exp(exponent)

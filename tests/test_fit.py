@@ -41,12 +41,54 @@ def test_free_location():
     assert fit.q_interval[0] < 1.3 < fit.q_interval[1]
 
 
-def test_equation_3_1_test_accepts_its_own_law_and_rejects_a_gaussian():
+def _naive_kolmogorov_pvalue(sample):
+    """scipy's KS p-value of the rescaled sample: what compare_to_equation_3_1 used to quote."""
+    rescaled = (sample - sample.mean()) / sample.std(ddof=1)
+    return stats.kstest(rescaled, lambda x: qgaussian.cdf(np.asarray(x, float), 1.5, 0, 0.5)).pvalue
+
+
+def _exact_equation_3_1_pvalues(n, samples, draws, *, rng_seed):
+    """p-values of independent exact Eq. 3.1 samples, each with its own (independent) null."""
+    rng = np.random.default_rng(rng_seed)
+    ours, naive = [], []
+    for i in range(samples):
+        sample = qgaussian.rvs(1.5, scale=0.5, size=n, random_state=rng) * 3.0 - 1.0
+        result = compare_to_equation_3_1(sample, draws=draws, seed=rng_seed + i)
+        assert result.draws == draws and result.n == n
+        ours.append(result.pvalue)
+        naive.append(_naive_kolmogorov_pvalue(sample))
+    return np.array(ours), np.array(naive)
+
+
+def test_equation_3_1_pvalue_is_calibrated_under_the_null():
+    # 50 exact samples, each with an independent null of 39 draws: a Monte Carlo p-value is
+    # then uniform on {1/40, ..., 1} exactly. The old Kolmogorov p-value of the same samples
+    # is not (measured: KS p = 0.011, 10 % rejected at 5 %), so the check can tell them apart.
+    ours, naive = _exact_equation_3_1_pvalues(300, 50, 39, rng_seed=1000)
+    assert stats.kstest(ours, "uniform").pvalue > 0.01
+    assert 0 <= np.sum(ours <= 0.05) <= 7  # binomial(50, 0.05): P(> 7) < 0.005
+    assert stats.kstest(naive, "uniform").pvalue < 0.05
+
+
+@pytest.mark.slow
+def test_equation_3_1_pvalue_is_calibrated_at_larger_n():
+    # n = 1e4, 60 samples, 99 draws each (about 1 min on the 2-core machine).
+    ours, naive = _exact_equation_3_1_pvalues(10_000, 60, 99, rng_seed=3000)
+    assert stats.kstest(ours, "uniform").pvalue > 0.01
+    assert 0 <= np.sum(ours <= 0.05) <= 8  # binomial(60, 0.05): P(> 8) < 0.005
+    assert np.mean(naive <= 0.05) > 0.15  # the Kolmogorov p-value rejects far too often
+
+
+def test_equation_3_1_test_rejects_a_gaussian_and_keeps_the_raw_statistic():
     rng = np.random.default_rng(8)
-    own = qgaussian.rvs(1.5, scale=0.5, size=5000, random_state=rng) * 1e-3 + 0.2
-    assert compare_to_equation_3_1(own).pvalue > 0.01
     gaussian = rng.normal(size=5000)
-    assert compare_to_equation_3_1(gaussian).pvalue < 1e-6
+    result = compare_to_equation_3_1(gaussian, draws=99)
+    assert result.pvalue == pytest.approx(1 / 100)  # beyond every null distance
+    # the raw statistic is the KS distance of the rescaled sample (scipy's, independently)
+    rescaled = (gaussian - gaussian.mean()) / gaussian.std(ddof=1)
+    reference = stats.kstest(rescaled, lambda x: qgaussian.cdf(np.asarray(x, float), 1.5, 0, 0.5))
+    assert result.statistic == pytest.approx(reference.statistic, rel=1e-12)
+    assert (result.mean, result.std) == pytest.approx((gaussian.mean(), gaussian.std(ddof=1)))
 
 
 def test_model_comparison_prefers_the_true_model():
