@@ -1,0 +1,96 @@
+"""The dem command line for the silo: bad input, dem info, and the quick presets end to end
+in a 2-run dask LocalCluster ensemble (both outlets, one packing per seed)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from dem.cli import main
+
+TINY = str(Path(__file__).parent / "data" / "tiny_silo.toml")
+
+
+def _dem(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "dem.cli", *args], capture_output=True, text=True, cwd=cwd
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["run", "no-such-preset"], "neither a preset"),
+        (["run", TINY, "--seed", "-1"], "--seed: expected an integer >= 0"),
+        (["run", TINY, "--threads", "0"], "--threads: expected an integer >= 1"),
+        (["run"], "give a preset or a scene file"),
+        (["run", TINY, "--resume", "x.h5"], "--resume FILE takes no scene"),
+        (["run", "--resume", "missing.h5"], "does not exist"),
+        (["info", "missing.h5"], "does not exist"),
+        (["ensemble", TINY, "--runs", "0"], "--runs: expected an integer >= 1"),
+        (["ensemble", TINY, "--runs", "1", "--workers", "1", "--scheduler", "x"], "not allowed"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, words, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dem: ") and err.count("\n") == 1 and words in err
+
+
+def test_bad_scene_file_exit_2(tmp_path):
+    scene = tmp_path / "bad.toml"
+    scene.write_text("[silo]\noutlet_width = 49.0\n")
+    completed = _dem("run", str(scene), "--out", str(tmp_path / "r.h5"))
+    assert completed.returncode == 2
+    assert completed.stderr.strip().count("\n") == 0 and "outlet_width = 49" in completed.stderr
+
+
+def test_info_of_something_that_is_not_a_run_file(tmp_path):
+    with h5py.File(tmp_path / "other.h5", "w"):
+        pass
+    completed = _dem("info", str(tmp_path / "other.h5"))
+    assert completed.returncode == 2 and "not a silo run file" in completed.stderr
+
+
+def test_quick_presets_end_to_end_in_a_two_run_ensemble(tmp_path):
+    out = tmp_path / "runs"
+    args = ["ensemble", "quick-3.8d", "quick-11d", "--runs", "2", "--workers", "2",
+            "--threads", "1", "--reuse-packing", "--out", str(out)]  # fmt: skip
+    completed = _dem(*args)
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    summaries = {}
+    for preset in ("quick-3.8d", "quick-11d"):
+        for seed in (0, 1):
+            path = out / preset / f"seed_{seed:04d}.h5"
+            info = _dem("info", str(path), "--json")
+            assert info.returncode == 0, info.stderr
+            summary = json.loads(info.stdout)
+            keys = {"status", "seed", "outlet_width", "mobile_grains", "duration", "exits",
+                    "flow_rate", "drop_time", "clogged", "wall_time"}  # fmt: skip
+            assert keys <= set(summary)
+            assert summary["status"] in ("complete", "clogged") and summary["seed"] == seed
+            assert summary["outlet_width"] == pytest.approx(float(preset[6:-1]), abs=1e-12)
+            if summary["status"] == "complete":
+                assert summary["drop_time"] == pytest.approx(summary["duration"])
+            summaries[preset, seed] = summary
+    # one packing per seed: both outlets start from the same fill, bit for bit
+    for seed in (0, 1):
+        with (
+            h5py.File(out / "quick-3.8d" / f"seed_{seed:04d}.h5") as a,
+            h5py.File(out / "quick-11d" / f"seed_{seed:04d}.h5") as b,
+        ):
+            np.testing.assert_array_equal(
+                a["fill/kinetic_energy"][()], b["fill/kinetic_energy"][()]
+            )
+    assert summaries["quick-11d", 0]["exits"] > 0
+    # the seeds are independent runs
+    assert summaries["quick-11d", 0]["fill_time"] != summaries["quick-11d", 1]["fill_time"] or (
+        summaries["quick-11d", 0]["exits"] != summaries["quick-11d", 1]["exits"]
+    )
+    again = _dem(*args)  # finished runs are skipped
+    assert again.returncode == 0 and again.stdout.count("(already done)") == 4
