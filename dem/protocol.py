@@ -240,7 +240,8 @@ class SiloRun:
         top = measure.top_height(opened.positions, opened.fixed, scene.axis, scene.top_band,
                                  scene.top_grains)  # fmt: skip
         x_centres = np.arange(0.5 * scene.grid_spacing, scene.silo_width, scene.grid_spacing)
-        z_centres = np.arange(0.5 * scene.grid_spacing, top + 2.0, scene.grid_spacing)
+        # one grid for every run of the scene (so that runs can be averaged)
+        z_centres = np.arange(0.5 * scene.grid_spacing, scene.wall_height, scene.grid_spacing)
         self.record.arrays["velocity_field/x"] = x_centres
         self.record.arrays["velocity_field/z"] = z_centres
         window_low = scene.window_height * top - 0.5 * scene.window_size
