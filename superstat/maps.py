@@ -149,7 +149,10 @@ def b_from_beta_prime(beta_prime: float, q: float) -> float:
 def beta_prime_from_b(b: float, q: float) -> float:
     """Eq. 4.7 inverse temperature from the Eq. 4.3 scale: beta' = b/(q - 1)."""
     _check_q_superstatistical(q, "beta_prime_from_b")
-    _require(b > 0.0, f"beta_prime_from_b: b must be > 0, got b={b}")
+    _real(b, "b", "beta_prime_from_b")
+    _require(
+        math.isfinite(b) and b > 0.0, f"beta_prime_from_b: b must be finite and > 0, got b={b}"
+    )
     return b / (q - 1.0)
 
 

@@ -271,6 +271,13 @@ class qgaussian_gen(stats.rv_continuous):
         q = frozen.args[0] if frozen.args else frozen.kwds.get("q")
         if q is None or not np.all(np.isfinite(q) & (np.asarray(q) < 3.0)):
             raise ValueError(f"qgaussian: the shape parameter q must be finite and < 3, got {q!r}")
+        # a frozen law is made to be used: nan in every method would be a silent failure
+        loc = frozen.kwds.get("loc", frozen.args[1] if len(frozen.args) > 1 else 0.0)
+        scale = frozen.kwds.get("scale", frozen.args[2] if len(frozen.args) > 2 else 1.0)
+        if not np.all(np.isfinite(loc)):
+            raise ValueError(f"qgaussian: loc must be finite, got loc={loc!r}")
+        if not np.all(np.isfinite(scale) & (np.asarray(scale) > 0.0)):
+            raise ValueError(f"qgaussian: scale must be finite and > 0, got scale={scale!r}")
         return frozen
 
 
