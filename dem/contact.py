@@ -24,6 +24,8 @@ from dataclasses import asdict, dataclass
 
 from numba import njit
 
+from . import checks
+
 
 @dataclass(frozen=True)
 class ContactLaw:
@@ -37,11 +39,12 @@ class ContactLaw:
 
     def __post_init__(self):
         for name in ("k_n", "gamma_n", "gamma_s", "mu"):
-            value = getattr(self, name)
+            value = checks.real("ContactLaw", name, getattr(self, name))
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"ContactLaw: {name} must be finite and >= 0, got {value}")
-        if self.k_n == 0:
-            raise ValueError("ContactLaw: k_n must be > 0")
+            object.__setattr__(self, name, value)  # frozen: store the plain float
+        checks.positive("ContactLaw", "k_n", self.k_n)
+        checks.flag("ContactLaw", "clip_attractive", self.clip_attractive)
 
     @property
     def frictional(self) -> bool:

@@ -31,7 +31,7 @@ from numba import njit, prange
 
 from .contact import normal_force_eq_2_1, slip_velocity_eq_2_3, tangential_force_eq_2_2
 
-DONE, NEEDS_REBUILD, OVERLAP_TOO_LARGE, NOT_FINITE = 0, 1, 2, 3
+DONE, NEEDS_REBUILD, OVERLAP_TOO_LARGE, NOT_FINITE, STEP_TOO_LONG = 0, 1, 2, 3, 4
 # fastmath without 'nnan'/'ninf': the NaN and overlap checks must survive optimisation.
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -50,6 +50,17 @@ def _first_not_finite(positions, mobile):
         if mobile[i] and not (np.isfinite(positions[i, 0]) and np.isfinite(positions[i, 1])):
             return i
     return 0
+
+
+@njit(cache=True)
+def _fastest(velocities, mobile):
+    """The mobile disk of the largest speed (called only to name it in an error)."""
+    fastest, largest2 = 0, -1.0
+    for i in range(velocities.shape[0]):
+        speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2
+        if mobile[i] and speed2 > largest2:
+            fastest, largest2 = i, speed2
+    return fastest, math.sqrt(largest2)
 
 
 @cache
@@ -141,7 +152,8 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     @njit(inline="always")
     def drift(i, positions, velocities, spins, forces, torques, predicted, predicted_spins,
               reference, inverse_mass, inverse_inertia, gx, gy, dt, half):  # fmt: skip
-        """First half kick and drift of disk i; returns its squared displacement."""
+        """First half kick and drift of disk i; returns its squared displacement since the
+        list build and its squared drift speed (this step moves it by dt times that speed)."""
         ax = forces[i, 0] * inverse_mass[i] + gx
         ay = forces[i, 1] * inverse_mass[i] + gy
         vx = velocities[i, 0] + half * ax
@@ -157,18 +169,18 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
             predicted_spins[i] = spins[i] + half * alpha
         ddx = positions[i, 0] - reference[i, 0]
         ddy = positions[i, 1] - reference[i, 1]
-        return ddx * ddx + ddy * ddy
+        return ddx * ddx + ddy * ddy, vx * vx + vy * vy
 
     @njit(inline="always")
-    def tracked_drift(largest2, i, positions, velocities, spins, forces, torques, predicted,
-                      predicted_spins, reference, inverse_mass, inverse_inertia, gx, gy, dt,
-                      half):  # fmt: skip
+    def tracked_drift(largest2, fastest2, i, positions, velocities, spins, forces, torques,
+                      predicted, predicted_spins, reference, inverse_mass, inverse_inertia, gx,
+                      gy, dt, half):  # fmt: skip
         """:func:`drift` of disk i, folded into the running largest squared displacement
-        (inf once any displacement is not finite)."""
-        moved2 = drift(i, positions, velocities, spins, forces, torques, predicted,
-                       predicted_spins, reference, inverse_mass, inverse_inertia, gx, gy, dt,
-                       half)  # fmt: skip
-        return max(largest2, moved2) if moved2 < 1e300 else np.inf
+        (inf once any displacement is not finite) and largest squared drift speed."""
+        moved2, speed2 = drift(i, positions, velocities, spins, forces, torques, predicted,
+                               predicted_spins, reference, inverse_mass, inverse_inertia, gx,
+                               gy, dt, half)  # fmt: skip
+        return (max(largest2, moved2) if moved2 < 1e300 else np.inf), max(fastest2, speed2)
 
     @njit(inline="always")
     def kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy,
@@ -181,16 +193,18 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     @njit(fastmath=_FASTMATH)
     def advance(positions, velocities, spins, forces, torques, predicted, predicted_spins,
                 reference, diameters, inverse_mass, inverse_inertia, mobile, start, partners,
-                law, gravity, dt, skin, limit, max_steps, pending):  # fmt: skip
+                law, gravity, dt, skin, limit, step_limit, max_steps, pending):  # fmt: skip
         """Up to max_steps steps; stops early when the list needs a rebuild or on an error.
 
-        Returns (steps completed, status, i, j, overlap). The closing kick of one step and
-        the drift of the next share one pass over the disks. ``pending``: the drift of the
-        next step was done before a rebuild; the call starts with its forces.
+        Returns (steps completed, status, i, j, overlap or step length). The closing kick of
+        one step and the drift of the next share one pass over the disks. ``pending``: the
+        drift of the next step was done before a rebuild; the call starts with its forces.
+        ``step_limit``: the longest drift allowed in one step (STEP_TOO_LONG beyond).
         """
         n = positions.shape[0]
         half = 0.5 * dt
         allowed2 = (0.5 * skin) ** 2
+        fastest_allowed2 = (step_limit / dt) ** 2
         gx, gy = gravity[0], gravity[1]
         steps = 0
         if max_steps <= 0 and not pending:
@@ -204,11 +218,14 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                         if steps > 0:  # close the previous step first
                             kick(i, velocities, spins, forces, torques, inverse_mass,
                                  inverse_inertia, gx, gy, half)  # fmt: skip
-                        moved2 = drift(i, positions, velocities, spins, forces, torques,
-                                       predicted, predicted_spins, reference, inverse_mass,
-                                       inverse_inertia, gx, gy, dt, half)  # fmt: skip
+                        moved2, speed2 = drift(i, positions, velocities, spins, forces,
+                                               torques, predicted, predicted_spins, reference,
+                                               inverse_mass, inverse_inertia, gx, gy, dt,
+                                               half)  # fmt: skip
                         if not moved2 < 1e300:
                             return steps, NOT_FINITE, i, -1, 0.0
+                        if speed2 > fastest_allowed2:
+                            return steps, STEP_TOO_LONG, i, -1, dt * math.sqrt(speed2)
                         largest2 = max(largest2, moved2)
                 if largest2 > allowed2:
                     return steps, NEEDS_REBUILD, -1, -1, 0.0
@@ -230,16 +247,18 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     @njit(parallel=True, fastmath=_FASTMATH)
     def advance_chunked(positions, velocities, spins, forces, torques, predicted,
                         predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
-                        mobile, start, partners, law, gravity, dt, skin, limit, max_steps,
-                        pending, bounds, force_buffers, torque_buffers):  # fmt: skip
+                        mobile, start, partners, law, gravity, dt, skin, limit, step_limit,
+                        max_steps, pending, bounds, force_buffers, torque_buffers):  # fmt: skip
         """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges; the
         buffer sum, the closing kick and the next drift share one parallel pass."""
         n = positions.shape[0]
         half = 0.5 * dt
         allowed2 = (0.5 * skin) ** 2
+        fastest_allowed2 = (step_limit / dt) ** 2
         gx, gy = gravity[0], gravity[1]
         ranges = np.linspace(0, n, chunks + 1).astype(np.int64)
         largest = np.zeros(chunks)
+        fastest = np.zeros(chunks)
         problems = np.zeros((chunks, 3))
         steps = 0
         if max_steps <= 0 and not pending:
@@ -247,16 +266,21 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
         if not pending:
             for c in prange(chunks):
                 local = 0.0
+                local_speed2 = 0.0
                 for i in range(ranges[c], ranges[c + 1]):
                     if mobile[i]:
-                        local = tracked_drift(
-                            local, i, positions, velocities, spins, forces, torques, predicted,
-                            predicted_spins, reference, inverse_mass, inverse_inertia,
-                            gx, gy, dt, half,
+                        local, local_speed2 = tracked_drift(
+                            local, local_speed2, i, positions, velocities, spins, forces,
+                            torques, predicted, predicted_spins, reference, inverse_mass,
+                            inverse_inertia, gx, gy, dt, half,
                         )  # fmt: skip
                 largest[c] = local
+                fastest[c] = local_speed2
             if not largest.max() < 1e300:
                 return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
+            if fastest.max() > fastest_allowed2:
+                i, speed = _fastest(velocities, mobile)
+                return steps, STEP_TOO_LONG, i, -1, dt * speed
             if largest.max() > allowed2:
                 return steps, NEEDS_REBUILD, -1, -1, 0.0
         while True:
@@ -271,6 +295,7 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
             more = steps < max_steps
             for c in prange(chunks):
                 local = 0.0
+                local_speed2 = 0.0
                 for i in range(ranges[c], ranges[c + 1]):
                     fx = 0.0
                     fy = 0.0
@@ -287,16 +312,20 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                         kick(i, velocities, spins, forces, torques, inverse_mass,
                              inverse_inertia, gx, gy, half)  # fmt: skip
                         if more:
-                            local = tracked_drift(
-                                local, i, positions, velocities, spins, forces, torques,
-                                predicted, predicted_spins, reference, inverse_mass,
+                            local, local_speed2 = tracked_drift(
+                                local, local_speed2, i, positions, velocities, spins, forces,
+                                torques, predicted, predicted_spins, reference, inverse_mass,
                                 inverse_inertia, gx, gy, dt, half,
                             )  # fmt: skip
                 largest[c] = local
+                fastest[c] = local_speed2
             if not more:
                 return steps, DONE, -1, -1, 0.0
             if not largest.max() < 1e300:
                 return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
+            if fastest.max() > fastest_allowed2:
+                i, speed = _fastest(velocities, mobile)
+                return steps, STEP_TOO_LONG, i, -1, dt * speed
             if largest.max() > allowed2:
                 return steps, NEEDS_REBUILD, -1, -1, 0.0
 

@@ -5,70 +5,123 @@ memory too: flowing grains otherwise scatter), then each pair within
 ``(a_i + a_j)/2 + skin`` is stored once (CSR layout: ``start[i]:start[i+1]`` indexes
 ``partners``). Pairs of two fixed disks are never stored. The list stays valid until some
 disk has moved by more than ``skin / 2`` since the build.
+
+Cells are hashed into a table of at most ``4 n + 16`` buckets, so that memory and time scale
+with the number of disks, not with the bounding box (two disks 1e6 apart need no 1e12
+cells). The hash tiles the plane: cell (column, row) goes to bucket
+``(row mod tile_rows) * tile_columns + (column mod tile_columns)``. When the bounding box
+has no more cells than the table, the tile is the whole box and the bucket is the plain
+row-major cell index (the order of a compact packing is unchanged); otherwise far cells
+share buckets, and each disk's own (column, row) is kept so that a bucket's members from
+other cells are skipped: every pair is still found exactly once.
 """
+
+import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+# Cell coordinates are int64 computed from float64 positions: beyond 2^52 cells along an
+# axis, neighbouring positions no longer map to neighbouring cells.
+_MOST_CELLS_PER_AXIS = 2.0**52
 
-@njit(cache=True)
-def _cell_grid(positions, cell_size):
-    x_low, y_low = positions[0, 0], positions[0, 1]
-    x_high, y_high = x_low, y_low
-    for i in range(positions.shape[0]):
-        x, y = positions[i, 0], positions[i, 1]
-        x_low, x_high = min(x_low, x), max(x_high, x)
-        y_low, y_high = min(y_low, y), max(y_high, y)
-    columns = int((x_high - x_low) / cell_size) + 1
-    rows = int((y_high - y_low) / cell_size) + 1
-    return x_low, y_low, columns, rows
+
+class CellGrid(NamedTuple):
+    x_low: float
+    y_low: float
+    columns: int
+    rows: int
+    tile_columns: int
+    tile_rows: int
+    cell_size: float
+
+
+def cell_grid(positions: np.ndarray, cell_size: float) -> CellGrid:
+    """The cell grid of ``positions`` and its hash tile (a table of <= 4 n + 16 buckets)."""
+    n = positions.shape[0]
+    if n == 0:
+        return CellGrid(0.0, 0.0, 1, 1, 1, 1, cell_size)
+    low, high = positions.min(axis=0), positions.max(axis=0)
+    spans = (high - low) / cell_size
+    if not np.all(spans < _MOST_CELLS_PER_AXIS):
+        raise ValueError(
+            f"positions span {float(np.max(high - low)):.3g} diameters, more than "
+            f"{_MOST_CELLS_PER_AXIS:.3g} cells of {cell_size:g}: no neighbour search resolves "
+            "contacts there"
+        )
+    columns, rows = int(spans[0]) + 1, int(spans[1]) + 1
+    table = 4 * n + 16
+    if columns * rows <= table:
+        tile_columns, tile_rows = columns, rows
+    elif rows * rows <= table:  # short and wide: keep every row
+        tile_columns, tile_rows = table // rows, rows
+    elif columns * columns <= table:  # tall and narrow: keep every column
+        tile_columns, tile_rows = columns, table // columns
+    else:
+        tile_columns = tile_rows = math.isqrt(table)
+    return CellGrid(float(low[0]), float(low[1]), columns, rows, tile_columns, tile_rows,
+                    cell_size)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _cell_of(positions, i, x_low, y_low, cell_size, columns):
-    column = int((positions[i, 0] - x_low) / cell_size)
-    row = int((positions[i, 1] - y_low) / cell_size)
-    return row * columns + column
+def _column_row(positions, i, x_low, y_low, cell_size):
+    return int((positions[i, 0] - x_low) / cell_size), int((positions[i, 1] - y_low) / cell_size)
+
+
+@njit(cache=True, inline="always")
+def _bucket(column, row, tile_columns, tile_rows):
+    return (row % tile_rows) * tile_columns + column % tile_columns
 
 
 @njit(cache=True)
-def cell_sort_order(positions, keep, cell_size):
-    """Indices of the kept disks, sorted by cell (a counting sort, row-major cells)."""
-    x_low, y_low, columns, rows = _cell_grid(positions, cell_size)
+def _cell_sort_order(positions, keep, x_low, y_low, cell_size, tile_columns, tile_rows):
     n = positions.shape[0]
-    cell = np.empty(n, dtype=np.int64)
-    counts = np.zeros(columns * rows + 1, dtype=np.int64)
+    buckets = tile_columns * tile_rows
+    bucket = np.empty(n, dtype=np.int64)
+    counts = np.zeros(buckets + 1, dtype=np.int64)
     for i in range(n):
         if keep[i]:
-            cell[i] = _cell_of(positions, i, x_low, y_low, cell_size, columns)
-            counts[cell[i] + 1] += 1
-    for c in range(columns * rows):
+            column, row = _column_row(positions, i, x_low, y_low, cell_size)
+            bucket[i] = _bucket(column, row, tile_columns, tile_rows)
+            counts[bucket[i] + 1] += 1
+    for c in range(buckets):
         counts[c + 1] += counts[c]
     order = np.empty(counts[-1], dtype=np.int64)
     for i in range(n):
         if keep[i]:
-            order[counts[cell[i]]] = i
-            counts[cell[i]] += 1
+            order[counts[bucket[i]]] = i
+            counts[bucket[i]] += 1
     return order
 
 
+def cell_sort_order(positions: np.ndarray, keep: np.ndarray, cell_size: float) -> np.ndarray:
+    """Indices of the kept disks, sorted by bucket (a counting sort; row-major cells)."""
+    grid = cell_grid(positions[keep], cell_size)
+    return _cell_sort_order(positions, keep, grid.x_low, grid.y_low, cell_size,
+                            grid.tile_columns, grid.tile_rows)  # fmt: skip
+
+
 @njit(cache=True)
-def build_half_list(positions, diameters, fixed, skin, cell_size):
-    """(start, partners) of the half Verlet list; positions should be cell-sorted."""
+def _build_half_list(positions, diameters, fixed, skin, x_low, y_low, cell_size, columns,
+                     rows, tile_columns, tile_rows):  # fmt: skip
     n = positions.shape[0]
-    x_low, y_low, columns, rows = _cell_grid(positions, cell_size)
-    cell_start = np.zeros(columns * rows + 1, dtype=np.int64)
-    cell_of = np.empty(n, dtype=np.int64)
+    buckets = tile_columns * tile_rows
+    cell_column = np.empty(n, dtype=np.int64)
+    cell_row = np.empty(n, dtype=np.int64)
+    bucket_start = np.zeros(buckets + 1, dtype=np.int64)
+    bucket_of = np.empty(n, dtype=np.int64)
     for i in range(n):
-        cell_of[i] = _cell_of(positions, i, x_low, y_low, cell_size, columns)
-        cell_start[cell_of[i] + 1] += 1
-    for c in range(columns * rows):
-        cell_start[c + 1] += cell_start[c]
+        cell_column[i], cell_row[i] = _column_row(positions, i, x_low, y_low, cell_size)
+        bucket_of[i] = _bucket(cell_column[i], cell_row[i], tile_columns, tile_rows)
+        bucket_start[bucket_of[i] + 1] += 1
+    for c in range(buckets):
+        bucket_start[c + 1] += bucket_start[c]
     members = np.empty(n, dtype=np.int64)
-    fill = cell_start[:-1].copy()
+    fill = bucket_start[:-1].copy()
     for i in range(n):
-        members[fill[cell_of[i]]] = i
-        fill[cell_of[i]] += 1
+        members[fill[bucket_of[i]]] = i
+        fill[bucket_of[i]] += 1
 
     # Half stencil: the own cell (j > i), right, and the three cells above.
     offsets_x = np.array([0, 1, -1, 0, 1])
@@ -78,16 +131,16 @@ def build_half_list(positions, diameters, fixed, skin, cell_size):
         partners = np.empty(counts[n] if sweep == 1 else 0, dtype=np.int64)
         cursor = counts[:-1].copy()
         for i in range(n):
-            column = cell_of[i] % columns
-            row = cell_of[i] // columns
             xi, yi, ai, fixed_i = positions[i, 0], positions[i, 1], diameters[i], fixed[i]
             for k in range(5):
-                c_col, c_row = column + offsets_x[k], row + offsets_y[k]
+                c_col, c_row = cell_column[i] + offsets_x[k], cell_row[i] + offsets_y[k]
                 if c_col < 0 or c_col >= columns or c_row >= rows:
                     continue
-                c = c_row * columns + c_col
-                for m in range(cell_start[c], cell_start[c + 1]):
+                b = _bucket(c_col, c_row, tile_columns, tile_rows)
+                for m in range(bucket_start[b], bucket_start[b + 1]):
                     j = members[m]
+                    if cell_column[j] != c_col or cell_row[j] != c_row:
+                        continue  # another cell hashed to the same bucket
                     if (k == 0 and j <= i) or (fixed_i and fixed[j]):
                         continue
                     reach = 0.5 * (ai + diameters[j]) + skin
@@ -102,6 +155,16 @@ def build_half_list(positions, diameters, fixed, skin, cell_size):
             for i in range(n):
                 counts[i + 1] += counts[i]
     return counts, partners
+
+
+def build_half_list(
+    positions: np.ndarray, diameters: np.ndarray, fixed: np.ndarray, skin: float, cell_size: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(start, partners) of the half Verlet list; positions should be cell-sorted."""
+    grid = cell_grid(positions, cell_size)
+    return _build_half_list(positions, diameters, fixed, skin, grid.x_low, grid.y_low,
+                            cell_size, grid.columns, grid.rows, grid.tile_columns,
+                            grid.tile_rows)  # fmt: skip
 
 
 def cell_size_for(diameters: np.ndarray, skin: float) -> float:

@@ -8,7 +8,7 @@ import numba
 import numpy as np
 from tqdm.auto import tqdm
 
-from . import integrator
+from . import checks, integrator
 from .contact import ContactLaw
 from .neighbours import build_half_list, cell_size_for, cell_sort_order
 from .state import State
@@ -43,6 +43,16 @@ class StabilityEstimate:
 def stability_estimate(
     law: ContactLaw, diameter: float = 1.0, overlap_fraction: float = 0.1
 ) -> StabilityEstimate:
+    """The three limits for two disks of ``diameter`` (the smallest in a system is the
+    stiffest) at an overlap of ``overlap_fraction`` of it (Eqs. 2.1-2.2 linearised)."""
+    if not isinstance(law, ContactLaw):
+        raise TypeError(f"stability_estimate: law must be a ContactLaw, got {law!r}")
+    diameter = checks.positive("stability_estimate", "diameter", diameter)
+    overlap_fraction = checks.real("stability_estimate", "overlap_fraction", overlap_fraction)
+    if not 0 < overlap_fraction < 0.5:
+        raise ValueError(
+            f"stability_estimate: overlap_fraction must lie in (0, 0.5), got {overlap_fraction}"
+        )
     mass = diameter**2
     inverse_mass = 2.0 / mass
     stiffness = 1.5 * law.k_n * math.sqrt(overlap_fraction * diameter)
@@ -60,8 +70,9 @@ class Writer:
     function: Callable
 
     def __post_init__(self):
-        if self.every < 1:
-            raise ValueError(f"Writer: every must be >= 1 step, got {self.every}")
+        checks.integer("Writer", "every", self.every, 1)
+        if not callable(self.function):
+            raise TypeError(f"Writer: function must be callable, got {self.function!r}")
 
 
 @dataclass
@@ -73,6 +84,12 @@ class Simulation:
     when any overlap exceeds this fraction of the smaller diameter. ``chunks``: how many
     pair-balanced ranges the force loop is cut into (default: numba's thread count; 1 is
     the serial kernel). The trajectory depends on ``chunks``, not on the thread count.
+
+    A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
+    refused (ValueError) unless ``allow_unstable_dt=True``, which the attribute records. In
+    any case a step that would move a disk by more than ``overlap_limit`` of the smallest
+    diameter stops the run with :class:`DEMError`: farther than that, a disk can pass from
+    outside a contact to beyond the overlap limit, or through its partner, in one step.
     """
 
     state: State
@@ -85,28 +102,52 @@ class Simulation:
     chunks: int | None = None
     steps: int = 0
     rebuilds: int = 0
+    allow_unstable_dt: bool = False
 
     def __post_init__(self):
-        if not (math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"Simulation: dt must be finite and > 0, got {self.dt}")
-        if not (math.isfinite(self.skin) and self.skin > 0):
-            raise ValueError(f"Simulation: skin must be finite and > 0, got {self.skin}")
+        where = "Simulation"
+        if not isinstance(self.state, State):
+            raise TypeError(f"{where}: state must be a State (see disks), got {self.state!r}")
+        if self.state.n == 0:
+            raise ValueError(f"{where}: state must hold at least one disk, it holds none")
+        if not isinstance(self.law, ContactLaw):
+            raise TypeError(f"{where}: law must be a ContactLaw, got {self.law!r}")
+        self.dt = checks.positive(where, "dt", self.dt)
+        self.skin = checks.positive(where, "skin", self.skin)
+        self.overlap_limit = checks.real(where, "overlap_limit", self.overlap_limit)
         if not 0 < self.overlap_limit < 0.5:
             raise ValueError(
-                f"Simulation: overlap_limit must lie in (0, 0.5), got {self.overlap_limit}"
+                f"{where}: overlap_limit must lie in (0, 0.5), got {self.overlap_limit}"
             )
+        gravity = checks.real_array(where, "gravity", self.gravity, (2,))
+        self.gravity = (float(gravity[0]), float(gravity[1]))
+        if self.removal_height is not None:
+            self.removal_height = checks.finite(where, "removal_height", self.removal_height)
         if self.chunks is None:
             self.chunks = numba.get_num_threads()
-        if not (isinstance(self.chunks, int | np.integer) and self.chunks >= 1):
-            raise ValueError(f"Simulation: chunks must be an integer >= 1, got {self.chunks}")
+        self.chunks = checks.integer(where, "chunks", self.chunks, 1)
+        self.allow_unstable_dt = checks.flag(where, "allow_unstable_dt", self.allow_unstable_dt)
+        self._check_dt(float(np.min(self.state.diameters)))
         self._law = np.array([self.law.k_n, self.law.gamma_n, self.law.gamma_s, self.law.mu])
-        self._gravity = np.asarray(self.gravity, dtype=float)
+        self._gravity = gravity
         self._compute_forces, self._advance = integrator.kernels(
             self.law.frictional, self.law.clip_attractive, int(self.chunks)
         )
         self._pending = False
         self._rebuild()
         self._initial_forces()
+
+    def _check_dt(self, diameter: float):
+        """Refuse a dt above the stability estimate of the smallest disk (unless allowed)."""
+        estimate = stability_estimate(self.law, diameter, self.overlap_limit)
+        if self.dt > estimate.limit and not self.allow_unstable_dt:
+            raise ValueError(
+                f"Simulation: dt = {self.dt:.4g} exceeds the stability estimate "
+                f"{estimate.limit:.4g} for this law and the smallest diameter {diameter:g} "
+                f"(spring {estimate.spring:.4g}, normal damping {estimate.normal_damping:.4g}"
+                f", tangential damping {estimate.tangential_damping:.4g}); use a smaller dt, "
+                "or allow_unstable_dt=True to run anyway"
+            )
 
     # -- the neighbour list -------------------------------------------------------------
     def _rebuild(self):
@@ -140,6 +181,8 @@ class Simulation:
             s.positions, s.diameters, s.fixed, self.skin, cell
         )
         self._reference = s.positions.copy()
+        # the longest drift of one step (a DEMError beyond): see the class docstring
+        self._step_limit = self.overlap_limit * float(np.min(s.diameters)) if s.n else math.inf
         if self.chunks > 1:
             self._bounds = integrator.balanced_chunks(self._start, self.chunks)
             self._force_buffers = np.zeros((self.chunks, s.n, 2))
@@ -169,7 +212,12 @@ class Simulation:
         Call between runs (a run always ends on a completed step); the new disks get ids
         after the largest present.
         """
+        if not isinstance(grains, State):
+            raise TypeError(f"add_grains: grains must be a State (see disks), got {grains!r}")
         s = self.state
+        if grains.n == 0:
+            return
+        self._check_dt(float(min(np.min(grains.diameters), np.min(s.diameters, initial=np.inf))))
         offset = int(s.ids.max()) + 1 if s.n else 0
         for name in ("positions", "velocities", "spins", "diameters", "fixed", "forces", "torques"):
             setattr(s, name, np.concatenate([getattr(s, name), getattr(grains, name)]))
@@ -181,9 +229,10 @@ class Simulation:
 
     # -- running -------------------------------------------------------------------------
     def run(self, steps: int, *, writers: tuple[Writer, ...] = (), progress: bool = False):
-        """Advance ``steps`` time steps, calling the writers on schedule."""
-        if steps < 0:
-            raise ValueError(f"run: steps must be >= 0, got {steps}")
+        """Advance ``steps`` time steps (an integer >= 0), calling the writers on schedule."""
+        steps = checks.integer("run", "steps", steps, 0)
+        if not (isinstance(writers, tuple | list) and all(isinstance(w, Writer) for w in writers)):
+            raise TypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
         end = self.steps + steps
         for writer in writers:
             if self.steps % writer.every == 0:
@@ -206,8 +255,8 @@ class Simulation:
                 s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
                 self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
                 self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
-                self._gravity, self.dt, self.skin, self.overlap_limit, target - self.steps,
-                self._pending,
+                self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit,
+                target - self.steps, self._pending,
             )  # fmt: skip
             if self.chunks > 1:
                 arguments += (self._bounds, self._force_buffers, self._torque_buffers)
@@ -236,6 +285,59 @@ class Simulation:
                 f"grains {s.ids[i]} and {s.ids[j]} overlap by {overlap:.4g} (more than "
                 f"{self.overlap_limit:g} of a diameter) {where}; {advice}"
             )
+        elif status == integrator.STEP_TOO_LONG:
+            message = (
+                f"grain {s.ids[i]} would move by {overlap:.4g} in one step (more than "
+                f"{self.overlap_limit:g} of the smallest diameter, {self._step_limit:.4g}: "
+                f"farther than a contact can resolve) {where}; {advice}"
+            )
         else:
             message = f"grain {s.ids[i]} has a non-finite position {where}; {advice}"
         raise DEMError(message)
+
+    # -- checkpoints ---------------------------------------------------------------------
+    CHECKPOINT_ARRAYS = (
+        "positions", "velocities", "spins", "diameters", "fixed", "ids", "forces", "torques",
+    )  # fmt: skip
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """Rebuild the neighbour list now and return all a bit-identical continuation needs.
+
+        The rebuild is part of the trajectory: a run that checkpoints at step N and one
+        resumed from that checkpoint both continue from the freshly re-sorted state.
+        """
+        self._rebuild()
+        s = self.state
+        arrays = {name: getattr(s, name).copy() for name in self.CHECKPOINT_ARRAYS}
+        arrays["predicted"] = self._predicted.copy()
+        arrays["predicted_spins"] = self._predicted_spins.copy()
+        arrays["counters"] = np.array([self.steps, self.rebuilds], dtype=np.int64)
+        return arrays
+
+    @classmethod
+    def from_checkpoint(cls, arrays: dict[str, np.ndarray], **settings) -> "Simulation":
+        """The simulation saved by :meth:`checkpoint`; ``settings`` are the constructor's
+        (law, dt, gravity, skin, overlap_limit, removal_height, chunks, allow_unstable_dt)
+        and must be the original ones for the continuation to be bit-identical."""
+        state = State(*(np.asarray(arrays[name]) for name in cls.CHECKPOINT_ARRAYS))
+        simulation = cls(state, **settings)
+        # the constructor's rebuild of a just-sorted state keeps its order (a stable sort);
+        # its initial forces used the velocities, the saved ones the predicted velocities
+        s = simulation.state
+        if not np.array_equal(s.ids, np.asarray(arrays["ids"])):
+            raise ValueError("from_checkpoint: the saved state is not in neighbour-list order")
+        s.forces[:] = arrays["forces"]
+        s.torques[:] = arrays["torques"]
+        simulation._predicted = np.ascontiguousarray(arrays["predicted"], dtype=np.float64)
+        simulation._predicted_spins = np.ascontiguousarray(
+            arrays["predicted_spins"], dtype=np.float64
+        )
+        simulation.steps, simulation.rebuilds = (int(v) for v in arrays["counters"])
+        s.time = simulation.steps * simulation.dt
+        return simulation
+
+    @property
+    def neighbour_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The half Verlet list (CSR ``start``, ``partners``) of the current ordering: every
+        pair within contact distance + skin, for measurements (read-only)."""
+        return self._start, self._partners

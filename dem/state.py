@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import checks
+
 
 @dataclass
 class State:
@@ -26,25 +28,31 @@ class State:
     time: float = 0.0
 
     def __post_init__(self):
+        where = "State"
+        self.positions = checks.real_array(where, "positions", self.positions, (-1, 2))
         n = len(self.positions)
-        self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(n, 2)
-        self.velocities = np.ascontiguousarray(self.velocities, dtype=np.float64).reshape(n, 2)
-        self.spins = np.ascontiguousarray(self.spins, dtype=np.float64).reshape(n)
-        self.diameters = np.ascontiguousarray(self.diameters, dtype=np.float64).reshape(n)
-        self.fixed = np.ascontiguousarray(self.fixed, dtype=np.bool_).reshape(n)
+        self.velocities = checks.real_array(where, "velocities", self.velocities, (n, 2))
+        self.spins = checks.real_array(where, "spins", self.spins, (n,))
+        self.diameters = checks.real_array(where, "diameters", self.diameters, (n,))
+        self.fixed = checks.bool_array(where, "fixed", self.fixed, (n,))
         if self.ids is None:
             self.ids = np.arange(n, dtype=np.int64)
+        else:
+            ids = checks.real_array(where, "ids", self.ids, (n,))
+            if np.any(ids != np.round(ids)) or len(np.unique(ids)) != n:
+                raise ValueError(f"{where}: ids must be {n} distinct integers")
+            self.ids = ids.astype(np.int64)
         if self.forces is None:
             self.forces = np.zeros((n, 2))
+        self.forces = checks.real_array(where, "forces", self.forces, (n, 2))
         if self.torques is None:
             self.torques = np.zeros(n)
-        if np.any(self.diameters <= 0) or not np.all(np.isfinite(self.diameters)):
-            raise ValueError("State: every diameter must be finite and > 0")
-        for name in ("positions", "velocities", "spins"):
-            if not np.all(np.isfinite(getattr(self, name))):
-                raise ValueError(f"State: {name} must be finite")
+        self.torques = checks.real_array(where, "torques", self.torques, (n,))
+        self.time = checks.finite(where, "time", self.time)
+        if np.any(self.diameters <= 0):
+            raise ValueError(f"{where}: every diameter must be finite and > 0")
         if np.any(self.velocities[self.fixed] != 0) or np.any(self.spins[self.fixed] != 0):
-            raise ValueError("State: fixed disks must have zero velocity and spin")
+            raise ValueError(f"{where}: fixed disks must have zero velocity and spin")
 
     @property
     def n(self) -> int:
@@ -81,6 +89,11 @@ class State:
     @staticmethod
     def concatenate(*states: "State") -> "State":
         """Join states (e.g. mobile grains and a wall); ids are renumbered in order."""
+        for k, state in enumerate(states):
+            if not isinstance(state, State):
+                raise TypeError(f"State.concatenate: states must be States, #{k} is {state!r}")
+        if not states:
+            raise ValueError("State.concatenate: states must hold at least one State")
         return State(
             np.concatenate([s.positions for s in states]),
             np.concatenate([s.velocities for s in states]),
@@ -91,16 +104,27 @@ class State:
 
 
 def disks(positions, *, diameter=1.0, velocities=None, spins=None, fixed=False) -> State:
-    """Disks of one diameter at ``positions``, at rest unless velocities/spins are given."""
-    positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+    """Disks of one diameter at ``positions`` (shape (n, 2)), at rest unless velocities
+    (n, 2) and spins (n,) are given."""
+    positions = checks.real_array("disks", "positions", positions, (-1, 2))
     n = len(positions)
+    diameter = checks.positive("disks", "diameter", diameter)
+    fixed = checks.flag("disks", "fixed", fixed)
+    if velocities is not None:
+        velocities = checks.real_array("disks", "velocities", velocities, (n, 2))
+    if spins is not None:
+        spins = checks.real_array("disks", "spins", spins, (n,))
     return State(
         positions,
         np.zeros((n, 2)) if velocities is None else velocities,
         np.zeros(n) if spins is None else spins,
-        np.full(n, float(diameter)),
-        np.full(n, bool(fixed)),
+        np.full(n, diameter),
+        np.full(n, fixed),
     )
+
+
+# a wall of more disks than this is a mistake (a spacing far too small), not a wall
+_MOST_WALL_DISKS = 10**7
 
 
 def wall_of_disks(start, end, *, diameter=1.0, spacing=None) -> State:
@@ -108,9 +132,17 @@ def wall_of_disks(start, end, *, diameter=1.0, spacing=None) -> State:
 
     The default spacing is one diameter: touching disks, a rough wall as in the paper.
     """
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    spacing = diameter if spacing is None else spacing
+    where = "wall_of_disks"
+    start = checks.real_array(where, "start", start, (2,))
+    end = checks.real_array(where, "end", end, (2,))
+    diameter = checks.positive(where, "diameter", diameter)
+    spacing = diameter if spacing is None else checks.positive(where, "spacing", spacing)
     length = float(np.linalg.norm(end - start))
+    if not length / spacing < _MOST_WALL_DISKS:
+        raise ValueError(
+            f"{where}: spacing {spacing:g} over a length {length:g} makes more than "
+            f"{_MOST_WALL_DISKS:g} disks; spacing must be > length / {_MOST_WALL_DISKS:g}"
+        )
     count = max(round(length / spacing) + 1, 2)
     t = np.linspace(0.0, 1.0, count)[:, None]
     return disks(start + t * (end - start), diameter=diameter, fixed=True)

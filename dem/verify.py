@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import integrate
 
+from . import checks
 from .contact import ContactLaw
 from .simulation import PAPER_TIME_STEP, DEMError, Simulation, Writer, stability_estimate
 from .state import State, disks, wall_of_disks
@@ -44,6 +45,18 @@ class CollisionResult:
         return asdict(self)
 
 
+def _collision_arguments(where, speed, law, tangential_speed, spins):
+    """The checked (speed, law, tangential_speed, spins) of a collision scene."""
+    speed = checks.positive(where, "speed", speed)
+    if law is None:
+        law = ContactLaw()
+    elif not isinstance(law, ContactLaw):
+        raise TypeError(f"{where}: law must be a ContactLaw or None, got {law!r}")
+    tangential_speed = checks.finite(where, "tangential_speed", tangential_speed)
+    spins = checks.real_array(where, "spins", spins, (2,))
+    return speed, law, tangential_speed, (float(spins[0]), float(spins[1]))
+
+
 def collision(
     speed: float,
     law: ContactLaw | None = None,
@@ -64,9 +77,10 @@ def collision(
     error in dt (measured 1.8 % in the restitution at the paper's dt, halving with dt; see
     docs/dem.md). Started on a step the scheme is second order.
     """
-    law = law or ContactLaw()
-    if not (math.isfinite(speed) and speed > 0):
-        raise ValueError(f"collision: speed must be finite and > 0, got {speed}")
+    speed, law, tangential_speed, spins = _collision_arguments(
+        "collision", speed, law, tangential_speed, spins
+    )
+    dt = checks.positive("collision", "dt", dt)
     half = 0.5 * np.array([speed, tangential_speed])
     state = disks(
         [[0.0, 0.0], [1.0 - _INITIAL_OVERLAP, 0.0]], velocities=[half, -half], spins=list(spins)
@@ -126,8 +140,14 @@ def collision_ode(
     rtol: float = 1e-12,
 ) -> CollisionResult:
     """The collision of :func:`collision` by scipy's DOP853 on the full equations of motion
-    (both disks: x, y, v_x, v_y, omega), the contact law written out independently."""
-    law = law or ContactLaw()
+    (both disks: x, y, v_x, v_y, omega), the contact law written out independently.
+    ``rtol`` in (0, 1e-3]: a reference needs at least that accuracy."""
+    speed, law, tangential_speed, spins = _collision_arguments(
+        "collision_ode", speed, law, tangential_speed, spins
+    )
+    rtol = checks.real("collision_ode", "rtol", rtol)
+    if not 0 < rtol <= 1e-3:
+        raise ValueError(f"collision_ode: rtol must lie in (0, 1e-3], got {rtol}")
     mass, inertia = 1.0, 1.0 / 8.0
 
     def rhs(_t, y):
@@ -193,6 +213,9 @@ def _box(width: float, height: float, diameter: float = 1.0) -> State:
     )
 
 
+_GAS_CAPACITY = 36  # disks on the 1.6 d lattice of _gas in the 12 x 12 box of elastic_energy
+
+
 def _gas(count: int, width: float, height: float, speed: float, seed: int) -> State:
     """Disks on a square lattice inside the box with Gaussian velocities (zero mean)."""
     rng = np.random.default_rng(seed)
@@ -225,9 +248,18 @@ def elastic_energy(
     Returns the largest relative deviation of the kinetic energy from its start, sampled
     between contacts' worth of steps, for each dt; it should fall as dt^2.
     """
+    where = "elastic_energy"
+    dts = checks.real_array(where, "dts", dts, (-1,))
+    if dts.size == 0 or np.any(dts <= 0):
+        raise ValueError(f"{where}: dts must be a non-empty sequence of steps > 0, got {dts}")
+    duration = checks.positive(where, "duration", duration)
+    count = checks.integer(where, "count", count, 1)
+    if count > _GAS_CAPACITY:
+        raise ValueError(f"{where}: count must be <= {_GAS_CAPACITY} (the box), got {count}")
+    seed = checks.integer(where, "seed", seed, 0)
     law = ContactLaw(gamma_n=0.0, gamma_s=0.0, mu=0.0)
     rows = []
-    for dt in dts:
+    for dt in dts.tolist():
         state = State.concatenate(_gas(count, 12.0, 12.0, 1.0, seed), _box(12.0, 12.0))
         simulation = Simulation(state, law, dt=dt, gravity=(0.0, 0.0))
         energies = []
@@ -269,6 +301,7 @@ def _fixed_force(simulation: Simulation) -> np.ndarray:
 
 def resting_grain(settle_time: float = 8.0) -> dict:
     """One grain in the hollow between two floor disks: the floor carries m g."""
+    settle_time = checks.positive("resting_grain", "settle_time", settle_time)
     floor = wall_of_disks((-2.0, 0.0), (3.0, 0.0))
     grain = disks([[0.5, math.sqrt(0.75) + 0.02]])
     simulation = Simulation(State.concatenate(grain, floor))
@@ -284,6 +317,8 @@ def column(count: int = 10, settle_time: float = 20.0) -> dict:
     The column stands exactly on the symmetry axis (its pair normals are exactly vertical),
     so the walls carry nothing and the floor must carry ``count`` m g.
     """
+    count = checks.integer("column", "count", count, 1)
+    settle_time = checks.positive("column", "settle_time", settle_time)
     floor = wall_of_disks((-1.5, 0.0), (1.5, 0.0))
     walls = State.concatenate(
         wall_of_disks((-1.6, 1.0), (-1.6, count + 2.0)),
@@ -304,8 +339,11 @@ def column(count: int = 10, settle_time: float = 20.0) -> dict:
     }
 
 
-def _incline(angle_degrees: float, length: int = 40):
+def _incline(where: str, angle_degrees: float, length: int = 40):
     """A row of touching fixed disks; gravity tilted by the angle instead of the row."""
+    angle_degrees = checks.finite(where, "angle_degrees", angle_degrees)
+    if not 0 <= angle_degrees < 90:
+        raise ValueError(f"{where}: angle_degrees must lie in [0, 90), got {angle_degrees}")
     theta = math.radians(angle_degrees)
     gravity = (math.sin(theta), -math.cos(theta))  # downhill is +x
     return wall_of_disks((0.0, 0.0), (float(length), 0.0)), gravity
@@ -313,7 +351,8 @@ def _incline(angle_degrees: float, length: int = 40):
 
 def trapped_on_incline(angle_degrees: float = 15.0, settle_time: float = 10.0) -> dict:
     """Below 30 degrees a disk rests in a hollow of the rough incline: forces = weight."""
-    row, gravity = _incline(angle_degrees)
+    row, gravity = _incline("trapped_on_incline", angle_degrees)
+    settle_time = checks.positive("trapped_on_incline", "settle_time", settle_time)
     grain = disks([[5.5, math.sqrt(0.75) + 0.02]])
     simulation = Simulation(State.concatenate(grain, row), gravity=gravity)
     simulation.run(int(settle_time / simulation.dt))
@@ -330,7 +369,8 @@ def rolling_on_incline(angle_degrees: float = 33.0, duration: float = 20.0) -> d
     half of the run the row carries, on average, the normal weight m g cos(theta) plus the
     change of the disk's normal momentum over the window (exact momentum balance); the
     plain mean differs from m g cos(theta) by the hops, a few per cent."""
-    row, gravity = _incline(angle_degrees, length=400)
+    row, gravity = _incline("rolling_on_incline", angle_degrees, length=400)
+    duration = checks.positive("rolling_on_incline", "duration", duration)
     grain = disks([[1.5, math.sqrt(0.75) + 0.01]])
     simulation = Simulation(State.concatenate(grain, row), gravity=gravity)
     samples = {"t": [], "normal": [], "v": [], "v_normal": [], "spin": []}
@@ -380,8 +420,14 @@ def _settled_pile(law: ContactLaw, count: int = 30, seed: int = 3) -> State:
 
 
 def is_stable(state: State, law: ContactLaw, dt: float, duration: float = 0.5) -> bool:
-    """Does a settled pile stay settled (kinetic energy within 10x, + 1e-4) at step dt?"""
-    simulation = Simulation(state.copy(), law, dt=dt)
+    """Does a settled pile stay settled (kinetic energy within 10x, + 1e-4) at step dt?
+
+    Probing beyond the stability estimate is the point here: ``allow_unstable_dt``."""
+    if not isinstance(state, State):
+        raise TypeError(f"is_stable: state must be a State, got {state!r}")
+    dt = checks.positive("is_stable", "dt", dt)
+    duration = checks.positive("is_stable", "duration", duration)
+    simulation = Simulation(state.copy(), law, dt=dt, allow_unstable_dt=True)
     before = simulation.state.kinetic_energy()
     try:
         simulation.run(max(1, int(duration / dt)))
@@ -395,6 +441,10 @@ def is_stable(state: State, law: ContactLaw, dt: float, duration: float = 0.5) -
 
 def largest_stable_dt(law: ContactLaw, low: float = 1e-6, high: float = 2e-2) -> float:
     """Bisection in log dt (to 5 %) of the largest dt at which a settled pile stays stable."""
+    low = checks.positive("largest_stable_dt", "low", low)
+    high = checks.positive("largest_stable_dt", "high", high)
+    if not low < high:
+        raise ValueError(f"largest_stable_dt: low must be < high, got {low} and {high}")
     pile = _settled_pile(law)
     if not is_stable(pile, law, low):
         return math.nan
@@ -418,8 +468,15 @@ class StabilityRow:
 
 
 def stability_map(stiffness_factors=(1.0, 10.0, 100.0)) -> list[StabilityRow]:
+    """The measured largest stable dt against the estimate, for k_n = 1e4 x each factor."""
+    factors = checks.real_array("stability_map", "stiffness_factors", stiffness_factors, (-1,))
+    if factors.size == 0 or np.any(factors <= 0):
+        raise ValueError(
+            f"stability_map: stiffness_factors must be a non-empty sequence of numbers > 0, "
+            f"got {factors}"
+        )
     rows = []
-    for factor in stiffness_factors:
+    for factor in factors.tolist():
         law = ContactLaw(k_n=1e4 * factor)
         estimate = stability_estimate(law)
         rows.append(

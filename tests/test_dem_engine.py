@@ -119,10 +119,88 @@ def test_measured_stability_is_within_a_factor_of_the_estimate():
 
 def test_too_large_a_step_stops_with_a_clear_error():
     state = disks([[0.0, 0.0], [1.0 + 1e-9, 0.0]], velocities=[[20.0, 0.0], [-20.0, 0.0]])
-    simulation = Simulation(state, ContactLaw(), dt=2e-3, gravity=(0.0, 0.0))
+    simulation = Simulation(state, ContactLaw(), dt=2e-3, gravity=(0.0, 0.0),
+                            allow_unstable_dt=True)  # fmt: skip
     with pytest.raises(DEMError, match=r"grains [01] and [01] overlap by .* largest stable dt"):
         simulation.run(100)
     assert simulation.steps > 0  # what it had is kept
+
+
+def test_a_step_above_the_stability_estimate_is_refused_unless_allowed():
+    floor = wall_of_disks((-2.0, 0.0), (3.0, 0.0))
+    state = State.concatenate(disks([[0.5, math.sqrt(0.75)]], diameter=0.5), floor)
+    limit = stability_estimate(ContactLaw(), 0.5, 0.1).limit  # the smallest disk binds
+    assert limit == pytest.approx(2 / (300 * 6 / 0.25))
+    Simulation(state.copy(), dt=0.99 * limit)
+    with pytest.raises(ValueError, match=r"dt = .* exceeds the stability estimate .* tangential"):
+        Simulation(state.copy(), dt=1.01 * limit)
+    allowed = Simulation(state.copy(), dt=1.01 * limit, allow_unstable_dt=True)
+    assert allowed.allow_unstable_dt is True  # recorded
+
+
+def test_a_step_longer_than_a_contact_can_resolve_stops_the_run():
+    # free flight at 1000 d/tau: 0.125 d per paper step, beyond 0.1 of the diameter; at
+    # 700 d/tau (0.0875 d per step) the same flight runs, exactly as x = v t
+    fast = Simulation(disks([[0.0, 0.0]], velocities=[[1000.0, 0.0]]), gravity=(0.0, 0.0))
+    with pytest.raises(DEMError, match=r"grain 0 would move by 0.125 in one step"):
+        fast.run(1)
+    assert fast.steps == 0
+    flight = Simulation(disks([[0.0, 0.0]], velocities=[[700.0, 0.0]]), gravity=(0.0, 0.0))
+    flight.run(100)
+    assert flight.state.positions[0, 0] == pytest.approx(700.0 * 100 * flight.dt, rel=1e-12)
+    # the reproducer of the flung grain: dt = 0.05 on a floor, past the estimate on purpose
+    floor = wall_of_disks((-2.0, 0.0), (3.0, 0.0))
+    grain = disks([[0.5, math.sqrt(0.75) + 0.02]])
+    flung = Simulation(State.concatenate(grain, floor), dt=0.05, allow_unstable_dt=True)
+    with pytest.raises(DEMError):
+        flung.run(40)
+
+
+def test_collision_too_fast_for_the_step_is_an_error_not_a_restitution():
+    for speed in (3e4, 1e6):
+        with pytest.raises(DEMError, match="in one step"):
+            verify.collision(speed)
+
+
+@pytest.mark.parametrize("chunks", [1, 2])
+def test_disks_far_apart_fall_freely_without_a_huge_grid(chunks):
+    # a bounding box of 1e12 cells: hashed cells hold it in a table sized to n
+    simulation = Simulation(disks([[0.0, 0.0], [1e6, 1e6]]), chunks=chunks)
+    simulation.run(800)
+    t = simulation.state.time
+    order = np.argsort(simulation.state.ids)
+    expected = np.array([[0.0, -0.5 * t * t], [1e6, 1e6 - 0.5 * t * t]])  # constant g
+    np.testing.assert_allclose(simulation.state.positions[order], expected, rtol=0, atol=1e-9)
+
+
+def _brute_force_pairs(positions, diameters, fixed, skin):
+    pairs = set()
+    for i, j in itertools.combinations(range(len(positions)), 2):
+        reach = 0.5 * (diameters[i] + diameters[j]) + skin
+        if not (fixed[i] and fixed[j]) and np.sum((positions[i] - positions[j]) ** 2) < reach**2:
+            pairs.add((min(i, j), max(i, j)))
+    return pairs
+
+
+@pytest.mark.parametrize("spread", [0.0, 1e3, 1e7])
+def test_hashed_cells_find_every_pair_once(spread):
+    from dem.neighbours import build_half_list, cell_grid, cell_size_for
+
+    rng = np.random.default_rng(7)
+    # three clumps, far apart for a spread > 0 (the cells then share hash buckets)
+    centres = np.array([[0.0, 0.0], [spread, 0.0], [0.3 * spread, spread]])
+    positions = np.concatenate([c + rng.uniform(0, 6, size=(40, 2)) for c in centres])
+    diameters = rng.uniform(0.5, 1.0, len(positions))
+    fixed = rng.random(len(positions)) < 0.2
+    cell = cell_size_for(diameters, 0.15)
+    grid = cell_grid(positions, cell)
+    hashed = grid.columns * grid.rows > grid.tile_columns * grid.tile_rows
+    assert hashed == (spread > 0)
+    start, partners = build_half_list(positions, diameters, fixed, 0.15, cell)
+    listed = [(min(i, j), max(i, j)) for i in range(len(positions))
+              for j in partners[start[i] : start[i + 1]]]  # fmt: skip
+    assert len(listed) == len(set(listed))  # once
+    assert set(listed) == _brute_force_pairs(positions, diameters, fixed, 0.15)
 
 
 def test_bad_input_is_refused():
@@ -130,7 +208,7 @@ def test_bad_input_is_refused():
         ContactLaw(k_n=-1.0)
     with pytest.raises(ValueError, match="dt must be finite and > 0"):
         Simulation(disks([[0.0, 0.0]]), dt=0.0)
-    with pytest.raises(ValueError, match="diameter must be finite"):
+    with pytest.raises(ValueError, match="diameter must be finite and > 0"):
         disks([[0.0, 0.0]], diameter=0.0)
     with pytest.raises(ValueError, match="fixed disks must have zero velocity"):
         State([[0.0, 0.0]], [[1.0, 0.0]], [0.0], [1.0], [True])
