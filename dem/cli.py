@@ -7,6 +7,8 @@ dem run PRESET|SCENE.toml [--seed N] [--out FILE] [--threads N]   one silo run
 dem run --resume FILE          continue an interrupted run, bit for bit
 dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
+dem analyze RUNFILES... [--out DIR]   Figs. 1-3 and report.md from run files
+dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--out DIR]
 """
 
 import argparse
@@ -199,6 +201,22 @@ def _ensemble(args) -> int:
     return 1 if failed else 0
 
 
+def _analyze(args) -> int:
+    from .analysis.report import analyze
+
+    analyze(args.files, args.out, seed=args.seed)
+    print(f"{Path(args.out) / 'report.md'}")
+    return 0
+
+
+def _reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    reproduce(scale=args.scale, runs=args.runs, workers=args.workers, scheduler=args.scheduler,
+              out=args.out, sensitivity=not args.no_sensitivity)  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="dem", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"dem {__version__}")
@@ -247,6 +265,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="one settled packing per seed for all the scenes (they must share the fill)",
     )  # fmt: skip
     ensemble.set_defaults(handler=_ensemble)
+    analyze = commands.add_parser("analyze", help="the paper's figures and table from run files")
+    analyze.add_argument("files", nargs="+", help="run files (any mix of outlets)")
+    analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
+    analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.set_defaults(handler=_analyze)
+    reproduce = commands.add_parser("reproduce", help="the paper end to end: runs, report")
+    reproduce.add_argument(
+        "--scale",
+        choices=("quick", "paper"),
+        default="quick",
+        help="quick (default, minutes) or paper (5000 grains, 20 runs)",
+    )
+    reproduce.add_argument("--runs", type=positive_int, help="runs per outlet (quick 4, paper 20)")
+    where = reproduce.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="local worker processes")
+    where.add_argument("--scheduler", help="address of a running dask scheduler")
+    reproduce.add_argument("--out", default="reproduction", help="output folder")
+    reproduce.add_argument(
+        "--no-sensitivity", action="store_true", help="skip the quick-scale sensitivity tables"
+    )
+    reproduce.set_defaults(handler=_reproduce)
     return parser
 
 

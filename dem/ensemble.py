@@ -6,9 +6,9 @@ count to its share of the cores, so workers x threads never oversubscribes the m
 A finished run file is skipped, an interrupted one resumed; a run that fails is retried once
 from scratch and then reported, never dropped.
 
-With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble (the
-scenes must agree on all fill fields, e.g. ``paper-3.8d`` and ``paper-11d``): the fill, most
-of the cost, is done once per seed. Runs of one outlet stay independent of each other.
+With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble that
+has the same fill (all fill fields equal, e.g. ``paper-3.8d`` and ``paper-11d``): the fill,
+most of the cost, is done once per seed and fill. Runs of one outlet stay independent of each other.
 """
 
 import hashlib
@@ -33,12 +33,16 @@ def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
     return Path(out) / scene.name / f"seed_{seed:04d}.h5"
 
 
-def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
+def _fill_key(scene: SiloScene) -> str:
     from .protocol import PACKING_FIELDS
 
     key = "|".join(f"{name}={getattr(scene, name)!r}" for name in PACKING_FIELDS)
-    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
-    return Path(out) / "packings" / f"{digest}_seed_{seed:04d}.h5"
+    return hashlib.sha256(key.encode()).hexdigest()[:12]
+
+
+def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
+    """Where the settled packing of ``seed`` for every scene with this fill is kept."""
+    return Path(out) / "packings" / f"{_fill_key(scene)}_seed_{seed:04d}.h5"
 
 
 def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse: bool):
@@ -98,17 +102,6 @@ def run_ensemble(
             raise ValueError(f"ensemble: {name} must be an integer >= {low}, got {value!r}")
     if workers is not None and scheduler is not None:
         raise ValueError("ensemble: give workers (a local cluster) or scheduler, not both")
-    if reuse_packing:
-        from .protocol import PACKING_FIELDS
-
-        first = scenes[0]
-        for scene in scenes[1:]:
-            differ = [f for f in PACKING_FIELDS if getattr(scene, f) != getattr(first, f)]
-            if differ:
-                raise ValueError(
-                    f"ensemble: reuse_packing needs scenes that agree on the fill; "
-                    f"{first.name} and {scene.name} differ in {', '.join(differ)}"
-                )
     cores = os.cpu_count() or 1
     if scheduler is None:
         workers = workers or max(1, min(cores, runs))
@@ -119,14 +112,17 @@ def run_ensemble(
     else:
         threads = threads or 1
         cluster, client = None, Client(scheduler)
-    groups = [scenes] if reuse_packing else [[scene] for scene in scenes]
+    groups: dict[str, list[SiloScene]] = {}
+    for scene in scenes:  # scenes that share a fill share a task (and its packing)
+        key = _fill_key(scene) if reuse_packing else scene.name
+        groups.setdefault(key, []).append(scene)
     try:
         futures = [
             client.submit(
                 _one_seed, group, seed, str(out), threads, reuse_packing, pure=False, retries=1
             )
             for seed in range(seed0, seed0 + runs)
-            for group in groups
+            for group in groups.values()
         ]
         results = []
         bar = tqdm(total=len(futures), unit="task", desc="ensemble", disable=not progress)

@@ -1,0 +1,133 @@
+"""``dem reproduce``: the paper end to end (ensembles of both outlets, the analysis, the theory
+checks, the report) and, at quick scale, small sensitivity tables beyond the paper.
+
+Everything lands under one folder: ``runs/`` (run files, one settled packing per seed shared
+by both outlets), ``report.md`` with its figures, ``sensitivity.md``. A second call reuses
+every finished run file, so an interrupted reproduction continues where it stopped.
+"""
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .ensemble import run_ensemble, run_path
+from .scenes.silo import PRESETS, SiloScene
+
+SCALES = {"quick": 4, "paper": 20}  # default runs per outlet
+
+
+def sensitivity_variants(base: SiloScene) -> dict[str, list[SiloScene]]:
+    """The quick-scale variants of one preset: each differs from ``base`` in one field."""
+
+    def variant(label: str, **changes) -> SiloScene:
+        return replace(base, name=f"{base.name}-{label}", **changes)
+
+    return {
+        "clip_attractive": [variant("noclip", clip_attractive=False)],
+        "kernel_width": [variant("kernel0.5", kernel_width=0.5),
+                         variant("kernel1.0", kernel_width=1.0)],
+        "resolution": [variant("res0.005", resolution=0.005),
+                       variant("res0.02", resolution=0.02)],
+        "dt": [variant("dt0.5", dt=0.5 * base.dt)],
+    }  # fmt: skip
+
+
+def _paths(out: Path, scene: SiloScene, runs: int) -> list[Path]:
+    return [run_path(out, scene, seed) for seed in range(runs)]
+
+
+def _finished(paths: list[Path]) -> list[Path]:
+    from .protocol import FINISHED, run_summary
+
+    return [p for p in paths if p.is_file() and run_summary(p)["status"] in FINISHED]
+
+
+def reproduce(
+    *, scale: str = "quick", runs: int | None = None, workers: int | None = None,
+    scheduler: str | None = None, out: str | Path = "reproduction", sensitivity: bool = True,
+    progress: bool = True,
+) -> Path:  # fmt: skip
+    """Run, analyse and report; returns the path of ``report.md``."""
+    from .analysis.report import analyze
+
+    if scale not in SCALES:
+        raise ValueError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    runs = SCALES[scale] if runs is None else runs
+    out = Path(out)
+    runs_dir = out / "runs"
+    scenes = [PRESETS[f"{scale}-3.8d"], PRESETS[f"{scale}-11d"]]
+    started = time.perf_counter()
+    _say(progress, f"[1/3] {runs} runs of each outlet at {scale} scale -> {runs_dir}")
+    results = run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
+                           reuse_packing=True, progress=progress)  # fmt: skip
+    ensemble_time = time.perf_counter() - started
+    failed = [r for r in results if r.status in ("error", "failed")]
+    paths = _finished([p for s in scenes for p in _paths(runs_dir, s, runs)])
+    _say(progress, f"[2/3] analysis of {len(paths)} run files ({len(failed)} failed)")
+    title = (f"Silo discharge reproduced at {scale} scale ({runs} runs per outlet)"
+             + (" — QUICK SCALE: qualitative only" if scale == "quick" else ""))  # fmt: skip
+    analyze(paths, out, title=title)
+    report = out / "report.md"
+    lines = ["", "## Run", "",
+             f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
+             f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
+    lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
+    with report.open("a") as f:
+        f.write("\n".join(lines) + "\n")
+    if sensitivity and scale == "quick":
+        _say(progress, "[3/3] sensitivity at quick scale (11 d outlet)")
+        write_sensitivity(out, runs_dir, scenes[1], min(runs, 2), workers, scheduler, progress)
+        with report.open("a") as f:
+            f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
+    _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
+    return report
+
+
+def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,
+                      scheduler, progress: bool) -> None:  # fmt: skip
+    """One small table per varied field: the 11 d outlet's key numbers for each value."""
+    from .analysis.report import analyze_outlet
+
+    variants = sensitivity_variants(base)
+    scenes = [s for group in variants.values() for s in group]
+    run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
+                 reuse_packing=True, progress=progress)  # fmt: skip
+    rng = np.random.default_rng(0)
+    base_result = analyze_outlet(_finished(_paths(runs_dir, base, runs)), rng=rng, draws=100)
+    lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",
+             "Each table varies one field of the scene; the first row is the preset. "
+             "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
+             "alpha: MSD exponent of z; field change: relative L2 difference of the mean "
+             "vertical velocity at the last stage from the preset's.", ""]  # fmt: skip
+    for field, group in variants.items():
+        lines += [f"## {field}", "",
+                  "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | field change |",
+                  "|---|---|---|---|---|---|"]  # fmt: skip
+        for scene, result in [(base, base_result)] + [
+            (s, analyze_outlet(_finished(_paths(runs_dir, s, runs)), rng=rng, draws=100))
+            for s in group if _finished(_paths(runs_dir, s, runs))
+        ]:  # fmt: skip
+            lines.append(_sensitivity_row(getattr(scene, field), result, base_result))
+        lines.append("")
+    (out / "sensitivity.md").write_text("\n".join(lines))
+
+
+def _sensitivity_row(value, result, base_result) -> str:
+    b = result.readings["b"]
+    fit = result.msd_fit
+    alpha = (f"{fit.exponent[1]:.3f} [{fit.interval[1][0]:.3f}, {fit.interval[1][1]:.3f}]"
+             if fit is not None else "-")  # fmt: skip
+    rates = [s["flow_rate"] for s in result.runs if s["flow_rate"] is not None]
+    ours, theirs = result.velocity[-1, ..., 1], base_result.velocity[-1, ..., 1]
+    both = np.isfinite(ours) & np.isfinite(theirs)
+    change = float(np.linalg.norm(ours[both] - theirs[both]) / np.linalg.norm(theirs[both]))
+    q, (low, high) = b.q[1], b.q_interval[1]
+    return (f"| {value} | {b.std[1]:.2e} | {q:.3f} [{low:.3f}, {high:.3f}] | {alpha} | "
+            f"{np.mean(rates):.2f} | {change:.3f} |")  # fmt: skip
+
+
+def _say(progress: bool, message: str) -> None:
+    if progress:
+        print(message, flush=True)
