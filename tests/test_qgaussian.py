@@ -420,7 +420,8 @@ def test_zero_dimensional_input_returns_a_scalar_like_scipy(method):
 
 def test_invalid_shapes_give_nan_like_scipy():
     assert np.isnan(qgaussian.entropy(np.inf))
-    assert np.isnan(stats.t.entropy(-1.0))  # scipy's own contract for an invalid shape
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(stats.t.entropy(-1.0))  # scipy's own contract for an invalid shape
     with np.errstate(all="ignore"), pytest.warns(integrate.IntegrationWarning):
         assert np.isnan(qgaussian.expect(lambda y: y, args=(-np.inf,)))
 
