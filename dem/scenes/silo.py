@@ -118,7 +118,7 @@ class SiloScene:
     grains: int = 5000
     silo_width: float = 50.0
     outlet_width: float = 11.0
-    hopper_mouth: float = 20.0
+    hopper_mouth: float = 30.0
     hopper_angle: float = 45.0
     lattice_spacing: float = 1.2
     initial_speed: float = 0.1
@@ -281,19 +281,19 @@ PRESETS: dict[str, SiloScene] = {
         name="quick-11d",
         description=(
             "Quick scale (about a minute on one core): 1000 grains in a silo 24 d wide "
-            "(fill about 40 d), a 12 d hopper mouth, a 10 d window; outlet 11 d. The silo is "
+            "(fill about 40 d), a 16 d hopper mouth, a 10 d window; outlet 11 d. The silo is "
             "narrower than Mankoc's 2.5 D + 30 d, so wall effects are expected: qualitative only."
         ),
-        grains=1000, silo_width=24.0, hopper_mouth=12.0, window_size=10.0, outlet_width=11.0,
+        grains=1000, silo_width=24.0, hopper_mouth=16.0, window_size=10.0, outlet_width=11.0,
         max_duration=100.0,
     ),
     "quick-3.8d": SiloScene(
         name="quick-3.8d",
         description=(
             "Quick scale (about a minute on one core): 1000 grains in a silo 24 d wide "
-            "(fill about 40 d), a 12 d hopper mouth, a 10 d window; outlet 3.8 d."
+            "(fill about 40 d), a 16 d hopper mouth, a 10 d window; outlet 3.8 d."
         ),
-        grains=1000, silo_width=24.0, hopper_mouth=12.0, window_size=10.0, outlet_width=3.8,
+        grains=1000, silo_width=24.0, hopper_mouth=16.0, window_size=10.0, outlet_width=3.8,
         max_duration=100.0,
     ),
 }  # fmt: skip
