@@ -1,0 +1,66 @@
+"""dem analyze and dem reproduce on tiny scenes: the pipeline end to end (the physics of the
+quick and paper scales is in the report, not asserted here)."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem import reproduce as reproduce_module
+from dem.analysis.report import beverloo_rows
+from dem.scenes.silo import load_scene
+
+TINY = load_scene(str(Path(__file__).parent / "data" / "tiny_silo.toml"))
+
+
+def test_beverloo_solve_recovers_known_constants():
+    # two outlets obeying W = C rho (D - k)^(3/2) exactly: the solve returns C and k
+    C, k, phi = 0.9, 1.4, 0.85
+    rho = phi / (np.pi / 4)
+
+    class Outlet:
+        def __init__(self, D):
+            self.outlet, self.packing_fraction = D, phi
+            self.runs = [{"flow_rate": C * rho * (D - k) ** 1.5}]
+
+    rows = beverloo_rows([Outlet(3.8), Outlet(11.0)])
+    assert rows[-1][2] == f"k = {k:.2f}, C = {C:.2f}"
+
+
+def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
+    presets = {
+        "quick-3.8d": replace(TINY, name="tiny-4d"),
+        "quick-11d": replace(TINY, name="tiny-6d", outlet_width=6.0),
+    }
+    monkeypatch.setattr(reproduce_module, "PRESETS", presets)
+    out = tmp_path / "reproduction"
+    report = reproduce_module.reproduce(scale="quick", runs=2, workers=2, out=out,
+                                        progress=False)  # fmt: skip
+    text = report.read_text()
+    assert "| quantity | paper | ours | verdict |" in text
+    for name in ("fig1_velocity_D4.png", "fig1_velocity_D6.png", "fig2_pdfs.png", "fig3_msd.png"):
+        assert (out / name).stat().st_size > 10_000, name
+        assert f"]({name})" in text
+    summary = json.loads((out / "report.json").read_text())
+    assert summary["outlets"] == [4.0, 6.0]
+    quantities = [row[0] for row in summary["rows"]]
+    for reading in "abcd":  # every drift reading side by side
+        assert f"D = 6 d: q of z PDF, reading {reading}" in quantities
+    assert any("flow rate" in q for q in quantities)
+    sensitivity = (out / "sensitivity.md").read_text()
+    for field in ("clip_attractive", "kernel_width", "resolution", "dt"):
+        assert f"## {field}" in sensitivity
+    # both outlets of a seed came from one packing
+    assert len(list((out / "runs" / "packings").glob("*_seed_000[01].h5"))) >= 2
+    # a second call reuses every run (only the analysis is redone)
+    before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
+    reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, sensitivity=False,
+                               progress=False)  # fmt: skip
+    assert {p: p.stat().st_mtime_ns for p in before} == before
+
+
+def test_reproduce_rejects_an_unknown_scale():
+    with pytest.raises(ValueError, match="scale must be one of quick, paper"):
+        reproduce_module.reproduce(scale="huge")
