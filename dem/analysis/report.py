@@ -88,6 +88,7 @@ class OutletResult:
     neighbours_spread: float = math.nan
     packing_fraction: float = math.nan
     packing_fraction_end: float = math.nan
+    packing_height: float = math.nan
     velocity: object = field(default=None, repr=False)
     stages: object = field(default=None, repr=False)
 
@@ -161,6 +162,9 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         np.mean([s["packing"].get("packing_fraction", math.nan) for s in summaries])
     )
     result.packing_fraction_end = _bulk_fraction(stages, summaries)
+    result.packing_height = float(
+        np.mean([s["packing"].get("fill_height", math.nan) for s in summaries])
+    )
     return result
 
 
@@ -191,7 +195,8 @@ def figure_velocity(result: OutletResult, path: Path) -> None:
     count = vz.shape[0]
     columns = min(count, 4)
     rows = math.ceil(count / columns)
-    limit = float(np.nanmax(np.abs(vz))) if np.any(np.isfinite(vz)) else 1.0
+    # the outlet's jet would wash out the rest: the scale ends at the 99th percentile
+    limit = float(np.nanpercentile(np.abs(vz), 99)) if np.any(np.isfinite(vz)) else 1.0
     fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 3.6 * rows), squeeze=False)
     extent = (0, stages.x[-1] + stages.x[0], 0, stages.z[-1] + stages.z[0])
     for k, ax in enumerate(axes.flat):
@@ -200,6 +205,7 @@ def figure_velocity(result: OutletResult, path: Path) -> None:
             continue
         image = ax.imshow(vz[k], origin="lower", extent=extent, cmap="RdBu_r",
                           vmin=-limit, vmax=limit)  # fmt: skip
+        ax.set_ylim(0, min(extent[3], float(result.packing_height) + 3.0))
         ax.set_title(f"drop {stages.stage_drop[k]:.2f} d", fontsize=8)
         ax.tick_params(labelsize=6)
     fig.colorbar(image, ax=axes, shrink=0.6, label="v_z (sqrt(g d))")

@@ -280,20 +280,20 @@ PRESETS: dict[str, SiloScene] = {
     "quick-11d": SiloScene(
         name="quick-11d",
         description=(
-            "Quick scale (about a minute on one core): 1000 grains in a silo 24 d wide "
-            "(fill about 40 d), a 16 d hopper mouth, a 10 d window; outlet 11 d. The silo is "
+            "Quick scale (about 30 s of one core a run): 1500 grains in a silo 30 d wide "
+            "(fill about 45 d), a 20 d hopper mouth, a 12 d window; outlet 11 d. The silo is "
             "narrower than Mankoc's 2.5 D + 30 d, so wall effects are expected: qualitative only."
         ),
-        grains=1000, silo_width=24.0, hopper_mouth=16.0, window_size=10.0, outlet_width=11.0,
+        grains=1500, silo_width=30.0, hopper_mouth=20.0, window_size=12.0, outlet_width=11.0,
         max_duration=100.0,
     ),
     "quick-3.8d": SiloScene(
         name="quick-3.8d",
         description=(
-            "Quick scale (about a minute on one core): 1000 grains in a silo 24 d wide "
-            "(fill about 40 d), a 16 d hopper mouth, a 10 d window; outlet 3.8 d."
+            "Quick scale (about 30 s of one core a run): 1500 grains in a silo 30 d wide "
+            "(fill about 45 d), a 20 d hopper mouth, a 12 d window; outlet 3.8 d."
         ),
-        grains=1000, silo_width=24.0, hopper_mouth=16.0, window_size=10.0, outlet_width=3.8,
+        grains=1500, silo_width=30.0, hopper_mouth=20.0, window_size=12.0, outlet_width=3.8,
         max_duration=100.0,
     ),
 }  # fmt: skip
