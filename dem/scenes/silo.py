@@ -131,7 +131,7 @@ class SiloScene:
     clip_attractive: bool = True
     dt: float = 1.25e-4
     skin: float = 0.15
-    overlap_limit: float = 0.25
+    overlap_limit: float = 0.4
     target_drop: float = 2.0
     top_band: float = 5.0
     top_grains: int = 5
