@@ -277,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="quick",
         help="quick (default, minutes) or paper (5000 grains, 20 runs)",
     )
-    reproduce.add_argument("--runs", type=positive_int, help="runs per outlet (quick 6, paper 20)")
+    reproduce.add_argument("--runs", type=positive_int, help="runs per outlet (quick 10, paper 20)")
     where = reproduce.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local worker processes")
     where.add_argument("--scheduler", help="address of a running dask scheduler")

@@ -15,7 +15,7 @@ import numpy as np
 from .ensemble import run_ensemble, run_path
 from .scenes.silo import PRESETS, SiloScene
 
-SCALES = {"quick": 6, "paper": 20}  # default runs per outlet
+SCALES = {"quick": 10, "paper": 20}  # default runs per outlet
 
 
 def sensitivity_variants(base: SiloScene) -> dict[str, list[SiloScene]]:

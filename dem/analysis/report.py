@@ -148,7 +148,9 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         superstatistics = superstatistics_from_series(series)
     except ValueError:
         superstatistics = None
-    stages = read_velocity_stages(paths)
+    # a clogged run never reaches the last stages: Fig. 1 averages the runs that reach all
+    staged = _runs_with_all_stages(paths)
+    stages = read_velocity_stages(staged)
     velocity = stage_average_velocity(stages.density, stages.momentum, min_density=MIN_DENSITY)
     neighbours = [_early_mean(p, "neighbours_window") for p in paths]
     result = OutletResult(
@@ -166,6 +168,14 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         np.mean([s["packing"].get("fill_height", math.nan) for s in summaries])
     )
     return result
+
+
+def _runs_with_all_stages(paths: list[Path]) -> list[Path]:
+    counts = []
+    for path in paths:
+        with open_run(path) as f:
+            counts.append(f["velocity_field/stage_drop"].size)
+    return [p for p, n in zip(paths, counts, strict=True) if n == max(counts)]
 
 
 def _bulk_fraction(stages, summaries) -> float:
@@ -210,7 +220,7 @@ def figure_velocity(result: OutletResult, path: Path) -> None:
         ax.tick_params(labelsize=6)
     fig.colorbar(image, ax=axes, shrink=0.6, label="v_z (sqrt(g d))")
     fig.suptitle(f"Fig. 1: mean vertical velocity, D = {result.outlet:g} d, "
-                 f"{len(result.runs)} runs", fontsize=9)  # fmt: skip
+                 f"{stages.density.shape[0]} runs", fontsize=9)  # fmt: skip
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
