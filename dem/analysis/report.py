@@ -4,9 +4,10 @@
 :mod:`dem.analysis` and :mod:`superstat`, draws Figs. 1-3 and writes ``report.md`` with one
 table: each quantity of the paper, the paper's value, ours with its uncertainty, a verdict.
 
-Sample sizes: the parameter-free test against Eq. 3.1 and the maximum-likelihood q use a
-seeded random subsample of at most ``SUBSAMPLE`` increments per component (the calibrated
-bootstrap costs ``draws x n`` draws; at the paper's scale n is ~1e6). Increments of one grain
+Sample sizes: the parameter-free test against Eq. 3.1 uses a seeded random subsample of at
+most ``SUBSAMPLE`` increments per component (the calibrated bootstrap costs ``draws x n``
+draws; at the paper's scale n is ~1e6), the maximum-likelihood q (with profile-likelihood
+intervals, hundreds of likelihood evaluations) at most ``FIT_SUBSAMPLE`` of those. Increments of one grain
 and of neighbouring grains are correlated, so every p-value here treats correlated
 increments as independent: read it as a distance, not as an exact probability.
 """
@@ -37,7 +38,8 @@ from . import (
     stage_average_velocity,
 )
 
-SUBSAMPLE = 20_000
+SUBSAMPLE = 20_000  # increments per component for the Eq. 3.1 test
+FIT_SUBSAMPLE = 5_000  # ... and for the q-Gaussian likelihood fit (profile intervals)
 LOCAL_DRIFT_WIDTH = 1.0  # d: kernel of reading (d), the other grains' mean in the same frame
 MIN_DENSITY = 0.2  # mass per d^2 below which a coarse-grained cell counts as empty
 EARLY = 0.25  # "early in the discharge": the first quarter of each run's duration
@@ -93,10 +95,10 @@ class OutletResult:
     stages: object = field(default=None, repr=False)
 
 
-def _subsample(values: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    if values.size <= SUBSAMPLE:
+def _subsample(values: np.ndarray, rng: np.random.Generator, size: int) -> np.ndarray:
+    if values.size <= size:
         return values
-    return values[rng.choice(values.size, SUBSAMPLE, replace=False)]
+    return values[rng.choice(values.size, size, replace=False)]
 
 
 def _reading(key: str, tracks, rng: np.random.Generator, draws: int) -> ReadingResult:
@@ -108,9 +110,10 @@ def _reading(key: str, tracks, rng: np.random.Generator, draws: int) -> ReadingR
         values = reading.standardised[:, component]
         stds.append(float(np.std(reading.displacement[:, component], ddof=1)))
         pdfs.append(displacement_pdf(values))
-        sample = _subsample(values, rng)
+        sample = _subsample(values, rng, SUBSAMPLE)
         test = compare_to_equation_3_1(sample, draws=draws, seed=0)
-        comparison = compare_with_gaussian(sample / np.std(sample), loc=0.0)
+        fitted = _subsample(sample, rng, FIT_SUBSAMPLE)
+        comparison = compare_with_gaussian(fitted / np.std(fitted), loc=0.0)
         stats["pvalue"].append(test.pvalue)
         stats["statistic"].append(test.statistic)
         stats["q"].append(comparison.qgaussian_fit.q)
@@ -466,7 +469,8 @@ def write_report(path: Path, results, rows, figures, title: str) -> None:
             lines.append(f"- D = {r.outlet:g} d: {s.statement}")
     lines += ["", "## Notes", "",
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
-              "increments; increments are correlated, so read them as distances.",
+              "increments; increments are correlated, so read them as distances. q: "
+              f"maximum likelihood on at most {FIT_SUBSAMPLE} of them, 95 % profile intervals.",
               "- Drift readings: (a) one drift and one std; (b) each frame's drift removed, one"
               " std (the paper's most likely reading); (c) each frame standardised; (d) the "
               "local mean of the other window grains in the same frame removed.",
