@@ -7,9 +7,10 @@ table: each quantity of the paper, the paper's value, ours with its uncertainty,
 Sample sizes: the parameter-free test against Eq. 3.1 uses a seeded random subsample of at
 most ``SUBSAMPLE`` increments per component (the calibrated bootstrap costs ``draws x n``
 draws; at the paper's scale n is ~1e6), the maximum-likelihood q (with profile-likelihood
-intervals, hundreds of likelihood evaluations) at most ``FIT_SUBSAMPLE`` of those. Increments of one grain
-and of neighbouring grains are correlated, so every p-value here treats correlated
-increments as independent: read it as a distance, not as an exact probability.
+intervals, hundreds of likelihood evaluations) at most ``FIT_SUBSAMPLE`` of those.
+Increments of one grain and of neighbouring grains are correlated, so every p-value here
+treats correlated increments as independent: read it as a distance, not as an exact
+probability.
 """
 
 import json
