@@ -86,10 +86,12 @@ class OutletResult:
     msd: object = field(repr=False)
     msd_fit: object = None
     superstatistics: object = None
+    msd_fit_local: object = None  # the exponents with the local drift removed (reading d)
     neighbours_early: float = math.nan
     contacts_early: float = math.nan
     neighbours_spread: float = math.nan
     packing_fraction: float = math.nan
+    packing_fraction_start: float = math.nan
     packing_fraction_end: float = math.nan
     packing_height: float = math.nan
     velocity: object = field(default=None, repr=False)
@@ -138,10 +140,12 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
     readings = {key: _reading(key, tracks, rng, draws) for key in READINGS}
     corrected = frame_drift(tracks).corrected_tracks()
     msd = mean_squared_displacement(corrected)
+    local = local_drift(tracks, width=LOCAL_DRIFT_WIDTH).corrected_tracks()
     try:
         msd_fit = fit_msd_exponent(corrected, rng=rng, resamples=1000)
+        msd_fit_local = fit_msd_exponent(local, rng=rng, resamples=1000)
     except ValueError:  # tracks too short for the default range (tiny runs)
-        msd_fit = None
+        msd_fit = msd_fit_local = None
     steps = increments(tracks)
     drift_b = frame_drift(tracks)  # per-track vertical one-frame displacements, reading b
     per_track = np.zeros(steps.displacement.shape[0])
@@ -162,12 +166,13 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         neighbours_early=float(np.nanmean(neighbours)),
         contacts_early=float(np.nanmean([_early_mean(p, "contacts_window") for p in paths])),
         neighbours_spread=float(np.nanstd(neighbours)),
-        velocity=velocity, stages=stages,
+        velocity=velocity, stages=stages, msd_fit_local=msd_fit_local,
     )  # fmt: skip
     result.packing_fraction = float(
         np.mean([s["packing"].get("packing_fraction", math.nan) for s in summaries])
     )
-    result.packing_fraction_end = _bulk_fraction(stages, summaries)
+    result.packing_fraction_start = _bulk_fraction(stages, summaries, 0)
+    result.packing_fraction_end = _bulk_fraction(stages, summaries, -1)
     result.packing_height = float(
         np.mean([s["packing"].get("fill_height", math.nan) for s in summaries])
     )
@@ -182,14 +187,14 @@ def _runs_with_all_stages(paths: list[Path]) -> list[Path]:
     return [p for p, n in zip(paths, counts, strict=True) if n == max(counts)]
 
 
-def _bulk_fraction(stages, summaries) -> float:
-    """Packing fraction of the bulk at the last stage, from the coarse-grained density
-    (area fraction = mass density x pi/4 for unit disks of mass 1)."""
+def _bulk_fraction(stages, summaries, stage: int) -> float:
+    """Packing fraction of the bulk at one stage, from the coarse-grained density (area
+    fraction = mass density x pi/4 for unit disks of mass 1), runs averaged."""
     width = float(stages.x[-1] + stages.x[0])
     height = float(np.mean([s["packing"].get("fill_height", math.nan) for s in summaries]))
     x, z = np.meshgrid(stages.x, stages.z)
     bulk = (x > 3) & (x < width - 3) & (z > 3) & (z < height - 6)
-    return float(np.mean(stages.density[:, -1][:, bulk]) * math.pi / 4)
+    return float(np.mean(stages.density[:, stage][:, bulk]) * math.pi / 4)
 
 
 # -- figures ------------------------------------------------------------------------------
@@ -352,14 +357,15 @@ def table_rows(results: list[OutletResult]) -> list[tuple]:
                     f"{_fmt_interval(q, interval)}; Eq. 3.1 p = {reading.pvalue[component]:.3g}",
                     _verdict(1.5, q, interval),
                 ))  # fmt: skip
-        if r.msd_fit is not None:
+        for fit, label in ((r.msd_fit, "drift per frame, b"), (r.msd_fit_local, "local drift, d")):
+            if fit is None:
+                continue
             for component, axis in enumerate("xz"):
-                value = float(r.msd_fit.exponent[component])
-                interval = r.msd_fit.interval[component]
+                value, interval = float(fit.exponent[component]), fit.interval[component]
                 paper = PAPER[key][f"alpha_{axis}"]
                 rows.append(
                     (
-                        f"{D}: MSD exponent alpha_{axis}",
+                        f"{D}: MSD exponent alpha_{axis} ({label})",
                         f"{paper}",
                         _fmt_interval(value, interval),
                         _verdict(paper, value, interval),
@@ -379,11 +385,12 @@ def table_rows(results: list[OutletResult]) -> list[tuple]:
                      _verdict(5.6, r.neighbours_early)))  # fmt: skip
         rows.append((f"{D}: contacts per window grain early (overlap > 0)", "~5.6",
                      f"{r.contacts_early:.2f}", _verdict(5.6, r.contacts_early)))  # fmt: skip
-        dphi = r.packing_fraction - r.packing_fraction_end
-        phi = r.packing_fraction
+        phi, dphi = r.packing_fraction_start, r.packing_fraction_start - r.packing_fraction_end
         omega = abs(dphi) / phi**2 if math.isfinite(dphi) else math.nan
-        rows.append((f"{D}: spot omega = dphi/phi^2", "~1e-3 (phi 0.8, dphi/phi 1 %)",
-                     f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f})",
+        rows.append((f"{D}: spot omega = dphi/phi^2 (bulk, first to last stage)",
+                     "~1e-3 (phi 0.8, dphi/phi 1 %)",
+                     f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f}; packing "
+                     f"{r.packing_fraction:.3f})",
                      "same order" if 3e-4 < omega < 3e-3 else "differs"))  # fmt: skip
         clogged = sum(s["clogged"] for s in r.runs)
         rows.append((f"{D}: runs clogged", "3.8 d tends to jam", f"{clogged} of {len(r.runs)}",
