@@ -44,6 +44,10 @@ FIT_SUBSAMPLE = 5_000  # ... and for the q-Gaussian likelihood fit (profile inte
 LOCAL_DRIFT_WIDTH = 1.0  # d: kernel of reading (d), the other grains' mean in the same frame
 MIN_DENSITY = 0.2  # mass per d^2 below which a coarse-grained cell counts as empty
 EARLY = 0.25  # "early in the discharge": the first quarter of each run's duration
+# The MSD's local exponent falls with the lag, from near 2 (ballistic, lags of ~0.1 d of fall)
+# to the paper's range; lags of 1-2 d of mean fall are the late range (Choi et al.: the
+# superdiffusive regime holds until a grain has fallen about one diameter and beyond).
+LATE_FALL = (1.0, 2.0)
 
 #: the paper's values (PAPER.md section 3), by outlet width
 PAPER = {
@@ -87,6 +91,7 @@ class OutletResult:
     msd_fit: object = None
     superstatistics: object = None
     msd_fit_local: object = None  # the exponents with the local drift removed (reading d)
+    msd_fit_late: object = None  # reading b over lags of 1-2 d of mean fall
     neighbours_early: float = math.nan
     contacts_early: float = math.nan
     neighbours_spread: float = math.nan
@@ -146,6 +151,14 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         msd_fit_local = fit_msd_exponent(local, rng=rng, resamples=1000)
     except ValueError:  # tracks too short for the default range (tiny runs)
         msd_fit = msd_fit_local = None
+    with open_run(paths[0]) as f:
+        resolution = float(f["tracking"].attrs["resolution"])
+    late = (round(LATE_FALL[0] / resolution), round(LATE_FALL[1] / resolution))
+    late = (late[0], min(late[1], int(tracks.lengths.max()) - 1))
+    msd_fit_late = (
+        fit_msd_exponent(corrected, lag_range=late, rng=rng, resamples=1000)
+        if late[1] > late[0] + 10 else None
+    )  # fmt: skip
     steps = increments(tracks)
     drift_b = frame_drift(tracks)  # per-track vertical one-frame displacements, reading b
     per_track = np.zeros(steps.displacement.shape[0])
@@ -167,6 +180,7 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         contacts_early=float(np.nanmean([_early_mean(p, "contacts_window") for p in paths])),
         neighbours_spread=float(np.nanstd(neighbours)),
         velocity=velocity, stages=stages, msd_fit_local=msd_fit_local,
+        msd_fit_late=msd_fit_late,
     )  # fmt: skip
     result.packing_fraction = float(
         np.mean([s["packing"].get("packing_fraction", math.nan) for s in summaries])
@@ -268,8 +282,9 @@ def figure_msd(results: list[OutletResult], path: Path, resolution: float) -> No
         lags, msd = result.msd.lags, result.msd.msd
         for component, label in enumerate(("<x^2>", "<z^2>")):
             ax.loglog(lags, msd[:, component], ".", ms=3, label=label)
-            fit = result.msd_fit
-            if fit is not None:
+            for fit in (result.msd_fit, result.msd_fit_late):
+                if fit is None:
+                    continue
                 k = np.asarray(fit.lags, float)
                 low, high = fit.interval[component]
                 ax.loglog(k, fit.prefactor[component] * k ** fit.exponent[component], "-",
@@ -303,22 +318,23 @@ def _fmt_interval(value, interval) -> str:
 
 
 def theory_rows(result: OutletResult) -> list[tuple]:
-    """q from each MSD exponent, the NLDE at that q, c and n = 2c: (quantity, paper, ours,
-    verdict)."""
+    """q from each MSD exponent (the late range where there is one), the NLDE at that q, c
+    and n = 2c: (quantity, paper, ours, verdict)."""
     from nldiffusion import scaling_check
 
     rows = []
-    if result.msd_fit is None:
+    fit = result.msd_fit_late or result.msd_fit
+    if fit is None:
         return rows
     for component, axis in enumerate("xz"):
-        alpha = float(result.msd_fit.exponent[component])
+        alpha = float(fit.exponent[component])
         paper_alpha = PAPER[3.8 if result.outlet < 6 else 11.0][f"alpha_{axis}"]
         if not 0 < alpha < 3:
             rows.append((f"q from alpha_{axis}", "", f"alpha = {alpha:.3f}: no q", "-"))
             continue
         q = maps.q_from_msd_exponent(alpha)
         q_paper = maps.q_from_msd_exponent(paper_alpha)
-        low, high = (maps.q_from_msd_exponent(a) for a in result.msd_fit.interval[component])
+        low, high = (maps.q_from_msd_exponent(a) for a in fit.interval[component])
         if q >= 5 / 3:
             note = "q >= 5/3: infinite variance, the MSD law itself does not hold"
             rows.append((f"q from alpha_{axis} = 2/(3-q)", f"{q_paper:.3f}",
@@ -327,10 +343,13 @@ def theory_rows(result: OutletResult) -> list[tuple]:
         rows.append((f"q from alpha_{axis} = 2/(3-q)", f"{q_paper:.3f}",
                      _fmt_interval(q, (low, high)), _verdict(q_paper, q, (low, high))))  # fmt: skip
         check = scaling_check(2.0 - q)
+        error = abs(check.alpha_relative_error)
+        verdict = (f"the NLDE's <x^2> grows as t^{check.alpha:.4f}, the measured alpha"
+                   if error < 1e-3 else
+                   f"solver exponent off by {error:.1e}: nu = {2 - q:.3f} is near 1/3, where "
+                   "no float64 domain holds <x^2> (docs/nldiffusion.md)")  # fmt: skip
         rows.append((f"NLDE exponent at nu = 2 - q ({axis})", f"{paper_alpha:.3f}",
-                     f"{check.alpha:.5f} (exact {check.alpha_exact:.5f})",
-                     "NLDE reproduces the measured alpha" if abs(check.alpha - alpha) < 1e-3
-                     else "differs"))  # fmt: skip
+                     f"{check.alpha:.5f} (exact {check.alpha_exact:.5f})", verdict))  # fmt: skip
         if q > 1:
             c = maps.c_from_q(q)
             rows.append((f"c = 1/(q-1) - 1/2, n = 2c ({axis})", "1.5, 3",
@@ -357,7 +376,12 @@ def table_rows(results: list[OutletResult]) -> list[tuple]:
                     f"{_fmt_interval(q, interval)}; Eq. 3.1 p = {reading.pvalue[component]:.3g}",
                     _verdict(1.5, q, interval),
                 ))  # fmt: skip
-        for fit, label in ((r.msd_fit, "drift per frame, b"), (r.msd_fit_local, "local drift, d")):
+        fits = (
+            (r.msd_fit, "drift per frame b, default lags"),
+            (r.msd_fit_local, "local drift d, default lags"),
+            (r.msd_fit_late, f"drift per frame b, {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"),
+        )
+        for fit, label in fits:  # fmt: skip
             if fit is None:
                 continue
             for component, axis in enumerate("xz"):
@@ -484,5 +508,8 @@ def write_report(path: Path, results, rows, figures, title: str) -> None:
               "local mean of the other window grains in the same frame removed.",
               "- MSD: drift removed per frame (reading b); lags in frames, one frame = a mean "
               "fall of the window grains of the sampling resolution, so lag is proportional "
-              "to distance fallen (the experiments' clock).", ""]  # fmt: skip
+              "to distance fallen (the experiments' clock). Two fit ranges: the default (lags "
+              "10 to a quarter of the median track, skipping the ballistic start) and the late "
+              f"range of {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen; the local exponent falls "
+              "with the lag from near 2, and the theory rows use the late range.", ""]  # fmt: skip
     path.write_text("\n".join(lines))
