@@ -134,35 +134,34 @@ def _presets(args) -> int:
     return 0
 
 
-def _default_out(scene, seed: int) -> Path:
-    return Path("runs") / scene.name / f"seed_{seed:04d}.h5"
-
-
 def _run(args) -> int:
     import numba
 
-    from .protocol import RunInterrupted, SiloRun
+    from .ensemble import run_path
+    from .protocol import RunFailed, RunInterrupted, SiloRun
     from .scenes.silo import load_scene
 
-    if args.threads:
+    if args.threads:  # the chunk count is the trajectory's: as asked, whatever the cores
         numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     if args.resume:
-        if args.scene or args.seed is not None or args.packing:
-            raise BadInput("run: --resume FILE takes no scene, --seed or --packing")
+        if args.scene or args.seed is not None or args.packing or args.out or args.overwrite:
+            raise BadInput("run: --resume FILE takes no scene, --seed, --packing, --out or "
+                           "--overwrite (the file holds them)")  # fmt: skip
         run = SiloRun.resume(args.resume, progress=not args.quiet)
     else:
         if not args.scene:
             raise BadInput("run: give a preset or a scene file (dem presets lists them)")
         scene = load_scene(args.scene)
         seed = 0 if args.seed is None else args.seed
-        out = Path(args.out) if args.out else _default_out(scene, seed)
+        out = Path(args.out) if args.out else run_path(Path("runs"), scene, seed)
         if out.exists() and not args.overwrite:
             raise BadInput(f"run: {out} exists (--resume it, or --overwrite)")
         out.parent.mkdir(parents=True, exist_ok=True)
-        run = SiloRun(scene, seed, out, packing=args.packing, progress=not args.quiet)
+        run = SiloRun(scene, seed, out, chunks=args.threads, packing=args.packing,
+                      progress=not args.quiet)  # fmt: skip
     try:
         status = run.execute()
-    except RunInterrupted as error:
+    except (RunInterrupted, RunFailed) as error:
         print(f"dem: {error}", file=sys.stderr)
         return 1
     print(f"{run.path}: {status}")
@@ -212,9 +211,12 @@ def _analyze(args) -> int:
 def _reproduce(args) -> int:
     from .reproduce import reproduce
 
-    reproduce(scale=args.scale, runs=args.runs, workers=args.workers, scheduler=args.scheduler,
-              out=args.out, sensitivity=not args.no_sensitivity)  # fmt: skip
-    return 0
+    report, failed = reproduce(scale=args.scale, runs=args.runs, workers=args.workers,
+                               scheduler=args.scheduler, out=args.out,
+                               sensitivity=not args.no_sensitivity)  # fmt: skip
+    if failed:
+        print(f"dem: {failed} runs failed (listed in {report})", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def build_parser() -> argparse.ArgumentParser:

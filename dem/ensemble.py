@@ -40,9 +40,11 @@ def _fill_key(scene: SiloScene) -> str:
     return hashlib.sha256(key.encode()).hexdigest()[:12]
 
 
-def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
-    """Where the settled packing of ``seed`` for every scene with this fill is kept."""
-    return Path(out) / "packings" / f"{_fill_key(scene)}_seed_{seed:04d}.h5"
+def packing_path(out: Path, scene: SiloScene, seed: int, chunks: int) -> Path:
+    """Where the settled packing of ``seed`` for every scene with this fill is kept (the
+    trajectory depends on the force loop's chunk count: one packing per count)."""
+    name = f"{_fill_key(scene)}_seed_{seed:04d}_chunks_{chunks}.h5"
+    return Path(out) / "packings" / name
 
 
 def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse: bool):
@@ -56,13 +58,20 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
     for scene in scenes:
         path = run_path(Path(out), scene, seed)
         path.parent.mkdir(parents=True, exist_ok=True)
-        packing = packing_path(Path(out), scene, seed) if reuse else None
+        packing = packing_path(Path(out), scene, seed, threads) if reuse else None
         if packing is not None:
             packing.parent.mkdir(parents=True, exist_ok=True)
         status = None
         if path.is_file():
             try:
-                status = run_summary(path)["status"]
+                summary = run_summary(path)
+                status = summary["status"]
+                if summary["scene_toml"] != scene.to_toml():
+                    results.append(EnsembleResult(
+                        scene.name, seed, str(path), "error",
+                        f"{path} holds another scene named {scene.name!r}: not overwritten",
+                    ))  # fmt: skip
+                    continue
             except (ValueError, KeyError, OSError):
                 status = "unreadable"
             if status in FINISHED:
@@ -77,7 +86,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                     path.unlink(missing_ok=True)
                     run = SiloRun(scene, seed, path, chunks=threads, packing=packing)
                 status = run.execute()
-                message = ""
+                message = run.record.attrs.get("message", "")
                 break
             except Exception as error:  # reported below, never dropped
                 status, message = "error", f"{type(error).__name__}: {error}"
@@ -97,6 +106,9 @@ def run_ensemble(
 
     if not scenes or not all(isinstance(s, SiloScene) for s in scenes):
         raise ValueError(f"ensemble: scenes must be a non-empty list of SiloScene, got {scenes!r}")
+    names = [s.name for s in scenes]
+    if len(set(names)) != len(names):  # a scene's name is its folder
+        raise ValueError(f"ensemble: scene names must differ (each is a folder), got {names}")
     for name, value, low in (("runs", runs, 1), ("seed0", seed0, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"ensemble: {name} must be an integer >= {low}, got {value!r}")
@@ -117,17 +129,26 @@ def run_ensemble(
         key = _fill_key(scene) if reuse_packing else scene.name
         groups.setdefault(key, []).append(scene)
     try:
+        tasks = [(seed, group) for seed in range(seed0, seed0 + runs) for group in groups.values()]
         futures = [
             client.submit(
                 _one_seed, group, seed, str(out), threads, reuse_packing, pure=False, retries=1
             )
-            for seed in range(seed0, seed0 + runs)
-            for group in groups.values()
+            for seed, group in tasks
         ]
         results = []
         bar = tqdm(total=len(futures), unit="task", desc="ensemble", disable=not progress)
+        origin = {future.key: task for future, task in zip(futures, tasks, strict=True)}
         for future in as_completed(futures):
-            results.extend(future.result())
+            try:
+                results.extend(future.result())
+            except Exception as error:  # a worker died twice: reported, never dropped
+                seed, group = origin[future.key]
+                results.extend(
+                    EnsembleResult(s.name, seed, str(run_path(Path(out), s, seed)), "error",
+                                   f"{type(error).__name__}: {error}")
+                    for s in group
+                )  # fmt: skip
             bar.update(1)
         bar.close()
     finally:

@@ -25,7 +25,7 @@ from . import __version__
 from .io import RunRecord
 from .measure import discharge as measure
 from .measure.velocity_field import coarse_grained_fields
-from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap
+from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
 from .simulation import DEMError, Simulation
 from .state import State
 
@@ -43,6 +43,10 @@ PACKING_FIELDS = (
 
 class RunInterrupted(RuntimeError):
     """The run was stopped (Ctrl-C); its file holds everything up to the stop."""
+
+
+class RunFailed(RuntimeError):
+    """The run stopped on an unexpected error; its file holds the data and the message."""
 
 
 @dataclass
@@ -74,6 +78,8 @@ class SiloRun:
         if self.chunks < 1:
             raise ValueError(f"SiloRun: chunks must be >= 1, got {chunks!r}")
         self.packing = None if packing is None else Path(packing)
+        if self.packing is not None and self.packing.is_file():
+            self._load_packing()  # bad input fails here, before anything runs
         self.progress = progress
         self.rng = np.random.default_rng(self.seed)
         self.record = RunRecord(
@@ -86,6 +92,7 @@ class SiloRun:
             }
         )  # fmt: skip
         self.simulation: Simulation | None = None
+        self._last_good: tuple[dict | None, dict] = (None, {})  # checkpoint, its state
         self.memo: dict = {"wall_time": {"fill": 0.0, "discharge": 0.0}}
         self._arrays: dict[str, np.ndarray] = {}
 
@@ -105,8 +112,15 @@ class SiloRun:
 
     def _restore(self, record: RunRecord) -> None:
         memo = record.checkpoint_attrs
+        if memo["phase"] == "done":
+            raise ValueError(
+                f"{self.path}: the run is finished (status {record.attrs['status']}): "
+                "nothing to resume"
+            )
         record.truncate(memo["lengths"])
         record.attrs["status"] = "running"
+        record.attrs.pop("message", None)
+        self._last_good = (record.checkpoint, memo)
         self.record, self.memo = record, memo
         self.rng.bit_generator.state = memo["rng"]
         arrays = dict(record.checkpoint)
@@ -136,6 +150,10 @@ class SiloRun:
         except DEMError as error:
             self._finish("failed", str(error))
             raise
+        except Exception as error:
+            message = f"{type(error).__name__}: {error}"
+            self._finish("failed", message)
+            raise RunFailed(f"{self.path}: {message}") from error
         return self.record.attrs["status"]
 
     def _settings(self, phase: str) -> dict:
@@ -156,7 +174,8 @@ class SiloRun:
         self.simulation = Simulation(state, **self._settings("fill"))
         self.memo.update(phase="fill", fill_time=None)
 
-    def _reuse_packing(self) -> None:
+    def _load_packing(self) -> RunRecord:
+        """The packing file's record, checked against this run (ValueError otherwise)."""
         packing = RunRecord.load(self.packing)
         theirs = SiloScene.from_toml(packing.attrs["scene"], source=str(self.packing))
         mismatch = [f for f in PACKING_FIELDS if getattr(theirs, f) != getattr(self.scene, f)]
@@ -172,13 +191,20 @@ class SiloRun:
             raise ValueError(
                 f"packing {self.packing}: not a settled packing for chunks = {self.chunks}"
             )
+        return packing
+
+    def _reuse_packing(self) -> None:
+        packing = self._load_packing()
         for name, parts in packing.series.items():
             self.record.series[name] = parts
         self.record.group_attrs.update(packing.group_attrs)
         self.memo = packing.checkpoint_attrs
         self.rng.bit_generator.state = self.memo["rng"]
         self._settled = packing.checkpoint
+        # this run spent no time filling: the packing's cost is recorded apart
         self.record.attrs["packing_reused"] = True
+        self.record.attrs["packing_fill_wall_time"] = self.memo["wall_time"]["fill"]
+        self.memo["wall_time"]["fill"] = 0.0
 
     def _clock(self, block_time: float) -> _Clock:
         block = max(WINDOW_CHECK_STEPS, round(block_time / self.scene.dt))
@@ -232,9 +258,9 @@ class SiloRun:
         scene = self.scene
         settled = State(*(self._settled[name] for name in Simulation.CHECKPOINT_ARRAYS))
         silo = settled.positions[:, 1] < scene.wall_height + 1.0  # the hopper goes
-        closed = _select(settled, silo | ~settled.fixed)
+        closed = select(settled, silo | ~settled.fixed)
         self.record.group_attrs["packing"] = packing_report(closed, scene)
-        opened, removed = outlet_floor(closed, scene)
+        opened, removed = outlet_floor(closed, scene.axis, scene.outlet_width)
         self.record.arrays["opening/removed_ids"] = removed
         simulation = Simulation(opened, **self._settings("discharge"))
         top = measure.top_height(opened.positions, opened.fixed, scene.axis, scene.top_band,
@@ -333,10 +359,8 @@ class SiloRun:
         top = measure.top_height(s.positions, s.fixed, scene.axis, scene.top_band,
                                  scene.top_grains)  # fmt: skip
         drop = memo["top0"] - top
-        start, partners = self.simulation.neighbour_pairs
-        contacts, neighbours = measure.contact_counts(
-            s.positions, s.diameters, start, partners, scene.neighbour_gap
-        )
+        contacts, neighbours = measure.contact_counts(s.positions, s.diameters,
+                                                      scene.neighbour_gap)  # fmt: skip
         x, z = s.positions[:, 0], s.positions[:, 1]
         bulk = inside & (x > 2.0) & (x < scene.silo_width - 2.0) & (z > 2.0) & (z < top - 3.0)
         window = measure.in_window(s.positions, s.fixed, np.asarray(memo["window"]))
@@ -367,23 +391,26 @@ class SiloRun:
     def _flush(self, status: str = "running") -> None:
         """Checkpoint (re-sorting the list) and write the whole file atomically."""
         record, memo = self.record, self.memo
-        if memo["phase"] in ("fill", "discharge"):
+        arrays = record.checkpoint
+        if self.simulation is not None:
             arrays = self.simulation.checkpoint()
-            arrays.update(self._arrays)
-            record.checkpoint = arrays
-        elif memo["phase"] == "open" and self.simulation is not None:
-            record.checkpoint = self.simulation.checkpoint()
+            if memo["phase"] == "discharge":  # copies: the scanner goes on changing them
+                arrays.update({name: a.copy() for name, a in self._arrays.items()})
         memo["rng"] = self.rng.bit_generator.state
         memo["lengths"] = record.lengths()
-        record.checkpoint_attrs = json.loads(json.dumps(memo))
+        attrs = json.loads(json.dumps(memo))
+        record.checkpoint, record.checkpoint_attrs = arrays, attrs
         record.attrs.update(status=status, phase=memo["phase"], **_summary(memo))
         record.save(self.path)
+        self._last_good = (arrays, attrs)
 
     def _finish(self, status: str, message: str) -> None:
-        """End the run with ``status``: the data up to now is written; the checkpoint stays
-        the last good one (a resume continues from there)."""
-        self.record.attrs.update(status=status, message=message, **_summary(self.memo))
-        self.record.save(self.path)
+        """End the run with ``status``: the data up to now is written, with the checkpoint of
+        the last flush (a resume continues from there and drops what came after)."""
+        record = self.record
+        record.checkpoint, record.checkpoint_attrs = self._last_good
+        record.attrs.update(status=status, message=message, **_summary(self.memo))
+        record.save(self.path)
 
 
 class _Scanner:
@@ -417,14 +444,6 @@ class _Scanner:
         arrays["last_z"].fill(np.nan)
         arrays["last_z"][ids] = s.positions[inside, 1]
         memo["frames"] += 1
-
-
-def _select(state: State, keep: np.ndarray) -> State:
-    return State(
-        state.positions[keep], state.velocities[keep], state.spins[keep],
-        state.diameters[keep], state.fixed[keep], state.ids[keep], state.forces[keep],
-        state.torques[keep], state.time,
-    )  # fmt: skip
 
 
 def _mean(values: np.ndarray, mask: np.ndarray) -> float:
@@ -516,6 +535,7 @@ def run_summary(path: str | Path) -> dict:
             "phase": str(attrs.get("phase", "")),
             "message": str(attrs.get("message", "")),
             "scene": str(attrs.get("scene_name", "")),
+            "scene_toml": str(attrs["scene"]),
             "seed": int(attrs["seed"]),
             "library_version": str(attrs["library_version"]),
             "chunks": int(attrs["chunks"]),

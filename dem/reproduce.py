@@ -48,8 +48,8 @@ def reproduce(
     *, scale: str = "quick", runs: int | None = None, workers: int | None = None,
     scheduler: str | None = None, out: str | Path = "reproduction", sensitivity: bool = True,
     progress: bool = True,
-) -> Path:  # fmt: skip
-    """Run, analyse and report; returns the path of ``report.md``."""
+) -> tuple[Path, int]:  # fmt: skip
+    """Run, analyse and report; returns the path of ``report.md`` and how many runs failed."""
     from .analysis.report import analyze
 
     if scale not in SCALES:
@@ -82,7 +82,7 @@ def reproduce(
         with report.open("a") as f:
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
-    return report
+    return report, len(failed)
 
 
 def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,
@@ -105,11 +105,12 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, wor
         lines += [f"## {field}", "",
                   "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | field change |",
                   "|---|---|---|---|---|---|"]  # fmt: skip
-        for scene, result in [(base, base_result)] + [
-            (s, analyze_outlet(_finished(_paths(runs_dir, s, runs)), rng=rng, draws=100))
-            for s in group if _finished(_paths(runs_dir, s, runs))
-        ]:  # fmt: skip
-            lines.append(_sensitivity_row(getattr(scene, field), result, base_result))
+        lines.append(_sensitivity_row(getattr(base, field), base_result, base_result))
+        for scene in group:
+            finished = _finished(_paths(runs_dir, scene, runs))
+            if finished:
+                result = analyze_outlet(finished, rng=rng, draws=100)
+                lines.append(_sensitivity_row(getattr(scene, field), result, base_result))
         lines.append("")
     (out / "sensitivity.md").write_text("\n".join(lines))
 

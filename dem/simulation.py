@@ -335,9 +335,3 @@ class Simulation:
         simulation.steps, simulation.rebuilds = (int(v) for v in arrays["counters"])
         s.time = simulation.steps * simulation.dt
         return simulation
-
-    @property
-    def neighbour_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """The half Verlet list (CSR ``start``, ``partners``) of the current ordering: every
-        pair within contact distance + skin, for measurements (read-only)."""
-        return self._start, self._partners

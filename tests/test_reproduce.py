@@ -5,6 +5,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -36,8 +37,9 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     }
     monkeypatch.setattr(reproduce_module, "PRESETS", presets)
     out = tmp_path / "reproduction"
-    report = reproduce_module.reproduce(scale="quick", runs=2, workers=2, out=out,
-                                        progress=False)  # fmt: skip
+    report, failed = reproduce_module.reproduce(scale="quick", runs=2, workers=2, out=out,
+                                                progress=False)  # fmt: skip
+    assert failed == 0
     text = report.read_text()
     assert "| quantity | paper | ours | verdict |" in text
     for name in ("fig1_velocity_D4.png", "fig1_velocity_D6.png", "fig2_pdfs.png", "fig3_msd.png"):
@@ -52,8 +54,13 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     sensitivity = (out / "sensitivity.md").read_text()
     for field in ("clip_attractive", "kernel_width", "resolution", "dt"):
         assert f"## {field}" in sensitivity
-    # both outlets of a seed came from one packing
-    assert len(list((out / "runs" / "packings").glob("*_seed_000[01].h5"))) >= 2
+    # both outlets of a seed came from one packing: the second outlet's run reused it
+    with (
+        h5py.File(out / "runs" / "tiny-6d" / "seed_0001.h5") as f,
+        h5py.File(out / "runs" / "tiny-4d" / "seed_0001.h5") as g,
+    ):
+        assert f.attrs["packing_reused"] or g.attrs["packing_reused"]
+        np.testing.assert_array_equal(f["fill/kinetic_energy"][()], g["fill/kinetic_energy"][()])
     # a second call reuses every run (only the analysis is redone)
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
     reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, sensitivity=False,

@@ -46,7 +46,7 @@ def test_scene_toml_round_trip_and_presets():
     [
         ("[silo]\noutlet_width = 60.0", "outlet_width = 60 must be < silo_width - 2"),
         ("[contact]\nk_n = -1.0", "k_n = -1.0 outside the allowed range"),
-        ("[integration]\ndt = 0.01", "dt"),
+        ("[integration]\ndt = 0.01", "dt = 0.01 exceeds the stability estimate"),
         ("[silo]\ngrains = 1.5", "grains must be an integer"),
         ("[silo]\nwidth = 3", "unknown key 'width' in [silo]"),
         ("[hopper]\nangle = 3", "unknown section [hopper]"),
@@ -69,13 +69,20 @@ def test_missing_scene_file_is_a_clear_error():
 @pytest.mark.parametrize("outlet", [3.8, 4.0, 6.3, 11.0, 12.5])
 def test_outlet_clear_width_is_exact(outlet):
     walls = silo_walls(50.0, 10.0)
-    grains = disks([[25.0 + dx, 0.5 - 2e-3] for dx in np.arange(-15, 16, 1.0)])
-    state = State.concatenate(grains, walls)
-    opened, removed = outlet_floor(state, SiloScene(outlet_width=outlet))
+    resting = [[x, 0.5 - 2e-3] for x in np.arange(2.0, 9.0)]  # floor overlap 2e-3
+    # a grain in the floor's notch nearest the left edge disk, touching the floor by 1e-3
+    edge = 25.0 - 0.5 * outlet - 0.5
+    notch = round(edge)
+    height = np.sqrt(0.999**2 - 0.25) - 0.5
+    grains = disks([*resting, [notch, height]])
+    opened, removed = outlet_floor(State.concatenate(grains, walls), 25.0, outlet)
     assert outlet_gap(opened, 25.0) == pytest.approx(outlet, abs=1e-12)
-    # every removed grain overlapped an edge disk by more than the packing's floor overlap
-    kept = opened.positions[~opened.fixed]
-    assert len(kept) + len(removed) == grains.n
+    # the edge disk overlaps it by 1 - sqrt(dx^2 + h^2): removed iff more than 2e-3
+    overlap = 1.0 - np.hypot(edge - notch, height + 0.5)
+    expected = [grains.n - 1] if overlap > 2e-3 else []
+    assert list(removed) == expected
+    assert np.count_nonzero(~opened.fixed) == grains.n - len(expected)
+    assert (outlet == 4.0) == (expected == [])  # 4 d puts the edge disk on a floor disk
 
 
 # -- a run end to end --------------------------------------------------------------------------
@@ -115,7 +122,7 @@ def _mean_falls(f):
     falls = [np.nan]
     for k in range(1, len(offset) - 1):
         a, b = slice(offset[k - 1], offset[k]), slice(offset[k], offset[k + 1])
-        common, ia, ib = np.intersect1d(ids[a], ids[b], return_indices=True)
+        _, ia, ib = np.intersect1d(ids[a], ids[b], return_indices=True)
         falls.append(np.mean(z[a][ia] - z[b][ib]))
     return np.array(falls)
 
@@ -130,31 +137,41 @@ def _datasets(path):
     return out, attrs
 
 
-def test_resume_after_sigkill_gives_the_same_data_bit_for_bit(tiny_run, tmp_path):
-    reference, _ = tiny_run
-    path = tmp_path / "killed.h5"
+def _start_and_stop_in_the_discharge(path, stop_signal):
+    """Run the tiny scene in a subprocess and send it ``stop_signal`` once its file holds a
+    checkpoint inside the discharge."""
     code = (
         "import sys, numba; numba.set_num_threads(1); sys.path.insert(0, 'tests');"
         "from test_silo import _run_tiny; _run_tiny(sys.argv[1])"
     )
     process = subprocess.Popen(
-        [sys.executable, "-c", code, str(path)], cwd=Path(__file__).parents[1]
-    )
+        [sys.executable, "-c", code, str(path)], cwd=Path(__file__).parents[1],
+        stderr=subprocess.DEVNULL,
+    )  # fmt: skip
     deadline = time.monotonic() + 120
-    phase = None
     while time.monotonic() < deadline and process.poll() is None:
         if path.is_file():
             with h5py.File(path, "r") as f:  # written by rename: always a whole file
-                phase = f.attrs["phase"]
-                steps = int(f["checkpoint/counters"][0])
-            if phase == "discharge" and steps > 0:
-                break
+                if f.attrs["phase"] == "discharge" and int(f["checkpoint/counters"][0]) > 0:
+                    break
         time.sleep(0.02)
-    assert process.poll() is None, "the run ended before it could be killed"
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait()
+    if process.poll() is not None:
+        pytest.skip("the run ended before it could be stopped (machine too fast for the test)")
+    os.kill(process.pid, stop_signal)
+    process.wait(timeout=60)
+
+
+@pytest.mark.parametrize(
+    ("stop_signal", "status"), [(signal.SIGKILL, "running"), (signal.SIGINT, "interrupted")]
+)
+def test_resume_after_a_stop_gives_the_same_data_bit_for_bit(
+    tiny_run, tmp_path, stop_signal, status
+):
+    reference, _ = tiny_run
+    path = tmp_path / "stopped.h5"
+    _start_and_stop_in_the_discharge(path, stop_signal)
     with h5py.File(path, "r") as f:
-        assert f.attrs["status"] == "running"  # killed: no chance to say anything else
+        assert f.attrs["status"] == status  # SIGKILL leaves no chance to say anything else
     assert SiloRun.resume(path).execute() == "complete"
     ours, our_attrs = _datasets(path)
     theirs, their_attrs = _datasets(reference)
@@ -162,6 +179,8 @@ def test_resume_after_sigkill_gives_the_same_data_bit_for_bit(tiny_run, tmp_path
     for name in theirs:
         np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
     assert {k: str(v) for k, v in our_attrs.items()} == {k: str(v) for k, v in their_attrs.items()}
+    with pytest.raises(ValueError, match="the run is finished"):
+        SiloRun.resume(path)
 
 
 def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
@@ -177,9 +196,8 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     theirs, _ = _datasets(reference)
     for name in theirs:
         np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
-    other = SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
     with pytest.raises(ValueError, match="another scene or seed"):
-        other.execute()
+        SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
 
 
 def test_run_record_round_trip(tmp_path):

@@ -24,7 +24,7 @@ from superstat import maps, superstatistics_from_series
 from superstat.fit import compare_to_equation_3_1, compare_with_gaussian
 
 from ..io import open_run
-from ..protocol import run_summary
+from ..protocol import FINISHED, run_summary
 from . import (
     displacement_pdf,
     fit_msd_exponent,
@@ -49,16 +49,18 @@ EARLY = 0.25  # "early in the discharge": the first quarter of each run's durati
 # superdiffusive regime holds until a grain has fallen about one diameter and beyond).
 LATE_FALL = (1.0, 2.0)
 
-#: the paper's values (PAPER.md section 3), by outlet width
-PAPER = {
-    3.8: {"alpha_x": 1.33, "alpha_z": 1.37},
-    11.0: {"alpha_x": 1.5, "alpha_z": 1.51},
-    "q": 1.5,
-    "std": 1e-3,
-    "neighbours": 5.6,
-    "c": 1.5,
-    "omega": 1e-3,
-}
+#: the paper's MSD exponents (PAPER.md section 3), by outlet width
+PAPER_ALPHA = {3.8: {"x": 1.33, "z": 1.37}, 11.0: {"x": 1.5, "z": 1.51}}
+
+
+def _paper_alpha(outlet: float, axis: str) -> float | None:
+    """The paper's exponent for this outlet; None for an outlet the paper did not run."""
+    for width, alphas in PAPER_ALPHA.items():
+        if abs(outlet - width) < 1e-6:
+            return alphas[axis]
+    return None
+
+
 READINGS = {
     "a": ("a: one drift, one std", global_drift),
     "b": ("b: drift per frame, one std", frame_drift),
@@ -109,9 +111,8 @@ def _subsample(values: np.ndarray, rng: np.random.Generator, size: int) -> np.nd
     return values[rng.choice(values.size, size, replace=False)]
 
 
-def _reading(key: str, tracks, rng: np.random.Generator, draws: int) -> ReadingResult:
-    name, function = READINGS[key]
-    reading = local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None else function(tracks)
+def _reading(name: str, reading, rng: np.random.Generator, draws: int) -> ReadingResult:
+    """The x and z statistics of one drift reading (a ``DriftReading``)."""
     stats = {"pvalue": [], "statistic": [], "q": [], "q_interval": [], "delta_aic": []}
     pdfs, stds = [], []
     for component in range(2):
@@ -142,10 +143,12 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
     summaries = [run_summary(p) for p in paths]
     outlet = round(float(summaries[0]["outlet_width"]), 6)
     tracks = read_tracks(paths)
-    readings = {key: _reading(key, tracks, rng, draws) for key in READINGS}
-    corrected = frame_drift(tracks).corrected_tracks()
+    drifts = {key: (local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None
+                    else function(tracks)) for key, (_, function) in READINGS.items()}  # fmt: skip
+    readings = {key: _reading(READINGS[key][0], drifts[key], rng, draws) for key in READINGS}
+    corrected = drifts["b"].corrected_tracks()
     msd = mean_squared_displacement(corrected)
-    local = local_drift(tracks, width=LOCAL_DRIFT_WIDTH).corrected_tracks()
+    local = drifts["d"].corrected_tracks()
     try:
         msd_fit = fit_msd_exponent(corrected, rng=rng, resamples=1000)
         msd_fit_local = fit_msd_exponent(local, rng=rng, resamples=1000)
@@ -159,20 +162,23 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
         fit_msd_exponent(corrected, lag_range=late, rng=rng, resamples=1000)
         if late[1] > late[0] + 10 else None
     )  # fmt: skip
-    steps = increments(tracks)
-    drift_b = frame_drift(tracks)  # per-track vertical one-frame displacements, reading b
-    per_track = np.zeros(steps.displacement.shape[0])
-    per_track[drift_b.keep] = drift_b.displacement[:, 1]
-    series = [per_track[(steps.track == k) & drift_b.keep] for k in np.unique(steps.track)]
-    series = [s for s in series if s.size >= 8]
+    # Beck's method on each track's vertical one-frame displacements (reading b)
+    track = increments(tracks).track[drifts["b"].keep]
+    order = np.argsort(track, kind="stable")
+    values, track = drifts["b"].displacement[order, 1], track[order]
+    series = [p for p in np.split(values, np.flatnonzero(np.diff(track)) + 1) if p.size >= 8]
     try:
         superstatistics = superstatistics_from_series(series)
     except ValueError:
         superstatistics = None
     # a clogged run never reaches the last stages: Fig. 1 averages the runs that reach all
     staged = _runs_with_all_stages(paths)
-    stages = read_velocity_stages(staged)
-    velocity = stage_average_velocity(stages.density, stages.momentum, min_density=MIN_DENSITY)
+    stages = read_velocity_stages(staged) if staged else None
+    velocity = (
+        None
+        if stages is None
+        else stage_average_velocity(stages.density, stages.momentum, min_density=MIN_DENSITY)
+    )
     neighbours = [_early_mean(p, "neighbours_window") for p in paths]
     result = OutletResult(
         outlet, summaries, readings, msd, msd_fit, superstatistics,
@@ -185,8 +191,9 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
     result.packing_fraction = float(
         np.mean([s["packing"].get("packing_fraction", math.nan) for s in summaries])
     )
-    result.packing_fraction_start = _bulk_fraction(stages, summaries, 0)
-    result.packing_fraction_end = _bulk_fraction(stages, summaries, -1)
+    if stages is not None:
+        result.packing_fraction_start = _bulk_fraction(stages, summaries, 0)
+        result.packing_fraction_end = _bulk_fraction(stages, summaries, -1)
     result.packing_height = float(
         np.mean([s["packing"].get("fill_height", math.nan) for s in summaries])
     )
@@ -194,11 +201,12 @@ def analyze_outlet(paths: list[Path], *, rng: np.random.Generator, draws: int) -
 
 
 def _runs_with_all_stages(paths: list[Path]) -> list[Path]:
+    """The runs that reached the most stages (none if no run reached one)."""
     counts = []
     for path in paths:
         with open_run(path) as f:
             counts.append(f["velocity_field/stage_drop"].size)
-    return [p for p, n in zip(paths, counts, strict=True) if n == max(counts)]
+    return [p for p, n in zip(paths, counts, strict=True) if n == max(counts) > 0]
 
 
 def _bulk_fraction(stages, summaries, stage: int) -> float:
@@ -303,11 +311,20 @@ def figure_msd(results: list[OutletResult], path: Path, resolution: float) -> No
 
 
 # -- the table -------------------------------------------------------------------------------
-def _verdict(paper: float, value: float, interval=None, *, relative: float = 0.1) -> str:
+def _verdict(paper: float | None, value: float, interval=None, *, relative: float = 0.1) -> str:
+    """Agrees (the paper's value in our interval), close (within ``relative``), differs;
+    inconclusive when the interval is too wide to tell (wider than 0.25 or than twice the
+    distance to the paper's value)."""
+    if paper is None:
+        return "no paper value for this outlet"
     if not math.isfinite(value):
         return "not measured"
-    if interval is not None and interval[0] <= paper <= interval[1]:
-        return "agrees (in the interval)"
+    if interval is not None:
+        width = interval[1] - interval[0]
+        if width > max(0.25, 2 * abs(value - paper)) and interval[0] <= paper <= interval[1]:
+            return "inconclusive (interval too wide)"
+        if interval[0] <= paper <= interval[1]:
+            return "agrees (in the interval)"
     if abs(value - paper) <= relative * abs(paper):
         return f"close (within {relative:.0%})"
     return "differs"
@@ -318,8 +335,9 @@ def _fmt_interval(value, interval) -> str:
 
 
 def theory_rows(result: OutletResult) -> list[tuple]:
-    """q from each MSD exponent (the late range where there is one), the NLDE at that q, c
-    and n = 2c: (quantity, paper, ours, verdict)."""
+    """q from each MSD exponent (the late range where there is one), the NLDE solved at that
+    q (a check of the solver: q comes from alpha), c and n = 2c: (quantity, paper, ours,
+    verdict)."""
     from nldiffusion import scaling_check
 
     rows = []
@@ -328,31 +346,34 @@ def theory_rows(result: OutletResult) -> list[tuple]:
         return rows
     for component, axis in enumerate("xz"):
         alpha = float(fit.exponent[component])
-        paper_alpha = PAPER[3.8 if result.outlet < 6 else 11.0][f"alpha_{axis}"]
+        paper_alpha = _paper_alpha(result.outlet, axis)
+        q_paper = None if paper_alpha is None else maps.q_from_msd_exponent(paper_alpha)
+        paper_text = "-" if q_paper is None else f"{q_paper:.3f}"
         if not 0 < alpha < 3:
-            rows.append((f"q from alpha_{axis}", "", f"alpha = {alpha:.3f}: no q", "-"))
+            rows.append((f"q from alpha_{axis}", paper_text, f"alpha = {alpha:.3f}: no q", "-"))
             continue
         q = maps.q_from_msd_exponent(alpha)
-        q_paper = maps.q_from_msd_exponent(paper_alpha)
         low, high = (maps.q_from_msd_exponent(a) for a in fit.interval[component])
+        verdict = _verdict(q_paper, q, (low, high))
         if q >= 5 / 3:
-            note = "q >= 5/3: infinite variance, the MSD law itself does not hold"
-            rows.append((f"q from alpha_{axis} = 2/(3-q)", f"{q_paper:.3f}",
-                         _fmt_interval(q, (low, high)), note))  # fmt: skip
+            verdict += "; q >= 5/3: infinite variance, the MSD law itself does not hold"
+        elif high >= 5 / 3:
+            verdict += "; the interval reaches q = 5/3, where the variance stops being finite"
+        rows.append((f"q from alpha_{axis} = 2/(3-q)", paper_text,
+                     _fmt_interval(q, (low, high)), verdict))  # fmt: skip
+        if q >= 5 / 3:
             continue
-        rows.append((f"q from alpha_{axis} = 2/(3-q)", f"{q_paper:.3f}",
-                     _fmt_interval(q, (low, high)), _verdict(q_paper, q, (low, high))))  # fmt: skip
         check = scaling_check(2.0 - q)
         error = abs(check.alpha_relative_error)
-        verdict = (f"the NLDE's <x^2> grows as t^{check.alpha:.4f}, the measured alpha"
+        verdict = (f"solver check: t^{check.alpha:.4f}, relative error {error:.1e}"
                    if error < 1e-3 else
                    f"solver exponent off by {error:.1e}: nu = {2 - q:.3f} is near 1/3, where "
                    "no float64 domain holds <x^2> (docs/nldiffusion.md)")  # fmt: skip
-        rows.append((f"NLDE exponent at nu = 2 - q ({axis})", f"{paper_alpha:.3f}",
+        rows.append((f"NLDE exponent at nu = 2 - q ({axis})", f"{alpha:.3f} (ours)",
                      f"{check.alpha:.5f} (exact {check.alpha_exact:.5f})", verdict))  # fmt: skip
         if q > 1:
             c = maps.c_from_q(q)
-            rows.append((f"c = 1/(q-1) - 1/2, n = 2c ({axis})", "1.5, 3",
+            rows.append((f"c = 1/(q-1) - 1/2, n = 2c ({axis})", "1.5, 3 (from q = 3/2)",
                          f"{c:.2f}, {2 * c:.2f}", _verdict(1.5, c)))  # fmt: skip
     return rows
 
@@ -361,7 +382,6 @@ def table_rows(results: list[OutletResult]) -> list[tuple]:
     rows = []
     for r in results:
         D = f"D = {r.outlet:g} d"
-        key = 3.8 if r.outlet < 6 else 11.0
         b = r.readings["b"]
         for component, axis in enumerate("xz"):
             std = b.std[component]
@@ -386,7 +406,7 @@ def table_rows(results: list[OutletResult]) -> list[tuple]:
                 continue
             for component, axis in enumerate("xz"):
                 value, interval = float(fit.exponent[component]), fit.interval[component]
-                paper = PAPER[key][f"alpha_{axis}"]
+                paper = _paper_alpha(r.outlet, axis)
                 rows.append(
                     (
                         f"{D}: MSD exponent alpha_{axis} ({label})",
@@ -411,14 +431,22 @@ def table_rows(results: list[OutletResult]) -> list[tuple]:
                      f"{r.contacts_early:.2f}", _verdict(5.6, r.contacts_early)))  # fmt: skip
         phi, dphi = r.packing_fraction_start, r.packing_fraction_start - r.packing_fraction_end
         omega = abs(dphi) / phi**2 if math.isfinite(dphi) else math.nan
-        rows.append((f"{D}: spot omega = dphi/phi^2 (bulk, first to last stage)",
-                     "~1e-3 (phi 0.8, dphi/phi 1 %)",
-                     f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f}; packing "
-                     f"{r.packing_fraction:.3f})",
-                     "same order" if 3e-4 < omega < 3e-3 else "differs"))  # fmt: skip
+        rows.append(
+            (
+                f"{D}: spot omega = dphi/phi^2 (bulk, first to last stage)",
+                "~1e-3 as stated (its inputs phi 0.8, dphi/phi 1 % give 1.25e-2)",
+                f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f}; packing "
+                f"{r.packing_fraction:.3f})",
+                "same order as stated"
+                if 3e-4 < omega < 3e-3
+                else "same order as its inputs give"
+                if 3e-3 <= omega < 4e-2
+                else "differs",
+            )
+        )
         clogged = sum(s["clogged"] for s in r.runs)
-        rows.append((f"{D}: runs clogged", "3.8 d tends to jam", f"{clogged} of {len(r.runs)}",
-                     "-"))  # fmt: skip
+        rows.append((f"{D}: runs clogged", "3.8 d: intermittent, tends to jam",
+                     f"{clogged} of {len(r.runs)}", "-"))  # fmt: skip
     rows.extend(beverloo_rows(results))
     return rows
 
@@ -453,20 +481,33 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: i
     if not paths:
         raise ValueError("analyze: give at least one run file")
     by_outlet: dict[float, list[Path]] = {}
-    resolution = None
+    scenes: dict[float, str] = {}
+    resolutions, skipped = set(), []
     for path in paths:
         with open_run(path) as f:
-            outlet = round(float(f.attrs["outlet_width"]), 6)
-            if "tracking" not in f or f.attrs["status"] not in ("complete", "clogged", "timeout"):
+            if "tracking" not in f or f.attrs["status"] not in FINISHED:
+                skipped.append(f"{path} ({f.attrs['status']})")
                 continue
-            resolution = float(f["tracking"].attrs["resolution"])
+            outlet = round(float(f.attrs["outlet_width"]), 6)
+            scene = _scene_without_name(f.attrs["scene"])
+            resolutions.add(float(f["tracking"].attrs["resolution"]))
+        if scenes.setdefault(outlet, scene) != scene:
+            raise ValueError(
+                f"analyze: {path} is another scene than the other D = {outlet:g} d files "
+                "(e.g. a sensitivity variant): analyse each scene on its own"
+            )
         by_outlet.setdefault(outlet, []).append(path)
     if not by_outlet:
         raise ValueError("analyze: none of the run files holds a finished discharge")
+    if len(resolutions) > 1:
+        raise ValueError(f"analyze: the files mix sampling resolutions {sorted(resolutions)}")
+    resolution = resolutions.pop()
     rng = np.random.default_rng(seed)
     results = [analyze_outlet(by_outlet[o], rng=rng, draws=draws) for o in sorted(by_outlet)]
     figures = []
     for r in results:
+        if r.stages is None:  # every run clogged before the first stage
+            continue
         name = f"fig1_velocity_D{r.outlet:g}.png"
         figure_velocity(r, out / name)
         figures.append(name)
@@ -474,13 +515,20 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: i
     figure_msd(results, out / "fig3_msd.png", resolution)
     figures += ["fig2_pdfs.png", "fig3_msd.png"]
     rows = table_rows(results)
-    write_report(out / "report.md", results, rows, figures, title)
+    write_report(out / "report.md", results, rows, figures, title, skipped)
     summary = {"rows": rows, "figures": figures, "outlets": [r.outlet for r in results]}
     (out / "report.json").write_text(json.dumps(summary, indent=1, default=str))
     return summary
 
 
-def write_report(path: Path, results, rows, figures, title: str) -> None:
+def _scene_without_name(toml_text: str) -> str:
+    from ..scenes.silo import SiloScene
+
+    scene = SiloScene.from_toml(toml_text)
+    return SiloScene(**{**scene.__dict__, "name": "", "description": ""}).to_toml()
+
+
+def write_report(path: Path, results, rows, figures, title: str, skipped=()) -> None:
     lines = [f"# {title or 'Silo discharge: the paper reproduced'}", ""]
     for r in results:
         statuses = [s["status"] for s in r.runs]
@@ -490,6 +538,7 @@ def write_report(path: Path, results, rows, figures, title: str) -> None:
             f"{sum(s['exits'] for s in r.runs)} exits, "
             f"{r.readings['b'].increments} window increments, run wall time {wall:.0f} s"
         )
+    lines += [f"- not analysed (no finished discharge): {name}" for name in skipped]
     lines += ["", "| quantity | paper | ours | verdict |", "|---|---|---|---|"]
     lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows]
     lines += ["", "## Figures", ""]

@@ -45,26 +45,19 @@ def in_window(positions: np.ndarray, fixed: np.ndarray, window: np.ndarray) -> n
     return ~fixed & (x >= window[0]) & (x <= window[1]) & (z >= window[2]) & (z <= window[3])
 
 
-@njit(cache=True)
-def contact_counts(positions, diameters, start, partners, gap):
-    """Per disk: contacts (overlap > 0) and neighbours (surface gap < ``gap``) among the
-    listed pairs. ``gap`` must not exceed the list's skin (every such pair is listed)."""
+def contact_counts(positions: np.ndarray, diameters: np.ndarray, gap: float):
+    """Per disk: contacts (overlap > 0) and neighbours (surface gap below ``gap``), over
+    every pair (a KD-tree: the Verlet list guarantees only the overlapping pairs)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(positions).query_pairs(float(diameters.max()) + gap, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    distance = np.linalg.norm(positions[i] - positions[j], axis=1)
+    contact = 0.5 * (diameters[i] + diameters[j])
     n = positions.shape[0]
-    contacts = np.zeros(n, dtype=np.int64)
-    neighbours = np.zeros(n, dtype=np.int64)
-    for i in range(n):
-        for m in range(start[i], start[i + 1]):
-            j = partners[m]
-            dx = positions[i, 0] - positions[j, 0]
-            dy = positions[i, 1] - positions[j, 1]
-            distance2 = dx * dx + dy * dy
-            contact = 0.5 * (diameters[i] + diameters[j])
-            if distance2 < contact * contact:
-                contacts[i] += 1
-                contacts[j] += 1
-            if distance2 < (contact + gap) * (contact + gap):
-                neighbours[i] += 1
-                neighbours[j] += 1
+    touching, near = distance < contact, distance < contact + gap
+    contacts = np.bincount(i[touching], minlength=n) + np.bincount(j[touching], minlength=n)
+    neighbours = np.bincount(i[near], minlength=n) + np.bincount(j[near], minlength=n)
     return contacts, neighbours
 
 

@@ -14,7 +14,7 @@ width down to a mouth of clear width ``hopper_mouth``, just above the walls.
 
 import math
 import tomllib
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -153,6 +153,8 @@ class SiloScene:
     def __post_init__(self):
         for f in fields(self):
             _check_field(f.name, getattr(self, f.name))
+            if f.type is float:  # TOML's 30 and 30.0 are one scene (and one packing key)
+                object.__setattr__(self, f.name, float(getattr(self, f.name)))
         if self.outlet_width > self.silo_width - 2.0:
             raise ValueError(
                 f"scene: outlet_width = {self.outlet_width:g} must be < silo_width - 2 = "
@@ -175,11 +177,6 @@ class SiloScene:
                 f"of this contact law (spring {estimate.spring:.3g}, normal damping "
                 f"{estimate.normal_damping:.3g}, tangential damping "
                 f"{estimate.tangential_damping:.3g})"
-            )
-        if self.neighbour_gap > self.skin:
-            raise ValueError(
-                f"scene: neighbour_gap = {self.neighbour_gap:g} must be <= skin = {self.skin:g}"
-                " (neighbours are counted on the Verlet list)"
             )
 
     @property
@@ -232,9 +229,6 @@ class SiloScene:
             lines.extend(f"{name} = {_toml_value(values[name])}" for name in names)
             lines.append("")
         return "\n".join(lines)
-
-    def with_outlet(self, outlet_width: float) -> "SiloScene":
-        return replace(self, outlet_width=outlet_width)
 
 
 def _toml_value(value) -> str:
@@ -401,41 +395,42 @@ def filling_silo(scene: SiloScene, rng: np.random.Generator) -> State:
     )
 
 
-def outlet_floor(state: State, scene: SiloScene) -> tuple[State, np.ndarray]:
+def outlet_floor(state: State, axis: float, outlet_width: float) -> tuple[State, np.ndarray]:
     """The state with the outlet open: floor disks with centres within ``D/2 + 1`` of the
     axis removed and the two edge disks placed with their surfaces exactly ``D`` apart.
 
     Grains that would overlap a placed edge disk by more than the largest grain-floor overlap
     of the settled packing are removed; their ids are returned (recorded in the run file).
     """
-    half_gap = 0.5 * scene.outlet_width
+    half_gap = 0.5 * outlet_width
     x, y = state.positions[:, 0], state.positions[:, 1]
     floor = state.fixed & (y < 0.0) & (y > -1.0)
-    edges = np.array([[scene.axis - half_gap - 0.5, -0.5], [scene.axis + half_gap + 0.5, -0.5]])
+    edges = np.array([[axis - half_gap - 0.5, -0.5], [axis + half_gap + 0.5, -0.5]])
     mobile = ~state.fixed
-    floor_positions = state.positions[floor]
-    grain_positions = state.positions[mobile]
+    grains = state.positions[mobile]
     resting = 1.0 - np.min(
-        np.linalg.norm(grain_positions[:, None, :] - floor_positions[None, :, :], axis=2), axis=1
+        np.linalg.norm(grains[:, None, :] - state.positions[floor][None, :, :], axis=2), axis=1
     )
     largest_resting = max(float(resting.max()), 0.0)
-    to_edges = np.linalg.norm(grain_positions[:, None, :] - edges[None, :, :], axis=2)
+    to_edges = np.linalg.norm(grains[:, None, :] - edges[None, :, :], axis=2)
     overlapping = np.zeros(state.n, dtype=bool)
     overlapping[mobile] = np.any(1.0 - to_edges > largest_resting, axis=1)
-    blocking = floor & (np.abs(x - scene.axis) < half_gap + 1.0)
-    keep = ~(blocking | overlapping)
-    removed_ids = state.ids[overlapping]
-    kept = State(
-        state.positions[keep], state.velocities[keep], state.spins[keep],
-        state.diameters[keep], state.fixed[keep], state.ids[keep],
-        state.forces[keep], state.torques[keep], state.time,
-    )  # fmt: skip
+    blocking = floor & (np.abs(x - axis) < half_gap + 1.0)
+    kept = select(state, ~(blocking | overlapping))
     edge_disks = disks(edges, fixed=True)
-    edge_disks.ids = np.array([int(state.ids.max()) + 1, int(state.ids.max()) + 2])
     joined = State.concatenate(kept, edge_disks)
-    joined.ids = np.concatenate([kept.ids, edge_disks.ids])
+    joined.ids = np.concatenate([kept.ids, int(state.ids.max()) + 1 + np.arange(2)])
     joined.time = state.time
-    return joined, removed_ids
+    return joined, state.ids[overlapping]
+
+
+def select(state: State, keep: np.ndarray) -> State:
+    """The disks of ``state`` where ``keep`` is true (ids, forces and time kept)."""
+    return State(
+        state.positions[keep], state.velocities[keep], state.spins[keep],
+        state.diameters[keep], state.fixed[keep], state.ids[keep], state.forces[keep],
+        state.torques[keep], state.time,
+    )  # fmt: skip
 
 
 def outlet_gap(state: State, axis: float) -> float:
@@ -469,8 +464,7 @@ def open_outlet(
 ) -> Simulation:
     """A new simulation of the same state with an outlet of clear width ``outlet_width``
     (:func:`outlet_floor`); grains 5 d below the floor are removed at list rebuilds."""
-    scene = SiloScene(silo_width=width, outlet_width=outlet_width)
-    opened, _ = outlet_floor(simulation.state, scene)
+    opened, _ = outlet_floor(simulation.state, 0.5 * width, outlet_width)
     return Simulation(
         opened, simulation.law, dt=simulation.dt, gravity=simulation.gravity,
         skin=simulation.skin, removal_height=-5.0, chunks=chunks,
