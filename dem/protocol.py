@@ -26,7 +26,7 @@ from .io import RunRecord
 from .measure import discharge as measure
 from .measure.velocity_field import coarse_grained_fields
 from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
-from .simulation import DEMError, Simulation
+from .simulation import DEMError, Simulation, Writer
 from .state import State
 
 FILL_BLOCK = 0.5  # tau between fill/settle checks
@@ -302,17 +302,17 @@ class SiloRun:
         clock = self._clock(scene.observe_interval)
         scan = _Scanner(self)
         started = time.perf_counter()
-        bar = tqdm(total=scene.target_drop, unit="d", desc="discharge (drop)",
+        bar = tqdm(total=100, unit="%", desc=f"discharge (top drop of {scene.target_drop:g} d)",
                    disable=not self.progress)  # fmt: skip
-        from .simulation import Writer
-
         writers = (Writer(WINDOW_CHECK_STEPS, scan),)
         status = None
         while status is None:
             simulation.run(clock.block, writers=writers)
             t = simulation.state.time
             drop, energy = self._observe()
-            bar.update(min(max(drop, 0.0), scene.target_drop) - bar.n)
+            bar.update(
+                int(100 * min(max(drop, 0.0), scene.target_drop) / scene.target_drop) - bar.n
+            )
             bar.set_postfix(t=f"{t:.1f}", exits=len(self.record.column("exits/id")),
                             refresh=False)  # fmt: skip
             if drop >= scene.target_drop:
