@@ -140,8 +140,9 @@ def _datasets(path):
 def _start_and_stop_in_the_discharge(path, stop_signal):
     """Run the tiny scene in a subprocess and send it ``stop_signal`` once its file holds a
     checkpoint inside the discharge."""
-    code = (
-        "import sys, numba; numba.set_num_threads(1); sys.path.insert(0, 'tests');"
+    code = (  # a shell's background jobs ignore SIGINT: restore Python's Ctrl-C handler
+        "import signal, sys, numba; signal.signal(signal.SIGINT, signal.default_int_handler);"
+        "numba.set_num_threads(1); sys.path.insert(0, 'tests');"
         "from test_silo import _run_tiny; _run_tiny(sys.argv[1])"
     )
     process = subprocess.Popen(
