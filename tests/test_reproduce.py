@@ -59,7 +59,8 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         h5py.File(out / "runs" / "tiny-6d" / "seed_0001.h5") as f,
         h5py.File(out / "runs" / "tiny-4d" / "seed_0001.h5") as g,
     ):
-        assert f.attrs["packing_reused"] or g.attrs["packing_reused"]
+        # tiny-4d (first in the task) filled and wrote the packing, tiny-6d reused it
+        assert f.attrs["packing_reused"] and "packing_reused" not in g.attrs
         np.testing.assert_array_equal(f["fill/kinetic_energy"][()], g["fill/kinetic_energy"][()])
     # a second call reuses every run (only the analysis is redone)
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}

@@ -88,9 +88,11 @@ def test_quick_presets_end_to_end_in_a_two_run_ensemble(tmp_path):
                 a["fill/kinetic_energy"][()], b["fill/kinetic_energy"][()]
             )
     assert summaries["quick-11d", 0]["exits"] > 0
-    # the seeds are independent runs
-    assert summaries["quick-11d", 0]["fill_time"] != summaries["quick-11d", 1]["fill_time"] or (
-        summaries["quick-11d", 0]["exits"] != summaries["quick-11d", 1]["exits"]
-    )
+    # the seeds are independent runs: their lattices' random velocities differ from the start
+    with (
+        h5py.File(out / "quick-11d" / "seed_0000.h5") as a,
+        h5py.File(out / "quick-11d" / "seed_0001.h5") as b,
+    ):
+        assert not np.array_equal(a["fill/kinetic_energy"][:4], b["fill/kinetic_energy"][:4])
     again = _dem(*args)  # finished runs are skipped
     assert again.returncode == 0 and again.stdout.count("(already done)") == 4
