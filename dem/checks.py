@@ -81,3 +81,11 @@ def _check_shape(where, name, array, shape):
     ):
         wanted = "(" + ", ".join("n" if s == -1 else str(s) for s in shape) + ")"
         raise ValueError(f"{where}: {name} must have shape {wanted}, got {array.shape}")
+
+
+class InputError(ValueError):
+    """Bad input: a value outside what the parameter accepts (the message names both)."""
+
+
+class InputTypeError(InputError, TypeError):
+    """Bad input of the wrong type."""

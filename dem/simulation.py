@@ -14,6 +14,12 @@ from .neighbours import build_half_list, cell_size_for, cell_sort_order
 from .state import State
 
 PAPER_TIME_STEP = 1.25e-4
+#: The overlap (fraction of the smaller diameter) that stops a run, the default of every
+#: simulation and scene: the first impacts of a paper-scale fill on the bare floor reach
+#: 0.25 d (Hertz peak at ~16 sqrt(g d)), so the tighter 0.1 stopped legitimate runs; at 0.5 a
+#: disk could pass from outside a contact to beyond the limit, or through its partner, in one
+#: step. The stability estimate is taken at this overlap, where the Hertz spring is stiffest.
+OVERLAP_LIMIT = 0.4
 
 
 class DEMError(RuntimeError):
@@ -62,6 +68,21 @@ def stability_estimate(
     return StabilityEstimate(spring, normal, tangential)
 
 
+def require_stable_dt(
+    where: str, law: ContactLaw, dt: float, diameter: float, overlap_limit: float
+) -> None:
+    """Refuse (InputError) a ``dt`` above :func:`stability_estimate` for ``law``, the smallest
+    ``diameter`` and ``overlap_limit``: the one stability check of scenes and simulations."""
+    estimate = stability_estimate(law, diameter, overlap_limit)
+    if dt > estimate.limit:
+        raise checks.InputError(
+            f"{where}: dt = {dt:.4g} exceeds the stability estimate {estimate.limit:.4g} "
+            f"for this law and the smallest diameter {diameter:g} (spring "
+            f"{estimate.spring:.4g}, normal damping {estimate.normal_damping:.4g}, tangential "
+            f"damping {estimate.tangential_damping:.4g}); use a smaller dt"
+        )
+
+
 @dataclass
 class Writer:
     """Calls ``function(simulation)`` every ``every`` steps (and at the start of a run)."""
@@ -86,9 +107,9 @@ class Simulation:
     the serial kernel). The trajectory depends on ``chunks``, not on the thread count.
 
     A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
-    refused (ValueError) unless ``allow_unstable_dt=True``, which the attribute records. In
-    any case a step that would move a disk by more than ``overlap_limit`` of the smallest
-    diameter stops the run with :class:`DEMError`: farther than that, a disk can pass from
+    refused (InputError, a ValueError) unless ``allow_unstable_dt=True``, which the attribute
+    records. In any case a step that would move a disk by more than ``overlap_limit`` of the
+    smallest diameter stops the run with :class:`DEMError`: farther than that, a disk can pass from
     outside a contact to beyond the overlap limit, or through its partner, in one step.
     """
 
@@ -97,7 +118,7 @@ class Simulation:
     dt: float = PAPER_TIME_STEP
     gravity: tuple[float, float] = (0.0, -1.0)
     skin: float = 0.15
-    overlap_limit: float = 0.1
+    overlap_limit: float = OVERLAP_LIMIT
     removal_height: float | None = None
     chunks: int | None = None
     steps: int = 0
@@ -127,7 +148,9 @@ class Simulation:
             self.chunks = numba.get_num_threads()
         self.chunks = checks.integer(where, "chunks", self.chunks, 1)
         self.allow_unstable_dt = checks.flag(where, "allow_unstable_dt", self.allow_unstable_dt)
-        self._check_dt(float(np.min(self.state.diameters)))
+        if not self.allow_unstable_dt:  # or allow_unstable_dt=True to run anyway
+            require_stable_dt(where, self.law, self.dt, float(np.min(self.state.diameters)),
+                              self.overlap_limit)  # fmt: skip
         self._law = np.array([self.law.k_n, self.law.gamma_n, self.law.gamma_s, self.law.mu])
         self._gravity = gravity
         self._compute_forces, self._advance = integrator.kernels(
@@ -136,18 +159,6 @@ class Simulation:
         self._pending = False
         self._rebuild()
         self._initial_forces()
-
-    def _check_dt(self, diameter: float):
-        """Refuse a dt above the stability estimate of the smallest disk (unless allowed)."""
-        estimate = stability_estimate(self.law, diameter, self.overlap_limit)
-        if self.dt > estimate.limit and not self.allow_unstable_dt:
-            raise ValueError(
-                f"Simulation: dt = {self.dt:.4g} exceeds the stability estimate "
-                f"{estimate.limit:.4g} for this law and the smallest diameter {diameter:g} "
-                f"(spring {estimate.spring:.4g}, normal damping {estimate.normal_damping:.4g}"
-                f", tangential damping {estimate.tangential_damping:.4g}); use a smaller dt, "
-                "or allow_unstable_dt=True to run anyway"
-            )
 
     # -- the neighbour list -------------------------------------------------------------
     def _rebuild(self):
@@ -217,7 +228,9 @@ class Simulation:
         s = self.state
         if grains.n == 0:
             return
-        self._check_dt(float(min(np.min(grains.diameters), np.min(s.diameters, initial=np.inf))))
+        if not self.allow_unstable_dt:
+            smallest = float(min(np.min(grains.diameters), np.min(s.diameters, initial=np.inf)))
+            require_stable_dt("add_grains", self.law, self.dt, smallest, self.overlap_limit)
         offset = int(s.ids.max()) + 1 if s.n else 0
         for name in ("positions", "velocities", "spins", "diameters", "fixed", "forces", "torques"):
             setattr(s, name, np.concatenate([getattr(s, name), getattr(grains, name)]))

@@ -12,8 +12,8 @@ import h5py
 import numpy as np
 import pytest
 
-from dem.io import RunRecord, open_run
 from dem.protocol import SiloRun
+from dem.runfile import RunRecord, open_run
 from dem.scenes.silo import PRESETS, SiloScene, load_scene, outlet_floor, outlet_gap, silo_walls
 from dem.state import State, disks
 
@@ -38,7 +38,9 @@ def tiny_run(tmp_path_factory):
 def test_scene_toml_round_trip_and_presets():
     for scene in PRESETS.values():
         assert SiloScene.from_toml(scene.to_toml()) == scene
-    assert PRESETS["paper-3.8d"].outlet_width == 3.8 and PRESETS["paper-11d"].grains == 5000
+    assert (
+        PRESETS["paper-3.8d"].silo.outlet_width == 3.8 and PRESETS["paper-11d"].silo.grains == 5000
+    )
 
 
 @pytest.mark.parametrize(
@@ -217,3 +219,59 @@ def test_run_record_round_trip(tmp_path):
         with h5py.File(tmp_path / "other.h5", "w"):
             pass
         open_run(tmp_path / "other.h5")
+
+
+def test_scene_sections_round_trip_every_field_type():
+    # strings TOML cannot hold unescaped (newlines, quotes, DEL), ints, floats, booleans
+    scene = PRESETS["quick-11d"].replace(
+        name="a\x7fb", description='two\nlines "quoted" \\ and\ttab', grains=123, dt=1e-4,
+        unclog=True, stages=3,
+    )  # fmt: skip
+    back = SiloScene.from_toml(scene.to_toml())
+    assert back == scene and back.description == 'two\nlines "quoted" \\ and\ttab'
+    assert (back.silo.grains, back.integration.dt, back.discharge.unclog) == (123, 1e-4, True)
+    # numpy scalars are numbers; one table gives every range
+    assert (
+        SiloScene().replace(grains=np.int64(100), outlet_width=np.float32(6.0)).silo.grains == 100
+    )
+    with pytest.raises(ValueError, match=r"\[measure\] stages = 0 outside the allowed range"):
+        SiloScene().replace(stages=0)
+    with pytest.raises(ValueError, match="unknown field"):
+        SiloScene().replace(outlet=3)
+
+
+def test_fill_key_is_shared_by_outlets_and_moved_by_fill_fields():
+    quick = PRESETS["quick-11d"]
+    assert quick.fill_key() == PRESETS["quick-3.8d"].fill_key()
+    assert quick.key() != PRESETS["quick-3.8d"].key()
+    for change in ({"dt": 1e-4}, {"hopper_angle": 40.0}, {"checkpoint_interval": 2.0}):
+        assert quick.replace(**change).fill_key() != quick.fill_key(), change
+    # name and description are not the scene's identity
+    assert quick.replace(name="other", description="").key() == quick.key()
+    assert quick.packing_differences(quick.replace(mu=0.3, window_size=10.0)) == ["mu"]
+
+
+def test_progress_json_round_trip():
+    from dem.protocol import Progress
+
+    progress = Progress(phase="discharge", fill_time=1.5, top0=40.25, window=[1.0, 2.0, 3.0, 4.0],
+                        stage=2, frames=17, unclogs=1, lengths={"exits/time": 5},
+                        rng=np.random.default_rng(3).bit_generator.state)  # fmt: skip
+    data = json.loads(json.dumps(progress.to_json()))
+    assert Progress.from_json(data) == progress
+    assert Progress.from_json({"phase": "fill"}) == Progress()
+    with pytest.raises(ValueError, match="unknown checkpoint state"):
+        Progress.from_json({"phase": "fill", "memo": 1})
+
+
+def test_run_summary_is_read_once_typed(tiny_run):
+    from dem.runfile import read_run, read_summary
+
+    path, status = tiny_run
+    run = read_run(path)
+    summary = read_summary(path)
+    assert run.summary == summary and summary.status == status
+    assert summary.scene == load_scene(str(TINY))
+    assert summary.outlet_gap == pytest.approx(summary.scene.silo.outlet_width, abs=1e-9)
+    assert summary.exits == run.exit_times.size and summary.frames == run.tracking.time.size
+    assert json.loads(json.dumps(summary.as_dict()))["outlet_gap"] == summary.outlet_gap

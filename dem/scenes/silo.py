@@ -1,9 +1,13 @@
 """The flat-bottomed silo of the paper (section 2): geometry, scene files and presets.
 
-A :class:`SiloScene` holds every number of the protocol (PAPER.md section 2): the silo, the
-V-shaped hopper that breaks the order of the starting lattice, the contact law, the outlet and
-the measurements. Scenes are read from TOML (``tomllib``) with every field validated, or taken
-from the presets ``paper-3.8d``, ``paper-11d``, ``quick-3.8d``, ``quick-11d``.
+A :class:`SiloScene` holds every number of the protocol (see ``docs/model.md`` for the paper's
+and ``docs/silo.md`` for the choices made here), one frozen dataclass per TOML section: the
+silo, the fill through a V-shaped hopper that breaks the order of the starting lattice, the
+contact law, the integration, the discharge and the measurements. Each field carries its
+allowed range in its metadata (:func:`_number`), the one table the checks, the TOML reader
+and the documentation use. Scenes are read from TOML (``tomllib``) with every field
+validated, or taken from the presets ``paper-3.8d``, ``paper-11d``, ``quick-3.8d``,
+``quick-11d``.
 
 Geometry (lengths in d, x horizontal from the left wall's inner face, z = y vertical from the
 floor's top): the walls and the floor are touching fixed unit disks, centres half a diameter
@@ -12,253 +16,333 @@ of fixed disks falling at ``hopper_angle`` (degrees from the horizontal) from th
 width down to a mouth of clear width ``hopper_mouth``, just above the walls.
 """
 
+import hashlib
 import math
 import tomllib
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, field, fields, replace
+from numbers import Integral, Real
+from pathlib import Path
 
 import numpy as np
 
+from ..checks import InputError, InputTypeError
 from ..contact import ContactLaw
-from ..simulation import Simulation, stability_estimate
+from ..simulation import OVERLAP_LIMIT, Simulation, require_stable_dt
 from ..state import State, disks, wall_of_disks
 
-# TOML sections and the SiloScene fields each holds (the file is grouped, the class flat).
-SECTIONS: dict[str, tuple[str, ...]] = {
-    "scene": ("name", "description"),
-    "silo": ("grains", "silo_width", "outlet_width"),
-    "fill": (
-        "hopper_mouth", "hopper_angle", "lattice_spacing", "initial_speed", "settle_energy",
-        "max_fill_time",
-    ),
-    "contact": ("k_n", "gamma_n", "gamma_s", "mu", "clip_attractive"),
-    "integration": ("dt", "skin", "overlap_limit"),
-    "discharge": (
-        "target_drop", "top_band", "top_grains", "clog_time", "clog_energy", "unclog",
-        "max_unclogs", "max_duration", "checkpoint_interval",
-    ),
-    "measure": (
-        "stages", "kernel_width", "grid_spacing", "window_size", "window_height",
-        "resolution", "neighbour_gap", "observe_interval",
-    ),
-}  # fmt: skip
 
-# (low, high, low inclusive) of every numeric field; booleans and strings are typed below.
-_RANGES: dict[str, tuple[float, float, bool]] = {
-    "grains": (10, 1_000_000, True),
-    "silo_width": (5.0, 1000.0, True),
-    "outlet_width": (0.0, math.inf, False),
-    "hopper_mouth": (2.0, math.inf, True),
-    "hopper_angle": (10.0, 80.0, True),
-    "lattice_spacing": (1.0, 3.0, False),
-    "initial_speed": (0.0, 10.0, True),
-    "settle_energy": (0.0, 1.0, False),
-    "max_fill_time": (0.0, 1e5, False),
-    "k_n": (0.0, math.inf, False),
-    "gamma_n": (0.0, math.inf, True),
-    "gamma_s": (0.0, math.inf, True),
-    "mu": (0.0, 10.0, True),
-    "dt": (0.0, 1.0, False),
-    "skin": (0.0, 5.0, False),
-    "overlap_limit": (0.0, 0.5, False),
-    "target_drop": (0.0, 100.0, False),
-    "top_band": (1.0, math.inf, True),
-    "top_grains": (1, 1000, True),
-    "clog_time": (0.0, 1e4, False),
-    "clog_energy": (0.0, 10.0, False),
-    "max_unclogs": (0, 10_000, True),
-    "max_duration": (0.0, 1e5, False),
-    "checkpoint_interval": (0.0, 1e5, False),
-    "stages": (1, 1000, True),
-    "kernel_width": (0.05, 10.0, True),
-    "grid_spacing": (0.1, 10.0, True),
-    "window_size": (1.0, math.inf, True),
-    "window_height": (0.0, 1.0, False),
-    "resolution": (1e-4, 1.0, True),
-    "neighbour_gap": (0.0, 1.0, True),
-    "observe_interval": (0.0, 100.0, False),
-}
-_INTEGERS = {"grains", "top_grains", "max_unclogs", "stages"}
-_BOOLEANS = {"clip_attractive", "unclog"}
-_STRINGS = {"name", "description"}
+def _number(default, low: float, high: float, *, low_inclusive: bool = True):
+    """A numeric scene field with its allowed range ``[low, high]`` (``(low, high]``)."""
+    return field(default=default, metadata={"range": (low, high, low_inclusive)})
 
 
 @dataclass(frozen=True)
-class SiloScene:
-    """Every parameter of the silo protocol; the defaults are the paper's 11 d run.
-
-    Silo: ``grains`` mobile unit disks in a silo ``silo_width`` wide; the outlet's clear
-    width ``outlet_width`` is the gap between the surfaces of its two edge disks.
-
-    Fill (not given in the paper; chosen here): a V hopper of ``hopper_angle`` degrees with a
-    mouth of clear width ``hopper_mouth``; the grains start on a triangular lattice of
-    ``lattice_spacing`` above it with Gaussian velocities of standard deviation
-    ``initial_speed`` (sqrt(g d)). Settled: every grain below the hopper mouth and the mean
-    kinetic energy per grain below ``settle_energy`` (m g d); ``max_fill_time`` (tau) bounds
-    fill and settling.
-
-    Contact (Eqs. 2.1-2.3) and integration: the paper's law and dt; ``skin`` of the Verlet
-    list; ``overlap_limit`` stops a run whose overlaps pass this fraction of a diameter.
-
-    Discharge: ends when the top of the pile near the axis has dropped ``target_drop`` (the
-    top: the mean height of the ``top_grains`` highest grain centres within ``top_band``/2
-    of the axis). A clog: no exit for ``clog_time`` (tau) while the kinetic energy per grain
-    is below ``clog_energy``; with ``unclog`` the arch is perturbed (at most ``max_unclogs``
-    times), otherwise the run ends ``clogged``. ``max_duration`` (tau) bounds the discharge;
-    the state is checkpointed every ``checkpoint_interval`` tau of simulated time.
-
-    Measurements: the velocity field at ``stages`` stages of the drop, on a grid of
-    ``grid_spacing`` with a Gaussian kernel of ``kernel_width``; the window of
-    ``window_size`` x ``window_size`` on the axis, centred at ``window_height`` of the fill
-    height, sampled each time its grains have fallen ``resolution`` on average; neighbours
-    within a surface gap of ``neighbour_gap``; observables every ``observe_interval`` tau.
-    """
-
-    name: str = "custom"
-    description: str = ""
-    grains: int = 5000
-    silo_width: float = 50.0
-    outlet_width: float = 11.0
-    hopper_mouth: float = 30.0
-    hopper_angle: float = 45.0
-    lattice_spacing: float = 1.2
-    initial_speed: float = 0.1
-    settle_energy: float = 1e-4
-    max_fill_time: float = 600.0
-    k_n: float = 1e4
-    gamma_n: float = 100.0
-    gamma_s: float = 300.0
-    mu: float = 0.5
-    clip_attractive: bool = True
-    dt: float = 1.25e-4
-    skin: float = 0.15
-    overlap_limit: float = 0.4
-    target_drop: float = 2.0
-    top_band: float = 5.0
-    top_grains: int = 5
-    clog_time: float = 5.0
-    clog_energy: float = 1e-3
-    unclog: bool = False
-    max_unclogs: int = 20
-    max_duration: float = 400.0
-    checkpoint_interval: float = 5.0
-    stages: int = 8
-    kernel_width: float = 0.75
-    grid_spacing: float = 1.0
-    window_size: float = 15.0
-    window_height: float = 0.75
-    resolution: float = 0.01
-    neighbour_gap: float = 0.1
-    observe_interval: float = 0.05
+class _Section:
+    """A TOML section of a scene: every field is checked against its type and range."""
 
     def __post_init__(self):
+        section = SECTION_NAMES[type(self)]
         for f in fields(self):
-            _check_field(f.name, getattr(self, f.name))
-            if f.type is float:  # TOML's 30 and 30.0 are one scene (and one packing key)
-                object.__setattr__(self, f.name, float(getattr(self, f.name)))
-        if self.outlet_width > self.silo_width - 2.0:
-            raise ValueError(
-                f"scene: outlet_width = {self.outlet_width:g} must be < silo_width - 2 = "
-                f"{self.silo_width - 2.0:g} (the floor needs an edge disk on each side)"
-            )
-        if self.hopper_mouth > self.silo_width:
-            raise ValueError(
-                f"scene: hopper_mouth = {self.hopper_mouth:g} must be <= silo_width = "
-                f"{self.silo_width:g}"
-            )
-        if self.window_size > self.silo_width:
-            raise ValueError(
-                f"scene: window_size = {self.window_size:g} must be <= silo_width = "
-                f"{self.silo_width:g}"
-            )
-        estimate = stability_estimate(self.law, 1.0, self.overlap_limit)
-        if self.dt > estimate.limit:
-            raise ValueError(
-                f"scene: dt = {self.dt:g} exceeds the stability estimate {estimate.limit:.3g} "
-                f"of this contact law (spring {estimate.spring:.3g}, normal damping "
-                f"{estimate.normal_damping:.3g}, tangential damping "
-                f"{estimate.tangential_damping:.3g})"
-            )
+            value = _checked(section, f, getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
+
+
+def _checked(section: str, f, value):
+    where = f"scene: [{section}] {f.name}"
+    if f.type is str:
+        if not isinstance(value, str):
+            raise InputTypeError(f"{where} must be a string, got {value!r}")
+        return value
+    if f.type is bool:
+        if not isinstance(value, bool | np.bool_):
+            raise InputTypeError(f"{where} must be true or false, got {value!r}")
+        return bool(value)
+    integer = f.type is int
+    if isinstance(value, bool | np.bool_) or not isinstance(value, Integral if integer else Real):
+        kind = "an integer" if integer else "a number"
+        raise InputTypeError(f"{where} must be {kind}, got {value!r}")
+    value = int(value) if integer else float(value)  # TOML's 30 and 30.0 are one scene
+    low, high, inclusive = f.metadata["range"]
+    inside = (value >= low if inclusive else value > low) and value <= high
+    if not (math.isfinite(value) and inside):
+        bracket = "[" if inclusive else "("
+        raise InputError(
+            f"scene: [{section}] {f.name} = {value!r} outside the allowed range "
+            f"{bracket}{low:g}, {high:g}]"
+        )
+    return value
+
+
+@dataclass(frozen=True)
+class Silo(_Section):
+    """``grains`` mobile unit disks in a silo ``silo_width`` wide (d); the outlet's clear
+    width ``outlet_width`` (d) is the gap between the surfaces of its two edge disks."""
+
+    grains: int = _number(5000, 10, 1_000_000)
+    silo_width: float = _number(50.0, 5.0, 1000.0)
+    outlet_width: float = _number(11.0, 0.0, math.inf, low_inclusive=False)
+
+
+@dataclass(frozen=True)
+class Fill(_Section):
+    """The fill (not given in the paper; chosen here, see ``docs/silo.md``): a V hopper of
+    ``hopper_angle`` degrees with a mouth of clear width ``hopper_mouth`` (d); the grains start
+    on a triangular lattice of ``lattice_spacing`` (d) above it with Gaussian velocities of
+    standard deviation ``initial_speed`` (sqrt(g d)). Settled: every grain below the hopper
+    mouth and the mean kinetic energy per grain below ``settle_energy`` (m g d);
+    ``max_fill_time`` (tau) bounds fill and settling."""
+
+    hopper_mouth: float = _number(30.0, 2.0, math.inf)
+    hopper_angle: float = _number(45.0, 10.0, 80.0)
+    lattice_spacing: float = _number(1.2, 1.0, 3.0, low_inclusive=False)
+    initial_speed: float = _number(0.1, 0.0, 10.0)
+    settle_energy: float = _number(1e-4, 0.0, 1.0, low_inclusive=False)
+    max_fill_time: float = _number(600.0, 0.0, 1e5, low_inclusive=False)
+
+
+@dataclass(frozen=True)
+class Contact(_Section):
+    """The paper's contact law, Eqs. 2.1-2.3 (units of m, d, g): Hertz stiffness ``k_n``,
+    normal and tangential damping ``gamma_n``, ``gamma_s``, Coulomb friction ``mu``;
+    ``clip_attractive`` cuts the normal force at zero (no cohesion)."""
+
+    k_n: float = _number(1e4, 0.0, math.inf, low_inclusive=False)
+    gamma_n: float = _number(100.0, 0.0, math.inf)
+    gamma_s: float = _number(300.0, 0.0, math.inf)
+    mu: float = _number(0.5, 0.0, 10.0)
+    clip_attractive: bool = True
 
     @property
     def law(self) -> ContactLaw:
         return ContactLaw(self.k_n, self.gamma_n, self.gamma_s, self.mu, self.clip_attractive)
 
+
+@dataclass(frozen=True)
+class Integration(_Section):
+    """Velocity Verlet with time step ``dt`` (tau; the paper's 1.25e-4), the Verlet list's
+    ``skin`` (d) and ``overlap_limit``, the overlap (fraction of a diameter) that stops a run."""
+
+    dt: float = _number(1.25e-4, 0.0, 1.0, low_inclusive=False)
+    skin: float = _number(0.15, 0.0, 5.0, low_inclusive=False)
+    overlap_limit: float = _number(OVERLAP_LIMIT, 0.0, 0.5, low_inclusive=False)
+
+
+@dataclass(frozen=True)
+class Discharge(_Section):
+    """Ends when the top of the pile near the axis has dropped ``target_drop`` (d; the top:
+    the mean height of the ``top_grains`` highest grain centres within ``top_band``/2 of the
+    axis). A clog: no exit for ``clog_time`` (tau) while the kinetic energy per grain is below
+    ``clog_energy`` (m g d); with ``unclog`` the arch is perturbed (at most ``max_unclogs``
+    times), otherwise the run ends ``clogged``. ``max_duration`` (tau) bounds the discharge;
+    the state is checkpointed every ``checkpoint_interval`` tau of simulated time (the fill's
+    checkpoints too)."""
+
+    target_drop: float = _number(2.0, 0.0, 100.0, low_inclusive=False)
+    top_band: float = _number(5.0, 1.0, math.inf)
+    top_grains: int = _number(5, 1, 1000)
+    clog_time: float = _number(5.0, 0.0, 1e4, low_inclusive=False)
+    clog_energy: float = _number(1e-3, 0.0, 10.0, low_inclusive=False)
+    unclog: bool = False
+    max_unclogs: int = _number(20, 0, 10_000)
+    max_duration: float = _number(400.0, 0.0, 1e5, low_inclusive=False)
+    checkpoint_interval: float = _number(5.0, 0.0, 1e5, low_inclusive=False)
+
+
+@dataclass(frozen=True)
+class Measure(_Section):
+    """The velocity field at ``stages`` stages of the drop, on a grid of ``grid_spacing`` (d)
+    with a Gaussian kernel of ``kernel_width`` (d); the tracking window of ``window_size`` x
+    ``window_size`` (d) on the axis, centred at ``window_height`` of the fill height, sampled
+    each time its grains have fallen ``resolution`` (d) on average; neighbours within a
+    surface gap of ``neighbour_gap`` (d); observables every ``observe_interval`` tau."""
+
+    stages: int = _number(8, 1, 1000)
+    kernel_width: float = _number(0.75, 0.05, 10.0)
+    grid_spacing: float = _number(1.0, 0.1, 10.0)
+    window_size: float = _number(15.0, 1.0, math.inf)
+    window_height: float = _number(0.75, 0.0, 1.0, low_inclusive=False)
+    resolution: float = _number(0.01, 1e-4, 1.0)
+    neighbour_gap: float = _number(0.1, 0.0, 1.0)
+    observe_interval: float = _number(0.05, 0.0, 100.0, low_inclusive=False)
+
+
+#: the TOML section of each part of a scene
+SECTIONS: dict[str, type[_Section]] = {
+    "silo": Silo, "fill": Fill, "contact": Contact, "integration": Integration,
+    "discharge": Discharge, "measure": Measure,
+}  # fmt: skip
+SECTION_NAMES = {cls: name for name, cls in SECTIONS.items()}
+#: the fields a settled packing depends on: scenes that agree on these share one (the
+#: checkpoint interval is there because every checkpoint re-sorts the neighbour list)
+PACKING_FIELDS = (
+    ("silo", "grains"), ("silo", "silo_width"), *(("fill", f.name) for f in fields(Fill)),
+    *(("contact", f.name) for f in fields(Contact)),
+    *(("integration", f.name) for f in fields(Integration)),
+    ("discharge", "checkpoint_interval"),
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SiloScene:
+    """Every parameter of the silo protocol, one part per TOML section; the defaults are the
+    paper's 11 d run. ``name`` and ``description`` form the ``[scene]`` section.
+
+    Build one from a preset and the fields it changes, by their (unique) names:
+    ``PRESETS["quick-11d"].replace(outlet_width=6.0)``.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    silo: Silo = field(default_factory=Silo)
+    fill: Fill = field(default_factory=Fill)
+    contact: Contact = field(default_factory=Contact)
+    integration: Integration = field(default_factory=Integration)
+    discharge: Discharge = field(default_factory=Discharge)
+    measure: Measure = field(default_factory=Measure)
+
+    def __post_init__(self):
+        for key in ("name", "description"):
+            if not isinstance(getattr(self, key), str):
+                raise InputTypeError(f"scene: [scene] {key} must be a string, got "
+                                     f"{getattr(self, key)!r}")  # fmt: skip
+        for section, cls in SECTIONS.items():
+            if not isinstance(getattr(self, section), cls):
+                raise InputTypeError(f"scene: {section} must be a {cls.__name__}, got "
+                                     f"{getattr(self, section)!r}")  # fmt: skip
+        silo, width = self.silo, self.silo.silo_width
+        if silo.outlet_width > width - 2.0:
+            raise InputError(
+                f"scene: outlet_width = {silo.outlet_width:g} must be < silo_width - 2 = "
+                f"{width - 2.0:g} (the floor needs an edge disk on each side)"
+            )
+        for section, key in (("fill", "hopper_mouth"), ("measure", "window_size")):
+            value = getattr(getattr(self, section), key)
+            if value > width:
+                raise InputError(f"scene: {key} = {value:g} must be <= silo_width = {width:g}")
+        require_stable_dt("scene", self.law, self.integration.dt, 1.0,
+                          self.integration.overlap_limit)  # fmt: skip
+
+    # -- derived -----------------------------------------------------------------------------
+    @property
+    def law(self) -> ContactLaw:
+        return self.contact.law
+
     @property
     def axis(self) -> float:
-        return 0.5 * self.silo_width
+        return 0.5 * self.silo.silo_width
 
     @property
     def expected_fill_height(self) -> float:
         """The fill height at packing fraction 0.85 (sets the wall height, with margin)."""
-        return self.grains * (math.pi / 4) / (0.85 * self.silo_width)
+        return self.silo.grains * (math.pi / 4) / (0.85 * self.silo.silo_width)
 
     @property
     def wall_height(self) -> float:
         return math.ceil(1.15 * self.expected_fill_height + 5.0)
 
+    def fill_key(self) -> str:
+        """A short hash of the fields the settled packing depends on (:data:`PACKING_FIELDS`):
+        two scenes with the same key can share a packing."""
+        text = "|".join(f"{key}={getattr(getattr(self, s), key)!r}" for s, key in PACKING_FIELDS)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    def key(self) -> str:
+        """A short hash of the scene's physics and measurements (its TOML without name and
+        description): the identity by which run files are grouped."""
+        text = replace(self, name="", description="").to_toml()
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    def packing_differences(self, other: "SiloScene") -> list[str]:
+        """The :data:`PACKING_FIELDS` in which ``other`` differs from this scene."""
+        return [
+            key
+            for section, key in PACKING_FIELDS
+            if getattr(getattr(self, section), key) != getattr(getattr(other, section), key)
+        ]
+
+    def value(self, name: str):
+        """A field by its (unique) name, whatever its section: ``scene.value("dt")``."""
+        if name in ("name", "description"):
+            return getattr(self, name)
+        if name not in _FIELD_SECTION:
+            raise InputError(f"scene: no field {name!r}")
+        return getattr(getattr(self, _FIELD_SECTION[name]), name)
+
+    def replace(self, **changes) -> "SiloScene":
+        """A copy with fields changed by name: ``name``, ``description`` or any field of a
+        section (field names are unique across sections)."""
+        top = {k: changes.pop(k) for k in ("name", "description") if k in changes}
+        parts = {}
+        for section, cls in SECTIONS.items():
+            names = {f.name for f in fields(cls)}
+            mine = {k: changes.pop(k) for k in list(changes) if k in names}
+            if mine:
+                parts[section] = replace(getattr(self, section), **mine)
+        if changes:
+            raise InputError(f"scene: unknown field(s) {', '.join(sorted(changes))}; allowed: "
+                             f"name, description, {', '.join(sorted(_FIELD_SECTION))}")  # fmt: skip
+        return replace(self, **top, **parts)
+
+    # -- TOML --------------------------------------------------------------------------------
     @classmethod
     def from_toml(cls, text: str, *, source: str = "scene") -> "SiloScene":
-        """A scene from TOML text: sections as in :data:`SECTIONS`, missing keys default."""
+        """A scene from TOML text: sections as in :data:`SECTIONS` plus ``[scene]`` (name,
+        description); missing keys default."""
         try:
             document = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:
-            raise ValueError(f"{source}: not valid TOML: {error}") from None
-        values = {}
+            raise InputError(f"{source}: not valid TOML: {error}") from None
+        values: dict = {}
         for section, content in document.items():
-            if section not in SECTIONS:
-                raise ValueError(
-                    f"{source}: unknown section [{section}]; allowed: {', '.join(SECTIONS)}"
+            if section != "scene" and section not in SECTIONS:
+                raise InputError(
+                    f"{source}: unknown section [{section}]; allowed: scene, {', '.join(SECTIONS)}"
                 )
             if not isinstance(content, dict):
-                raise ValueError(f"{source}: [{section}] must be a table of keys")
-            for key, value in content.items():
-                if key not in SECTIONS[section]:
-                    raise ValueError(
+                raise InputError(f"{source}: [{section}] must be a table of keys")
+            allowed = (("name", "description") if section == "scene"
+                       else tuple(f.name for f in fields(SECTIONS[section])))  # fmt: skip
+            for key in content:
+                if key not in allowed:
+                    raise InputError(
                         f"{source}: unknown key {key!r} in [{section}]; allowed: "
-                        f"{', '.join(SECTIONS[section])}"
+                        f"{', '.join(allowed)}"
                     )
-                values[key] = value
+            if section == "scene":
+                values.update(content)
+            else:
+                values[section] = SECTIONS[section](**content)
         return cls(**values)
 
     def to_toml(self) -> str:
         """The full scene as TOML (every field, so a run file is self-contained)."""
-        values = asdict(self)
-        lines = []
-        for section, names in SECTIONS.items():
+        lines = ["[scene]", f"name = {_toml_value(self.name)}",
+                 f"description = {_toml_value(self.description)}", ""]  # fmt: skip
+        for section in SECTIONS:
+            part = getattr(self, section)
             lines.append(f"[{section}]")
-            lines.extend(f"{name} = {_toml_value(values[name])}" for name in names)
+            lines.extend(f"{f.name} = {_toml_value(getattr(part, f.name))}" for f in fields(part))
             lines.append("")
         return "\n".join(lines)
+
+
+_FIELD_SECTION = {f.name: s for s, cls in SECTIONS.items() for f in fields(cls)}
 
 
 def _toml_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, str):  # a TOML basic string: control characters escaped
+        escaped = []
+        for char in value:
+            if char in '"\\':
+                escaped.append("\\" + char)
+            elif ord(char) < 0x20 or ord(char) == 0x7F:
+                escaped.append(f"\\u{ord(char):04x}")
+            else:
+                escaped.append(char)
+        return '"' + "".join(escaped) + '"'
     return repr(value)
-
-
-def _check_field(name: str, value) -> None:
-    if name in _STRINGS:
-        if not isinstance(value, str):
-            raise ValueError(f"scene: {name} must be a string, got {value!r}")
-        return
-    if name in _BOOLEANS:
-        if not isinstance(value, bool):
-            raise ValueError(f"scene: {name} must be true or false, got {value!r}")
-        return
-    integer = name in _INTEGERS
-    if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
-        kind = "an integer" if integer else "a number"
-        raise ValueError(f"scene: {name} must be {kind}, got {value!r}")
-    low, high, inclusive = _RANGES[name]
-    inside = (value >= low if inclusive else value > low) and value <= high
-    if not (math.isfinite(value) and inside):
-        bracket = "[" if inclusive else "("
-        raise ValueError(
-            f"scene: {name} = {value!r} outside the allowed range {bracket}{low:g}, {high:g}]"
-        )
 
 
 PRESETS: dict[str, SiloScene] = {
@@ -269,8 +353,7 @@ PRESETS: dict[str, SiloScene] = {
     "paper-3.8d": SiloScene(
         name="paper-3.8d",
         description="The paper's protocol: 5000 grains, silo 50 d wide, outlet 3.8 d.",
-        outlet_width=3.8,
-    ),
+    ).replace(outlet_width=3.8),
     "quick-11d": SiloScene(
         name="quick-11d",
         description=(
@@ -278,18 +361,16 @@ PRESETS: dict[str, SiloScene] = {
             "(fill about 45 d), a 20 d hopper mouth, a 12 d window; outlet 11 d. The silo is "
             "narrower than Mankoc's 2.5 D + 30 d, so wall effects are expected: qualitative only."
         ),
-        grains=1500, silo_width=30.0, hopper_mouth=20.0, window_size=12.0, outlet_width=11.0,
-        max_duration=100.0,
-    ),
+    ).replace(grains=1500, silo_width=30.0, hopper_mouth=20.0, window_size=12.0,
+              outlet_width=11.0, max_duration=100.0),
     "quick-3.8d": SiloScene(
         name="quick-3.8d",
         description=(
             "Quick scale (about 30 s of one core a run): 1500 grains in a silo 30 d wide "
             "(fill about 45 d), a 20 d hopper mouth, a 12 d window; outlet 3.8 d."
         ),
-        grains=1500, silo_width=30.0, hopper_mouth=20.0, window_size=12.0, outlet_width=3.8,
-        max_duration=100.0,
-    ),
+    ).replace(grains=1500, silo_width=30.0, hopper_mouth=20.0, window_size=12.0,
+              outlet_width=3.8, max_duration=100.0),
 }  # fmt: skip
 
 
@@ -297,11 +378,9 @@ def load_scene(name_or_path: str) -> SiloScene:
     """A preset by name, or a TOML scene file by path."""
     if name_or_path in PRESETS:
         return PRESETS[name_or_path]
-    from pathlib import Path
-
     path = Path(name_or_path)
     if not path.is_file():
-        raise ValueError(
+        raise InputError(
             f"scene: {name_or_path!r} is neither a preset ({', '.join(PRESETS)}) nor a file"
         )
     return SiloScene.from_toml(path.read_text(), source=str(path))
@@ -343,7 +422,7 @@ def hopper_rise(width: float, mouth: float, angle_degrees: float) -> float:
 
 def hopper_top(scene: SiloScene) -> float:
     return hopper_bottom(scene) + hopper_rise(
-        scene.silo_width, scene.hopper_mouth, scene.hopper_angle
+        scene.silo.silo_width, scene.fill.hopper_mouth, scene.fill.hopper_angle
     )
 
 
@@ -380,18 +459,23 @@ def filling_silo(scene: SiloScene, rng: np.random.Generator) -> State:
     """
     top = hopper_top(scene)
     grains = lattice_grains(
-        scene.grains, scene.silo_width, rng, spacing=scene.lattice_spacing,
-        speed=scene.initial_speed, bottom=top + 1.5,
+        scene.silo.grains, scene.silo.silo_width, rng, spacing=scene.fill.lattice_spacing,
+        speed=scene.fill.initial_speed, bottom=top + 1.5,
     )  # fmt: skip
     lattice_top = float(grains.positions[:, 1].max()) + 2.0
     return State.concatenate(
         grains,
-        silo_walls(scene.silo_width, scene.wall_height),
+        silo_walls(scene.silo.silo_width, scene.wall_height),
         hopper_walls(
-            scene.silo_width, scene.hopper_mouth, scene.hopper_angle, hopper_bottom(scene)
+            scene.silo.silo_width,
+            scene.fill.hopper_mouth,
+            scene.fill.hopper_angle,
+            hopper_bottom(scene),
         ),
         wall_of_disks((-0.5, top + 1.0), (-0.5, lattice_top)),
-        wall_of_disks((scene.silo_width + 0.5, top + 1.0), (scene.silo_width + 0.5, lattice_top)),
+        wall_of_disks(
+            (scene.silo.silo_width + 0.5, top + 1.0), (scene.silo.silo_width + 0.5, lattice_top)
+        ),
     )
 
 
