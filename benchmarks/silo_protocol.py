@@ -26,7 +26,8 @@ def main():
     import numba
 
     numba.set_num_threads(args.threads)
-    from dem.protocol import SiloRun, run_summary
+    from dem.protocol import SiloRun
+    from dem.runfile import read_summary
     from dem.scenes.silo import PRESETS
 
     scale = "quick" if args.quick else "paper"
@@ -41,14 +42,14 @@ def main():
         start = time.perf_counter()
         SiloRun(scene, args.seed, path, chunks=args.threads, packing=packing).execute()
         total = time.perf_counter() - start
-        s = run_summary(path)
-        steps = 1.0 / scene.dt
+        s = read_summary(path).as_dict()
+        steps = 1.0 / scene.integration.dt
         rows.append({
             "scene": scene.name, "status": s["status"], "fill_tau": s["fill_time"],
             "settle_tau": s["settle_time"], "discharge_tau": s["duration"],
             "fill_wall_s": s["wall_time_phases"]["fill"],
             "discharge_wall_s": s["wall_time_phases"]["discharge"], "process_wall_s": total,
-            "fill_particle_steps_per_s": scene.grains * s["settle_time"] * steps
+            "fill_particle_steps_per_s": scene.silo.grains * s["settle_time"] * steps
             / max(s["wall_time_phases"]["fill"], 1e-9),
             "discharge_particle_steps_per_s": s["mobile_grains"] * s["duration"] * steps
             / max(s["wall_time_phases"]["discharge"], 1e-9),

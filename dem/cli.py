@@ -166,9 +166,9 @@ def _run(args) -> int:
 
 
 def _info(args) -> int:
-    from .protocol import run_summary
+    from .runfile import read_summary
 
-    summary = run_summary(args.file)
+    summary = read_summary(args.file).as_dict()
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -198,7 +198,7 @@ def _ensemble(args) -> int:
 
 
 def _analyze(args) -> int:
-    from .analysis.report import analyze
+    from .analyze import analyze
 
     analyze(args.files, args.out, seed=args.seed)
     print(f"{Path(args.out) / 'report.md'}")

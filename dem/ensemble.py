@@ -1,4 +1,4 @@
-"""Ensembles of independent silo runs on dask.distributed (PAPER.md: 20 runs per outlet).
+"""Ensembles of independent silo runs on dask.distributed (the paper: 20 runs per outlet).
 
 Runs with seeds ``seed0 .. seed0 + runs - 1`` go to a ``LocalCluster`` (one single-threaded
 process per worker by default) or to an existing scheduler. Each task sets numba's thread
@@ -11,11 +11,11 @@ has the same fill (all fill fields equal, e.g. ``paper-3.8d`` and ``paper-11d``)
 most of the cost, is done once per seed and fill. Runs of one outlet stay independent of each other.
 """
 
-import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from .checks import InputError, InputTypeError, integer
 from .scenes.silo import SiloScene
 
 
@@ -33,17 +33,10 @@ def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
     return Path(out) / scene.name / f"seed_{seed:04d}.h5"
 
 
-def _fill_key(scene: SiloScene) -> str:
-    from .protocol import PACKING_FIELDS
-
-    key = "|".join(f"{name}={getattr(scene, name)!r}" for name in PACKING_FIELDS)
-    return hashlib.sha256(key.encode()).hexdigest()[:12]
-
-
 def packing_path(out: Path, scene: SiloScene, seed: int, chunks: int) -> Path:
     """Where the settled packing of ``seed`` for every scene with this fill is kept (the
     trajectory depends on the force loop's chunk count: one packing per count)."""
-    name = f"{_fill_key(scene)}_seed_{seed:04d}_chunks_{chunks}.h5"
+    name = f"{scene.fill_key()}_seed_{seed:04d}_chunks_{chunks}.h5"
     return Path(out) / "packings" / name
 
 
@@ -51,7 +44,8 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
     """Every scene of one seed, in sequence (a dask task); returns EnsembleResults."""
     import numba
 
-    from .protocol import FINISHED, SiloRun, run_summary
+    from .protocol import SiloRun
+    from .runfile import FINISHED, read_summary
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     results = []
@@ -64,9 +58,9 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
         status = None
         if path.is_file():
             try:
-                summary = run_summary(path)
-                status = summary["status"]
-                if summary["scene_toml"] != scene.to_toml():
+                summary = read_summary(path)
+                status = summary.status
+                if summary.scene != scene:
                     results.append(EnsembleResult(
                         scene.name, seed, str(path), "error",
                         f"{path} holds another scene named {scene.name!r}: not overwritten",
@@ -105,15 +99,15 @@ def run_ensemble(
     from tqdm.auto import tqdm
 
     if not scenes or not all(isinstance(s, SiloScene) for s in scenes):
-        raise ValueError(f"ensemble: scenes must be a non-empty list of SiloScene, got {scenes!r}")
+        raise InputTypeError(
+            f"ensemble: scenes must be a non-empty list of SiloScene, got {scenes!r}"
+        )
     names = [s.name for s in scenes]
     if len(set(names)) != len(names):  # a scene's name is its folder
-        raise ValueError(f"ensemble: scene names must differ (each is a folder), got {names}")
-    for name, value, low in (("runs", runs, 1), ("seed0", seed0, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"ensemble: {name} must be an integer >= {low}, got {value!r}")
+        raise InputError(f"ensemble: scene names must differ (each is a folder), got {names}")
+    runs, seed0 = integer("ensemble", "runs", runs, 1), integer("ensemble", "seed0", seed0, 0)
     if workers is not None and scheduler is not None:
-        raise ValueError("ensemble: give workers (a local cluster) or scheduler, not both")
+        raise InputError("ensemble: give workers (a local cluster) or scheduler, not both")
     cores = os.cpu_count() or 1
     if scheduler is None:
         workers = workers or max(1, min(cores, runs))
@@ -126,7 +120,7 @@ def run_ensemble(
         cluster, client = None, Client(scheduler)
     groups: dict[str, list[SiloScene]] = {}
     for scene in scenes:  # scenes that share a fill share a task (and its packing)
-        key = _fill_key(scene) if reuse_packing else scene.name
+        key = scene.fill_key() if reuse_packing else scene.name
         groups.setdefault(key, []).append(scene)
     try:
         tasks = [(seed, group) for seed in range(seed0, seed0 + runs) for group in groups.values()]

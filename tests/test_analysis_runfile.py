@@ -7,13 +7,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from dem.analysis import (
-    displacement_pdf,
-    read_local_velocity,
-    read_tracks,
-    read_velocity_stages,
-    stage_average_velocity,
-)
+from dem.analysis import displacement_pdf, stage_average_velocity
+from dem.runfile import read_local_velocity, read_tracks, read_velocity_stages
 
 
 def _write_run(path, *, scale=1.0, format_name="silo-superstat run"):
@@ -102,9 +97,17 @@ def test_local_velocity_from_a_run_file(tmp_path):
 
 
 def test_other_formats_are_refused(tmp_path):
+    # one opener for every reader: the same messages whichever reads the file
     _write_run(tmp_path / "c.h5", format_name="something else")
-    with pytest.raises(ValueError, match="not a 'silo-superstat run' file"):
-        read_tracks(tmp_path / "c.h5")
+    for read in (read_tracks, read_velocity_stages):
+        with pytest.raises(ValueError, match="is not a silo run file"):
+            read(tmp_path / "c.h5")
+    for version in (0, 2):
+        _write_run(tmp_path / "v.h5")
+        with h5py.File(tmp_path / "v.h5", "a") as f:
+            f.attrs["format_version"] = version
+        with pytest.raises(ValueError, match=f"format_version {version}; this library reads 1"):
+            read_tracks(tmp_path / "v.h5")
 
 
 def test_displacement_pdf_against_both_references():
