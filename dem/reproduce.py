@@ -7,11 +7,11 @@ every finished run file, so an interrupted reproduction continues where it stopp
 """
 
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from .checks import InputError
 from .ensemble import run_ensemble, run_path
 from .scenes.silo import PRESETS, SiloScene
 
@@ -22,7 +22,7 @@ def sensitivity_variants(base: SiloScene) -> dict[str, list[SiloScene]]:
     """The quick-scale variants of one preset: each differs from ``base`` in one field."""
 
     def variant(label: str, **changes) -> SiloScene:
-        return replace(base, name=f"{base.name}-{label}", **changes)
+        return base.replace(name=f"{base.name}-{label}", **changes)
 
     return {
         "clip_attractive": [variant("noclip", clip_attractive=False)],
@@ -30,18 +30,12 @@ def sensitivity_variants(base: SiloScene) -> dict[str, list[SiloScene]]:
                          variant("kernel1.0", kernel_width=1.0)],
         "resolution": [variant("res0.005", resolution=0.005),
                        variant("res0.02", resolution=0.02)],
-        "dt": [variant("dt0.5", dt=0.5 * base.dt)],
+        "dt": [variant("dt0.5", dt=0.5 * base.integration.dt)],
     }  # fmt: skip
 
 
 def _paths(out: Path, scene: SiloScene, runs: int) -> list[Path]:
     return [run_path(out, scene, seed) for seed in range(runs)]
-
-
-def _finished(paths: list[Path]) -> list[Path]:
-    from .protocol import FINISHED, run_summary
-
-    return [p for p in paths if p.is_file() and run_summary(p)["status"] in FINISHED]
 
 
 def reproduce(
@@ -50,25 +44,27 @@ def reproduce(
     progress: bool = True,
 ) -> tuple[Path, int]:  # fmt: skip
     """Run, analyse and report; returns the path of ``report.md`` and how many runs failed."""
-    from .analysis.report import analyze
+    from .analyze import analyze, finished
 
     if scale not in SCALES:
-        raise ValueError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
+        raise InputError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
     runs = SCALES[scale] if runs is None else runs
     out = Path(out)
     runs_dir = out / "runs"
-    scenes = [PRESETS[f"{scale}-3.8d"], PRESETS[f"{scale}-11d"]]
+    # the paper's outlets and the presets that reproduce them, keyed by the paper's case
+    cases = {"3.8 d": PRESETS[f"{scale}-3.8d"], "11 d": PRESETS[f"{scale}-11d"]}
+    scenes = list(cases.values())
     started = time.perf_counter()
     _say(progress, f"[1/3] {runs} runs of each outlet at {scale} scale -> {runs_dir}")
     results = run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
                            reuse_packing=True, progress=progress)  # fmt: skip
     ensemble_time = time.perf_counter() - started
     failed = [r for r in results if r.status in ("error", "failed")]
-    paths = _finished([p for s in scenes for p in _paths(runs_dir, s, runs)])
+    paths = finished([p for s in scenes for p in _paths(runs_dir, s, runs)])
     _say(progress, f"[2/3] analysis of {len(paths)} run files ({len(failed)} failed)")
     title = (f"Silo discharge reproduced at {scale} scale ({runs} runs per outlet)"
              + (" — QUICK SCALE: qualitative only" if scale == "quick" else ""))  # fmt: skip
-    analyze(paths, out, title=title)
+    analyze(paths, out, title=title, paper_cases={s.key(): case for case, s in cases.items()})
     report = out / "report.md"
     lines = ["", "## Run", "",
              f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
@@ -78,7 +74,8 @@ def reproduce(
         f.write("\n".join(lines) + "\n")
     if sensitivity and scale == "quick":
         _say(progress, "[3/3] sensitivity at quick scale (11 d outlet)")
-        write_sensitivity(out, runs_dir, scenes[1], min(runs, 2), workers, scheduler, progress)
+        write_sensitivity(out, runs_dir, cases["11 d"], min(runs, 2), workers, scheduler,
+                          progress)  # fmt: skip
         with report.open("a") as f:
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
@@ -88,14 +85,12 @@ def reproduce(
 def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,
                       scheduler, progress: bool) -> None:  # fmt: skip
     """One small table per varied field: the 11 d outlet's key numbers for each value."""
-    from .analysis.report import analyze_outlet
-
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
     run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
                  reuse_packing=True, progress=progress)  # fmt: skip
     rng = np.random.default_rng(0)
-    base_result = analyze_outlet(_finished(_paths(runs_dir, base, runs)), rng=rng, draws=100)
+    base_result = _statistics(_paths(runs_dir, base, runs), rng)
     lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",
              "Each table varies one field of the scene; the first row is the preset. "
              "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
@@ -105,14 +100,27 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, wor
         lines += [f"## {field}", "",
                   "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | field change |",
                   "|---|---|---|---|---|---|"]  # fmt: skip
-        lines.append(_sensitivity_row(getattr(base, field), base_result, base_result))
+        lines.append(_sensitivity_row(base.value(field), base_result, base_result))
         for scene in group:
-            finished = _finished(_paths(runs_dir, scene, runs))
-            if finished:
-                result = analyze_outlet(finished, rng=rng, draws=100)
-                lines.append(_sensitivity_row(getattr(scene, field), result, base_result))
+            result = _statistics(_paths(runs_dir, scene, runs), rng)
+            if result is not None:
+                lines.append(_sensitivity_row(scene.value(field), result, base_result))
         lines.append("")
     (out / "sensitivity.md").write_text("\n".join(lines))
+
+
+def _statistics(paths: list[Path], rng: np.random.Generator):
+    """The outlet statistics of the finished runs among ``paths`` (None if there are none)."""
+    from .analysis.report import outlet_statistics
+    from .analyze import finished, outlet_data
+    from .runfile import read_run
+
+    done = finished(paths)
+    if not done:
+        return None
+    runs = [read_run(p) for p in done]
+    data = outlet_data(runs, f"D = {runs[0].summary.scene.silo.outlet_width:g} d", None)
+    return outlet_statistics(data, rng=rng, draws=100)
 
 
 def _sensitivity_row(value, result, base_result) -> str:
@@ -120,7 +128,7 @@ def _sensitivity_row(value, result, base_result) -> str:
     fit = result.msd_fit
     alpha = (f"{fit.exponent[1]:.3f} [{fit.interval[1][0]:.3f}, {fit.interval[1][1]:.3f}]"
              if fit is not None else "-")  # fmt: skip
-    rates = [s["flow_rate"] for s in result.runs if s["flow_rate"] is not None]
+    rates = [s.flow_rate for s in result.runs if s.flow_rate is not None]
     ours, theirs = result.velocity[-1, ..., 1], base_result.velocity[-1, ..., 1]
     both = np.isfinite(ours) & np.isfinite(theirs)
     change = float(np.linalg.norm(ours[both] - theirs[both]) / np.linalg.norm(theirs[both]))

@@ -2,7 +2,6 @@
 quick and paper scales is in the report, not asserted here)."""
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -21,19 +20,23 @@ def test_beverloo_solve_recovers_known_constants():
     C, k, phi = 0.9, 1.4, 0.85
     rho = phi / (np.pi / 4)
 
+    class Run:
+        def __init__(self, D):
+            self.flow_rate = C * rho * (D - k) ** 1.5
+
     class Outlet:
         def __init__(self, D):
-            self.outlet, self.packing_fraction = D, phi
-            self.runs = [{"flow_rate": C * rho * (D - k) ** 1.5}]
+            self.outlet, self.packing_fraction, self.label = D, phi, f"D = {D:g} d"
+            self.runs = [Run(D)]
 
     rows = beverloo_rows([Outlet(3.8), Outlet(11.0)])
-    assert rows[-1][2] == f"k = {k:.2f}, C = {C:.2f}"
+    assert rows[-1].text == f"k = {k:.2f}, C = {C:.2f}"
 
 
 def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     presets = {
-        "quick-3.8d": replace(TINY, name="tiny-4d"),
-        "quick-11d": replace(TINY, name="tiny-6d", outlet_width=6.0),
+        "quick-3.8d": TINY.replace(name="tiny-4d"),
+        "quick-11d": TINY.replace(name="tiny-6d", outlet_width=6.0),
     }
     monkeypatch.setattr(reproduce_module, "PRESETS", presets)
     out = tmp_path / "reproduction"
@@ -47,10 +50,14 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         assert f"]({name})" in text
     summary = json.loads((out / "report.json").read_text())
     assert summary["outlets"] == [4.0, 6.0]
-    quantities = [row[0] for row in summary["rows"]]
+    quantities = [(row["outlet"], row["quantity"]) for row in summary["rows"]]
     for reading in "abcd":  # every drift reading side by side
-        assert f"D = 6 d: q of z PDF, reading {reading}" in quantities
-    assert any("flow rate" in q for q in quantities)
+        assert ("D = 6 d", f"q of z PDF, reading {reading}") in quantities
+    # every verdict came from verdict(): its word and its numbers
+    judged = [row for row in summary["rows"] if row["verdict"] is not None]
+    assert judged and all(row["label"].startswith(row["verdict"]) for row in judged)
+    assert all(row["interval"] is not None and row["paper"] is not None for row in judged)
+    assert any("flow rate" in q for _, q in quantities)
     sensitivity = (out / "sensitivity.md").read_text()
     for field in ("clip_attractive", "kernel_width", "resolution", "dt"):
         assert f"## {field}" in sensitivity
@@ -60,7 +67,7 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         h5py.File(out / "runs" / "tiny-4d" / "seed_0001.h5") as g,
     ):
         # tiny-4d (first in the task) filled and wrote the packing, tiny-6d reused it
-        assert f.attrs["packing_reused"] and "packing_reused" not in g.attrs
+        assert f.attrs["packing_reused"] and not g.attrs["packing_reused"]
         np.testing.assert_array_equal(f["fill/kinetic_energy"][()], g["fill/kinetic_energy"][()])
     # a second call reuses every run (only the analysis is redone)
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}

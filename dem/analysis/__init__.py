@@ -1,6 +1,7 @@
 """From tracks and fields to the paper's statistics (sections 3-4): MSDs and their exponents,
-four drift readings, displacement PDFs, velocity-field stages. Plain arrays in (experimental
-tracks work too); thin run-file readers on top (``dem.analysis.runfile``)."""
+four drift readings, displacement PDFs, velocity-field stages, and the report built on them.
+Plain arrays in (experimental tracks work too): the run files are read by :mod:`dem.runfile`,
+which this package never imports."""
 
 from .drift import (
     DriftReading,
@@ -18,7 +19,6 @@ from .msd import (
     mean_squared_displacement,
 )
 from .pdfs import DisplacementPDF, displacement_pdf
-from .runfile import read_local_velocity, read_tracks, read_velocity_stages
 from .tracks import Increments, Tracks, increments
 from .velocity import stage_average_velocity
 
@@ -39,8 +39,5 @@ __all__ = [
     "increments",
     "local_drift",
     "mean_squared_displacement",
-    "read_local_velocity",
-    "read_tracks",
-    "read_velocity_stages",
     "stage_average_velocity",
 ]

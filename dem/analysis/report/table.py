@@ -1,0 +1,278 @@
+"""The report's table: each quantity of the paper, the paper's value, ours with its interval,
+and one :func:`verdict` (the only judge of a row that compares with the paper)."""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from superstat import maps
+
+from .statistics import LATE_FALL, PRIMARY_READING, OutletResult
+
+#: the paper's numbers for its two outlets (section 3 of the paper; ``docs/model.md``)
+PAPER = {
+    "3.8 d": {"alpha_x": 1.33, "alpha_z": 1.37,
+              "clogging": "intermittent flow, tends to jam"},
+    "11 d": {"alpha_x": 1.5, "alpha_z": 1.51, "clogging": None},  # the paper says nothing
+}  # fmt: skip
+PAPER_Q = 1.5  # Eq. 3.1 is the q-Gaussian of q = 3/2
+PAPER_C = 1.5  # Beck's c for q = 3/2: c = 1/(q-1) - 1/2
+PAPER_NEIGHBOURS = 5.6
+TOLERANCE = 0.1
+
+
+def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) -> str:
+    """How ``value`` with its ``interval`` stands against the paper's value ``paper``.
+
+    The label starts with one of three words:
+
+    * ``agrees``: the interval contains ``paper`` and its half-width is at most
+      ``tolerance * |paper|``: precise enough that it could have disagreed;
+    * ``inconclusive``: the interval contains ``paper`` but is wider than that (or there is
+      no finite estimate);
+    * ``differs``: the interval excludes ``paper``; the label gives the signed relative
+      difference of ``value`` from it, e.g. ``differs (-9.9 %)``.
+    """
+    low, high = (float(v) for v in interval)
+    if not all(math.isfinite(v) for v in (value, low, high)):
+        return "inconclusive (no finite estimate or interval)"
+    if low > high:
+        raise ValueError(f"verdict: interval must have low <= high, got ({low}, {high})")
+    if not (math.isfinite(paper) and math.isfinite(tolerance) and tolerance > 0):
+        raise ValueError(
+            f"verdict: paper and tolerance must be finite (tolerance > 0), got {paper}, {tolerance}"
+        )
+    if low <= paper <= high:
+        half_width = 0.5 * (high - low)
+        if half_width <= tolerance * abs(paper):
+            return f"agrees (half-width {half_width:.3g} <= {tolerance:.0%} of the paper's)"
+        return f"inconclusive (half-width {half_width:.3g} > {tolerance:.0%} of the paper's)"
+    return f"differs ({(value - paper) / abs(paper):+.1%})".replace("%", " %")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of the table, as text and as numbers (``report.json``).
+
+    ``value``/``interval``/``pvalue``/``n`` are ours (None where not measured); ``paper`` is
+    the paper's number (None where it gives none); ``verdict``: the word (agrees,
+    inconclusive, differs) where :func:`verdict` judged the row, else None, with ``label``
+    the full text of the verdict column.
+    """
+
+    outlet: str
+    quantity: str
+    paper_text: str
+    text: str
+    label: str
+    value: float | None = None
+    interval: tuple[float, float] | None = None
+    paper: float | None = None
+    pvalue: float | None = None
+    n: int | None = None
+
+    @property
+    def verdict(self) -> str | None:
+        word = self.label.split(" ", 1)[0]
+        return word if word in ("agrees", "inconclusive", "differs") else None
+
+    @property
+    def cells(self) -> tuple[str, str, str, str]:
+        """The markdown cells: quantity, paper, ours, verdict."""
+        name = f"{self.outlet}: {self.quantity}" if self.outlet else self.quantity
+        return name, self.paper_text, self.text, self.label
+
+    def as_dict(self) -> dict:
+        out = asdict(self)
+        out["verdict"] = self.verdict
+        out["interval"] = None if self.interval is None else list(self.interval)
+        return out
+
+
+def _number(value) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _fmt_interval(value, interval) -> str:
+    return f"{value:.3f} [{interval[0]:.3f}, {interval[1]:.3f}]"
+
+
+def compared(outlet: str, quantity: str, paper: float | None, value: float, interval, *,
+             paper_text: str | None = None, text: str | None = None, pvalue=None, n=None,
+             note: str = "") -> Row:  # fmt: skip
+    """A row judged by :func:`verdict` (``paper`` None: no paper value, no verdict)."""
+    interval = (float(interval[0]), float(interval[1]))
+    label = "-" if paper is None else verdict(paper, value, interval)
+    return Row(
+        outlet, quantity, paper_text or ("-" if paper is None else f"{paper:g}"),
+        text or _fmt_interval(value, interval), label + note, _number(value),
+        interval, paper, _number(pvalue), n,
+    )  # fmt: skip
+
+
+def _paper(result: OutletResult, key: str):
+    case = result.data.paper_case
+    return None if case is None else PAPER[case][key]
+
+
+def theory_rows(result: OutletResult) -> list[Row]:
+    """q from each MSD exponent (the late range where there is one), the NLDE solved at that
+    q (a check of the solver: q comes from alpha), c and n = 2c."""
+    from nldiffusion import scaling_check
+
+    rows, D = [], result.label
+    fit = result.msd_fit_late or result.msd_fit
+    if fit is None:
+        return rows
+    for component, axis in enumerate("xz"):
+        alpha = float(fit.exponent[component])
+        low_alpha, high_alpha = (float(a) for a in fit.interval[component])
+        paper_alpha = _paper(result, f"alpha_{axis}")
+        q_paper = None if paper_alpha is None else maps.q_from_msd_exponent(paper_alpha)
+        if not 0 < low_alpha <= alpha <= high_alpha < 3:
+            rows.append(Row(D, f"q from alpha_{axis} = 2/(3-q)",
+                            "-" if q_paper is None else f"{q_paper:.3f}",
+                            f"alpha = {_fmt_interval(alpha, (low_alpha, high_alpha))}",
+                            "- (the interval leaves 0 < alpha < 3, where q is defined)",
+                            _number(alpha)))  # fmt: skip
+            continue
+        q = maps.q_from_msd_exponent(alpha)
+        low, high = (maps.q_from_msd_exponent(a) for a in (low_alpha, high_alpha))
+        note = ""
+        if q >= 5 / 3:
+            note = "; q >= 5/3: infinite variance, the MSD law itself does not hold"
+        elif high >= 5 / 3:
+            note = "; the interval reaches q = 5/3, where the variance stops being finite"
+        rows.append(compared(D, f"q from alpha_{axis} = 2/(3-q)", q_paper, q, (low, high),
+                             paper_text=None if q_paper is None else f"{q_paper:.3f}",
+                             note=note))  # fmt: skip
+        if q >= 5 / 3:
+            continue
+        check = scaling_check(2.0 - q)
+        error = abs(check.alpha_relative_error)
+        label = (f"solver check: t^{check.alpha:.4f}, relative error {error:.1e}"
+                 if error < 1e-3 else
+                 f"solver exponent off by {error:.1e}: nu = {2 - q:.3f} is near 1/3, where "
+                 "no float64 domain holds <x^2> (docs/nldiffusion.md)")  # fmt: skip
+        rows.append(Row(D, f"NLDE exponent at nu = 2 - q ({axis})", f"{alpha:.3f} (ours)",
+                        f"{check.alpha:.5f} (exact {check.alpha_exact:.5f})", label,
+                        _number(check.alpha)))  # fmt: skip
+        if low > 1:  # c = 1/(q-1) - 1/2 falls with q: the interval's ends swap
+            c = maps.c_from_q(q)
+            c_interval = (maps.c_from_q(high), maps.c_from_q(low))
+            rows.append(compared(
+                D, f"c = 1/(q-1) - 1/2 from alpha_{axis} (n = 2c)", PAPER_C, c, c_interval,
+                paper_text="1.5 (n = 3, from q = 3/2)",
+                text=f"{_fmt_interval(c, c_interval)} (n = {2 * c:.2f})",
+            ))  # fmt: skip
+    return rows
+
+
+def _msd_rows(result: OutletResult) -> list[Row]:
+    rows = []
+    fits = (
+        (result.msd_fit, f"drift per frame {PRIMARY_READING}, default lags"),
+        (result.msd_fit_local, "local drift d, default lags"),
+        (result.msd_fit_late,
+         f"drift per frame {PRIMARY_READING}, {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"),
+    )  # fmt: skip
+    for fit, label in fits:
+        if fit is None:
+            continue
+        for component, axis in enumerate("xz"):
+            rows.append(compared(
+                result.label, f"MSD exponent alpha_{axis} ({label})",
+                _paper(result, f"alpha_{axis}"), float(fit.exponent[component]),
+                fit.interval[component],
+            ))  # fmt: skip
+    return rows
+
+
+def table_rows(results: list[OutletResult]) -> list[Row]:
+    """Every row of the report, outlet by outlet, then the flow-rate rows."""
+    rows = []
+    for r in results:
+        D = r.label
+        primary = r.readings[PRIMARY_READING]
+        for component, axis in enumerate("xz"):
+            std = primary.std[component]
+            rows.append(Row(
+                D, f"std of {axis} displacements per frame (d), reading {PRIMARY_READING}",
+                "~1e-3", f"{std:.2e}",
+                f"- (scales with the sampling resolution {r.data.resolution:g} d, ours as "
+                "the paper's: compare orders only)", std, n=primary.increments,
+            ))  # fmt: skip
+        for key, reading in r.readings.items():
+            for component, axis in enumerate("xz"):
+                q, interval = reading.q[component], reading.q_interval[component]
+                p, error = reading.pvalue[component], reading.pvalue_error[component]
+                p_text = f"{p:.3g}" + (f" +- {error:.1g}" if math.isfinite(error) else "")
+                rows.append(compared(
+                    D, f"q of {axis} PDF, reading {key}", PAPER_Q, q, interval,
+                    paper_text="1.5 (Eq. 3.1)",
+                    text=f"{_fmt_interval(q, interval)}; Eq. 3.1 p = {p_text}", pvalue=p,
+                    n=reading.sample_size[component],
+                ))  # fmt: skip
+        rows += _msd_rows(r)
+        rows += theory_rows(r)
+        s = r.superstatistics
+        if s is not None:
+            caveat = "" if s.separation_holds else "; time scales NOT separated"
+            rows.append(compared(
+                D, f"Gamma shape c from Beck's method (z, reading {PRIMARY_READING})", PAPER_C,
+                s.c, s.c_interval,
+                text=f"{s.c:.2f} [{s.c_interval[0]:.2f}, {s.c_interval[1]:.2f}] "
+                     f"(T = {s.window})", note=caveat,
+            ))  # fmt: skip
+        for name, measured, words in (
+            ("neighbours", r.neighbours_early, "gap < 0.1 d"),
+            ("contacts", r.contacts_early, "overlap > 0"),
+        ):
+            if measured is None or measured.runs < 2:
+                continue
+            rows.append(compared(
+                D, f"{name} per window grain early ({words}; mean over runs, t interval)",
+                PAPER_NEIGHBOURS, measured.mean, measured.interval, paper_text="~5.6",
+                text=f"{measured.mean:.2f} [{measured.interval[0]:.2f}, "
+                     f"{measured.interval[1]:.2f}] (spread {measured.spread:.2f}, "
+                     f"{measured.runs} runs)", n=measured.runs,
+            ))  # fmt: skip
+        phi, dphi = r.packing_fraction_start, r.packing_fraction_start - r.packing_fraction_end
+        omega = abs(dphi) / phi**2 if math.isfinite(dphi) else math.nan
+        rows.append(Row(
+            D, "spot omega = dphi/phi^2 (bulk, first to last stage)",
+            "~1e-3 as stated (its inputs phi 0.8, dphi/phi 1 % give 1.25e-2)",
+            f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f}; packing "
+            f"{r.packing_fraction:.3f})",
+            "- (orders compared: no interval)", _number(omega),
+        ))  # fmt: skip
+        clogged = sum(s.clogged for s in r.runs)
+        words = _paper(r, "clogging")
+        rows.append(Row(D, "runs clogged", words or "- (not stated)",
+                        f"{clogged} of {len(r.runs)}", "-", float(clogged),
+                        n=len(r.runs)))  # fmt: skip
+    rows.extend(beverloo_rows(results))
+    return rows
+
+
+def beverloo_rows(results: list[OutletResult]) -> list[Row]:
+    """Flow rates and the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2)."""
+    rows, points = [], []
+    for r in results:
+        rates = [s.flow_rate for s in r.runs if s.flow_rate is not None]
+        if rates:
+            mean, spread = float(np.mean(rates)), float(np.std(rates))
+            rows.append(Row(r.label, "flow rate W (grains/tau)", "-",
+                            f"{mean:.2f} +- {spread:.2f} ({len(rates)} runs)", "-", mean,
+                            n=len(rates)))  # fmt: skip
+            points.append((r.outlet, mean, r.packing_fraction / (math.pi / 4)))
+    if len(points) == 2:
+        (d1, w1, rho1), (d2, w2, rho2) = sorted(points)
+        ratio = (w1 / rho1 / (w2 / rho2)) ** (2 / 3)  # (D1 - k)/(D2 - k)
+        k = (d1 - ratio * d2) / (1 - ratio)
+        if k < d1:
+            c = w2 / (rho2 * (d2 - k) ** 1.5)
+            rows.append(Row("", "Beverloo (2 outlets: solved, not fitted)", "k ~ 1-2, C ~ 1",
+                            f"k = {k:.2f}, C = {c:.2f}", "-"))  # fmt: skip
+    return rows

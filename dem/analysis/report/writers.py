@@ -1,0 +1,93 @@
+"""The report's writers: ``report.md`` (the table and figures for a reader) and
+``report.json`` (the same rows as numbers for a program; schema in docs/data-format.md)."""
+
+import json
+from collections import Counter
+from pathlib import Path
+
+from .statistics import FIT_SUBSAMPLE, LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
+from .table import Row
+
+READING_TEXT = (
+    'The paper subtracts "the mean downward velocity of the flow" and rescales the '
+    'displacements "in each direction by their standard deviation". Read literally that is '
+    "reading (a): one drift and one std over all increments. Reading (b) removes each "
+    "frame's mean displacement and keeps one std: an interpretation, and the primary reading "
+    "here, because the frame clock itself is defined by the window's mean drop (a frame is "
+    "taken each time the window's grains have fallen the sampling resolution on average), so "
+    "the mean velocity a frame's increments are measured against is that frame's own; during "
+    "the accelerating start-up a single drift (a) folds the acceleration into the spread. "
+    "(c) standardises each frame (drift and std per frame); (d) removes the local mean of the "
+    "other window grains within a 1 d kernel in the same frame. For x the drift is ~0, but "
+    "(b)-(d) still subtract per-frame or local means, so q_x moves between readings too."
+)
+
+
+def _outlet_line(result) -> str:
+    statuses = Counter(s.status for s in result.runs)
+    counted = ", ".join(f"{n} {status}" for status, n in sorted(statuses.items()))
+    wall = sum(s.wall_time for s in result.runs)
+    return (
+        f"- {result.label} ({result.data.scene_name}): {len(result.runs)} runs ({counted}), "
+        f"{sum(s.exits for s in result.runs)} exits, "
+        f"{result.readings[PRIMARY_READING].increments} window increments, run wall time "
+        f"{wall:.0f} s (a fill shared with another outlet is counted where it was made)"
+    )
+
+
+def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
+                   skipped=()) -> None:  # fmt: skip
+    lines = [f"# {title or 'Silo discharge: the paper reproduced'}", ""]
+    lines += [_outlet_line(r) for r in results]
+    lines += [f"- not analysed: {name}" for name in skipped]
+    lines += ["", "## Readings", "",
+              f"Primary reading: **({PRIMARY_READING})**. {READING_TEXT}", "",
+              *(f"- ({key}) {name.split(': ', 1)[1]}" for key, (name, _) in READINGS.items()),
+              "", "Verdicts: *agrees* = the paper's value is inside our 95 % interval and the "
+              "interval's half-width is at most 10 % of it; *inconclusive* = inside, but the "
+              "interval is wider than that; *differs* = outside, with our signed relative "
+              "difference. Rows without an interval compare orders and give no verdict.",
+              ""]  # fmt: skip
+    lines += ["| quantity | paper | ours | verdict |", "|---|---|---|---|"]
+    lines += ["| " + " | ".join(row.cells) + " |" for row in rows]
+    lines += ["", "## Figures", ""]
+    lines += [f"![{name}]({name})" for name in figures]
+    lines += ["", "## Superstatistics from the data (Beck's method)", ""]
+    for r in results:
+        if r.superstatistics is not None:
+            lines.append(f"- {r.label}: {r.superstatistics.statement}")
+    notes = [f"- {r.label}: {note}" for r in results for note in r.notes]
+    lines += ["", "## Notes", "", *notes,
+              f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
+              "increments; increments are correlated, so read them as distances. q: "
+              f"maximum likelihood on at most {FIT_SUBSAMPLE} of them, 95 % profile intervals.",
+              f"- MSD: drift removed per frame (reading {PRIMARY_READING}); lags in frames, one "
+              "frame = a mean fall of the window grains of the sampling resolution, so lag is "
+              "proportional to distance fallen (the experiments' clock). Two fit ranges: the "
+              "default (lags 10 to a quarter of the median track, skipping the ballistic "
+              f"start) and the late range of {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen; the "
+              "local exponent falls with the lag from near 2, and the theory rows use the late "
+              "range.", ""]  # fmt: skip
+    path.write_text("\n".join(lines))
+
+
+def write_json(path: Path, results, rows: list[Row], figures, title: str, skipped=()) -> dict:
+    """``report.json``: every row with its numbers beside its text (docs/data-format.md)."""
+    summary = {
+        "schema": "silo-superstat report",
+        "schema_version": 1,
+        "title": title,
+        "primary_reading": PRIMARY_READING,
+        "outlets": [r.outlet for r in results],
+        "scenes": [
+            {"label": r.label, "scene": r.data.scene_name, "scene_key": r.data.scene_key,
+             "paper_case": r.data.paper_case, "outlet_width": r.outlet, "runs": len(r.runs),
+             "statuses": dict(Counter(s.status for s in r.runs)), "notes": r.notes}
+            for r in results
+        ],
+        "rows": [row.as_dict() for row in rows],
+        "figures": list(figures),
+        "skipped": list(skipped),
+    }  # fmt: skip
+    path.write_text(json.dumps(summary, indent=1, allow_nan=False))
+    return summary

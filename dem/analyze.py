@@ -1,0 +1,82 @@
+"""``dem analyze``: run files in, the report out. The run layer's side of the report: each
+file is read once (:func:`dem.runfile.read_run`), the runs are grouped by scene identity
+(:meth:`SiloScene.key`), and each group becomes one outlet of
+:func:`dem.analysis.report.write_report`.
+"""
+
+from pathlib import Path
+
+from .analysis.report import OutletData, write_report
+from .checks import InputError
+from .runfile import Run, read_run, stack_stages, tracks_from
+from .scenes.silo import PRESETS, SiloScene
+
+#: the paper's outlet each preset reproduces
+PAPER_CASES = {"paper-3.8d": "3.8 d", "quick-3.8d": "3.8 d", "paper-11d": "11 d",
+               "quick-11d": "11 d"}  # fmt: skip
+
+
+def paper_case(scene: SiloScene) -> str | None:
+    """The paper's outlet ("3.8 d", "11 d") if ``scene`` is one of the presets that reproduce
+    it (same physics and measurements, whatever its name), else None."""
+    for name, case in PAPER_CASES.items():
+        if PRESETS[name].key() == scene.key():
+            return case
+    return None
+
+
+def outlet_data(runs: list[Run], label: str, case: str | None) -> OutletData:
+    """One scene's runs as the report's input."""
+    scene = runs[0].summary.scene
+    staged = [r for r in runs if r.stages is not None]
+    most = max((r.stages.stage_drop.size for r in staged), default=0)
+    # a clogged run never reaches the last stages: Fig. 1 averages the runs that reach all
+    full = [r for r in staged if r.stages.stage_drop.size == most > 0]
+    stages = (
+        stack_stages([r.stages for r in full], [r.summary.path for r in full]) if full else None
+    )
+    return OutletData(
+        label=label, outlet_width=scene.silo.outlet_width, scene_name=scene.name,
+        scene_key=scene.key(), paper_case=case, summaries=[r.summary for r in runs],
+        tracks=tracks_from([r.tracking for r in runs]), resolution=scene.measure.resolution,
+        observables=[r.observables for r in runs], stages=stages,
+    )  # fmt: skip
+
+
+def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: int = 200,
+            title: str = "", paper_cases: dict[str, str] | None = None) -> dict:  # fmt: skip
+    """Figures, ``report.md`` and ``report.json`` in ``out`` from run files (any mix of
+    scenes); returns the JSON. ``paper_cases``: scene key -> the paper's outlet, for scenes
+    that are not presets (default: :func:`paper_case`)."""
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise InputError("analyze: give at least one run file")
+    groups: dict[str, list[Run]] = {}
+    skipped = []
+    for path in paths:
+        run = read_run(path)
+        if not run.summary.finished or run.tracking is None:
+            skipped.append(f"{path} ({run.summary.status}: no finished discharge)")
+            continue
+        groups.setdefault(run.summary.scene.key(), []).append(run)
+    if not groups:
+        raise InputError("analyze: none of the run files holds a finished discharge")
+    ordered = sorted(groups.values(), key=lambda g: (g[0].summary.scene.silo.outlet_width,
+                                                     g[0].summary.scene.name))  # fmt: skip
+    widths = [g[0].summary.scene.silo.outlet_width for g in ordered]
+    outlets = []
+    for runs in ordered:
+        scene = runs[0].summary.scene
+        label = f"D = {scene.silo.outlet_width:g} d"
+        if widths.count(scene.silo.outlet_width) > 1:
+            label += f" ({scene.name})"
+        case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
+        outlets.append(outlet_data(runs, label, case))
+    return write_report(outlets, out, seed=seed, draws=draws, title=title, skipped=skipped)
+
+
+def finished(paths: list[Path]) -> list[Path]:
+    """The run files among ``paths`` that exist and hold a finished run."""
+    from .runfile import read_summary
+
+    return [p for p in paths if p.is_file() and read_summary(p).finished]
