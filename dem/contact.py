@@ -1,4 +1,5 @@
-"""The contact law of the paper, Eqs. 2.1-2.3: the only place it lives.
+"""The contact law of the paper, Eqs. 2.1-2.3: the only place it lives (the paper's constants
+and what it leaves open: docs/model.md).
 
 Conventions, fixed once (and checked by the oblique-collision test):
 
@@ -7,8 +8,9 @@ Conventions, fixed once (and checked by the oblique-collision test):
 * ``v_n = (v_i - v_j) . n`` is the rate at which the centres separate (negative while they
   approach). Eq. 2.1 ``F_n = k_n xi^(3/2) - gamma_n v_n`` is the repulsive force on i along
   +n (on j along -n): the damping adds repulsion while approaching and subtracts it while
-  separating, so it always resists the relative normal motion. (PAPER.md's "positive when
-  approaching" reads v_n with the opposite sign, with the same physics.)
+  separating, so it always resists the relative normal motion. (The paper's Section 2 does
+  not give the sign of v_n; it calls the term a dissipation, which it is only with v_n the
+  separation rate: its power on the pair is -gamma_n v_n^2.)
 * ``s = (n_y, -n_x)``, n turned clockwise. Eq. 2.3 ``v_s = (v_i - v_j) . s +
   (a_i omega_i + a_j omega_j)/2`` is then the slip velocity of i's surface relative to j's at
   the contact point (spins counter-clockwise positive).

@@ -1,8 +1,8 @@
 """The state of a 2D disk system: arrays of positions, velocities, spins, diameters, flags.
 
-Reduced units throughout: the reference diameter d, mass m and gravity g are 1. A disk of
-diameter ``a`` has mass ``a^2`` (uniform areal density, so d = 1 weighs m = 1) and moment of
-inertia ``m a^2 / 8``. Fixed disks (walls, floor, hopper) never move; they take part in
+Reduced units throughout (docs/model.md): the reference diameter d, mass m and gravity g are
+1. A disk of diameter ``a`` has mass ``a^2`` (uniform areal density, so d = 1 weighs m = 1) and
+moment of inertia ``m a^2 / 8``. Fixed disks (walls, floor, hopper) never move; they take part in
 contacts like any other disk, and the force on them is recorded.
 """
 

@@ -1,7 +1,8 @@
 """Nonlinear diffusion dp/dt = D lap(p^nu) (paper Eq. 4.9) on py-pde, its exact
-Barenblatt/Tsallis solution and the check <x^2> ~ t^(2/(3 - q)), q = 2 - nu.
+Barenblatt/Tsallis solution and the check <x^2> ~ t^(2/(3 - q)), q = 2 - nu (the paper's
+Section 4; docs/model.md).
 
-(The design card's name for this part is ``pde``; that is py-pde's own import name.)
+(It is not called ``pde``: that is py-pde's own import name.)
 """
 
 from .equation import NonlinearDiffusionPDE

@@ -1,7 +1,8 @@
 """Superstatistics of granular displacements: the q-Gaussian, its maps, mixtures and fits.
 
 ``from superstat import qgaussian`` gives the q-Gaussian (Tsallis) distribution as a
-scipy.stats distribution; see docs/superstat.md for the conventions and equations.
+scipy.stats distribution; see docs/superstat.md for the conventions and equations, and
+docs/model.md for the paper's Section 4 that they come from.
 """
 
 from . import maps, mixtures

@@ -72,7 +72,7 @@ def test_equation_3_1_pvalue_is_calibrated_under_the_null():
 
 @pytest.mark.slow
 def test_equation_3_1_pvalue_is_calibrated_at_larger_n():
-    # n = 1e4, 60 samples, 99 draws each (about 1 min on the 2-core machine).
+    # n = 1e4, 60 samples, 99 draws each (about 1 min on a 2-core x86_64 machine).
     ours, naive = _exact_equation_3_1_pvalues(10_000, 60, 99, rng_seed=3000)
     assert stats.kstest(ours, "uniform").pvalue > 0.01
     assert 0 <= np.sum(ours <= 0.05) <= 8  # binomial(60, 0.05): P(> 8) < 0.005

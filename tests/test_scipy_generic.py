@@ -68,7 +68,7 @@ REGIMES = [
     pytest.param((1.5,), id="fat-1.5"),
     pytest.param((2.5,), id="fat-2.5"),
 ]
-# The generic entropy quadrature of the fattest tail takes ~14 s on the 2-core machine.
+# The generic entropy quadrature of the fattest tail takes ~14 s on a 2-core x86_64 machine.
 REGIMES_QUICK_FAT = [*REGIMES[:3], pytest.param((2.5,), id="fat-2.5", marks=pytest.mark.slow)]
 
 

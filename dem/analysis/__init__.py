@@ -1,6 +1,6 @@
-"""From tracks and fields to the paper's statistics (sections 3-4): MSDs and their exponents,
-four drift readings, displacement PDFs, velocity-field stages. Plain arrays in (experimental
-tracks work too); thin run-file readers on top (``dem.analysis.runfile``)."""
+"""From tracks and fields to the paper's statistics (Sections 3-4; docs/model.md): MSDs and
+their exponents, four drift readings, displacement PDFs, velocity-field stages. Plain arrays in
+(experimental tracks work too); thin run-file readers on top (``dem.analysis.runfile``)."""
 
 from .drift import (
     DriftReading,
