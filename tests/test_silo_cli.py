@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from dem.cli import main
+from dem.scenes.silo import PRESETS
 
 TINY = str(Path(__file__).parent / "data" / "tiny_silo.toml")
 
@@ -70,11 +71,16 @@ def test_quick_presets_end_to_end_in_a_two_run_ensemble(tmp_path):
             info = _dem("info", str(path), "--json")
             assert info.returncode == 0, info.stderr
             summary = json.loads(info.stdout)
-            keys = {"status", "seed", "outlet_width", "mobile_grains", "duration", "exits",
-                    "flow_rate", "drop_time", "clogged", "wall_time"}  # fmt: skip
+            keys = {"status", "seed", "outlet_width", "outlet_gap", "mobile_grains",
+                    "duration", "exits", "flow_rate", "drop_time", "clogged", "wall_time",
+                    "scene_key"}  # fmt: skip
             assert keys <= set(summary)
             assert summary["status"] in ("complete", "clogged") and summary["seed"] == seed
-            assert summary["outlet_width"] == pytest.approx(float(preset[6:-1]), abs=1e-12)
+            scene = PRESETS[preset]
+            assert summary["scene_key"] == scene.key()
+            assert summary["outlet_width"] == scene.silo.outlet_width
+            # the measured gap of the placed edge disks: the scene's width up to rounding
+            assert summary["outlet_gap"] == pytest.approx(scene.silo.outlet_width, abs=1e-12)
             if summary["status"] == "complete":
                 assert summary["drop_time"] == pytest.approx(summary["duration"])
             summaries[preset, seed] = summary

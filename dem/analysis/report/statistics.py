@@ -40,6 +40,7 @@ EARLY = 0.25  # "early in the discharge": the first quarter of each run's durati
 # to the paper's range; lags of 1-2 d of mean fall are the late range (Choi et al.: the
 # superdiffusive regime holds until a grain has fallen about one diameter and beyond).
 LATE_FALL = (1.0, 2.0)
+LATE_TRACKS = 20  # tracks that must span a lag for the late fit to use it
 CONFIDENCE = 0.95
 
 #: the drift readings: (a) is the paper's words read literally, (b) the primary reading
@@ -210,16 +211,19 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int)
     local = drifts["d"].corrected_tracks()
     msd_fit = _fit(corrected, notes, "reading b, default lags", rng=rng, resamples=1000)
     msd_fit_local = _fit(local, notes, "reading d, default lags", rng=rng, resamples=1000)
+    # the longest lag that LATE_TRACKS tracks span: beyond it the MSD rests on a few grains
+    lengths = np.sort(tracks.lengths)[::-1]
+    spanned = int(lengths[min(LATE_TRACKS, lengths.size) - 1]) - 1
     late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
-    late = (late[0], min(late[1], int(tracks.lengths.max()) - 1))
+    late = (late[0], min(late[1], spanned))
     if late[1] > late[0] + 10:
         msd_fit_late = _fit(corrected, notes, "late range", lag_range=late, rng=rng,
                             resamples=1000)  # fmt: skip
     else:
         msd_fit_late = None
         notes.append(
-            f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: the longest "
-            f"track spans {int(tracks.lengths.max()) - 1} frames of {data.resolution:g} d"
+            f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: only "
+            f"{spanned} frames of {data.resolution:g} d are spanned by {LATE_TRACKS} tracks"
         )
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
     primary = drifts[PRIMARY_READING]

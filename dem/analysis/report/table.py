@@ -8,6 +8,7 @@ import numpy as np
 
 from superstat import maps
 
+from ...checks import InputError
 from .statistics import LATE_FALL, PRIMARY_READING, OutletResult
 
 #: the paper's numbers for its two outlets (section 3 of the paper; ``docs/model.md``)
@@ -35,20 +36,22 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
       difference of ``value`` from it, e.g. ``differs (-9.9 %)``.
     """
     low, high = (float(v) for v in interval)
+    value = float(value)
     if not all(math.isfinite(v) for v in (value, low, high)):
         return "inconclusive (no finite estimate or interval)"
     if low > high:
-        raise ValueError(f"verdict: interval must have low <= high, got ({low}, {high})")
+        raise InputError(f"verdict: interval must have low <= high, got ({low}, {high})")
     if not (math.isfinite(paper) and math.isfinite(tolerance) and tolerance > 0):
-        raise ValueError(
+        raise InputError(
             f"verdict: paper and tolerance must be finite (tolerance > 0), got {paper}, {tolerance}"
         )
     if low <= paper <= high:
         half_width = 0.5 * (high - low)
+        share = f"{100 * tolerance:g} % of the paper's"
         if half_width <= tolerance * abs(paper):
-            return f"agrees (half-width {half_width:.3g} <= {tolerance:.0%} of the paper's)"
-        return f"inconclusive (half-width {half_width:.3g} > {tolerance:.0%} of the paper's)"
-    return f"differs ({(value - paper) / abs(paper):+.1%})".replace("%", " %")
+            return f"agrees (half-width {half_width:.3g} <= {share})"
+        return f"inconclusive (half-width {half_width:.3g} > {share})"
+    return f"differs ({100 * (value - paper) / abs(paper):+.1f} %)"
 
 
 @dataclass(frozen=True)
