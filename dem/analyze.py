@@ -40,6 +40,7 @@ def outlet_data(runs: list[Run], label: str, case: str | None) -> OutletData:
         scene_key=scene.key(), paper_case=case, summaries=[r.summary for r in runs],
         tracks=tracks_from([r.tracking for r in runs]), resolution=scene.measure.resolution,
         observables=[r.observables for r in runs], stages=stages,
+        window=runs[0].tracking.window,
     )  # fmt: skip
 
 

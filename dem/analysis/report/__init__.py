@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ...checks import InputError
-from .figures import figure_msd, figure_pdfs, figure_velocity
+from .figures import figure_msd, figure_pdfs, figure_pdfs_readings, figure_velocity
 from .statistics import OutletData, OutletResult, mean_over_runs, outlet_statistics
 from .table import PAPER, Row, beverloo_rows, table_rows, theory_rows, verdict
 from .writers import write_json, write_markdown
@@ -56,8 +56,9 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0, d
         figure_velocity(r, out / name)
         figures.append(name)
     figure_pdfs(results, out / "fig2_pdfs.png")
+    figure_pdfs_readings(results, out / "fig2s_pdfs_readings.png")
     figure_msd(results, out / "fig3_msd.png", resolutions.pop())
-    figures += ["fig2_pdfs.png", "fig3_msd.png"]
+    figures += ["fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png"]
     rows = table_rows(results)
     write_markdown(out / "report.md", results, rows, figures, title, skipped)
     return write_json(out / "report.json", results, rows, figures, title, skipped)

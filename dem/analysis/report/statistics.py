@@ -75,7 +75,7 @@ class OutletData:
     resolution: float  # d of mean fall between frames
     observables: Sequence[dict]
     stages: object = None
-    shared_fill_wall_time: float = 0.0  # s of fills shared with other outlets
+    window: tuple | None = None  # the tracking window (x0, x1, z0, z1), d
 
 
 @dataclass
