@@ -52,10 +52,23 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: i
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("analyze: give at least one run file")
+    seen: dict = {}
+    for path in paths:
+        if path.resolve() in seen:
+            raise InputError(f"analyze: {path} is given twice: each run must count once")
+        seen[path.resolve()] = path
     groups: dict[str, list[Run]] = {}
+    runs_of: dict[tuple[str, int], Path] = {}
     skipped = []
     for path in paths:
         run = read_run(path)
+        identity = (run.summary.scene.key(), run.summary.seed)
+        if identity in runs_of:  # a copy under another name: the same run twice
+            raise InputError(
+                f"analyze: {path} and {runs_of[identity]} hold the same scene and seed "
+                f"({run.summary.scene.name}, seed {run.summary.seed}): each run must count once"
+            )
+        runs_of[identity] = path
         if not run.summary.finished or run.tracking is None:
             skipped.append(f"{path} ({run.summary.status}: no finished discharge)")
             continue

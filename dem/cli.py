@@ -168,15 +168,65 @@ def _run(args) -> int:
 def _info(args) -> int:
     from .runfile import read_summary
 
-    summary = read_summary(args.file).as_dict()
+    summary = read_summary(args.file)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(_json_ready(summary.as_dict()), allow_nan=False))
         return 0
-    for key, value in summary.items():
-        if isinstance(value, float):
-            value = f"{value:.6g}"
-        print(f"{key:18s} {value}")
+    if args.scene:
+        print(summary.scene.to_toml())
+        return 0
+    for line in _info_lines(summary):
+        print(line)
     return 0
+
+
+def _json_ready(value):
+    """JSON has no NaN: a measure that could not be taken is null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: _json_ready(v) for key, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    return value
+
+
+def _info_lines(s) -> list[str]:
+    """A short summary with units (``--json`` for everything, ``--scene`` for the TOML)."""
+
+    def number(value, unit: str, digits: str = ".4g") -> str:
+        return "-" if value is None or not math.isfinite(value) else f"{value:{digits}} {unit}"
+
+    scene = s.scene
+    lines = [
+        f"file       {s.path}",
+        f"status     {s.status}" + (f" ({s.message})" if s.message else ""),
+        f"scene      {scene.name} (key {scene.key()}): {scene.silo.grains} grains, silo "
+        f"{scene.silo.silo_width:g} d wide, outlet {scene.silo.outlet_width:g} d",
+        f"seed       {s.seed}, chunks {s.chunks}, library {s.library_version}",
+        f"fill       settled at {number(s.settle_time, 'tau')}"
+        + (" (packing reused)" if s.packing_reused else ""),
+    ]
+    packing = s.packing
+    if packing:
+        lines.append(
+            f"packing    phi {number(packing.get('packing_fraction'), '', '.3f')}, fill height "
+            f"{number(packing.get('fill_height'), 'd', '.1f')}, psi6 local "
+            f"{number(packing.get('psi6_local'), '', '.2f')} / global "
+            f"{number(packing.get('psi6_global'), '', '.2f')}, contacts "
+            f"{number(packing.get('mean_contacts'), '', '.2f')}"
+        )
+    lines += [
+        f"discharge  outlet gap {number(s.outlet_gap, 'd', '.6g')}, duration "
+        f"{number(s.duration, 'tau')}, top drop reached at {number(s.drop_time, 'tau')}",
+        f"exits      {s.exits}, flow rate {number(s.flow_rate, 'grains/tau')}, clogs "
+        f"{s.clogs} (unclogged {s.unclogs})",
+        f"window     {s.frames} frames",
+        f"wall time  {s.wall_time:.0f} s ("
+        + ", ".join(f"{k} {v:.0f} s" for k, v in s.wall_time_phases.items())
+        + ")",
+    ]
+    return lines
 
 
 def _ensemble(args) -> int:
@@ -248,7 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
     info = commands.add_parser("info", help="summary of a run file")
     info.add_argument("file")
-    info.add_argument("--json", action="store_true", help="one JSON object")
+    info.add_argument("--json", action="store_true", help="one JSON object, every field")
+    info.add_argument("--scene", action="store_true", help="the run's scene as TOML")
     info.set_defaults(handler=_info)
     ensemble = commands.add_parser("ensemble", help="independent runs on dask.distributed")
     ensemble.add_argument("scenes", nargs="+", help="presets or scene files")

@@ -168,13 +168,14 @@ def _start_and_stop_in_the_discharge(path, stop_signal):
     ("stop_signal", "status"), [(signal.SIGKILL, "running"), (signal.SIGINT, "interrupted")]
 )
 def test_resume_after_a_stop_gives_the_same_data_bit_for_bit(
-    tiny_run, tmp_path, stop_signal, status
+    tiny_run, tmp_path, stop_signal, status, capsys
 ):
     reference, _ = tiny_run
     path = tmp_path / "stopped.h5"
     _start_and_stop_in_the_discharge(path, stop_signal)
     with h5py.File(path, "r") as f:
         assert f.attrs["status"] == status  # SIGKILL leaves no chance to say anything else
+    _readers_take_an_unfinished_run(path, status, capsys)
     assert SiloRun.resume(path).execute() == "complete"
     ours, our_attrs = _datasets(path)
     theirs, their_attrs = _datasets(reference)
@@ -184,6 +185,48 @@ def test_resume_after_a_stop_gives_the_same_data_bit_for_bit(
     assert {k: str(v) for k, v in our_attrs.items()} == {k: str(v) for k, v in their_attrs.items()}
     with pytest.raises(ValueError, match="the run is finished"):
         SiloRun.resume(path)
+
+
+def _readers_take_an_unfinished_run(path, status, capsys):
+    """dem info (plain and JSON) reads a file of any status; dem analyze skips it, saying so."""
+    from dem.analyze import analyze
+    from dem.cli import main
+
+    capsys.readouterr()
+    assert main(["info", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == status
+    assert main(["info", str(path)]) == 0
+    assert f"status     {status}" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="none of the run files holds a finished discharge"):
+        analyze([path], path.parent / "report")
+
+
+def test_a_failure_in_the_discharge_keeps_the_data_and_resumes(tiny_run, tmp_path, capsys,
+                                                                monkeypatch):  # fmt: skip
+    from dem.protocol import RunFailed
+
+    reference, _ = tiny_run
+    path = tmp_path / "failed.h5"
+    original, calls = SiloRun._observe, []
+
+    def failing(self):
+        calls.append(1)
+        if len(calls) == 40:  # well inside the discharge, after a checkpoint
+            raise ZeroDivisionError("injected")
+        return original(self)
+
+    monkeypatch.setattr(SiloRun, "_observe", failing)
+    with pytest.raises(RunFailed, match="ZeroDivisionError: injected"):
+        _run_tiny(path)
+    monkeypatch.undo()
+    with h5py.File(path, "r") as f:
+        assert f.attrs["status"] == "failed" and "injected" in f.attrs["message"]
+    _readers_take_an_unfinished_run(path, "failed", capsys)
+    assert SiloRun.resume(path).execute() == "complete"
+    ours, _ = _datasets(path)
+    theirs, _ = _datasets(reference)
+    for name in theirs:
+        np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
 
 
 def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
@@ -224,11 +267,14 @@ def test_run_record_round_trip(tmp_path):
 def test_scene_sections_round_trip_every_field_type():
     # strings TOML cannot hold unescaped (newlines, quotes, DEL), ints, floats, booleans
     scene = PRESETS["quick-11d"].replace(
-        name="a\x7fb", description='two\nlines "quoted" \\ and\ttab', grains=123, dt=1e-4,
+        description='two\nlines "quoted" \\ and\ttab, a\x7fb', grains=123, dt=1e-4,
         unclog=True, stages=3,
     )  # fmt: skip
     back = SiloScene.from_toml(scene.to_toml())
-    assert back == scene and back.description == 'two\nlines "quoted" \\ and\ttab'
+    assert back == scene and back.description == 'two\nlines "quoted" \\ and\ttab, a\x7fb'
+    for name in ("../escaped", "", ".hidden", "a/b", "a\x7fb"):  # a name is a folder
+        with pytest.raises(ValueError, match="one safe path component"):
+            scene.replace(name=name)
     assert (back.silo.grains, back.integration.dt, back.discharge.unclog) == (123, 1e-4, True)
     # numpy scalars are numbers; one table gives every range
     assert (
@@ -275,3 +321,15 @@ def test_run_summary_is_read_once_typed(tiny_run):
     assert summary.outlet_gap == pytest.approx(summary.scene.silo.outlet_width, abs=1e-9)
     assert summary.exits == run.exit_times.size and summary.frames == run.tracking.time.size
     assert json.loads(json.dumps(summary.as_dict()))["outlet_gap"] == summary.outlet_gap
+
+
+def test_analyze_counts_each_run_once(tiny_run, tmp_path):
+    from dem.analyze import analyze
+
+    path, _ = tiny_run
+    with pytest.raises(ValueError, match="given twice"):
+        analyze([path, path], tmp_path / "a")
+    copy = tmp_path / "copy.h5"
+    copy.write_bytes(path.read_bytes())
+    with pytest.raises(ValueError, match="hold the same scene and seed"):
+        analyze([path, copy], tmp_path / "b")

@@ -18,6 +18,7 @@ width down to a mouth of clear width ``hopper_mouth``, just above the walls.
 
 import hashlib
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from numbers import Integral, Real
@@ -29,6 +30,8 @@ from ..checks import InputError, InputTypeError
 from ..contact import ContactLaw
 from ..simulation import OVERLAP_LIMIT, Simulation, require_stable_dt
 from ..state import State, disks, wall_of_disks
+
+_SAFE_NAME = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
 
 
 def _number(default, low: float, high: float, *, low_inclusive: bool = True):
@@ -205,6 +208,11 @@ class SiloScene:
             if not isinstance(getattr(self, key), str):
                 raise InputTypeError(f"scene: [scene] {key} must be a string, got "
                                      f"{getattr(self, key)!r}")  # fmt: skip
+        if not _SAFE_NAME.fullmatch(self.name):  # the name is a folder of run files
+            raise InputError(
+                "scene: [scene] name must be one safe path component (letters, digits, '.', "
+                f"'_', '+', '-'; not starting with '.'; at most 100), got {self.name!r}"
+            )
         for section, cls in SECTIONS.items():
             if not isinstance(getattr(self, section), cls):
                 raise InputTypeError(f"scene: {section} must be a {cls.__name__}, got "
@@ -247,10 +255,9 @@ class SiloScene:
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     def key(self) -> str:
-        """A short hash of the scene's physics and measurements (its TOML without name and
-        description): the identity by which run files are grouped."""
-        text = replace(self, name="", description="").to_toml()
-        return hashlib.sha256(text.encode()).hexdigest()[:12]
+        """A short hash of the scene's physics and measurements (its TOML sections without
+        name and description): the identity by which run files are grouped."""
+        return hashlib.sha256(self._sections_toml().encode()).hexdigest()[:12]
 
     def packing_differences(self, other: "SiloScene") -> list[str]:
         """The :data:`PACKING_FIELDS` in which ``other`` differs from this scene."""
@@ -316,8 +323,12 @@ class SiloScene:
 
     def to_toml(self) -> str:
         """The full scene as TOML (every field, so a run file is self-contained)."""
-        lines = ["[scene]", f"name = {_toml_value(self.name)}",
-                 f"description = {_toml_value(self.description)}", ""]  # fmt: skip
+        head = ["[scene]", f"name = {_toml_value(self.name)}",
+                f"description = {_toml_value(self.description)}", ""]  # fmt: skip
+        return "\n".join(head) + "\n" + self._sections_toml()
+
+    def _sections_toml(self) -> str:
+        lines = []
         for section in SECTIONS:
             part = getattr(self, section)
             lines.append(f"[{section}]")
