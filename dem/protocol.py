@@ -122,11 +122,10 @@ class SiloRun:
     ):  # fmt: skip
         if not isinstance(scene, SiloScene):
             raise checks.InputTypeError(f"SiloRun: scene must be a SiloScene, got {scene!r}")
-        self.scene, self.seed, self.path = (
-            scene,
-            checks.integer("SiloRun", "seed", seed, 0),
-            Path(path),
-        )
+        self.scene, self.path = scene, Path(path)
+        self.seed = checks.integer("SiloRun", "seed", seed, 0)
+        if self.seed >= 2**63:  # the run file stores it as an HDF5 int64
+            raise checks.InputError(f"SiloRun: seed must be < 2**63, got {self.seed}")
         self.chunks = checks.integer(
             "SiloRun", "chunks", numba.get_num_threads() if chunks is None else chunks, 1
         )
@@ -172,6 +171,7 @@ class SiloRun:
                 f"{self.path}: the run is finished (status {record.attrs['status']}): "
                 "nothing to resume"
             )
+        _check_lengths(self.path, record, progress.lengths)
         record.truncate(progress.lengths)
         record.attrs["status"] = "running"
         record.attrs.pop("message", None)
@@ -515,6 +515,25 @@ class _Scanner:
         self.last_z.fill(np.nan)
         self.last_z[ids] = s.positions[inside, 1]
         progress.frames += 1
+
+
+def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> None:
+    """Refuse to resume a file whose series are shorter than its checkpoint recorded, or
+    whose frames no longer match their ids (a damaged file would end finished and corrupt)."""
+    have = record.lengths()
+    for name, length in lengths.items():
+        if have.get(name, -1) < length:
+            raise checks.InputError(
+                f"{path}: damaged run file: series {name} has {have.get(name, 0)} rows, its "
+                f"checkpoint recorded {length}; not resumed"
+            )
+    if "tracking/offset" in lengths:
+        offsets = record.column("tracking/offset")[: lengths["tracking/offset"]]
+        if offsets.size and offsets[-1] != lengths.get("tracking/id", 0):
+            raise checks.InputError(
+                f"{path}: damaged run file: tracking/offset ends at {offsets[-1]}, the "
+                f"checkpoint recorded {lengths.get('tracking/id', 0)} tracking ids; not resumed"
+            )
 
 
 def _mean(values: np.ndarray, mask: np.ndarray) -> float:

@@ -333,3 +333,16 @@ def test_analyze_counts_each_run_once(tiny_run, tmp_path):
     copy.write_bytes(path.read_bytes())
     with pytest.raises(ValueError, match="hold the same scene and seed"):
         analyze([path, copy], tmp_path / "b")
+
+
+@pytest.mark.parametrize("series", ["tracking/id", "fill/kinetic_energy"])
+def test_resume_refuses_a_damaged_file(tmp_path, series):
+    path = tmp_path / "stopped.h5"
+    _start_and_stop_in_the_discharge(path, signal.SIGINT)
+    with h5py.File(path, "a") as f:  # cut a series to half, as a damaged copy would be
+        data = f[series][()]
+        f[series].resize(data.shape[0] // 2, axis=0)
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match=f"damaged run file: series {series} has"):
+        SiloRun.resume(path)
+    assert path.read_bytes() == before  # a refused resume leaves the file as it was
