@@ -170,7 +170,7 @@ def _info(args) -> int:
 
     summary = read_summary(args.file)
     if args.json:
-        print(json.dumps(_json_ready(summary.as_dict()), allow_nan=False))
+        print(json.dumps(summary.as_dict(), allow_nan=False))
         return 0
     if args.scene:
         print(summary.scene.to_toml())
@@ -180,22 +180,15 @@ def _info(args) -> int:
     return 0
 
 
-def _json_ready(value):
-    """JSON has no NaN: a measure that could not be taken is null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {key: _json_ready(v) for key, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    return value
-
-
 def _info_lines(s) -> list[str]:
     """A short summary with units (``--json`` for everything, ``--scene`` for the TOML)."""
 
     def number(value, unit: str, digits: str = ".4g") -> str:
-        return "-" if value is None or not math.isfinite(value) else f"{value:{digits}} {unit}"
+        return (
+            "-"
+            if value is None or not math.isfinite(value)
+            else f"{value:{digits}} {unit}".rstrip()
+        )
 
     scene = s.scene
     lines = [

@@ -24,6 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ._json import json_ready
 from .analysis.drift import GriddedVelocity
 from .analysis.tracks import Tracks, build_tracks
 from .checks import InputError
@@ -216,8 +217,9 @@ class RunSummary:
         return float(sum(self.wall_time_phases.values()))
 
     def as_dict(self) -> dict:
-        """The summary as JSON-ready values (what ``dem info --json`` prints)."""
-        return {
+        """The summary as JSON-ready values, null for what was not measured (what
+        ``dem info --json`` prints)."""
+        return json_ready({
             "path": self.path, "status": self.status, "phase": self.phase,
             "message": self.message, "scene": self.scene.name, "scene_key": self.scene.key(),
             "scene_toml": self.scene.to_toml(), "seed": self.seed,
@@ -230,7 +232,7 @@ class RunSummary:
             "packing": self.packing, "packing_reused": self.packing_reused,
             "frames": self.frames, "wall_time": self.wall_time,
             "wall_time_phases": self.wall_time_phases,
-        }  # fmt: skip
+        })  # fmt: skip
 
 
 @dataclass(frozen=True)

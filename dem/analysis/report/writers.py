@@ -5,6 +5,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from ..._json import json_ready
 from .statistics import FIT_SUBSAMPLE, LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
 from .table import Row
 
@@ -89,5 +90,6 @@ def write_json(path: Path, results, rows: list[Row], figures, title: str, skippe
         "figures": list(figures),
         "skipped": list(skipped),
     }  # fmt: skip
+    summary = json_ready(summary)
     path.write_text(json.dumps(summary, indent=1, allow_nan=False))
     return summary
