@@ -12,6 +12,7 @@ in the uninterrupted run as in a resumed one, which is why a resumed run ends wi
 data bit for bit.
 """
 
+import json
 import math
 import time
 from dataclasses import asdict, dataclass, field, fields
@@ -92,8 +93,6 @@ class Progress:
 
 def json_copy(data):
     """A deep copy through JSON (what a checkpoint stores is exactly what a resume reads)."""
-    import json
-
     return json.loads(json.dumps(data))
 
 
