@@ -2,7 +2,11 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .checks import InputError
+
 try:
     __version__ = version("silo-superstat")
 except PackageNotFoundError:  # running from a source tree that was not installed
     __version__ = "0+unknown"
+
+__all__ = ["InputError"]

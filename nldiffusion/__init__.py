@@ -4,6 +4,8 @@ Barenblatt/Tsallis solution and the check <x^2> ~ t^(2/(3 - q)), q = 2 - nu.
 (The design card's name for this part is ``pde``; that is py-pde's own import name.)
 """
 
+from superstat._checks import InputError
+
 from .equation import NonlinearDiffusionPDE
 from .exact import barenblatt, barenblatt_scale, front_position, msd_exponent, second_moment
 from .grids import SinhStretch, geometry_of, line_grid, radial_grid
@@ -16,6 +18,7 @@ from .scaling import (
 from .trackers import MomentTracker, UnstableRunError, WallReachedError
 
 __all__ = [
+    "InputError",
     "MomentTracker",
     "NonlinearDiffusionPDE",
     "SinhStretch",

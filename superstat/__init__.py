@@ -5,6 +5,7 @@ scipy.stats distribution; see docs/superstat.md for the conventions and equation
 """
 
 from . import maps, mixtures
+from ._checks import InputError
 from .fit import (
     compare_to_equation_3_1,
     compare_with_gaussian,
@@ -24,6 +25,7 @@ from .qgaussian import qgaussian, tsallis_entropy, unit_variance_scale
 from .superstatistics import SuperstatisticsEstimate, superstatistics_from_series
 
 __all__ = [
+    "InputError",
     "SuperstatisticsEstimate",
     "c_from_q",
     "compare_to_equation_3_1",
