@@ -5,11 +5,12 @@ parameter-free test against Eq. 3.1, model comparison with a Gaussian, log-binne
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from numbers import Integral, Real
 
 import numpy as np
 from scipy import optimize, stats
 
+from . import _checks
+from ._checks import InputError
 from .qgaussian import qgaussian
 
 # The MLE searches q in [Q_MIN, Q_MAX]; beyond 2.95 the likelihood is flat to rounding.
@@ -17,51 +18,20 @@ Q_MIN, Q_MAX = -10.0, 2.95
 
 
 def _sample(values, where: str, minimum: int = 10) -> np.ndarray:
-    try:
-        kind = np.asarray(values).dtype.kind
-    except ValueError:  # a ragged nested list
-        kind = "O"
-    if kind not in "biuf":
-        raise TypeError(
-            f"{where}: values must be an array of real numbers, got {type(values).__name__}"
-            f" {values!r:.60}"
-        )
-    sample = np.asarray(values, dtype=float).ravel()
+    """The finite real values of ``values`` (any shape), flattened; at least ``minimum``."""
+    sample = _checks.real_array(where, "values", values).ravel()
     if sample.size < minimum:
-        raise ValueError(f"{where}: values needs at least {minimum} values, got {sample.size}")
-    if not np.all(np.isfinite(sample)):
-        bad = int(np.sum(~np.isfinite(sample)))
-        raise ValueError(f"{where}: values holds {bad} non-finite values")
+        raise InputError(f"{where}: values must hold at least {minimum} values, got {sample.size}")
     return sample
 
 
-def _finite_real(value, name: str, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise TypeError(f"{where}: {name} must be a real number, got {type(value).__name__}")
-    if not math.isfinite(value):
-        raise ValueError(f"{where}: {name} must be finite, got {name}={value}")
-    return float(value)
-
-
-def _location(loc, where: str) -> float | None:
-    """``loc``: None (fitted) or a finite real number (held fixed)."""
-    return None if loc is None else _finite_real(loc, "loc", where)
-
-
+# compare_to_equation_3_1 still calls these two by their old names.
 def _positive_int(value, name: str, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral):
-        raise TypeError(f"{where}: {name} must be an integer, got {type(value).__name__} {value!r}")
-    if value < 1:
-        raise ValueError(f"{where}: {name} must be >= 1, got {name}={value}")
-    return int(value)
+    return _checks.integer(where, name, value, 1)
 
 
 def _non_negative_int(value, name: str, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral):
-        raise TypeError(f"{where}: {name} must be an integer, got {type(value).__name__} {value!r}")
-    if value < 0:
-        raise ValueError(f"{where}: {name} must be >= 0, got {name}={value}")
-    return int(value)
+    return _checks.integer(where, name, value, 0)
 
 
 @dataclass(frozen=True)
@@ -124,13 +94,11 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
     (Wilks). They are asymptotic; tests check their coverage at n = 2000.
     """
     sample = _sample(values, "fit_qgaussian")
-    loc = _location(loc, "fit_qgaussian")
-    confidence = _finite_real(confidence, "confidence", "fit_qgaussian")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"fit_qgaussian: confidence must lie in (0, 1), got {confidence}")
+    loc = None if loc is None else _checks.finite("fit_qgaussian", "loc", loc)
+    confidence = _checks.in_range("fit_qgaussian", "confidence", confidence, 0.0, 1.0)
     if np.ptp(sample) == 0.0:
         # every value equal: the likelihood grows without bound as scale -> 0
-        raise ValueError("fit_qgaussian: values has zero spread (all values equal)")
+        raise InputError("fit_qgaussian: values has zero spread (all values equal)")
     free_loc = loc is None
     centre = float(np.median(sample)) if free_loc else float(loc)
     spread = float(stats.iqr(sample)) / 1.349 or float(np.std(sample)) or 1.0
@@ -289,7 +257,7 @@ class ModelComparison:
 def compare_with_gaussian(values, *, loc: float | None = 0.0) -> ModelComparison:
     """q-Gaussian against Gaussian by likelihood ratio and AIC (the Gaussian is q = 1)."""
     sample = _sample(values, "compare_with_gaussian")
-    loc = _location(loc, "compare_with_gaussian")
+    loc = None if loc is None else _checks.finite("compare_with_gaussian", "loc", loc)
     fit = fit_qgaussian(sample, loc=loc)
     centre = float(np.mean(sample)) if loc is None else float(loc)
     sigma = math.sqrt(float(np.mean((sample - centre) ** 2)))
@@ -325,18 +293,16 @@ def log_binned_pdf(values, *, bins: int = 30, smallest: float | None = None) -> 
     Empty bins are dropped.
     """
     sample = _sample(values, "log_binned_pdf")
-    bins = _positive_int(bins, "bins", "log_binned_pdf")
-    if bins < 2:
-        raise ValueError(f"log_binned_pdf: bins must be >= 2, got bins={bins}")
+    bins = _checks.integer("log_binned_pdf", "bins", bins, 2)
     magnitude = np.abs(sample)
     largest = float(magnitude.max())
     if largest == 0.0:
-        raise ValueError("log_binned_pdf: every value is zero")
+        raise InputError("log_binned_pdf: every value is zero")
     if smallest is None:
         smallest = max(float(np.percentile(magnitude, 1)), 1e-3 * largest)
-    smallest = _finite_real(smallest, "smallest", "log_binned_pdf")
+    smallest = _checks.finite("log_binned_pdf", "smallest", smallest)
     if not 0.0 < smallest < largest:
-        raise ValueError(
+        raise InputError(
             f"log_binned_pdf: smallest must lie in (0, max |values| = {largest:g}), "
             f"got smallest={smallest}"
         )

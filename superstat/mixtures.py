@@ -15,28 +15,20 @@ adaptive quadrature with an error estimate, and the sampler draws beta, then u g
 
 import math
 from dataclasses import dataclass
-from numbers import Integral, Real
 
 import numpy as np
 from scipy import integrate, stats
 
+from . import _checks
+from ._checks import InputTypeError
 from .maps import q_from_c, qgaussian_scale_from_chi_squared
 from .qgaussian import qgaussian
 
 
-def _positive(value: float, name: str, where: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise TypeError(
-            f"{where}: {name} must be a real number, got {type(value).__name__} {value!r:.40}"
-        )
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{where}: {name} must be finite and > 0, got {name}={value}")
-
-
 def chi_squared_beta(c: float, b: float):
     """g(beta) of Eq. 4.3: a Gamma law of shape c and scale b (mean c b, variance c b^2)."""
-    _positive(c, "c", "chi_squared_beta")
-    _positive(b, "b", "chi_squared_beta")
+    c = _checks.positive("chi_squared_beta", "c", c)
+    b = _checks.positive("chi_squared_beta", "b", b)
     return stats.gamma(c, scale=b)
 
 
@@ -45,21 +37,23 @@ def inverse_chi_squared_beta(n: float, beta_mean_inverse: float):
 
     ``beta_mean_inverse`` is beta0 = 1/<1/beta>. The spread of beta vanishes as n -> inf.
     """
-    _positive(n, "n", "inverse_chi_squared_beta")
-    _positive(beta_mean_inverse, "beta_mean_inverse", "inverse_chi_squared_beta")
+    n = _checks.positive("inverse_chi_squared_beta", "n", n)
+    beta_mean_inverse = _checks.positive(
+        "inverse_chi_squared_beta", "beta_mean_inverse", beta_mean_inverse
+    )
     return stats.invgamma(0.5 * n, scale=0.5 * n * beta_mean_inverse)
 
 
 def log_normal_beta(beta_median: float, log_width: float):
     """Log-normal class: ln beta ~ Normal(ln beta_median, log_width^2)."""
-    _positive(beta_median, "beta_median", "log_normal_beta")
-    _positive(log_width, "log_width", "log_normal_beta")
+    beta_median = _checks.positive("log_normal_beta", "beta_median", beta_median)
+    log_width = _checks.positive("log_normal_beta", "log_width", log_width)
     return stats.lognorm(log_width, scale=beta_median)
 
 
 def conditional_gaussian(beta: float):
     """f_B(u | beta) of Eq. 4.1: a Gaussian of variance 1/beta (the mass absorbed in beta)."""
-    _positive(beta, "beta", "conditional_gaussian")
+    beta = _checks.positive("conditional_gaussian", "beta", beta)
     return stats.norm(scale=1.0 / math.sqrt(beta))
 
 
@@ -86,20 +80,9 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     once), where the integrand is smooth and decays on both sides for the three classes.
     ``error`` is quad_vec's estimate of the absolute error (max-norm over u).
     """
-    if isinstance(rtol, bool) or not isinstance(rtol, Real):
-        raise TypeError(f"marginal_pdf: rtol must be a real number, got {type(rtol).__name__}")
-    if not (0.0 < rtol < 1.0):
-        raise ValueError(f"marginal_pdf: rtol must lie in (0, 1), got rtol={rtol}")
+    rtol = _checks.in_range("marginal_pdf", "rtol", rtol, 0.0, 1.0)
     _check_beta_distribution(beta_distribution, "marginal_pdf")
-    try:
-        kind = np.asarray(u).dtype.kind
-    except ValueError:  # a ragged nested list
-        kind = "O"
-    if kind not in "biuf":
-        raise TypeError(f"marginal_pdf: u must be real numbers, got {type(u).__name__} {u!r:.40}")
-    u = np.asarray(u, dtype=float)
-    if not np.all(np.isfinite(u)):
-        raise ValueError("marginal_pdf: u must be finite")
+    u = _checks.real_array("marginal_pdf", "u", u)
     half_u2 = 0.5 * u.ravel() ** 2
     centre = math.log(beta_distribution.median())
 
@@ -122,7 +105,7 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
 def _check_beta_distribution(beta_distribution, where: str) -> None:
     """TypeError unless it is a frozen scipy law of beta (one of the three classes above)."""
     if not isinstance(beta_distribution, stats.distributions.rv_frozen):
-        raise TypeError(
+        raise InputTypeError(
             f"{where}: beta_distribution must be a frozen scipy distribution of beta (e.g. "
             f"chi_squared_beta(c, b)), got {type(beta_distribution).__name__}"
         )
@@ -133,11 +116,10 @@ def sample_superstatistics(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Draw beta from g, then u | beta from Eq. 4.1; returns (u, beta)."""
     if not isinstance(rng, np.random.Generator):
-        raise TypeError("sample_superstatistics: rng must be a numpy.random.Generator")
+        raise InputTypeError(
+            f"sample_superstatistics: rng must be a numpy.random.Generator, got {rng!r:.40}"
+        )
     _check_beta_distribution(beta_distribution, "sample_superstatistics")
-    if isinstance(size, bool) or not isinstance(size, Integral):
-        raise TypeError(f"sample_superstatistics: size must be an integer, got {size!r:.40}")
-    if size < 1:
-        raise ValueError(f"sample_superstatistics: size must be >= 1, got size={size}")
+    size = _checks.integer("sample_superstatistics", "size", size, 1)
     beta = beta_distribution.rvs(size=size, random_state=rng)
     return rng.standard_normal(size) / np.sqrt(beta), beta

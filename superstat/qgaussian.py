@@ -14,7 +14,8 @@ from numbers import Real
 import numpy as np
 from scipy import optimize, stats
 
-from . import _kernels
+from . import _checks, _kernels
+from ._checks import InputError, InputTypeError
 
 # Samples in one call of the generalised Box-Muller transform: bounded memory for any size.
 _RVS_CHUNK = 1 << 20
@@ -214,11 +215,12 @@ class qgaussian_gen(stats.rv_continuous):
 
     def _evaluate(self, method, kernel, flags, x, args, kwds):
         """Validate the types, then the numba kernel (fast path) or scipy's generic one."""
-        _check_real(x, _FIRST_ARGUMENT[method], method)
+        where = f"qgaussian.{method}"
+        _checks.real_values(where, _FIRST_ARGUMENT[method], x)
         for name, value in zip(("q", "loc", "scale"), args, strict=False):
-            _check_real(value, name, method)
+            _checks.real_values(where, name, value)
         for name, value in kwds.items():
-            _check_real(value, name, method)
+            _checks.real_values(where, name, value)
         fast = self._fast(x, args, kwds)
         if fast is None:
             try:
@@ -226,7 +228,7 @@ class qgaussian_gen(stats.rv_continuous):
             except ValueError as error:
                 if "broadcast" not in str(error):
                     raise
-                raise ValueError(
+                raise InputError(
                     f"qgaussian.{method}: {_FIRST_ARGUMENT[method]}, q, loc and scale must "
                     f"broadcast to one shape ({error})"
                 ) from None
@@ -264,20 +266,20 @@ class qgaussian_gen(stats.rv_continuous):
 
     def freeze(self, *args, **kwds):
         for name, value in zip(("q", "loc", "scale"), args, strict=False):
-            _check_real(value, name, "freeze")
+            _checks.real_values("qgaussian", name, value)
         for name, value in kwds.items():
-            _check_real(value, name, "freeze")
+            _checks.real_values("qgaussian", name, value)
         frozen = super().freeze(*args, **kwds)
         q = frozen.args[0] if frozen.args else frozen.kwds.get("q")
         if q is None or not np.all(np.isfinite(q) & (np.asarray(q) < 3.0)):
-            raise ValueError(f"qgaussian: the shape parameter q must be finite and < 3, got {q!r}")
+            raise InputError(f"qgaussian: the shape parameter q must be finite and < 3, got {q!r}")
         # a frozen law is made to be used: nan in every method would be a silent failure
         loc = frozen.kwds.get("loc", frozen.args[1] if len(frozen.args) > 1 else 0.0)
         scale = frozen.kwds.get("scale", frozen.args[2] if len(frozen.args) > 2 else 1.0)
         if not np.all(np.isfinite(loc)):
-            raise ValueError(f"qgaussian: loc must be finite, got loc={loc!r}")
+            raise InputError(f"qgaussian: loc must be finite, got loc={loc!r}")
         if not np.all(np.isfinite(scale) & (np.asarray(scale) > 0.0)):
-            raise ValueError(f"qgaussian: scale must be finite and > 0, got scale={scale!r}")
+            raise InputError(f"qgaussian: scale must be finite and > 0, got scale={scale!r}")
         return frozen
 
 
@@ -293,30 +295,19 @@ def _quantile_ratio(q: float) -> float:
     return float(upper / quartile)
 
 
-def _check_real(value, name: str, method: str) -> None:
-    """TypeError naming the parameter unless ``value`` is real numbers (a scalar or array)."""
-    try:
-        kind = np.asarray(value).dtype.kind
-    except ValueError:  # a ragged nested list
-        kind = "O"
-    if kind not in "biuf":
-        raise TypeError(
-            f"qgaussian.{method}: {name} must be a real number or an array of real numbers, "
-            f"got {type(value).__name__} {value!r:.60}"
-        )
-
-
 def _probability_and_shape(method: str, args: tuple, kwds: dict) -> tuple:
     """Split ppf/isf arguments: the probability first by position, the shape q by keyword."""
     if not args:
-        raise TypeError(
+        raise InputTypeError(
             f"qgaussian.{method}: pass the probability as the first positional argument "
             "(the keyword q is the shape)"
         )
     probability, shapes = args[0], args[1:]
     if "q" in kwds:
         if shapes:
-            raise TypeError(f"qgaussian.{method}: the shape q given both by position and keyword")
+            raise InputTypeError(
+                f"qgaussian.{method}: the shape q given both by position and keyword"
+            )
         shapes = (kwds.pop("q"),)
     return probability, shapes
 
@@ -326,10 +317,14 @@ qgaussian = qgaussian_gen(name="qgaussian", shapes="q")
 
 def unit_variance_scale(q: float) -> float:
     """The ``scale`` that gives ``qgaussian(q)`` unit variance: sqrt((5 - 3q)/2), for q < 5/3."""
-    if isinstance(q, bool) or not isinstance(q, Real):
-        raise TypeError(f"unit_variance_scale: q must be a real number, got {type(q).__name__}")
-    if not (math.isfinite(q) and q < 5.0 / 3.0):
-        raise ValueError(f"unit_variance_scale: the variance is finite only for q < 5/3, got q={q}")
+    q = _checks.in_range(
+        "unit_variance_scale",
+        "q",
+        q,
+        -math.inf,
+        5.0 / 3.0,
+        note="the variance is finite only for q < 5/3",
+    )
     return math.sqrt((5.0 - 3.0 * q) / 2.0)
 
 
@@ -342,15 +337,8 @@ def tsallis_entropy(q: float, scale: float = 1.0) -> float:
     lies beyond the float range (e.g. q = 2.9, scale = 1e-300) it is returned as the
     infinity of its sign, like a quantile beyond the float range.
     """
-    for name, value in (("q", q), ("scale", scale)):
-        if isinstance(value, bool) or not isinstance(value, Real):
-            raise TypeError(
-                f"tsallis_entropy: {name} must be a real number, got {type(value).__name__}"
-            )
-    if not (math.isfinite(q) and q < 3.0):
-        raise ValueError(f"tsallis_entropy: q must be finite and < 3, got q={q}")
-    if not (math.isfinite(scale) and scale > 0.0):
-        raise ValueError(f"tsallis_entropy: scale must be finite and > 0, got scale={scale}")
+    q = _checks.in_range("tsallis_entropy", "q", q, -math.inf, 3.0)
+    scale = _checks.positive("tsallis_entropy", "scale", scale)
     log_width = math.log(scale) + _kernels.log_normalisation(q)
     epsilon = q - 1.0
     if epsilon == 0.0:

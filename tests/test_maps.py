@@ -72,7 +72,7 @@ def test_moment_conditions_match_scipy(order):
         (maps.q_from_c, -1.0, "c must be finite and > 0"),
         (maps.msd_exponent_from_q, 5.0 / 3.0, "q < 5/3"),
         (maps.q_from_msd_exponent, 0.0, "alpha must be finite and > 0"),
-        (maps.q_from_nlde_exponent, 0.0, "nu must be > 0"),
+        (maps.q_from_nlde_exponent, 0.0, "nu must be finite and > 0"),
         (maps.student_dof_from_q, math.nan, "q must lie in"),
     ],
 )
