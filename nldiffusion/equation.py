@@ -7,7 +7,9 @@ import numpy as np
 from pde import PDEBase, ScalarField
 from scipy import sparse
 
-from . import _validate
+from superstat import _checks
+from superstat._checks import InputError, InputTypeError
+
 from .grids import Geometry, SinhStretch, geometry_of
 from .trackers import UnstableRunError
 
@@ -44,12 +46,13 @@ class NonlinearDiffusionPDE(PDEBase):
 
     def __init__(self, nu: float, diffusivity: float = 1.0, *, stretch: SinhStretch | None = None):
         super().__init__()
-        nu = _validate.real("nu", nu)
-        if not nu > 0:
-            raise ValueError(f"nu must be finite and > 0 (forward diffusion), got {nu}")
-        diffusivity = _validate.real("diffusivity", diffusivity, positive=True)
+        where = "NonlinearDiffusionPDE"
+        nu = _checks.in_range(where, "nu", nu, 0.0, math.inf, note="forward diffusion")
+        diffusivity = _checks.positive(where, "diffusivity", diffusivity)
         if stretch is not None and not isinstance(stretch, SinhStretch):
-            raise TypeError(f"stretch must be a SinhStretch or None, got {type(stretch).__name__}")
+            raise InputTypeError(
+                f"{where}: stretch must be a SinhStretch or None, got {type(stretch).__name__}"
+            )
         self.nu = nu
         self.diffusivity = diffusivity
         self.stretch = stretch
@@ -118,20 +121,29 @@ class NonlinearDiffusionPDE(PDEBase):
         :class:`~nldiffusion.UnstableRunError` naming dt. Other solvers take py-pde's
         arguments unchanged.
         """
+        where = "NonlinearDiffusionPDE.solve"
         if not isinstance(state, ScalarField):
-            raise TypeError(f"state must be a py-pde ScalarField, got {type(state).__name__}")
+            raise InputTypeError(
+                f"{where}: state must be a py-pde ScalarField, got {type(state).__name__}"
+            )
         data = np.asarray(state.data)
         if data.dtype.kind != "f" or not np.all(np.isfinite(data)):
-            raise ValueError("state must hold finite real densities (float, no NaN or inf)")
+            raise InputError(
+                f"{where}: state must hold finite real densities (float, no NaN or inf)"
+            )
         peak = float(np.max(np.abs(data)))
         if np.any(data < -1e-6 * peak):
-            raise ValueError(f"state must be a density >= 0, got min {float(data.min()):.3g}")
+            raise InputError(
+                f"{where}: state must be a density >= 0, got min {float(data.min()):.3g}"
+            )
         self.geometry(state.grid)  # validates the grid
-        t_start, t_end = _time_range(t_range)
+        t_start, t_end = _time_range(where, t_range)
         if dt is not None:
-            dt = _validate.real("dt", dt, positive=True)
+            dt = _checks.positive(where, "dt", dt)
         if not isinstance(solver, str):
-            raise TypeError(f"solver must be a solver name (str), got {type(solver).__name__}")
+            raise InputTypeError(
+                f"{where}: solver must be a solver name (str), got {type(solver).__name__}"
+            )
         scheme = kwargs.get("scheme", "euler") if solver == "explicit" else solver
         step_factor = _EXPLICIT_STABILITY.get(scheme)
         fixed_step = step_factor is not None and not kwargs.get("adaptive", False)
@@ -139,9 +151,9 @@ class NonlinearDiffusionPDE(PDEBase):
             step = 1e-3 if dt is None else dt  # py-pde's default step for fixed-step solvers
             limit = self.explicit_step_limit(state) * step_factor
             if step > limit:
-                raise ValueError(
-                    f"dt = {step:g} is beyond the stability limit {limit:.3g} of the explicit "
-                    f"{solver!r} solver for this state and grid (the diffusivity "
+                raise InputError(
+                    f"{where}: dt = {step:g} is beyond the stability limit {limit:.3g} of the "
+                    f"explicit {solver!r} solver for this state and grid (the diffusivity "
                     f"nu p^(nu - 1) D over the cell size squared): take dt <= {limit:.3g}, "
                     "adaptive=True, or the default implicit solver"
                 )
@@ -212,17 +224,19 @@ _EXPLICIT_STABILITY = {
 }
 
 
-def _time_range(t_range) -> tuple[float, float]:
+def _time_range(where: str, t_range) -> tuple[float, float]:
     """(t_start, t_end) from a number (t_end, start 0) or a pair, validated."""
     if isinstance(t_range, tuple | list) and len(t_range) == 2:
-        t_start = _validate.real("t_range[0]", t_range[0])
-        t_end = _validate.real("t_range[1]", t_range[1])
+        t_start = _checks.finite(where, "t_range[0]", t_range[0])
+        t_end = _checks.finite(where, "t_range[1]", t_range[1])
     elif isinstance(t_range, tuple | list):
-        raise ValueError(f"t_range must be t_end or a pair (t_start, t_end), got {t_range!r}")
+        raise InputError(
+            f"{where}: t_range must be t_end or a pair (t_start, t_end), got {t_range!r}"
+        )
     else:
-        t_start, t_end = 0.0, _validate.real("t_range", t_range)
+        t_start, t_end = 0.0, _checks.finite(where, "t_range", t_range)
     if not t_end > t_start:
-        raise ValueError(f"t_range must have t_end > t_start, got ({t_start}, {t_end})")
+        raise InputError(f"{where}: t_range must have t_end > t_start, got ({t_start}, {t_end})")
     return t_start, t_end
 
 

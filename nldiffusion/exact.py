@@ -25,42 +25,42 @@ import math
 import numpy as np
 from scipy import special
 
+from superstat import _checks
+from superstat._checks import InputError
 from superstat.qgaussian import qgaussian
 from superstat.special import log_gamma_ratio
 
-from . import _validate
-
 
 def _check(
-    nu, diffusivity, mass, dimension, *, diffusivity_name: str = "D"
+    where: str, nu, diffusivity, mass, dimension, *, diffusivity_name: str = "D"
 ) -> tuple[float, float, float, int]:
     """Validated (nu, diffusivity, mass, dimension); each error names its parameter."""
-    dimension = _validate.dimension(dimension)
-    nu = _validate.real("nu", nu)
-    if not nu > 0:
-        raise ValueError(
-            f"nu must be finite and > 0: nu <= 0 is not a forward diffusion with D > 0, got {nu}"
-        )
+    dimension = _checks.choice(where, "dimension", dimension, (1, 2, 3))
+    nu = _checks.in_range(
+        where, "nu", nu, 0.0, math.inf, note="nu <= 0 is not a forward diffusion with D > 0"
+    )
     if not nu > (dimension - 2) / dimension:
-        raise ValueError(
-            f"nu must exceed (d - 2)/d = {(dimension - 2) / dimension:.4g} in d = {dimension} "
-            f"for a finite-mass Barenblatt solution, got {nu}"
+        raise InputError(
+            f"{where}: nu must exceed (d - 2)/d = {(dimension - 2) / dimension:.4g} in "
+            f"d = {dimension} for a finite-mass Barenblatt solution, got {nu}"
         )
-    diffusivity = _validate.real(diffusivity_name, diffusivity, positive=True)
-    mass = _validate.real("mass", mass, positive=True)
+    diffusivity = _checks.positive(where, diffusivity_name, diffusivity)
+    mass = _checks.positive(where, "mass", mass)
     return nu, diffusivity, mass, dimension
 
 
-def _times(t) -> np.ndarray:
-    t = _validate.real_array("t", t)
+def _times(where: str, t) -> np.ndarray:
+    t = _checks.real_array(where, "t", t)
     if np.any(t <= 0):
-        raise ValueError(f"t must be finite and > 0 (the source acts at t = 0), got {t}")
+        raise InputError(
+            f"{where}: t must be finite and > 0 (the source acts at t = 0), got min {t.min()}"
+        )
     return t
 
 
 def exponents(nu: float, dimension: int = 1) -> tuple[float, float]:
     """(alpha, beta): amplitude ~ t^-alpha, width ~ t^beta; <r^2> ~ t^(2 beta)."""
-    nu, _, _, dimension = _check(nu, 1.0, 1.0, dimension)
+    nu, _, _, dimension = _check("exponents", nu, 1.0, 1.0, dimension)
     alpha = dimension / (dimension * (nu - 1.0) + 2.0)
     return alpha, alpha / dimension
 
@@ -101,21 +101,25 @@ def barenblatt_scale(
     t, nu: float, diffusivity: float = 1.0, mass: float = 1.0, dimension: int = 1
 ) -> np.ndarray:
     """sigma(t): the profile is ``mass * e_q(-r^2/(2 sigma^2)) / (sigma^d Z_q)``, q = 2 - nu."""
+    where = "barenblatt_scale"
     nu, diffusivity, mass, dimension = _check(
-        nu, diffusivity, mass, dimension, diffusivity_name="diffusivity"
+        where, nu, diffusivity, mass, dimension, diffusivity_name="diffusivity"
     )
-    return _sigma(_times(t), nu, diffusivity, mass, dimension)
+    return _sigma(_times(where, t), nu, diffusivity, mass, dimension)
 
 
 def barenblatt(
     x, t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1
 ) -> np.ndarray:
     """The exact density p(x, t) (1D, x signed) or p(r, t) (radial, d = 2, 3)."""
-    nu, D, mass, dimension = _check(nu, D, mass, dimension)
-    sigma = float(_sigma(_validate.real("t", t, positive=True), nu, D, mass, dimension))
-    x = _validate.real_array("x", x)
+    where = "barenblatt"
+    nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
+    sigma = float(_sigma(_checks.positive(where, "t", t), nu, D, mass, dimension))
+    x = _checks.real_array(where, "x", x)
     if dimension > 1 and np.any(x < 0):
-        raise ValueError(f"x is the radius r >= 0 in dimension {dimension}, got min {x.min()}")
+        raise InputError(
+            f"{where}: x is the radius r >= 0 in dimension {dimension}, got min {x.min()}"
+        )
     q = 2.0 - nu
     if dimension == 1:
         return mass * qgaussian.pdf(np.atleast_1d(x), q, 0.0, sigma).reshape(x.shape)
@@ -161,10 +165,11 @@ def share_beyond(
     Weighting by r^2 turns the radial Beta(d/2, b) law of the heavy (or compact) regime into
     Beta(d/2 + 1, b - 1) (or Beta(d/2 + 1, m + 1)): both shares are incomplete beta functions.
     """
-    nu, D, mass, dimension = _check(nu, D, mass, dimension)
-    order = _validate.integer("order", order, "0 or 2", lambda k: k in (0, 2))
-    radius = _validate.real("radius", radius, non_negative=True)
-    t = _validate.real("t", t, positive=True)
+    where = "share_beyond"
+    nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
+    order = _checks.choice(where, "order", order, (0, 2))
+    radius = _checks.non_negative(where, "radius", radius)
+    t = _checks.positive(where, "t", t)
     sigma = float(_sigma(t, nu, D, mass, dimension))
     q = 2.0 - nu
     r = radius / sigma
@@ -190,17 +195,20 @@ def cell_masses(
     outer side, so that tail cells keep their full relative precision (a difference of two
     numbers near 1 would lose it). In 1D the faces are signed x; radially, r >= 0.
     """
-    nu, D, mass, dimension = _check(nu, D, mass, dimension)
-    faces = _validate.real_array("faces", faces)
-    if faces.ndim != 1 or faces.size < 2:
-        raise ValueError(
-            f"faces must be a 1D array of at least 2 positions, got shape {faces.shape}"
-        )
+    where = "cell_masses"
+    nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
+    faces = _checks.real_array(where, "faces", faces, (-1,))
+    if faces.size < 2:
+        raise InputError(f"{where}: faces must hold at least 2 positions, got {faces.size}")
     if np.any(np.diff(faces) <= 0):
-        raise ValueError("faces must be strictly increasing (each cell between two faces)")
+        raise InputError(
+            f"{where}: faces must be strictly increasing (each cell between two faces)"
+        )
     if dimension > 1 and faces[0] < 0:
-        raise ValueError(f"faces are radii r >= 0 in dimension {dimension}, got {faces[0]}")
-    sigma = float(_sigma(_validate.real("t", t, positive=True), nu, D, mass, dimension))
+        raise InputError(
+            f"{where}: faces are radii r >= 0 in dimension {dimension}, got {faces[0]}"
+        )
+    sigma = float(_sigma(_checks.positive(where, "t", t), nu, D, mass, dimension))
     q = 2.0 - nu
     if dimension == 1:
         # superstat's qgaussian: each tail from its own small argument, exact near q = 1
@@ -220,8 +228,9 @@ def second_moment(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: in
 
     ``<r^2> = 2 d sigma^2 / (2 - (q - 1)(d + 2))``, finite for nu > d/(d + 2).
     """
-    nu, D, mass, dimension = _check(nu, D, mass, dimension)
-    sigma = _sigma(_times(t), nu, D, mass, dimension)
+    where = "second_moment"
+    nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
+    sigma = _sigma(_times(where, t), nu, D, mass, dimension)
     q = 2.0 - nu
     denominator = 2.0 - (q - 1.0) * (dimension + 2)
     if denominator <= 0:
@@ -231,8 +240,9 @@ def second_moment(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: in
 
 def front_position(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1):
     """Edge of the support for nu > 1 (porous medium): sigma sqrt(2/(nu - 1)); inf otherwise."""
-    nu, D, mass, dimension = _check(nu, D, mass, dimension)
-    sigma = _sigma(_times(t), nu, D, mass, dimension)
+    where = "front_position"
+    nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
+    sigma = _sigma(_times(where, t), nu, D, mass, dimension)
     if nu <= 1:
         return np.full_like(sigma, np.inf)
     return sigma * math.sqrt(2.0 / (nu - 1.0))
@@ -240,10 +250,11 @@ def front_position(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: i
 
 def msd_exponent(nu: float, dimension: int = 1) -> float:
     """2 beta = 2/(d (nu - 1) + 2), the exponent of <r^2> ~ t^(2 beta) (finite moment only)."""
-    nu, _, _, dimension = _check(nu, 1.0, 1.0, dimension)
+    nu, _, _, dimension = _check("msd_exponent", nu, 1.0, 1.0, dimension)
     if not nu > dimension / (dimension + 2):
-        raise ValueError(
-            f"<r^2> is infinite for nu <= d/(d + 2) = {dimension / (dimension + 2):.4g} "
+        raise InputError(
+            f"msd_exponent: <r^2> is infinite for nu <= d/(d + 2) = "
+            f"{dimension / (dimension + 2):.4g} "
             f"(q = 2 - nu >= {2 - dimension / (dimension + 2):.4g}); got nu = {nu}"
         )
     return 2.0 * exponents(nu, dimension)[1]

@@ -17,7 +17,8 @@ from functools import cached_property
 import numpy as np
 from pde import CartesianGrid, PolarSymGrid, SphericalSymGrid
 
-from . import _validate
+from superstat import _checks
+from superstat._checks import InputError, InputTypeError
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class SinhStretch:
     length: float
 
     def __post_init__(self):
-        object.__setattr__(self, "length", _validate.real("length", self.length, positive=True))
+        object.__setattr__(self, "length", _checks.positive("SinhStretch", "length", self.length))
 
     def to_physical(self, s):
         return self.length * np.sinh(s)
@@ -101,14 +102,16 @@ def geometry_of(grid, stretch: SinhStretch | None = None) -> Geometry:
     elif isinstance(grid, SphericalSymGrid):
         dimension = 3
     else:
-        raise TypeError(
+        raise InputTypeError(
             "geometry_of: grid must be a 1D CartesianGrid, a PolarSymGrid or a "
             f"SphericalSymGrid, got {type(grid).__name__}"
         )
     if stretch is not None and not isinstance(stretch, SinhStretch):
-        raise TypeError(f"stretch must be a SinhStretch or None, got {type(stretch).__name__}")
+        raise InputTypeError(
+            f"geometry_of: stretch must be a SinhStretch or None, got {type(stretch).__name__}"
+        )
     if grid.periodic[0]:
-        raise ValueError("geometry_of: the grid must not be periodic (the walls carry no flux)")
+        raise InputError("geometry_of: the grid must not be periodic (the walls carry no flux)")
     low, high = grid.axes_bounds[0]
     faces_s = np.linspace(low, high, grid.shape[0] + 1)
     centres_s = grid.axes_coords[0]
@@ -119,12 +122,12 @@ def geometry_of(grid, stretch: SinhStretch | None = None) -> Geometry:
         face_areas = np.ones_like(faces)
     else:
         if faces[0] < 0:
-            raise ValueError("geometry_of: a radial grid must start at r >= 0")
+            raise InputError("geometry_of: a radial grid must start at r >= 0")
         area = _sphere_area(dimension)
         volumes = area * np.diff(faces**dimension) / dimension
         face_areas = area * faces ** (dimension - 1)
     if np.any(volumes <= 0):
-        raise ValueError("geometry_of: cells must have positive volume")
+        raise InputError("geometry_of: cells must have positive volume")
     return Geometry(dimension, centres, faces, volumes, face_areas)
 
 
@@ -132,11 +135,12 @@ def line_grid(
     half_width: float, cells: int, *, stretch_length: float | None = None
 ) -> tuple[CartesianGrid, SinhStretch | None]:
     """A py-pde grid for the line [-half_width, half_width], uniform or sinh-stretched."""
-    half_width = _validate.real("half_width", half_width, positive=True)
-    cells = _check_cells(cells)
+    where = "line_grid"
+    half_width = _checks.positive(where, "half_width", half_width)
+    cells = _checks.integer(where, "cells", cells, 8)
     if stretch_length is None:
         return CartesianGrid([(-half_width, half_width)], cells), None
-    stretch = SinhStretch(_validate.real("stretch_length", stretch_length, positive=True))
+    stretch = SinhStretch(_checks.positive(where, "stretch_length", stretch_length))
     edge = float(stretch.to_grid(half_width))
     return CartesianGrid([(-edge, edge)], cells), stretch
 
@@ -145,15 +149,12 @@ def radial_grid(
     radius: float, cells: int, dimension: int, *, stretch_length: float | None = None
 ) -> tuple[PolarSymGrid | SphericalSymGrid, SinhStretch | None]:
     """A py-pde radial grid on [0, radius] in 2 or 3 dimensions, uniform or stretched."""
-    radius = _validate.real("radius", radius, positive=True)
-    cells = _check_cells(cells)
+    where = "radial_grid"
+    radius = _checks.positive(where, "radius", radius)
+    cells = _checks.integer(where, "cells", cells, 8)
     kinds = {2: PolarSymGrid, 3: SphericalSymGrid}
-    dimension = _validate.integer("dimension", dimension, "2 or 3", lambda d: d in kinds)
+    dimension = _checks.choice(where, "dimension", dimension, tuple(kinds))
     if stretch_length is None:
         return kinds[dimension](radius, cells), None
-    stretch = SinhStretch(_validate.real("stretch_length", stretch_length, positive=True))
+    stretch = SinhStretch(_checks.positive(where, "stretch_length", stretch_length))
     return kinds[dimension](float(stretch.to_grid(radius)), cells), stretch
-
-
-def _check_cells(cells) -> int:
-    return _validate.integer("cells", cells, ">= 8", lambda n: n >= 8)

@@ -9,9 +9,11 @@ from pde import FixedInterrupts, ScalarField
 from pde.solvers.scipy import ScipySolverError
 from scipy import optimize
 
+from superstat import _checks
+from superstat._checks import InputError
 from superstat.maps import FINITE_VARIANCE_LIMIT
 
-from . import _validate, exact
+from . import exact
 from .equation import NonlinearDiffusionPDE
 from .grids import SinhStretch, line_grid, radial_grid
 from .trackers import MomentTracker, UnstableRunError
@@ -24,11 +26,11 @@ _CELL_WIDTH_S = 0.03
 _MAX_DOMAIN = 1e30  # in widths sigma(t1); beyond, tails fall below 1e-100 anyway
 
 
-def _time_span(t0, t1) -> tuple[float, float]:
-    t0 = _validate.real("t0", t0, positive=True)
-    t1 = _validate.real("t1", t1, positive=True)
+def _time_span(where: str, t0, t1) -> tuple[float, float]:
+    t0 = _checks.positive(where, "t0", t0)
+    t1 = _checks.positive(where, "t1", t1)
     if not t0 < t1:
-        raise ValueError(f"need 0 < t0 < t1, got t0={t0}, t1={t1}")
+        raise InputError(f"{where}: need 0 < t0 < t1, got t0={t0}, t1={t1}")
     return t0, t1
 
 
@@ -54,8 +56,9 @@ def design_grid(
       shares, at least 12 sigma(t1), at most 1e30 sigma(t1) and the front;
     * cells: ``ds = 0.03`` in the stretched coordinate, 400 to 6000 (600 on a front).
     """
-    nu, D, mass, dimension = exact._check(nu, D, mass, dimension)
-    t0, t1 = _time_span(t0, t1)
+    where = "design_grid"
+    nu, D, mass, dimension = exact._check(where, nu, D, mass, dimension)
+    t0, t1 = _time_span(where, t0, t1)
     sigma0 = float(exact.barenblatt_scale(t0, nu, D, mass, dimension))
     sigma1 = float(exact.barenblatt_scale(t1, nu, D, mass, dimension))
     front = 1.1 * float(exact.front_position(t1, nu, D, mass, dimension))  # inf for nu <= 1
@@ -142,12 +145,12 @@ def scaling_check(
     Radial cell averages near nu = 1 come from scipy's incomplete beta with a parameter
     ~ 1/|nu - 1|, which loses digits within ~1e-6 of nu = 1 (1D uses superstat's exact cdf).
     """
-    nu, D, mass, dimension = exact._check(nu, D, mass, dimension)
-    t0, t1 = _time_span(t0, t1)
-    samples = _validate.integer("samples", samples, ">= 3", lambda n: n >= 3)
-    rtol = _validate.real("rtol", rtol, positive=True)
-    if not isinstance(progress, bool):
-        raise TypeError(f"progress must be True or False, got {type(progress).__name__}")
+    where = "scaling_check"
+    nu, D, mass, dimension = exact._check(where, nu, D, mass, dimension)
+    t0, t1 = _time_span(where, t0, t1)
+    samples = _checks.integer(where, "samples", samples, 3)
+    rtol = _checks.positive(where, "rtol", rtol)
+    progress = _checks.flag(where, "progress", progress)
     q = 2.0 - nu
     domain = design_grid(nu, t0, t1, D, mass, dimension)
     equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
@@ -239,14 +242,12 @@ def relaxation_check(
     """Intermediate asymptotics: a narrow Gaussian or box of unit mass at t = 0 approaches
     the point-source Barenblatt solution; returns its L1 distance at log-spaced times.
     """
-    if not isinstance(start, str):
-        raise TypeError(f"start must be 'gaussian' or 'box' (a str), got {type(start).__name__}")
-    if start not in {"gaussian", "box"}:
-        raise ValueError(f"start must be 'gaussian' or 'box', got {start!r}")
-    nu, D, _, _ = exact._check(nu, D, 1.0, 1)
-    width = _validate.real("width", width, positive=True)
-    t1 = _validate.real("t1", t1, positive=True)
-    samples = _validate.integer("samples", samples, ">= 2", lambda n: n >= 2)
+    where = "relaxation_check"
+    start = _checks.choice(where, "start", start, ("gaussian", "box"))
+    nu, D, _, _ = exact._check(where, nu, D, 1.0, 1)
+    width = _checks.positive(where, "width", width)
+    t1 = _checks.positive(where, "t1", t1)
+    samples = _checks.integer(where, "samples", samples, 2)
     t_first = t1 * 1e-3
     domain = design_grid(nu, min(t_first, width**2), t1, D)
     equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
@@ -296,11 +297,12 @@ def interpret_msd_exponent(alpha: float) -> ExponentInterpretation:
     11 d outlet) q = 5/3 sits exactly on the edge, where <x^2> of the NLDE solution diverges
     logarithmically: the interpretation is reported as inconsistent, not silently accepted.
     """
-    alpha = _validate.real("alpha", alpha, positive=True)
+    alpha = _checks.positive("interpret_msd_exponent", "alpha", alpha)
     # below ~1e-308, 2/alpha overflows and q = -inf would pass as "consistent"
     if not math.isfinite(2.0 / alpha):
-        raise ValueError(
-            f"alpha must be > {2.0 / np.finfo(float).max:.3g} (q = 3 - 2/alpha finite), got {alpha}"
+        raise InputError(
+            f"interpret_msd_exponent: alpha must be > {2.0 / np.finfo(float).max:.3g} "
+            f"(q = 3 - 2/alpha finite), got {alpha}"
         )
     q = 3.0 - 2.0 / alpha
     nu = 2.0 - q

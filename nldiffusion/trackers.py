@@ -5,7 +5,9 @@ import math
 import numpy as np
 from pde.trackers.base import TrackerBase
 
-from . import _validate
+from superstat import _checks
+from superstat._checks import InputError, InputTypeError
+
 from .grids import Geometry
 
 
@@ -43,17 +45,16 @@ class MomentTracker(TrackerBase):
         wall_tolerance: float = 1e-7,
     ):
         if not isinstance(geometry, Geometry):
-            raise TypeError(
-                "geometry must be a Geometry (from nldiffusion.geometry_of or "
+            raise InputTypeError(
+                "MomentTracker: geometry must be a Geometry (from nldiffusion.geometry_of or "
                 f"NonlinearDiffusionPDE.geometry), got {type(geometry).__name__}"
             )
         super().__init__(interrupts=interrupts)
         self.geometry = geometry
-        self.mass_tolerance = _validate.real("mass_tolerance", mass_tolerance, positive=True)
-        self.negative_tolerance = _validate.real(
-            "negative_tolerance", negative_tolerance, positive=True
-        )
-        self.wall_tolerance = _validate.real("wall_tolerance", wall_tolerance, positive=True)
+        where = "MomentTracker"
+        self.mass_tolerance = _checks.positive(where, "mass_tolerance", mass_tolerance)
+        self.negative_tolerance = _checks.positive(where, "negative_tolerance", negative_tolerance)
+        self.wall_tolerance = _checks.positive(where, "wall_tolerance", wall_tolerance)
         # every outer face is a zero-flux wall, except the axis r = 0 of a radial grid
         faces = geometry.faces
         self._walls = [(-1, faces[-1])]
@@ -67,8 +68,8 @@ class MomentTracker(TrackerBase):
     def handle(self, field, t: float) -> None:
         density = np.asarray(field.data)
         if density.shape != self.geometry.volumes.shape:
-            raise ValueError(
-                f"field has {density.shape} cells, the tracker's geometry "
+            raise InputError(
+                f"MomentTracker: the field has {density.shape} cells, the tracker's geometry "
                 f"{self.geometry.volumes.shape}: track the grid the tracker was made for"
             )
         if not np.all(np.isfinite(density)):

@@ -161,7 +161,7 @@ def real_array(where: str, name: str, value, shape: tuple | None = None) -> np.n
         raise InputTypeError(
             f"{where}: {name} must hold real numbers, got dtype {array.dtype} ({_shown(value)})"
         )
-    array = np.ascontiguousarray(array, dtype=np.float64)
+    array = np.asarray(array, dtype=np.float64, order="C")  # ascontiguousarray makes 0-d 1-d
     _check_shape(where, name, array, shape)
     bad = ~np.isfinite(array)
     if bad.any():
@@ -181,7 +181,7 @@ def bool_array(where: str, name: str, value, shape: tuple | None = None) -> np.n
         raise InputTypeError(
             f"{where}: {name} must hold booleans, got dtype {array.dtype} ({_shown(value)})"
         )
-    array = np.ascontiguousarray(array, dtype=np.bool_)
+    array = np.asarray(array, dtype=np.bool_, order="C")
     _check_shape(where, name, array, shape)
     return array
 
