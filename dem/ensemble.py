@@ -16,6 +16,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import checks
+from .checks import InputError
 from .scenes.silo import SiloScene
 
 
@@ -105,15 +107,14 @@ def run_ensemble(
     from tqdm.auto import tqdm
 
     if not scenes or not all(isinstance(s, SiloScene) for s in scenes):
-        raise ValueError(f"ensemble: scenes must be a non-empty list of SiloScene, got {scenes!r}")
+        raise InputError(f"ensemble: scenes must be a non-empty list of SiloScene, got {scenes!r}")
     names = [s.name for s in scenes]
     if len(set(names)) != len(names):  # a scene's name is its folder
-        raise ValueError(f"ensemble: scene names must differ (each is a folder), got {names}")
-    for name, value, low in (("runs", runs, 1), ("seed0", seed0, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"ensemble: {name} must be an integer >= {low}, got {value!r}")
+        raise InputError(f"ensemble: scene names must differ (each is a folder), got {names}")
+    runs = checks.integer("ensemble", "runs", runs, 1)
+    seed0 = checks.integer("ensemble", "seed0", seed0, 0)
     if workers is not None and scheduler is not None:
-        raise ValueError("ensemble: give workers (a local cluster) or scheduler, not both")
+        raise InputError("ensemble: give workers (a local cluster) or scheduler, not both")
     cores = os.cpu_count() or 1
     if scheduler is None:
         workers = workers or max(1, min(cores, runs))

@@ -15,6 +15,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .checks import InputError
+
 FORMAT = "silo-superstat run"
 FORMAT_VERSION = 1
 
@@ -121,17 +123,17 @@ def open_run(path: str | os.PathLike) -> h5py.File:
     """Open a run file read-only, checking that it is one (a clear error otherwise)."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"run file {str(path)!r} does not exist")
+        raise InputError(f"run file {str(path)!r} does not exist")
     try:
         f = h5py.File(path, "r")
     except OSError as error:
-        raise ValueError(f"run file {str(path)!r} is not an HDF5 file: {error}") from None
+        raise InputError(f"run file {str(path)!r} is not an HDF5 file: {error}") from None
     if f.attrs.get("format") != FORMAT:
         f.close()
-        raise ValueError(f"{str(path)!r} is not a silo run file (no format = {FORMAT!r})")
+        raise InputError(f"{str(path)!r} is not a silo run file (no format = {FORMAT!r})")
     if int(f.attrs.get("format_version", -1)) > FORMAT_VERSION:
         f.close()
-        raise ValueError(f"{str(path)!r} has a newer format version than this library reads")
+        raise InputError(f"{str(path)!r} has a newer format version than this library reads")
     return f
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from . import __version__
+from .checks import InputError
 from .io import RunRecord
 from .measure import discharge as measure
 from .measure.velocity_field import coarse_grained_fields
@@ -72,11 +73,11 @@ class SiloRun:
         if not isinstance(scene, SiloScene):
             raise TypeError(f"SiloRun: scene must be a SiloScene, got {scene!r}")
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"SiloRun: seed must be an integer >= 0, got {seed!r}")
+            raise InputError(f"SiloRun: seed must be an integer >= 0, got {seed!r}")
         self.scene, self.seed, self.path = scene, int(seed), Path(path)
         self.chunks = numba.get_num_threads() if chunks is None else int(chunks)
         if self.chunks < 1:
-            raise ValueError(f"SiloRun: chunks must be >= 1, got {chunks!r}")
+            raise InputError(f"SiloRun: chunks must be >= 1, got {chunks!r}")
         self.packing = None if packing is None else Path(packing)
         if self.packing is not None and self.packing.is_file():
             self._load_packing()  # bad input fails here, before anything runs
@@ -102,7 +103,7 @@ class SiloRun:
         """The run in ``path`` at its last checkpoint (data after it is dropped and redone)."""
         record = RunRecord.load(path)
         if record.checkpoint is None:
-            raise ValueError(f"{path}: the run file has no checkpoint to resume from")
+            raise InputError(f"{path}: the run file has no checkpoint to resume from")
         scene = SiloScene.from_toml(record.attrs["scene"], source=f"{path} (scene)")
         packing = record.attrs.get("packing_file") or None
         run = cls(scene, record.attrs["seed"], path, chunks=record.attrs["chunks"],
@@ -113,7 +114,7 @@ class SiloRun:
     def _restore(self, record: RunRecord) -> None:
         memo = record.checkpoint_attrs
         if memo["phase"] == "done":
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: the run is finished (status {record.attrs['status']}): "
                 "nothing to resume"
             )
@@ -180,7 +181,7 @@ class SiloRun:
         theirs = SiloScene.from_toml(packing.attrs["scene"], source=str(self.packing))
         mismatch = [f for f in PACKING_FIELDS if getattr(theirs, f) != getattr(self.scene, f)]
         if mismatch or packing.attrs["seed"] != self.seed:
-            raise ValueError(
+            raise InputError(
                 f"packing {self.packing}: made for another scene or seed (differs in "
                 f"{', '.join(mismatch) or 'seed'})"
             )
@@ -188,7 +189,7 @@ class SiloRun:
             packing.checkpoint_attrs.get("phase") != "open"
             or packing.attrs["chunks"] != self.chunks
         ):
-            raise ValueError(
+            raise InputError(
                 f"packing {self.packing}: not a settled packing for chunks = {self.chunks}"
             )
         return packing

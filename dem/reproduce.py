@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import InputError
 from .ensemble import run_ensemble, run_path
 from .scenes.silo import PRESETS, SiloScene
 
@@ -53,7 +54,7 @@ def reproduce(
     from .analysis.report import analyze
 
     if scale not in SCALES:
-        raise ValueError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
+        raise InputError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
     runs = SCALES[scale] if runs is None else runs
     out = Path(out)
     runs_dir = out / "runs"

@@ -23,6 +23,7 @@ import numpy as np
 from superstat import maps, superstatistics_from_series
 from superstat.fit import compare_to_equation_3_1, compare_with_gaussian
 
+from ..checks import InputError
 from ..io import open_run
 from ..protocol import FINISHED, run_summary
 from . import (
@@ -479,7 +480,7 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: i
     out.mkdir(parents=True, exist_ok=True)
     paths = [Path(p) for p in paths]
     if not paths:
-        raise ValueError("analyze: give at least one run file")
+        raise InputError("analyze: give at least one run file")
     by_outlet: dict[float, list[Path]] = {}
     scenes: dict[float, str] = {}
     resolutions, skipped = set(), []
@@ -492,15 +493,15 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: i
             scene = _scene_without_name(f.attrs["scene"])
             resolutions.add(float(f["tracking"].attrs["resolution"]))
         if scenes.setdefault(outlet, scene) != scene:
-            raise ValueError(
+            raise InputError(
                 f"analyze: {path} is another scene than the other D = {outlet:g} d files "
                 "(e.g. a sensitivity variant): analyse each scene on its own"
             )
         by_outlet.setdefault(outlet, []).append(path)
     if not by_outlet:
-        raise ValueError("analyze: none of the run files holds a finished discharge")
+        raise InputError("analyze: none of the run files holds a finished discharge")
     if len(resolutions) > 1:
-        raise ValueError(f"analyze: the files mix sampling resolutions {sorted(resolutions)}")
+        raise InputError(f"analyze: the files mix sampling resolutions {sorted(resolutions)}")
     resolution = resolutions.pop()
     rng = np.random.default_rng(seed)
     results = [analyze_outlet(by_outlet[o], rng=rng, draws=draws) for o in sorted(by_outlet)]

@@ -15,6 +15,7 @@ from os import PathLike
 import h5py
 import numpy as np
 
+from dem.checks import InputError
 from dem.measure.velocity_field import velocity_from
 
 from .drift import GriddedVelocity
@@ -35,7 +36,7 @@ def _open(path) -> h5py.File:
     name, version = handle.attrs.get("format"), handle.attrs.get("format_version")
     if name != FORMAT or version != FORMAT_VERSION:
         handle.close()
-        raise ValueError(
+        raise InputError(
             f"{path}: not a {FORMAT!r} file of version {FORMAT_VERSION} "
             f"(format={name!r}, format_version={version!r})"
         )
@@ -57,7 +58,7 @@ def read_tracks(paths: "Path | Sequence[Path]") -> Tracks:
             grain = group["id"][()].astype(np.int64)
             position = group["position"][()]
         if offset.shape != (time.size + 1,) or offset[-1] != grain.size != position.shape[0]:
-            raise ValueError(f"{path}: /tracking offsets do not match id and position")
+            raise InputError(f"{path}: /tracking offsets do not match id and position")
         frame = np.repeat(np.arange(time.size), np.diff(offset))
         order = np.lexsort((frame, grain))  # by grain, then frame
         grain, frame, position = grain[order], frame[order], position[order]
@@ -72,7 +73,7 @@ def read_tracks(paths: "Path | Sequence[Path]") -> Tracks:
     positions = np.concatenate([p[0] for p in pieces])
     lengths = np.concatenate([p[1] for p in pieces])
     if lengths.size == 0:
-        raise ValueError("read_tracks: no grain stays in the window for two frames")
+        raise InputError("read_tracks: no grain stays in the window for two frames")
     return build_tracks(
         positions,
         np.concatenate([[0], np.cumsum(lengths)]),
@@ -112,11 +113,11 @@ def read_velocity_stages(paths: "Path | Sequence[Path]") -> VelocityStages:
     for path, run in zip(_paths(paths), runs, strict=True):
         for key in ("x", "z", "stage_drop"):
             if run[key].shape != first[key].shape or not np.array_equal(run[key], first[key]):
-                raise ValueError(
+                raise InputError(
                     f"read_velocity_stages: {path} has another {key} than the first file"
                 )
         if run["kernel_width"] != first["kernel_width"]:
-            raise ValueError(f"read_velocity_stages: {path} has another kernel_width")
+            raise InputError(f"read_velocity_stages: {path} has another kernel_width")
     return VelocityStages(
         first["x"],
         first["z"],

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from ..checks import InputError
 from ..contact import ContactLaw
 from ..simulation import Simulation, stability_estimate
 from ..state import State, disks, wall_of_disks
@@ -156,23 +157,23 @@ class SiloScene:
             if f.type is float:  # TOML's 30 and 30.0 are one scene (and one packing key)
                 object.__setattr__(self, f.name, float(getattr(self, f.name)))
         if self.outlet_width > self.silo_width - 2.0:
-            raise ValueError(
+            raise InputError(
                 f"scene: outlet_width = {self.outlet_width:g} must be < silo_width - 2 = "
                 f"{self.silo_width - 2.0:g} (the floor needs an edge disk on each side)"
             )
         if self.hopper_mouth > self.silo_width:
-            raise ValueError(
+            raise InputError(
                 f"scene: hopper_mouth = {self.hopper_mouth:g} must be <= silo_width = "
                 f"{self.silo_width:g}"
             )
         if self.window_size > self.silo_width:
-            raise ValueError(
+            raise InputError(
                 f"scene: window_size = {self.window_size:g} must be <= silo_width = "
                 f"{self.silo_width:g}"
             )
         estimate = stability_estimate(self.law, 1.0, self.overlap_limit)
         if self.dt > estimate.limit:
-            raise ValueError(
+            raise InputError(
                 f"scene: dt = {self.dt:g} exceeds the stability estimate {estimate.limit:.3g} "
                 f"of this contact law (spring {estimate.spring:.3g}, normal damping "
                 f"{estimate.normal_damping:.3g}, tangential damping "
@@ -202,18 +203,18 @@ class SiloScene:
         try:
             document = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:
-            raise ValueError(f"{source}: not valid TOML: {error}") from None
+            raise InputError(f"{source}: not valid TOML: {error}") from None
         values = {}
         for section, content in document.items():
             if section not in SECTIONS:
-                raise ValueError(
+                raise InputError(
                     f"{source}: unknown section [{section}]; allowed: {', '.join(SECTIONS)}"
                 )
             if not isinstance(content, dict):
-                raise ValueError(f"{source}: [{section}] must be a table of keys")
+                raise InputError(f"{source}: [{section}] must be a table of keys")
             for key, value in content.items():
                 if key not in SECTIONS[section]:
-                    raise ValueError(
+                    raise InputError(
                         f"{source}: unknown key {key!r} in [{section}]; allowed: "
                         f"{', '.join(SECTIONS[section])}"
                     )
@@ -242,21 +243,21 @@ def _toml_value(value) -> str:
 def _check_field(name: str, value) -> None:
     if name in _STRINGS:
         if not isinstance(value, str):
-            raise ValueError(f"scene: {name} must be a string, got {value!r}")
+            raise InputError(f"scene: {name} must be a string, got {value!r}")
         return
     if name in _BOOLEANS:
         if not isinstance(value, bool):
-            raise ValueError(f"scene: {name} must be true or false, got {value!r}")
+            raise InputError(f"scene: {name} must be true or false, got {value!r}")
         return
     integer = name in _INTEGERS
     if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)):
         kind = "an integer" if integer else "a number"
-        raise ValueError(f"scene: {name} must be {kind}, got {value!r}")
+        raise InputError(f"scene: {name} must be {kind}, got {value!r}")
     low, high, inclusive = _RANGES[name]
     inside = (value >= low if inclusive else value > low) and value <= high
     if not (math.isfinite(value) and inside):
         bracket = "[" if inclusive else "("
-        raise ValueError(
+        raise InputError(
             f"scene: {name} = {value!r} outside the allowed range {bracket}{low:g}, {high:g}]"
         )
 
@@ -301,7 +302,7 @@ def load_scene(name_or_path: str) -> SiloScene:
 
     path = Path(name_or_path)
     if not path.is_file():
-        raise ValueError(
+        raise InputError(
             f"scene: {name_or_path!r} is neither a preset ({', '.join(PRESETS)}) nor a file"
         )
     return SiloScene.from_toml(path.read_text(), source=str(path))
@@ -358,12 +359,12 @@ def lattice_grains(
     """``count`` unit grains on a triangular lattice filling the width from ``bottom`` up,
     with Gaussian velocities of standard deviation ``speed``."""
     if not (isinstance(count, int | np.integer) and count >= 1):
-        raise ValueError(f"lattice_grains: count must be an integer >= 1, got {count!r}")
+        raise InputError(f"lattice_grains: count must be an integer >= 1, got {count!r}")
     if not (math.isfinite(spacing) and spacing >= 0.998):
-        raise ValueError(f"lattice_grains: spacing must be >= 0.998 d, got {spacing!r}")
+        raise InputError(f"lattice_grains: spacing must be >= 0.998 d, got {spacing!r}")
     per_row = int((width - 1.0 - 0.5 * spacing) // spacing) + 1
     if not (math.isfinite(width) and per_row >= 2):
-        raise ValueError(f"lattice_grains: width {width!r} holds fewer than 2 grains a row")
+        raise InputError(f"lattice_grains: width {width!r} holds fewer than 2 grains a row")
     k = np.arange(count)
     row, column = k // per_row, k % per_row
     x = 0.5 + spacing * column + 0.5 * spacing * (row % 2)
