@@ -39,9 +39,7 @@ class ContactLaw:
 
     def __post_init__(self):
         for name in ("k_n", "gamma_n", "gamma_s", "mu"):
-            value = checks.real("ContactLaw", name, getattr(self, name))
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"ContactLaw: {name} must be finite and >= 0, got {value}")
+            value = checks.non_negative("ContactLaw", name, getattr(self, name))
             object.__setattr__(self, name, value)  # frozen: store the plain float
         checks.positive("ContactLaw", "k_n", self.k_n)
         checks.flag("ContactLaw", "clip_attractive", self.clip_attractive)

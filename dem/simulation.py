@@ -9,6 +9,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from . import checks, integrator
+from .checks import InputError, InputTypeError
 from .contact import ContactLaw
 from .neighbours import build_half_list, cell_size_for, cell_sort_order
 from .state import State
@@ -46,13 +47,11 @@ def stability_estimate(
     """The three limits for two disks of ``diameter`` (the smallest in a system is the
     stiffest) at an overlap of ``overlap_fraction`` of it (Eqs. 2.1-2.2 linearised)."""
     if not isinstance(law, ContactLaw):
-        raise TypeError(f"stability_estimate: law must be a ContactLaw, got {law!r}")
+        raise InputTypeError(f"stability_estimate: law must be a ContactLaw, got {law!r}")
     diameter = checks.positive("stability_estimate", "diameter", diameter)
-    overlap_fraction = checks.real("stability_estimate", "overlap_fraction", overlap_fraction)
-    if not 0 < overlap_fraction < 0.5:
-        raise ValueError(
-            f"stability_estimate: overlap_fraction must lie in (0, 0.5), got {overlap_fraction}"
-        )
+    overlap_fraction = checks.in_range(
+        "stability_estimate", "overlap_fraction", overlap_fraction, 0.0, 0.5
+    )
     mass = diameter**2
     inverse_mass = 2.0 / mass
     stiffness = 1.5 * law.k_n * math.sqrt(overlap_fraction * diameter)
@@ -72,7 +71,7 @@ class Writer:
     def __post_init__(self):
         checks.integer("Writer", "every", self.every, 1)
         if not callable(self.function):
-            raise TypeError(f"Writer: function must be callable, got {self.function!r}")
+            raise InputTypeError(f"Writer: function must be callable, got {self.function!r}")
 
 
 @dataclass
@@ -107,18 +106,14 @@ class Simulation:
     def __post_init__(self):
         where = "Simulation"
         if not isinstance(self.state, State):
-            raise TypeError(f"{where}: state must be a State (see disks), got {self.state!r}")
+            raise InputTypeError(f"{where}: state must be a State (see disks), got {self.state!r}")
         if self.state.n == 0:
-            raise ValueError(f"{where}: state must hold at least one disk, it holds none")
+            raise InputError(f"{where}: state must hold at least one disk, it holds none")
         if not isinstance(self.law, ContactLaw):
-            raise TypeError(f"{where}: law must be a ContactLaw, got {self.law!r}")
+            raise InputTypeError(f"{where}: law must be a ContactLaw, got {self.law!r}")
         self.dt = checks.positive(where, "dt", self.dt)
         self.skin = checks.positive(where, "skin", self.skin)
-        self.overlap_limit = checks.real(where, "overlap_limit", self.overlap_limit)
-        if not 0 < self.overlap_limit < 0.5:
-            raise ValueError(
-                f"{where}: overlap_limit must lie in (0, 0.5), got {self.overlap_limit}"
-            )
+        self.overlap_limit = checks.in_range(where, "overlap_limit", self.overlap_limit, 0.0, 0.5)
         gravity = checks.real_array(where, "gravity", self.gravity, (2,))
         self.gravity = (float(gravity[0]), float(gravity[1]))
         if self.removal_height is not None:
@@ -141,7 +136,7 @@ class Simulation:
         """Refuse a dt above the stability estimate of the smallest disk (unless allowed)."""
         estimate = stability_estimate(self.law, diameter, self.overlap_limit)
         if self.dt > estimate.limit and not self.allow_unstable_dt:
-            raise ValueError(
+            raise InputError(
                 f"Simulation: dt = {self.dt:.4g} exceeds the stability estimate "
                 f"{estimate.limit:.4g} for this law and the smallest diameter {diameter:g} "
                 f"(spring {estimate.spring:.4g}, normal damping {estimate.normal_damping:.4g}"
@@ -213,7 +208,7 @@ class Simulation:
         after the largest present.
         """
         if not isinstance(grains, State):
-            raise TypeError(f"add_grains: grains must be a State (see disks), got {grains!r}")
+            raise InputTypeError(f"add_grains: grains must be a State (see disks), got {grains!r}")
         s = self.state
         if grains.n == 0:
             return
@@ -232,7 +227,7 @@ class Simulation:
         """Advance ``steps`` time steps (an integer >= 0), calling the writers on schedule."""
         steps = checks.integer("run", "steps", steps, 0)
         if not (isinstance(writers, tuple | list) and all(isinstance(w, Writer) for w in writers)):
-            raise TypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
+            raise InputTypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
         end = self.steps + steps
         for writer in writers:
             if self.steps % writer.every == 0:
@@ -325,7 +320,7 @@ class Simulation:
         # its initial forces used the velocities, the saved ones the predicted velocities
         s = simulation.state
         if not np.array_equal(s.ids, np.asarray(arrays["ids"])):
-            raise ValueError("from_checkpoint: the saved state is not in neighbour-list order")
+            raise InputError("from_checkpoint: the saved state is not in neighbour-list order")
         s.forces[:] = arrays["forces"]
         s.torques[:] = arrays["torques"]
         simulation._predicted = np.ascontiguousarray(arrays["predicted"], dtype=np.float64)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import checks
+from .checks import InputError, InputTypeError
 
 
 @dataclass
@@ -40,7 +41,7 @@ class State:
         else:
             ids = checks.real_array(where, "ids", self.ids, (n,))
             if np.any(ids != np.round(ids)) or len(np.unique(ids)) != n:
-                raise ValueError(f"{where}: ids must be {n} distinct integers")
+                raise InputError(f"{where}: ids must be {n} distinct integers")
             self.ids = ids.astype(np.int64)
         if self.forces is None:
             self.forces = np.zeros((n, 2))
@@ -50,9 +51,9 @@ class State:
         self.torques = checks.real_array(where, "torques", self.torques, (n,))
         self.time = checks.finite(where, "time", self.time)
         if np.any(self.diameters <= 0):
-            raise ValueError(f"{where}: every diameter must be finite and > 0")
+            raise InputError(f"{where}: every diameter must be finite and > 0")
         if np.any(self.velocities[self.fixed] != 0) or np.any(self.spins[self.fixed] != 0):
-            raise ValueError(f"{where}: fixed disks must have zero velocity and spin")
+            raise InputError(f"{where}: fixed disks must have zero velocity and spin")
 
     @property
     def n(self) -> int:
@@ -91,9 +92,9 @@ class State:
         """Join states (e.g. mobile grains and a wall); ids are renumbered in order."""
         for k, state in enumerate(states):
             if not isinstance(state, State):
-                raise TypeError(f"State.concatenate: states must be States, #{k} is {state!r}")
+                raise InputTypeError(f"State.concatenate: states must be States, #{k} is {state!r}")
         if not states:
-            raise ValueError("State.concatenate: states must hold at least one State")
+            raise InputError("State.concatenate: states must hold at least one State")
         return State(
             np.concatenate([s.positions for s in states]),
             np.concatenate([s.velocities for s in states]),
@@ -139,7 +140,7 @@ def wall_of_disks(start, end, *, diameter=1.0, spacing=None) -> State:
     spacing = diameter if spacing is None else checks.positive(where, "spacing", spacing)
     length = float(np.linalg.norm(end - start))
     if not length / spacing < _MOST_WALL_DISKS:
-        raise ValueError(
+        raise InputError(
             f"{where}: spacing {spacing:g} over a length {length:g} makes more than "
             f"{_MOST_WALL_DISKS:g} disks; spacing must be > length / {_MOST_WALL_DISKS:g}"
         )

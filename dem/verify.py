@@ -19,6 +19,7 @@ import numpy as np
 from scipy import integrate
 
 from . import checks
+from .checks import InputError, InputTypeError
 from .contact import ContactLaw
 from .simulation import PAPER_TIME_STEP, DEMError, Simulation, Writer, stability_estimate
 from .state import State, disks, wall_of_disks
@@ -51,7 +52,7 @@ def _collision_arguments(where, speed, law, tangential_speed, spins):
     if law is None:
         law = ContactLaw()
     elif not isinstance(law, ContactLaw):
-        raise TypeError(f"{where}: law must be a ContactLaw or None, got {law!r}")
+        raise InputTypeError(f"{where}: law must be a ContactLaw or None, got {law!r}")
     tangential_speed = checks.finite(where, "tangential_speed", tangential_speed)
     spins = checks.real_array(where, "spins", spins, (2,))
     return speed, law, tangential_speed, (float(spins[0]), float(spins[1]))
@@ -145,9 +146,7 @@ def collision_ode(
     speed, law, tangential_speed, spins = _collision_arguments(
         "collision_ode", speed, law, tangential_speed, spins
     )
-    rtol = checks.real("collision_ode", "rtol", rtol)
-    if not 0 < rtol <= 1e-3:
-        raise ValueError(f"collision_ode: rtol must lie in (0, 1e-3], got {rtol}")
+    rtol = checks.in_range("collision_ode", "rtol", rtol, 0.0, 1e-3, inclusive=(False, True))
     mass, inertia = 1.0, 1.0 / 8.0
 
     def rhs(_t, y):
@@ -251,11 +250,11 @@ def elastic_energy(
     where = "elastic_energy"
     dts = checks.real_array(where, "dts", dts, (-1,))
     if dts.size == 0 or np.any(dts <= 0):
-        raise ValueError(f"{where}: dts must be a non-empty sequence of steps > 0, got {dts}")
+        raise InputError(f"{where}: dts must be a non-empty sequence of steps > 0, got {dts}")
     duration = checks.positive(where, "duration", duration)
     count = checks.integer(where, "count", count, 1)
     if count > _GAS_CAPACITY:
-        raise ValueError(f"{where}: count must be <= {_GAS_CAPACITY} (the box), got {count}")
+        raise InputError(f"{where}: count must be <= {_GAS_CAPACITY} (the box), got {count}")
     seed = checks.integer(where, "seed", seed, 0)
     law = ContactLaw(gamma_n=0.0, gamma_s=0.0, mu=0.0)
     rows = []
@@ -341,9 +340,9 @@ def column(count: int = 10, settle_time: float = 20.0) -> dict:
 
 def _incline(where: str, angle_degrees: float, length: int = 40):
     """A row of touching fixed disks; gravity tilted by the angle instead of the row."""
-    angle_degrees = checks.finite(where, "angle_degrees", angle_degrees)
-    if not 0 <= angle_degrees < 90:
-        raise ValueError(f"{where}: angle_degrees must lie in [0, 90), got {angle_degrees}")
+    angle_degrees = checks.in_range(
+        where, "angle_degrees", angle_degrees, 0.0, 90.0, inclusive=(True, False)
+    )
     theta = math.radians(angle_degrees)
     gravity = (math.sin(theta), -math.cos(theta))  # downhill is +x
     return wall_of_disks((0.0, 0.0), (float(length), 0.0)), gravity
@@ -424,7 +423,7 @@ def is_stable(state: State, law: ContactLaw, dt: float, duration: float = 0.5) -
 
     Probing beyond the stability estimate is the point here: ``allow_unstable_dt``."""
     if not isinstance(state, State):
-        raise TypeError(f"is_stable: state must be a State, got {state!r}")
+        raise InputTypeError(f"is_stable: state must be a State, got {state!r}")
     dt = checks.positive("is_stable", "dt", dt)
     duration = checks.positive("is_stable", "duration", duration)
     simulation = Simulation(state.copy(), law, dt=dt, allow_unstable_dt=True)
@@ -444,7 +443,7 @@ def largest_stable_dt(law: ContactLaw, low: float = 1e-6, high: float = 2e-2) ->
     low = checks.positive("largest_stable_dt", "low", low)
     high = checks.positive("largest_stable_dt", "high", high)
     if not low < high:
-        raise ValueError(f"largest_stable_dt: low must be < high, got {low} and {high}")
+        raise InputError(f"largest_stable_dt: low must be < high, got {low} and {high}")
     pile = _settled_pile(law)
     if not is_stable(pile, law, low):
         return math.nan
@@ -471,7 +470,7 @@ def stability_map(stiffness_factors=(1.0, 10.0, 100.0)) -> list[StabilityRow]:
     """The measured largest stable dt against the estimate, for k_n = 1e4 x each factor."""
     factors = checks.real_array("stability_map", "stiffness_factors", stiffness_factors, (-1,))
     if factors.size == 0 or np.any(factors <= 0):
-        raise ValueError(
+        raise InputError(
             f"stability_map: stiffness_factors must be a non-empty sequence of numbers > 0, "
             f"got {factors}"
         )

@@ -182,5 +182,5 @@ def test_velocity_from_rejects_bad_input():
         velocity_from(density, momentum, min_density=0.0)
     with pytest.raises(ValueError, match="momentum must be"):
         velocity_from(density, np.zeros((2, 3)), min_density=1.0)
-    with pytest.raises(TypeError, match="min_density must be a number"):
+    with pytest.raises(TypeError, match="min_density must be a real number"):
         velocity_from(density, momentum, min_density=None)

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 from scipy.interpolate import RegularGridInterpolator
 
+from dem.checks import InputError
 from dem.measure.velocity_field import CUT_IN_WIDTHS
 
 from .tracks import Increments, Tracks, as_tracks, increments, tracks_from_increments
@@ -55,7 +56,7 @@ class DriftReading:
 def _reading(name, steps: Increments, keep, drift, spread, tracks) -> DriftReading:
     displacement = steps.displacement[keep] - drift
     if np.any(spread <= 0):
-        raise ValueError(f"{name}: a standard deviation is zero (constant displacements)")
+        raise InputError(f"{name}: a standard deviation is zero (constant displacements)")
     return DriftReading(name, displacement, displacement / spread, drift, spread, keep, tracks)
 
 
@@ -77,7 +78,7 @@ def global_drift(tracks) -> DriftReading:
     tracks = as_tracks(tracks)
     steps = increments(tracks)
     if steps.displacement.shape[0] < 2:
-        raise ValueError("global_drift: need at least 2 increments")
+        raise InputError("global_drift: need at least 2 increments")
     keep = np.ones(steps.displacement.shape[0], dtype=bool)
     mean = steps.displacement.mean(axis=0)
     spread = steps.displacement.std(axis=0, ddof=1)
@@ -106,7 +107,7 @@ def frame_drift(tracks) -> DriftReading:
     residual = values - means[group]
     dof = values.shape[0] - counts.size
     if dof < 1:
-        raise ValueError("frame_drift: need frames with at least 2 increments")
+        raise InputError("frame_drift: need frames with at least 2 increments")
     spread = np.sqrt((residual**2).sum(axis=0) / dof)
     return _reading(
         "b: frame drift", steps, keep, means[group], np.broadcast_to(spread, values.shape), tracks
@@ -122,7 +123,7 @@ def frame_standardised(tracks) -> DriftReading:
     steps = increments(tracks)
     keep, group, counts = _frame_groups(steps, 3)
     if counts.size == 0:
-        raise ValueError("frame_standardised: need frames with at least 3 increments")
+        raise InputError("frame_standardised: need frames with at least 3 increments")
     values = steps.displacement[keep]
     means = _group_means(values, group, counts)
     residual = values - means[group]
@@ -147,13 +148,13 @@ class GriddedVelocity:
         v = np.asarray(velocity, dtype=np.float64)
         for name, axis in (("x_centres", x), ("z_centres", z), ("times", t)):
             if axis.ndim != 1 or not np.all(np.isfinite(axis)) or np.any(np.diff(axis) <= 0):
-                raise ValueError(f"GriddedVelocity: {name} must be 1-D, finite, increasing")
+                raise InputError(f"GriddedVelocity: {name} must be 1-D, finite, increasing")
         if v.shape != (t.size, z.size, x.size, 2):
-            raise ValueError(
+            raise InputError(
                 f"GriddedVelocity: velocity must be {(t.size, z.size, x.size, 2)}, got {v.shape}"
             )
         if x.size < 2 or z.size < 2:
-            raise ValueError("GriddedVelocity: need at least 2 grid points along x and z")
+            raise InputError("GriddedVelocity: need at least 2 grid points along x and z")
         axes = (z, x) if t.size == 1 else (t, z, x)
         field = v[0] if t.size == 1 else v
         self.steady = t.size == 1
@@ -170,12 +171,12 @@ class GriddedVelocity:
         try:
             velocity = np.column_stack([f(points) for f in self.interpolators])
         except ValueError as error:
-            raise ValueError(
+            raise InputError(
                 "GriddedVelocity: a grain lies outside the field's grid or time range"
             ) from error
         missing = int(np.sum(~np.isfinite(velocity).all(axis=1)))
         if missing:
-            raise ValueError(
+            raise InputError(
                 f"GriddedVelocity: {missing} grain positions fall where the field has no "
                 "material (NaN); lower min_density or widen the kernel"
             )
@@ -231,7 +232,7 @@ def local_drift(
     """
     tracks = as_tracks(tracks)
     if (velocity is None) == (width is None):
-        raise ValueError("local_drift: give exactly one of velocity= or width=")
+        raise InputError("local_drift: give exactly one of velocity= or width=")
     steps = increments(tracks)
     if velocity is not None:
         fields = [velocity] if isinstance(velocity, GriddedVelocity) else list(velocity)
@@ -239,7 +240,7 @@ def local_drift(
         if len(fields) == 1:
             run = np.zeros_like(run)
         if run.max() >= len(fields):
-            raise ValueError(
+            raise InputError(
                 f"local_drift: the tracks come from {run.max() + 1} runs, got {len(fields)} fields"
             )
         drift = np.empty_like(steps.displacement)
@@ -251,7 +252,7 @@ def local_drift(
         keep = np.ones(drift.shape[0], dtype=bool)
     else:
         if not (isinstance(width, int | float) and math.isfinite(width) and width > 0):
-            raise ValueError(f"local_drift: width must be finite and > 0, got {width}")
+            raise InputError(f"local_drift: width must be finite and > 0, got {width}")
         order = np.argsort(steps.frame, kind="stable")
         sums, weights = _leave_one_out_means(
             order, steps.frame, steps.midpoint, steps.displacement, float(width)
@@ -260,7 +261,7 @@ def local_drift(
         drift = sums[keep] / weights[keep, None]
     residual = steps.displacement[keep] - drift
     if residual.shape[0] < 2:
-        raise ValueError("local_drift: fewer than 2 increments have a local mean")
+        raise InputError("local_drift: fewer than 2 increments have a local mean")
     spread = np.sqrt((residual**2).mean(axis=0))
     return _reading(
         "d: local drift", steps, keep, drift, np.broadcast_to(spread, residual.shape), tracks

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from dem.checks import InputError
 from superstat import qgaussian
 from superstat.fit import BinnedPDF, log_binned_pdf
 
@@ -30,12 +31,12 @@ def displacement_pdf(displacements, *, bins: int = 30) -> DisplacementPDF:
     """
     values = np.asarray(displacements, dtype=np.float64)
     if values.ndim != 1:
-        raise ValueError(f"displacement_pdf: displacements must be 1-D, got {values.shape}")
+        raise InputError(f"displacement_pdf: displacements must be 1-D, got {values.shape}")
     if values.size < 10 or not np.all(np.isfinite(values)):
-        raise ValueError("displacement_pdf: need at least 10 finite displacements")
+        raise InputError("displacement_pdf: need at least 10 finite displacements")
     std = float(values.std(ddof=1))
     if std == 0.0:
-        raise ValueError("displacement_pdf: the displacements have zero spread")
+        raise InputError("displacement_pdf: the displacements have zero spread")
     rescaled = values / std
     binned = log_binned_pdf(rescaled, bins=bins)
     return DisplacementPDF(

@@ -12,21 +12,23 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import fft
 
+from dem.checks import InputError, InputTypeError
+
 # Samples per batched FFT in the fBm generator (bounds memory).
 _CHUNK_SAMPLES = 1 << 22
 
 
 def _rng(rng, where: str) -> None:
     if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"{where}: rng must be a numpy.random.Generator")
+        raise InputTypeError(f"{where}: rng must be a numpy.random.Generator")
 
 
 def _lengths(lengths, where: str) -> np.ndarray:
     lengths = np.asarray(lengths)
     if lengths.ndim != 1 or lengths.size == 0 or not np.issubdtype(lengths.dtype, np.integer):
-        raise ValueError(f"{where}: lengths must be a non-empty 1-D array of integers")
+        raise InputError(f"{where}: lengths must be a non-empty 1-D array of integers")
     if lengths.min() < 2:
-        raise ValueError(f"{where}: every length must be >= 2, got min {lengths.min()}")
+        raise InputError(f"{where}: every length must be >= 2, got min {lengths.min()}")
     return lengths.astype(np.int64)
 
 
@@ -58,7 +60,7 @@ def fractional_brownian_tracks(
     _rng(rng, "fractional_brownian_tracks")
     lengths = _lengths(lengths, "fractional_brownian_tracks")
     if not 0.0 < msd_exponent < 2.0:
-        raise ValueError(
+        raise InputError(
             f"fractional_brownian_tracks: msd_exponent must lie in (0, 2), got {msd_exponent}"
         )
     steps = int(lengths.max()) - 1
@@ -95,7 +97,7 @@ def brownian_tracks_with_drift(
     if drift.shape == (2,):
         drift = np.broadcast_to(drift, (steps, 2))
     if drift.shape != (steps, 2):
-        raise ValueError(f"brownian_tracks_with_drift: drift must be (2,) or ({steps}, 2)")
+        raise InputError(f"brownian_tracks_with_drift: drift must be (2,) or ({steps}, 2)")
     return [
         np.vstack(
             [
@@ -117,11 +119,11 @@ def gamma_precision_series(
     """
     _rng(rng, "gamma_precision_series")
     if block < 1 or length < block:
-        raise ValueError(
+        raise InputError(
             f"gamma_precision_series: need 1 <= block <= length, got {block}, {length}"
         )
     if not (c > 0 and b > 0):
-        raise ValueError(f"gamma_precision_series: c and b must be > 0, got c={c}, b={b}")
+        raise InputError(f"gamma_precision_series: c and b must be > 0, got c={c}, b={b}")
     blocks = -(-length // block)
     beta = np.repeat(rng.gamma(c, b, size=blocks), block)[:length]
     return rng.standard_normal(length) / np.sqrt(beta), beta

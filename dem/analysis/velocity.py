@@ -7,6 +7,7 @@ mean velocity.
 
 import numpy as np
 
+from dem.checks import InputError
 from dem.measure.velocity_field import velocity_from
 
 
@@ -20,7 +21,7 @@ def stage_average_velocity(density, momentum, *, min_density: float) -> np.ndarr
     density = np.asarray(density, dtype=np.float64)
     momentum = np.asarray(momentum, dtype=np.float64)
     if density.ndim != 4 or momentum.shape != (*density.shape, 2):
-        raise ValueError(
+        raise InputError(
             "stage_average_velocity: density must be (R, K, nz, nx) and momentum "
             f"(R, K, nz, nx, 2), got {density.shape} and {momentum.shape}"
         )

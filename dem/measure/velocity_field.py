@@ -27,10 +27,12 @@ drops there while the velocity stays an unbiased local average.
 """
 
 import math
-import numbers
 
 import numpy as np
 from numba import njit
+
+from .. import checks
+from ..checks import InputError
 
 CUT_IN_WIDTHS = 3.0
 # Fraction of a 2D Gaussian's mass within CUT_IN_WIDTHS widths: 1 - exp(-cut^2 / 2).
@@ -76,11 +78,11 @@ def _deposit(positions, velocities, masses, x_centres, z_centres, width):
 def _grid_axis(centres, name: str) -> np.ndarray:
     axis = np.asarray(centres, dtype=np.float64)
     if axis.ndim != 1 or axis.size < 1:
-        raise ValueError(f"coarse_grained_fields: {name} must be a 1-D array of >= 1 cell centres")
+        raise InputError(f"coarse_grained_fields: {name} must be a 1-D array of >= 1 cell centres")
     if not np.all(np.isfinite(axis)):
-        raise ValueError(f"coarse_grained_fields: {name} must be finite")
+        raise InputError(f"coarse_grained_fields: {name} must be finite")
     if np.any(np.diff(axis) <= 0):
-        raise ValueError(f"coarse_grained_fields: {name} must be strictly increasing")
+        raise InputError(f"coarse_grained_fields: {name} must be strictly increasing")
     return np.ascontiguousarray(axis)
 
 
@@ -98,34 +100,31 @@ def coarse_grained_fields(
     velocities = np.asarray(velocities, dtype=np.float64)
     masses = np.asarray(masses, dtype=np.float64)
     if positions.ndim != 2 or positions.shape[1] != 2:
-        raise ValueError(f"coarse_grained_fields: positions must be (n, 2), got {positions.shape}")
+        raise InputError(f"coarse_grained_fields: positions must be (n, 2), got {positions.shape}")
     if velocities.shape != positions.shape:
-        raise ValueError(
+        raise InputError(
             "coarse_grained_fields: velocities must have the shape of positions "
             f"{positions.shape}, got {velocities.shape}"
         )
     if masses.shape != (positions.shape[0],):
-        raise ValueError(
+        raise InputError(
             f"coarse_grained_fields: masses must be ({positions.shape[0]},), got {masses.shape}"
         )
     for name, values in (("positions", positions), ("velocities", velocities)):
         if not np.all(np.isfinite(values)):
-            raise ValueError(f"coarse_grained_fields: {name} must be finite")
+            raise InputError(f"coarse_grained_fields: {name} must be finite")
     if not np.all(np.isfinite(masses) & (masses > 0)):
-        raise ValueError("coarse_grained_fields: masses must be finite and > 0")
+        raise InputError("coarse_grained_fields: masses must be finite and > 0")
     x_axis = _grid_axis(x_centres, "x_centres")
     z_axis = _grid_axis(z_centres, "z_centres")
-    if isinstance(width, bool) or not isinstance(width, numbers.Real):
-        raise TypeError(f"coarse_grained_fields: width must be a real number, got {width!r}")
-    if not (math.isfinite(width) and width > 0):
-        raise ValueError(f"coarse_grained_fields: width must be finite and > 0, got width={width}")
+    width = checks.positive("coarse_grained_fields", "width", width)
     return _deposit(
         np.ascontiguousarray(positions),
         np.ascontiguousarray(velocities),
         np.ascontiguousarray(masses),
         x_axis,
         z_axis,
-        float(width),
+        width,
     )
 
 
@@ -140,17 +139,14 @@ def velocity_from(density, momentum, *, min_density: float) -> np.ndarray:
     density = np.asarray(density, dtype=np.float64)
     momentum = np.asarray(momentum, dtype=np.float64)
     if density.ndim != 2:
-        raise ValueError(f"velocity_from: density must be (nz, nx), got {density.shape}")
+        raise InputError(f"velocity_from: density must be (nz, nx), got {density.shape}")
     if momentum.shape != (*density.shape, 2):
-        raise ValueError(
+        raise InputError(
             f"velocity_from: momentum must be {(*density.shape, 2)}, got {momentum.shape}"
         )
-    if isinstance(min_density, bool) or not isinstance(min_density, numbers.Real):
-        raise TypeError(f"velocity_from: min_density must be a number, got {min_density!r}")
-    if not (math.isfinite(min_density) and min_density > 0):
-        raise ValueError(f"velocity_from: min_density must be finite and > 0, got {min_density}")
+    min_density = checks.positive("velocity_from", "min_density", min_density)
     if not (np.all(np.isfinite(density)) and np.all(np.isfinite(momentum))):
-        raise ValueError("velocity_from: density and momentum must be finite")
+        raise InputError("velocity_from: density and momentum must be finite")
     occupied = density >= min_density
     velocity = np.full(momentum.shape, np.nan)
     velocity[occupied] = momentum[occupied] / density[occupied][:, None]
