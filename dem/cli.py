@@ -15,14 +15,16 @@ import argparse
 import json
 import math
 import sys
+import traceback
 from pathlib import Path
 
 from . import __version__, verify
+from .checks import InputError
 from .contact import ContactLaw
 from .simulation import DEMError
 
 
-class BadInput(ValueError):
+class BadInput(InputError):
     """A bad argument or input file: ``main`` prints ``dem: <message>`` and exits with 2."""
 
 
@@ -289,16 +291,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Bad input (a usage error, :class:`BadInput`, a library ``ValueError`` naming its
-    parameter) exits with 2, a run that left the trustworthy range (:class:`DEMError`) with
-    1; each with one line ``dem: <message>`` on stderr, no traceback."""
+    """Bad input (a usage error, :class:`BadInput`, any library :class:`InputError`) exits
+    with 2, a run that left the trustworthy range (:class:`DEMError`) with 1; each with one
+    line ``dem: <message>`` on stderr, no traceback. Any other exception is not bad input
+    but a bug (or the environment's, e.g. a full disk): its traceback goes to stderr and the
+    exit status is 1."""
     try:
         args = build_parser().parse_args(argv)
         return args.handler(args)
-    except (BadInput, ValueError, TypeError) as error:
+    except InputError as error:
         return _fail(str(error))
     except DEMError as error:
         _fail(str(error))
+        return 1
+    except Exception as error:  # a bug: show where, do not dress it up as bad input
+        traceback.print_exc()
+        _fail(f"unexpected {type(error).__name__} (the traceback above shows where)")
         return 1
 
 

@@ -33,6 +33,8 @@ def _dem(*args, cwd=None):
         (["info", "missing.h5"], "does not exist"),
         (["ensemble", TINY, "--runs", "0"], "--runs: expected an integer >= 1"),
         (["ensemble", TINY, "--runs", "1", "--workers", "1", "--scheduler", "x"], "not allowed"),
+        (["ensemble", TINY, TINY, "--runs", "1"], "scene names must differ"),
+        (["analyze", "missing.h5", "--out", "analysis"], "does not exist"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, words, capsys, tmp_path, monkeypatch):
@@ -40,6 +42,37 @@ def test_bad_arguments_exit_2_with_one_line(args, words, capsys, tmp_path, monke
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("dem: ") and err.count("\n") == 1 and words in err
+
+
+def test_bad_input_from_the_library_exits_2_without_a_traceback(capsys, tmp_path):
+    # a library InputError (here from reading a run file that is not HDF5) is bad input
+    not_hdf5 = tmp_path / "notes.h5"
+    not_hdf5.write_text("not a run file")
+    assert main(["info", str(not_hdf5)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dem: ") and err.count("\n") == 1 and "not an HDF5 file" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "bug", [ZeroDivisionError("float division by zero"), ValueError("bug deep in the code")]
+)
+def test_an_internal_error_shows_its_traceback_and_exits_1(bug, capsys, monkeypatch, tmp_path):
+    # a ValueError that is not an InputError is a bug, not the user's input: no exit 2
+    import dem.protocol
+
+    def broken(path):
+        raise bug
+
+    monkeypatch.setattr(dem.protocol, "run_summary", broken)
+    assert main(["info", str(tmp_path / "run.h5")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):")
+    assert f"{type(bug).__name__}: {bug}" in err and "in broken" in err
+    assert (
+        err.splitlines()[-1]
+        == f"dem: unexpected {type(bug).__name__} (the traceback above shows where)"
+    )
 
 
 def test_bad_scene_file_exit_2(tmp_path):
