@@ -1,29 +1,30 @@
 """Bad input to the DEM engine: every case gets a named error (or the right answer), no hang.
 
-Each call runs in a daemon thread with a deadline, so a hang fails the test instead of
-stalling CI. A refusal must be of the stated type and its message must name the parameter.
+Each call runs under the deadline harness of tests/deadline.py, so a hang fails the test
+instead of stalling CI. A refusal must be of the stated type and its message must name the
+parameter; a refused argument raises InputError, of type InputTypeError (a TypeError) for a
+wrong type.
 The jitted kernels are compiled once per session (the ``compiled`` fixture), so the
 deadlines measure the calls, not numba.
 """
 
 import math
-import re
 import subprocess
 import sys
-import threading
 
 import numba
 import numpy as np
 import pytest
+from deadline import DEADLINE_S, names, run_with_deadline
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dem import cli, verify
+from dem.checks import InputError, InputTypeError
 from dem.contact import ContactLaw
 from dem.simulation import DEMError, Simulation, Writer, stability_estimate
 from dem.state import State, disks, wall_of_disks
 
-DEADLINE = 30.0  # seconds; every case here takes well under one once compiled
 QUICK = settings(
     max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
@@ -36,32 +37,19 @@ def compiled():
         Simulation(disks([[0.0, 0.0], [0.0, 1.0]]), chunks=chunks).run(2)
 
 
-def outcome(call):
-    """("hang", None) past the deadline, else ("returned", value) or ("raised", error)."""
-    result = {}
-
-    def target():
-        try:
-            result["returned"] = call()
-        except BaseException as error:  # classified by the caller
-            result["raised"] = error
-
-    worker = threading.Thread(target=target, daemon=True)
-    worker.start()
-    worker.join(DEADLINE)
-    if worker.is_alive():
-        return "hang", None
-    return next(iter(result.items()))
-
-
 def assert_refused(call, error_type, parameter):
-    kind, value = outcome(call)
-    assert kind != "hang", f"hangs (more than {DEADLINE} s)"
+    """Refused with ``error_type``, naming ``parameter``; a TypeError or ValueError must be
+    an InputTypeError or an InputError that is not one."""
+    kind, value = run_with_deadline(call)
+    assert kind != "hang", f"hangs (more than {DEADLINE_S} s)"
     assert kind == "raised", f"accepted, returned {value!r}"
     assert isinstance(value, error_type), f"{type(value).__name__}: {value}"
-    assert re.search(rf"\b{re.escape(parameter)}\b", str(value)), (
-        f"message does not name {parameter!r}: {value}"
-    )
+    if error_type in (TypeError, ValueError):
+        assert isinstance(value, InputError), f"{type(value).__name__}: {value}"
+        assert isinstance(value, InputTypeError) == (error_type is TypeError), (
+            f"{type(value).__name__}: {value}"
+        )
+    assert names(str(value), parameter), f"message does not name {parameter!r}: {value}"
 
 
 def _two_disks(**kwargs):

@@ -1,8 +1,8 @@
-"""Bad input to every public entry point of nldiffusion: a TypeError or ValueError that names
-the parameter, quickly.
+"""Bad input to every public entry point of nldiffusion: an InputError that names the
+parameter, quickly; of type InputTypeError (a TypeError) for a wrong type.
 
-Each call runs in a worker thread with a deadline, so a hang fails the test instead of
-stalling CI. ``CASES`` lists representative bad values for every parameter (the issue's
+Each call runs under the deadline harness of tests/deadline.py, so a hang fails the test
+instead of stalling CI. ``CASES`` lists representative bad values for every parameter (the issue's
 reproducers among them); the hypothesis test draws further bad values of the same kinds.
 ``python tests/test_bad_input_nldiffusion.py`` prints how many cases end in a clear error,
 an obscure one, a hang or a silent answer.
@@ -10,19 +10,17 @@ an obscure one, a hang or a silent answer.
 
 import inspect
 import math
-import re
-import threading
 
 import numpy as np
 import pytest
+from deadline import verdict
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pde import CartesianGrid, ScalarField
 
 import nldiffusion
 from nldiffusion import exact
-
-DEADLINE_S = 20.0  # every case fails in milliseconds; only a hang gets near this
+from superstat._checks import InputTypeError
 
 GRID, _ = nldiffusion.line_grid(10.0, 50)
 EQUATION = nldiffusion.NonlinearDiffusionPDE(2.0)
@@ -255,25 +253,15 @@ CASES = [
 def outcome(label: str, name: str, value) -> tuple[str, BaseException | None]:
     """'clear', 'obscure', 'hang' or 'silent' for ``label(**valid, name=value)``."""
     function, valid, _ = ENTRY_POINTS[label]
-    result: dict = {}
+    kind, error = verdict(lambda: function(**{**valid, name: value}), name)
+    return kind, (error if kind in ("clear", "obscure") else None)
 
-    def call():
-        try:
-            function(**{**valid, name: value})
-        except BaseException as error:  # classified below
-            result["error"] = error
 
-    worker = threading.Thread(target=call, daemon=True)
-    worker.start()
-    worker.join(DEADLINE_S)
-    if worker.is_alive():
-        return "hang", None
-    error = result.get("error")
-    if error is None:
-        return "silent", None
-    names_it = re.search(rf"(?<![\w.]){re.escape(name)}(?!\w)", str(error))
-    clear = isinstance(error, TypeError | ValueError) and names_it
-    return ("clear" if clear else "obscure"), error
+def assert_kind(error, expected, call: str) -> None:
+    """A wrong type (expected TypeError) is an InputTypeError; a wrong value (expected
+    ValueError) an InputError that is not one."""
+    assert isinstance(error, expected), f"{call} raised {error!r}"
+    assert isinstance(error, InputTypeError) == (expected is TypeError), f"{call} raised {error!r}"
 
 
 def _ids(case):
@@ -286,7 +274,7 @@ def test_every_representative_bad_value_gets_a_named_error(case):
     label, name, value, expected = case
     verdict, error = outcome(label, name, value)
     assert verdict == "clear", f"{label}({name}={value!r}): {verdict}: {error!r}"
-    assert isinstance(error, expected), f"{label}({name}={value!r}) raised {error!r}"
+    assert_kind(error, expected, f"{label}({name}={value!r})")
 
 
 def _wrong_type():
@@ -365,7 +353,7 @@ def test_drawn_bad_values_get_a_named_error(data):
     value, expected = data.draw(STRATEGIES[kind], label=f"{label}({name}=...)")
     verdict, error = outcome(label, name, value)
     assert verdict == "clear", f"{label}({name}={value!r}): {verdict}: {error!r}"
-    assert isinstance(error, expected), f"{label}({name}={value!r}) raised {error!r}"
+    assert_kind(error, expected, f"{label}({name}={value!r})")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
-"""Bad input to superstat's public entry points: a named ValueError/TypeError, never a hang.
+"""Bad input to superstat's public entry points: a named InputError, never a hang.
 
-Every case runs in a daemon thread with a deadline, so a hang fails the test instead of
-stalling CI. A case passes when the call raises TypeError or ValueError and the message names
-the offending parameter (as a word). The catalogue ``CASES`` is exhaustive over wrong types
+Every case runs under the deadline harness of tests/deadline.py, so a hang fails the test
+instead of stalling CI. A case passes when the call raises InputError (a ValueError; its
+subclass InputTypeError, for wrong types, is also a TypeError) and the message names the
+offending parameter (as a word). The catalogue ``CASES`` is exhaustive over wrong types
 (str, None, list, complex), non-finite values and out-of-range values of each parameter;
 the hypothesis tests draw further values from the invalid ranges and wrong types.
 
@@ -10,17 +11,14 @@ The qgaussian methods follow scipy's contract for out-of-range *values* (nan, as
 does), so for them only wrong types and mismatched shapes are errors.
 """
 
-import re
-import threading
-
 import numpy as np
 import pytest
+from deadline import DEADLINE_S, verdict
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from superstat import fit, maps, mixtures, qgaussian, tsallis_entropy, unit_variance_scale
 
-DEADLINE_S = 20.0  # far above any case's run time (the slowest, a fit, takes < 1 s)
 WRONG_TYPES = ("abc", None, [1.0, 2.0], 1j)
 NON_FINITE = (np.nan, np.inf, -np.inf)
 _rng = np.random.default_rng(0)
@@ -141,27 +139,12 @@ CASES = list(_cases())
 
 def outcome(function, kwargs, parameter):
     """('clear' | 'obscure' | 'hang' | 'silent', detail) of one call, with a deadline."""
-    result = {}
-
-    def target():
-        try:
-            result["value"] = function(**kwargs)
-        except Exception as error:  # classifying every error is the point
-            result["error"] = error
-
-    thread = threading.Thread(target=target, daemon=True)
-    thread.start()
-    thread.join(DEADLINE_S)
-    if thread.is_alive():
-        return "hang", f"no answer within {DEADLINE_S} s"
-    if "error" not in result:
-        return "silent", f"returned {result['value']!r:.80}"
-    error = result["error"]
-    message = str(error)
-    named = re.search(rf"(?<![\w.]){re.escape(parameter)}(?!\w)", message) is not None
-    if isinstance(error, (TypeError, ValueError)) and named:
-        return "clear", message
-    return "obscure", f"{type(error).__name__}: {message:.120}"
+    kind, value = verdict(lambda: function(**kwargs), parameter)
+    if kind == "hang":
+        return kind, f"no answer within {DEADLINE_S} s"
+    if kind == "silent":
+        return kind, f"returned {value!r:.80}"
+    return kind, f"{type(value).__name__}: {value!s:.120}"
 
 
 @pytest.mark.parametrize(("function", "kwargs", "parameter"), CASES)
