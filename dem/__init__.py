@@ -31,6 +31,7 @@ _EXPORTS = {
     "open_run": "dem.runfile",
     "read_run": "dem.runfile",
     "read_summary": "dem.runfile",
+    "InputError": "superstat._checks",
 }
 
 __all__ = list(_EXPORTS)

@@ -9,6 +9,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from . import checks, integrator
+from .checks import InputError, InputTypeError
 from .contact import ContactLaw
 from .neighbours import build_half_list, cell_size_for, cell_sort_order
 from .state import State
@@ -20,6 +21,11 @@ PAPER_TIME_STEP = 1.25e-4
 #: disk could pass from outside a contact to beyond the limit, or through its partner, in one
 #: step. The stability estimate is taken at this overlap, where the Hertz spring is stiffest.
 OVERLAP_LIMIT = 0.4
+#: The longest drift of one step, as a fraction of the smallest diameter (or overlap_limit if
+#: smaller): farther, a disk can pass from outside a contact deep into it, or through its
+#: partner, in one step. Far below OVERLAP_LIMIT on purpose: a fill's fastest impacts move
+#: 0.002 d a step at the paper's dt, a step of 0.1 d means dt is wrong.
+STEP_LIMIT = 0.1
 
 
 class DEMError(RuntimeError):
@@ -52,13 +58,11 @@ def stability_estimate(
     """The three limits for two disks of ``diameter`` (the smallest in a system is the
     stiffest) at an overlap of ``overlap_fraction`` of it (Eqs. 2.1-2.2 linearised)."""
     if not isinstance(law, ContactLaw):
-        raise TypeError(f"stability_estimate: law must be a ContactLaw, got {law!r}")
+        raise InputTypeError(f"stability_estimate: law must be a ContactLaw, got {law!r}")
     diameter = checks.positive("stability_estimate", "diameter", diameter)
-    overlap_fraction = checks.real("stability_estimate", "overlap_fraction", overlap_fraction)
-    if not 0 < overlap_fraction < 0.5:
-        raise ValueError(
-            f"stability_estimate: overlap_fraction must lie in (0, 0.5), got {overlap_fraction}"
-        )
+    overlap_fraction = checks.in_range(
+        "stability_estimate", "overlap_fraction", overlap_fraction, 0.0, 0.5
+    )
     mass = diameter**2
     inverse_mass = 2.0 / mass
     stiffness = 1.5 * law.k_n * math.sqrt(overlap_fraction * diameter)
@@ -93,7 +97,7 @@ class Writer:
     def __post_init__(self):
         checks.integer("Writer", "every", self.every, 1)
         if not callable(self.function):
-            raise TypeError(f"Writer: function must be callable, got {self.function!r}")
+            raise InputTypeError(f"Writer: function must be callable, got {self.function!r}")
 
 
 @dataclass
@@ -108,9 +112,10 @@ class Simulation:
 
     A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
     refused (InputError, a ValueError) unless ``allow_unstable_dt=True``, which the attribute
-    records. In any case a step that would move a disk by more than ``overlap_limit`` of the
-    smallest diameter stops the run with :class:`DEMError`: farther than that, a disk can pass from
-    outside a contact to beyond the overlap limit, or through its partner, in one step.
+    records. In any case a step that would move a disk by more than :data:`STEP_LIMIT` (or
+    ``overlap_limit``, if smaller) of the smallest diameter stops the run with
+    :class:`DEMError`: farther, a disk can pass from outside a contact deep into it, or
+    through its partner, in one step.
     """
 
     state: State
@@ -128,18 +133,14 @@ class Simulation:
     def __post_init__(self):
         where = "Simulation"
         if not isinstance(self.state, State):
-            raise TypeError(f"{where}: state must be a State (see disks), got {self.state!r}")
+            raise InputTypeError(f"{where}: state must be a State (see disks), got {self.state!r}")
         if self.state.n == 0:
-            raise ValueError(f"{where}: state must hold at least one disk, it holds none")
+            raise InputError(f"{where}: state must hold at least one disk, it holds none")
         if not isinstance(self.law, ContactLaw):
-            raise TypeError(f"{where}: law must be a ContactLaw, got {self.law!r}")
+            raise InputTypeError(f"{where}: law must be a ContactLaw, got {self.law!r}")
         self.dt = checks.positive(where, "dt", self.dt)
         self.skin = checks.positive(where, "skin", self.skin)
-        self.overlap_limit = checks.real(where, "overlap_limit", self.overlap_limit)
-        if not 0 < self.overlap_limit < 0.5:
-            raise ValueError(
-                f"{where}: overlap_limit must lie in (0, 0.5), got {self.overlap_limit}"
-            )
+        self.overlap_limit = checks.in_range(where, "overlap_limit", self.overlap_limit, 0.0, 0.5)
         gravity = checks.real_array(where, "gravity", self.gravity, (2,))
         self.gravity = (float(gravity[0]), float(gravity[1]))
         if self.removal_height is not None:
@@ -193,7 +194,8 @@ class Simulation:
         )
         self._reference = s.positions.copy()
         # the longest drift of one step (a DEMError beyond): see the class docstring
-        self._step_limit = self.overlap_limit * float(np.min(s.diameters)) if s.n else math.inf
+        step = min(STEP_LIMIT, self.overlap_limit)
+        self._step_limit = step * float(np.min(s.diameters)) if s.n else math.inf
         if self.chunks > 1:
             self._bounds = integrator.balanced_chunks(self._start, self.chunks)
             self._force_buffers = np.zeros((self.chunks, s.n, 2))
@@ -224,7 +226,7 @@ class Simulation:
         after the largest present.
         """
         if not isinstance(grains, State):
-            raise TypeError(f"add_grains: grains must be a State (see disks), got {grains!r}")
+            raise InputTypeError(f"add_grains: grains must be a State (see disks), got {grains!r}")
         s = self.state
         if grains.n == 0:
             return
@@ -245,7 +247,7 @@ class Simulation:
         """Advance ``steps`` time steps (an integer >= 0), calling the writers on schedule."""
         steps = checks.integer("run", "steps", steps, 0)
         if not (isinstance(writers, tuple | list) and all(isinstance(w, Writer) for w in writers)):
-            raise TypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
+            raise InputTypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
         end = self.steps + steps
         for writer in writers:
             if self.steps % writer.every == 0:
@@ -301,7 +303,8 @@ class Simulation:
         elif status == integrator.STEP_TOO_LONG:
             message = (
                 f"grain {s.ids[i]} would move by {overlap:.4g} in one step (more than "
-                f"{self.overlap_limit:g} of the smallest diameter, {self._step_limit:.4g}: "
+                f"{min(STEP_LIMIT, self.overlap_limit):g} of the smallest diameter, "
+                f"{self._step_limit:.4g}: "
                 f"farther than a contact can resolve) {where}; {advice}"
             )
         else:
@@ -338,7 +341,7 @@ class Simulation:
         # its initial forces used the velocities, the saved ones the predicted velocities
         s = simulation.state
         if not np.array_equal(s.ids, np.asarray(arrays["ids"])):
-            raise ValueError("from_checkpoint: the saved state is not in neighbour-list order")
+            raise InputError("from_checkpoint: the saved state is not in neighbour-list order")
         s.forces[:] = arrays["forces"]
         s.torques[:] = arrays["torques"]
         simulation._predicted = np.ascontiguousarray(arrays["predicted"], dtype=np.float64)

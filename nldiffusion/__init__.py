@@ -5,6 +5,8 @@ Section 4; docs/model.md).
 (It is not called ``pde``: that is py-pde's own import name.)
 """
 
+from superstat._checks import InputError
+
 from .equation import NonlinearDiffusionPDE
 from .exact import barenblatt, barenblatt_scale, front_position, msd_exponent, second_moment
 from .grids import SinhStretch, geometry_of, line_grid, radial_grid
@@ -17,6 +19,7 @@ from .scaling import (
 from .trackers import MomentTracker, UnstableRunError, WallReachedError
 
 __all__ = [
+    "InputError",
     "MomentTracker",
     "NonlinearDiffusionPDE",
     "SinhStretch",

@@ -6,6 +6,7 @@ docs/model.md for the paper's Section 4 that they come from.
 """
 
 from . import maps, mixtures
+from ._checks import InputError
 from .fit import (
     compare_to_equation_3_1,
     compare_with_gaussian,
@@ -25,6 +26,7 @@ from .qgaussian import qgaussian, tsallis_entropy, unit_variance_scale
 from .superstatistics import SuperstatisticsEstimate, superstatistics_from_series
 
 __all__ = [
+    "InputError",
     "SuperstatisticsEstimate",
     "c_from_q",
     "compare_to_equation_3_1",

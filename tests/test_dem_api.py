@@ -29,7 +29,7 @@ def test_import_dem_loads_no_heavy_module():
 def test_every_exported_name_resolves_to_its_defining_module():
     assert set(dem.__all__) == {
         "State", "disks", "ContactLaw", "Simulation", "Writer", "DEMError", "SiloScene",
-        "SiloRun", "open_run",
+        "SiloRun", "open_run", "read_run", "read_summary", "InputError",
     }  # fmt: skip
     for name in dem.__all__:
         value = getattr(dem, name)
@@ -52,7 +52,7 @@ def test_scenes_exports_the_silo_scene_api():
     assert dem.scenes.__all__ == ["PRESETS", "SiloScene", "load_scene"]
     assert dem.scenes.SiloScene is silo.SiloScene is dem.SiloScene
     assert dem.scenes.PRESETS is silo.PRESETS
-    assert dem.scenes.load_scene("paper-3.8d").outlet_width == 3.8
+    assert dem.scenes.load_scene("paper-3.8d").silo.outlet_width == 3.8
 
 
 def _docs_scene() -> str:

@@ -119,7 +119,7 @@ def test_measured_stability_is_within_a_factor_of_the_estimate():
 
 def test_too_large_a_step_stops_with_a_clear_error():
     state = disks([[0.0, 0.0], [1.0 + 1e-9, 0.0]], velocities=[[20.0, 0.0], [-20.0, 0.0]])
-    simulation = Simulation(state, ContactLaw(), dt=2e-3, gravity=(0.0, 0.0),
+    simulation = Simulation(state, ContactLaw(), dt=2e-3, gravity=(0.0, 0.0), overlap_limit=0.1,
                             allow_unstable_dt=True)  # fmt: skip
     with pytest.raises(DEMError, match=r"grains [01] and [01] overlap by .* largest stable dt"):
         simulation.run(100)

@@ -394,7 +394,11 @@ def load_scene(name_or_path: str) -> SiloScene:
         raise InputError(
             f"scene: {name_or_path!r} is neither a preset ({', '.join(PRESETS)}) nor a file"
         )
-    return SiloScene.from_toml(path.read_text(), source=str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise InputError(f"scene: {path} is not a UTF-8 TOML text file ({error})") from None
+    return SiloScene.from_toml(text, source=str(path))
 
 
 # -- geometry -------------------------------------------------------------------------------
@@ -448,12 +452,12 @@ def lattice_grains(
     """``count`` unit grains on a triangular lattice filling the width from ``bottom`` up,
     with Gaussian velocities of standard deviation ``speed``."""
     if not (isinstance(count, int | np.integer) and count >= 1):
-        raise ValueError(f"lattice_grains: count must be an integer >= 1, got {count!r}")
+        raise InputError(f"lattice_grains: count must be an integer >= 1, got {count!r}")
     if not (math.isfinite(spacing) and spacing >= 0.998):
-        raise ValueError(f"lattice_grains: spacing must be >= 0.998 d, got {spacing!r}")
+        raise InputError(f"lattice_grains: spacing must be >= 0.998 d, got {spacing!r}")
     per_row = int((width - 1.0 - 0.5 * spacing) // spacing) + 1
     if not (math.isfinite(width) and per_row >= 2):
-        raise ValueError(f"lattice_grains: width {width!r} holds fewer than 2 grains a row")
+        raise InputError(f"lattice_grains: width {width!r} holds fewer than 2 grains a row")
     k = np.arange(count)
     row, column = k // per_row, k % per_row
     x = 0.5 + spacing * column + 0.5 * spacing * (row % 2)
