@@ -17,7 +17,7 @@ from dem.analysis import (
 
 
 def _write_run(path, *, scale=1.0, format_name="silo-superstat run"):
-    """Three grains over five frames; grain 7 misses frame 2 (its track splits)."""
+    """Three grains over five frames; grain 7 misses frame 2 (a gap in its track)."""
     frames = [[3, 5, 7], [3, 5, 7], [3, 5], [5, 3, 7], [3, 7]]
     time = np.array([0.0, 0.5, 0.9, 1.2, 1.4])
     ids = np.concatenate(frames)
@@ -55,11 +55,12 @@ def _write_run(path, *, scale=1.0, format_name="silo-superstat run"):
         field.attrs["kernel_width"] = 1.0
 
 
-def test_read_tracks_splits_where_a_frame_is_missed(tmp_path):
+def test_read_tracks_keeps_a_missed_frame_as_a_gap(tmp_path):
     _write_run(tmp_path / "a.h5")
     tracks = read_tracks(tmp_path / "a.h5")
-    # grain 3: frames 0-4; grain 5: 0-3; grain 7: 0-1 and 3-4.
-    assert sorted(tracks.lengths.tolist()) == [2, 2, 4, 5]
+    # grain 3: frames 0-4; grain 5: 0-3; grain 7: 0, 1, 3, 4 (one track, spanning 5 frames).
+    assert sorted(tracks.lengths.tolist()) == [4, 4, 5]
+    assert sorted(tracks.spans.tolist()) == [4, 5, 5]
     for k in range(tracks.count):
         track = tracks.track(k)
         assert np.all(track[:, 0] == track[0, 0])
@@ -73,7 +74,7 @@ def test_read_tracks_of_several_runs(tmp_path):
     for path in paths:
         _write_run(path)
     tracks = read_tracks(paths)
-    assert tracks.count == 8 and sorted(set(tracks.run.tolist())) == [0, 1]
+    assert tracks.count == 6 and sorted(set(tracks.run.tolist())) == [0, 1]
     assert len(set(tracks.frame[tracks.offsets[:-1]][tracks.run == 1]) & set(range(5))) == 0
 
 

@@ -1,15 +1,29 @@
-"""Mean squared displacements of tracks of unequal length, and their power-law exponents.
+"""Mean squared displacements of tracks of unequal length, with gaps, and their exponents.
 
-The MSD at lag k (in samples) averages (r(t + k) - r(t))^2 over every available pair: all
-start times t of all tracks (time and ensemble average, each pair weighted equally). The paper
-(Fig. 3) reads <x^2> ~ t^alpha with alpha = 1.33 (x), 1.37 (z) for D = 3.8 d and 1.5, 1.51 for
-D = 11 d; under nonlinear diffusion alpha = 2/(3 - q) (``superstat.msd_exponent_from_q``).
+Two clocks. The paper (Fig. 3) reads <x^2> ~ t^alpha with alpha = 1.33 (x), 1.37 (z) for
+D = 3.8 d and 1.5, 1.51 for D = 11 d; under nonlinear diffusion alpha = 2/(3 - q)
+(``superstat.msd_exponent_from_q``).
 
-Per track the sum over start times comes from one FFT (Wiener-Khinchin):
-sum_t (x_{t+k} - x_t)^2 = sum_{t<n-k} x_t^2 + sum_{t>=k} x_t^2 - 2 sum_t x_t x_{t+k}, the last
-term an autocorrelation of the zero-padded track, all tracks of a chunk in one batched FFT.
-Each track is centred on its mean first, which keeps the cancellation in that difference at the
-scale of the track's own excursion.
+* Frames (the default): the MSD at lag k averages (r_j - r_i)^2 over every pair of samples
+  of one track whose frame labels differ by k (time and ensemble average, each pair weighted
+  equally). A pair that spans a gap of the track counts at its frame difference.
+* Time (``lag_edges``): every pair i < j of samples of one track is binned by its time
+  difference t_j - t_i into [e_b, e_{b+1}); a bin's lag is the mean time difference of its
+  pairs. In the silo runs a frame is a fixed mean drop (0.01 d), not a fixed time, so the
+  frames come at irregular times and the paper's t is this clock.
+
+Frame clock, per track, from FFTs (Wiener-Khinchin), all tracks of a chunk batched. Without
+gaps: sum_t (x_{t+k} - x_t)^2 = sum_{t<n-k} x_t^2 + sum_{t>=k} x_t^2 - 2 sum_t x_t x_{t+k},
+the last term an autocorrelation of the zero-padded track. With gaps, on the frame grid of
+the track's span with w = 1 on the frames present: sum_f w_f w_{f+k} (x_{f+k} - x_f)^2 =
+C(w, w x^2)_k + C(w x^2, w)_k - 2 C(w x, w x)_k, C(a, b)_k = sum_f a_f b_{f+k}, and the pair
+count is C(w, w)_k. Each track is centred on its mean first, which keeps the cancellation in
+these differences at the scale of the track's own excursion.
+
+Time clock: the times increase along a track, so the partners j of a sample i whose time
+difference falls in one bin are a contiguous run of the track; with prefix sums S1, S2 of x
+and x^2 over the track the bin's sum is (S2 - 2 x_i S1 + c x_i^2) over that run (c pairs).
+One numba pass, O(N (B + 1)) for N samples and B bins, whatever the lags.
 """
 
 import math
@@ -17,7 +31,10 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy import fft
+from numba import njit
+from scipy import fft, stats
+
+from dem import checks
 
 from .tracks import Tracks, as_tracks
 
@@ -26,9 +43,9 @@ _CHUNK_SAMPLES = 1 << 22
 
 
 class MeanSquaredDisplacement(NamedTuple):
-    lags: np.ndarray  # (K,) lags in samples, from 1
-    msd: np.ndarray  # (K, 2) x and z mean squared displacements
-    pairs: np.ndarray  # (K,) number of (t, t + k) pairs averaged at each lag
+    lags: np.ndarray  # (K,) frame lags from 1, or the mean time lag of each time bin
+    msd: np.ndarray  # (K, 2) x and z mean squared displacements (NaN where no pair)
+    pairs: np.ndarray  # (K,) number of pairs averaged at each lag (in each bin)
 
 
 def _check_lags(lags, longest: int) -> np.ndarray:
@@ -36,32 +53,41 @@ def _check_lags(lags, longest: int) -> np.ndarray:
     if lags.ndim != 1 or lags.size == 0 or lags.min() < 1 or lags.max() >= longest:
         raise ValueError(
             f"lags must be a 1-D array of integers in [1, {longest - 1}] (the longest track "
-            f"has {longest} samples), got {lags}"
+            f"spans {longest} frames), got {lags}"
         )
     return lags
 
 
 def displacement_sums(tracks: Tracks, lags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per track, the sum of squared displacements (T, K, 2) and pair counts (T, K) at lags."""
-    lengths = tracks.lengths
-    order = np.argsort(lengths, kind="stable")
+    """Per track, the sum of squared displacements (T, K, 2) and pair counts (T, K) at frame
+    lags ``lags``."""
+    spans = tracks.spans
     sums = np.zeros((tracks.count, lags.size, 2))
-    start = 0
-    while start < order.size:
-        # Tracks sorted by length: a chunk pads only to its own longest track.
-        rows = max(1, _CHUNK_SAMPLES // (2 * int(lengths[order[min(order.size - 1, start)]])))
-        chunk = order[start : start + rows]
-        longest = int(lengths[chunk[-1]])
-        while chunk.size > 1 and chunk.size * 2 * longest > _CHUNK_SAMPLES:
-            chunk = chunk[: chunk.size // 2]
-            longest = int(lengths[chunk[-1]])
-        sums[chunk] = _chunk_sums(tracks, chunk, longest, lags)
-        start += chunk.size
-    pairs = np.clip(lengths[:, None] - lags[None, :], 0, None)
+    pairs = np.zeros((tracks.count, lags.size), dtype=np.int64)
+    gapped = spans != tracks.lengths
+    for subset, function in ((~gapped, _chunk_sums), (gapped, _gapped_chunk_sums)):
+        members = np.flatnonzero(subset)
+        # Sorted by span: a chunk pads only to its own widest track.
+        order = members[np.argsort(spans[members], kind="stable")]
+        start = 0
+        while start < order.size:
+            rows = max(1, _CHUNK_SAMPLES // (2 * int(spans[order[start]])))
+            chunk = order[start : start + rows]
+            width = int(spans[chunk[-1]])
+            while chunk.size > 1 and chunk.size * 2 * width > _CHUNK_SAMPLES:
+                chunk = chunk[: chunk.size // 2]
+                width = int(spans[chunk[-1]])
+            # Lags beyond the chunk's widest span have no pair (and would index past the FFT).
+            reach = lags < width
+            sums[np.ix_(chunk, reach)], pairs[np.ix_(chunk, reach)] = function(
+                tracks, chunk, width, lags[reach]
+            )
+            start += chunk.size
     return sums, pairs
 
 
-def _chunk_sums(tracks: Tracks, chunk: np.ndarray, longest: int, lags: np.ndarray) -> np.ndarray:
+def _chunk_sums(tracks: Tracks, chunk: np.ndarray, longest: int, lags: np.ndarray):
+    """Tracks without gaps: one autocorrelation per component and prefix sums of squares."""
     n = tracks.lengths[chunk]
     columns = np.arange(longest)
     inside = columns[None, :] < n[:, None]
@@ -80,126 +106,393 @@ def _chunk_sums(tracks: Tracks, chunk: np.ndarray, longest: int, lags: np.ndarra
         tail = squares[rows, n[:, None]] - squares[rows, np.minimum(lags[None, :], n[:, None])]
         total = head + tail - 2.0 * autocorrelation[:, lags]
         result[:, :, component] = np.where(lags[None, :] < n[:, None], total, 0.0)
-    return result
+    return result, np.clip(n[:, None] - lags[None, :], 0, None)
 
 
-def mean_squared_displacement(tracks, *, max_lag: int | None = None) -> MeanSquaredDisplacement:
-    """x and z MSDs at lags 1..max_lag (samples), every available pair used.
+def _gapped_chunk_sums(tracks: Tracks, chunk: np.ndarray, width: int, lags: np.ndarray):
+    """Tracks with gaps, on the frame grid of their span (w = 1 where a sample is)."""
+    n = tracks.lengths[chunk]
+    row = np.repeat(np.arange(chunk.size), n)
+    sample = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + tracks.offsets[chunk][row]
+    column = tracks.frame[sample] - tracks.frame[tracks.offsets[chunk]][row]
+    padded_length = fft.next_fast_len(2 * width, real=True)
+    present = np.zeros((chunk.size, width))
+    present[row, column] = 1.0
+    w = fft.rfft(present, n=padded_length, axis=1)
+    counts = fft.irfft(w * w.conj(), n=padded_length, axis=1)[:, lags]
+    pairs = np.rint(counts).astype(np.int64)
+    result = np.empty((chunk.size, lags.size, 2))
+    for component in range(2):  # x and z
+        value = tracks.positions[sample, component]
+        value = value - (np.bincount(row, value, minlength=chunk.size) / n)[row]
+        grid = np.zeros((chunk.size, width))
+        grid[row, column] = value
+        x = fft.rfft(grid, n=padded_length, axis=1)
+        grid[row, column] = value**2
+        x2 = fft.rfft(grid, n=padded_length, axis=1)
+        spectrum = 2.0 * (w.conj() * x2).real - 2.0 * (x * x.conj()).real
+        total = fft.irfft(spectrum, n=padded_length, axis=1)[:, lags]
+        result[:, :, component] = np.where(pairs > 0, total, 0.0)
+    return result, pairs
 
-    ``tracks`` is a ``Tracks`` or a sequence of (n_i, 2) arrays sampled at one interval, of
-    unequal lengths. ``max_lag`` defaults to the longest track's length - 1.
+
+@njit(cache=True)
+def _first_partners(times, start, n, edge, out):
+    """out[i]: the first sample j > i of the track with t_j - t_i >= edge (n if none).
+
+    As i grows, t_j - t_i falls for every j, so the partner only moves on: one sweep.
     """
-    tracks = as_tracks(tracks)
-    longest = int(tracks.lengths.max())
-    if max_lag is None:
-        max_lag = longest - 1
-    if not isinstance(max_lag, int | np.integer) or not 1 <= max_lag < longest:
+    j = 0
+    for i in range(n):
+        j = max(j, i + 1)
+        while j < n and times[start + j] - times[start + i] < edge:
+            j += 1
+        out[i] = j
+
+
+@njit(cache=True)
+def _time_sums(positions, offsets, times, edges, group, groups):
+    """Per group: sums of squared displacements (G, B, 2), pairs (G, B) and sums of time
+    lags (G, B) of the pairs of samples of one track binned by time difference."""
+    bins = edges.size - 1
+    sums = np.zeros((groups, bins, 2))
+    pairs = np.zeros((groups, bins), dtype=np.int64)
+    lag_sums = np.zeros((groups, bins))
+    longest = 0
+    for k in range(offsets.size - 1):
+        longest = max(longest, offsets[k + 1] - offsets[k])
+    centred = np.zeros((2, longest))
+    first_power = np.zeros((2, longest + 1))  # prefix sums of the centred values
+    second_power = np.zeros((2, longest + 1))  # and of their squares
+    elapsed = np.zeros(longest)
+    elapsed_sum = np.zeros(longest + 1)
+    low = np.zeros(longest, dtype=np.int64)
+    high = np.zeros(longest, dtype=np.int64)
+    for k in range(offsets.size - 1):
+        start, n, g = offsets[k], offsets[k + 1] - offsets[k], group[k]
+        for c in range(2):
+            mean = 0.0
+            for i in range(n):
+                mean += positions[start + i, c]
+            mean /= n
+            for i in range(n):
+                value = positions[start + i, c] - mean
+                centred[c, i] = value
+                first_power[c, i + 1] = first_power[c, i] + value
+                second_power[c, i + 1] = second_power[c, i] + value * value
+        for i in range(n):
+            elapsed[i] = times[start + i] - times[start]
+            elapsed_sum[i + 1] = elapsed_sum[i] + elapsed[i]
+        _first_partners(times, start, n, edges[0], low)
+        for b in range(bins):
+            if low[0] == n:  # the track is shorter than this bin's lags, and the next
+                break
+            _first_partners(times, start, n, edges[b + 1], high)
+            # Bin b holds the partners low[i] <= j < high[i] of every sample i.
+            count, lag, sum_x, sum_z = 0, 0.0, 0.0, 0.0
+            for i in range(n):
+                lo, hi = low[i], high[i]
+                m = hi - lo
+                count += m
+                lag += elapsed_sum[hi] - elapsed_sum[lo] - m * elapsed[i]
+                x, z = centred[0, i], centred[1, i]
+                sum_x += (
+                    second_power[0, hi]
+                    - second_power[0, lo]
+                    - 2.0 * x * (first_power[0, hi] - first_power[0, lo])
+                    + m * x * x
+                )
+                sum_z += (
+                    second_power[1, hi]
+                    - second_power[1, lo]
+                    - 2.0 * z * (first_power[1, hi] - first_power[1, lo])
+                    + m * z * z
+                )
+            pairs[g, b] += count
+            lag_sums[g, b] += lag
+            sums[g, b, 0] += sum_x
+            sums[g, b, 1] += sum_z
+            low, high = high, low
+    return sums, pairs, lag_sums
+
+
+def _lag_edges(where: str, value) -> np.ndarray:
+    edges = checks.real_array(where, "lag_edges", value, (-1,))
+    if edges.size < 2 or edges[0] < 0 or np.any(np.diff(edges) <= 0):
         raise ValueError(
-            f"mean_squared_displacement: max_lag must be an integer in [1, {longest - 1}]"
+            f"{where}: lag_edges must be at least 2 time lags >= 0, strictly increasing, "
+            f"got {edges}"
         )
-    lags = np.arange(1, max_lag + 1)
-    sums, pairs = displacement_sums(tracks, lags)
-    total_pairs = pairs.sum(axis=0)
-    return MeanSquaredDisplacement(lags, sums.sum(axis=0) / total_pairs[:, None], total_pairs)
+    return edges
+
+
+def _sample_times(where: str, tracks: Tracks, frame_times) -> np.ndarray:
+    """Each sample's time: ``frame_times[frame label]``, or the tracks' own times."""
+    if frame_times is None:
+        times = tracks.time
+        if not np.all(np.isfinite(times)):
+            raise ValueError(f"{where}: the tracks' sample times must be finite")
+    else:
+        times = checks.real_array(where, "frame_times", frame_times, (-1,))
+        need = int(tracks.frame.max()) + 1
+        if times.size < need:
+            raise ValueError(
+                f"{where}: frame_times must hold one time per frame label 0..{need - 1} "
+                f"(at least {need} values), got {times.size}"
+            )
+        if np.any(np.diff(times) <= 0):
+            raise ValueError(f"{where}: frame_times must be strictly increasing")
+        times = times[tracks.frame]
+    within = np.ones(times.size - 1, dtype=bool)
+    within[tracks.offsets[1:-1] - 1] = False
+    if np.any(np.diff(times)[within] <= 0):
+        raise ValueError(
+            f"{where}: the tracks' sample times must increase strictly along each track "
+            "(pass frame_times to set them per frame)"
+        )
+    return times
+
+
+def _time_clock(tracks: Tracks, times: np.ndarray, edges: np.ndarray, group, groups: int):
+    return _time_sums(
+        tracks.positions,
+        tracks.offsets,
+        np.ascontiguousarray(times),
+        edges,
+        np.ascontiguousarray(group, dtype=np.int64),
+        groups,
+    )
+
+
+def mean_squared_displacement(
+    tracks, *, max_lag: int | None = None, frame_times=None, lag_edges=None
+) -> MeanSquaredDisplacement:
+    """x and z MSDs against frame lag or, with ``lag_edges``, against time lag (Fig. 3).
+
+    ``tracks`` is a ``Tracks`` (gaps allowed) or a sequence of (n_i, 2) arrays sampled in
+    consecutive frames. Frame clock: lags 1..``max_lag`` frames (default: the longest
+    track's span - 1), every pair of samples of a track at that frame difference; a lag no
+    pair reaches has NaN MSD and 0 pairs. Time clock: ``lag_edges`` (B + 1,), time lags >= 0,
+    strictly increasing; pairs binned by time difference into [e_b, e_{b+1}), ``lags`` the mean
+    time lag of each bin's pairs (NaN, with NaN MSD, for an empty bin). The sample times are
+    ``frame_times[tracks.frame]`` when ``frame_times`` (one time per frame label, strictly
+    increasing) is given, else the tracks' own ``time``.
+    """
+    where = "mean_squared_displacement"
+    tracks = as_tracks(tracks)
+    if lag_edges is None:
+        if frame_times is not None:
+            raise ValueError(
+                f"{where}: frame_times sets the time clock, which needs lag_edges (time-lag "
+                "bin edges); without them the lags are frames"
+            )
+        longest = int(tracks.spans.max())
+        if max_lag is None:
+            max_lag = longest - 1
+        if not isinstance(max_lag, int | np.integer) or not 1 <= max_lag < longest:
+            raise ValueError(f"{where}: max_lag must be an integer in [1, {longest - 1}]")
+        lags = np.arange(1, max_lag + 1)
+        sums, pairs = displacement_sums(tracks, lags)
+        sums, pairs = sums.sum(axis=0), pairs.sum(axis=0)
+    else:
+        if max_lag is not None:
+            raise ValueError(f"{where}: max_lag is a frame lag; with lag_edges the bins set lags")
+        edges = _lag_edges(where, lag_edges)
+        times = _sample_times(where, tracks, frame_times)
+        sums, pairs, lag_sums = _time_clock(tracks, times, edges, np.zeros(tracks.count), 1)
+        sums, pairs = sums[0], pairs[0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lags = lag_sums[0] / pairs
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return MeanSquaredDisplacement(lags, sums / pairs[:, None], pairs)
 
 
 @dataclass(frozen=True)
 class MSDExponentFit:
-    """<r^2> = A k^alpha fitted in log-log over a lag range, with bootstrap intervals."""
+    """<r^2> = A lag^alpha fitted in log-log over a lag range, with a confidence interval.
+
+    ``interval`` is NaN where it cannot be estimated, and ``exponent`` and ``prefactor`` too
+    for a component that does not move; ``note`` says why ("" when nothing is amiss).
+    """
 
     exponent: np.ndarray  # (2,) alpha for x and z
     interval: np.ndarray  # (2, 2) [component, (low, high)]
-    prefactor: np.ndarray  # (2,) A, in length^2 at lag 1 sample
-    lag_range: tuple[int, int]
-    lags: np.ndarray  # the lags fitted
-    unit: str  # "runs" or "tracks": what the bootstrap resampled
+    prefactor: np.ndarray  # (2,) A, in length^2 at a lag of 1 frame (frames) or 1 time unit
+    lag_range: tuple[int, int] | None  # frame clock: the frame lags asked for (inclusive)
+    time_range: tuple[float, float] | None  # time clock: the time lags asked for
+    lags: np.ndarray  # the lags fitted: frames, or the mean time lag of each bin
+    unit: str  # "runs" or "tracks": the independent unit of the interval
     units: int
-    resamples: int
+    method: str  # "jackknife t" (over runs) or "percentile bootstrap" (over tracks)
+    resamples: int  # usable bootstrap resamples (0 for the jackknife)
     confidence: float
+    note: str
 
 
 def default_fit_range(tracks: Tracks) -> tuple[int, int]:
-    """Lags 10 .. a quarter of the median track length (at least 20).
+    """Frame lags 10 .. a quarter of the median track span (at least 20).
 
     The start skips the first decade of lags: at 0.01 d per frame that is the first 0.1 d of
     drop, where grains still move ballistically between contacts (local exponent near 2) and
     the sampling's own noise weighs most. The end keeps lags that most tracks still cover.
     """
-    return 10, max(20, int(np.median(tracks.lengths)) // 4)
+    return 10, max(20, int(np.median(tracks.spans)) // 4)
 
 
 def _slopes(log_lag: np.ndarray, log_msd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares slopes and intercepts along the last axis."""
-    centred = log_lag - log_lag.mean()
-    slope = (log_msd * centred).sum(axis=-1) / (centred**2).sum()
-    return slope, log_msd.mean(axis=-1) - slope * log_lag.mean()
+    """Least-squares slopes and intercepts along the last axis (log_lag broadcasts)."""
+    mean_lag = log_lag.mean(axis=-1, keepdims=True)
+    centred = log_lag - mean_lag
+    slope = (log_msd * centred).sum(axis=-1) / (centred**2).sum(axis=-1)
+    return slope, log_msd.mean(axis=-1) - slope * mean_lag[..., 0]
+
+
+def _estimates(weights, sums, pairs, lag_sums) -> tuple[np.ndarray, np.ndarray]:
+    """Slopes and intercepts (R,) of the MSD pooled over units with ``weights`` (R, U)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pooled_pairs = weights @ pairs
+        log_msd = np.log((weights @ sums) / pooled_pairs)
+        log_lag = np.log((weights @ lag_sums) / pooled_pairs)
+        return _slopes(log_lag, log_msd)
+
+
+def _frame_range(where: str, tracks: Tracks, lag_range) -> tuple[int, int]:
+    low, high = default_fit_range(tracks) if lag_range is None else lag_range
+    low = checks.integer(where, "lag_range[0]", low, 1)
+    high = checks.integer(where, "lag_range[1]", high, 1)
+    longest = int(tracks.spans.max())
+    if not low < high < longest:
+        raise ValueError(
+            f"{where}: lag_range (frames) must satisfy 1 <= low < high < {longest} (the "
+            f"longest track's span), got {(low, high)}"
+        )
+    return low, high
 
 
 def fit_msd_exponent(
     tracks,
     *,
     lag_range: tuple[int, int] | None = None,
+    time_range: tuple[float, float] | None = None,
+    frame_times=None,
     points: int = 20,
     resamples: int = 1000,
     confidence: float = 0.95,
     rng: np.random.Generator,
 ) -> MSDExponentFit:
-    """Exponent alpha of <x^2>, <z^2> ~ k^alpha by least squares in log-log, with a bootstrap.
+    """Exponent alpha of <x^2>, <z^2> ~ lag^alpha by least squares in log-log (Fig. 3).
 
-    Fits ``points`` log-spaced integer lags in ``lag_range`` (inclusive; default
-    ``default_fit_range``). The interval is the percentile bootstrap over the independent
-    unit: whole runs when the tracks come from several runs, single tracks otherwise; each
-    resample recomputes the pooled MSD (sums over the drawn units) and refits.
+    Frame clock (default): ``points`` log-spaced integer frame lags in ``lag_range`` (two
+    integers, inclusive; default ``default_fit_range``). Time clock: ``time_range`` (low,
+    high), 0 < low < high in the sample times' unit, cut into ``points`` log-spaced bins
+    (``mean_squared_displacement`` with those ``lag_edges``; ``frame_times`` as there), each
+    fitted at its pairs' mean time lag. Give at most one of the two ranges. Lags (bins) no
+    pair reaches are left out of the fit.
+
+    The interval resamples the independent unit: whole runs when the tracks come from
+    several, single tracks otherwise; each replicate re-pools the MSD sums of its units and
+    refits. Over runs (a handful): the delete-one-run jackknife, exponent +- t_{R-1} times
+    its standard error; over tracks: the percentile bootstrap with ``resamples`` draws from
+    ``rng``. Coverage on exact fBm is in docs/analysis.md.
     """
+    where = "fit_msd_exponent"
     tracks = as_tracks(tracks)
     if not isinstance(rng, np.random.Generator):
-        raise TypeError("fit_msd_exponent: rng must be a numpy.random.Generator")
+        raise TypeError(f"{where}: rng must be a numpy.random.Generator")
+    confidence = checks.real(where, "confidence", confidence)
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"fit_msd_exponent: confidence must lie in (0, 1), got {confidence}")
-    if resamples < 100:
-        raise ValueError(f"fit_msd_exponent: resamples must be >= 100, got {resamples}")
-    low, high = default_fit_range(tracks) if lag_range is None else lag_range
-    longest = int(tracks.lengths.max())
-    if not (1 <= low < high < longest):
-        raise ValueError(
-            f"fit_msd_exponent: lag_range must satisfy 1 <= low < high < {longest}, "
-            f"got {(low, high)}"
-        )
-    if points < 2:
-        raise ValueError(f"fit_msd_exponent: points must be >= 2, got {points}")
-    lags = np.unique(np.round(np.geomspace(low, high, points)).astype(np.int64))
-    sums, pairs = displacement_sums(tracks, _check_lags(lags, longest))
+        raise ValueError(f"{where}: confidence must lie in (0, 1), got {confidence}")
+    resamples = checks.integer(where, "resamples", resamples, 100)
+    points = checks.integer(where, "points", points, 2)
     runs = np.unique(tracks.run)
     if runs.size > 1:
         unit, label = "runs", np.searchsorted(runs, tracks.run)
     else:
         unit, label = "tracks", np.arange(tracks.count)
     units = int(label.max()) + 1
-    unit_sums = np.zeros((units, lags.size, 2))
-    np.add.at(unit_sums, label, sums)
-    unit_pairs = np.zeros((units, lags.size))
-    np.add.at(unit_pairs, label, pairs)
-    log_lag = np.log(lags.astype(np.float64))
-    weights = rng.multinomial(units, np.full(units, 1.0 / units), size=resamples).astype(float)
-    exponent, prefactor, interval = np.empty(2), np.empty(2), np.empty((2, 2))
-    tail = 50.0 * (1.0 - confidence)
-    for component in range(2):  # x and z
-        msd = unit_sums[:, :, component].sum(0) / unit_pairs.sum(0)
-        slope, intercept = _slopes(log_lag, np.log(msd))
-        exponent[component], prefactor[component] = slope, math.exp(intercept)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            resampled = (weights @ unit_sums[:, :, component]) / (weights @ unit_pairs)
-        usable = np.all(np.isfinite(resampled) & (resampled > 0), axis=1)
-        boot, _ = _slopes(log_lag, np.log(resampled[usable]))
-        interval[component] = np.percentile(boot, [tail, 100.0 - tail])
+    if time_range is None:
+        if frame_times is not None:
+            raise ValueError(f"{where}: frame_times sets the time clock, which needs time_range")
+        low, high = _frame_range(where, tracks, lag_range)
+        lags = np.unique(np.round(np.geomspace(low, high, points)).astype(np.int64))
+        track_sums, track_pairs = displacement_sums(tracks, lags)
+        sums = np.zeros((units, lags.size, 2))
+        np.add.at(sums, label, track_sums)
+        pairs = np.zeros((units, lags.size))
+        np.add.at(pairs, label, track_pairs)
+        lag_sums = pairs * lags
+        fitted_lags = lags
+        ranges = {"lag_range": (low, high), "time_range": None}
+    else:
+        if lag_range is not None:
+            raise ValueError(f"{where}: give lag_range (frames) or time_range (time), not both")
+        low, high = (
+            checks.positive(where, f"time_range[{i}]", v) for i, v in enumerate(time_range)
+        )
+        if not low < high:
+            raise ValueError(f"{where}: time_range must satisfy 0 < low < high, got {time_range}")
+        times = _sample_times(where, tracks, frame_times)
+        edges = np.geomspace(low, high, points + 1)
+        sums, pairs, lag_sums = _time_clock(tracks, times, edges, label, units)
+        pairs = pairs.astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fitted_lags = lag_sums.sum(axis=0) / pairs.sum(axis=0)
+        ranges = {"lag_range": None, "time_range": (low, high)}
+    fitted = pairs.sum(axis=0) > 0
+    sums, pairs, lag_sums = sums[:, fitted], pairs[:, fitted], lag_sums[:, fitted]
+    fitted_lags = fitted_lags[fitted]
+    if fitted.sum() < 2:
+        raise ValueError(f"{where}: fewer than 2 of the fitted lags have a pair of samples")
+    notes = []
+    exponent, prefactor, interval = np.full(2, np.nan), np.full(2, np.nan), np.full((2, 2), np.nan)
+    usable = resamples if unit == "tracks" and units > 1 else 0
+    method = "jackknife t" if unit == "runs" else "percentile bootstrap"
+    if unit == "tracks" and units > 1:
+        weights = rng.multinomial(units, np.full(units, 1.0 / units), size=resamples)
+        weights = weights.astype(np.float64)
+    starts = tracks.offsets[:-1]
+    for component, axis in enumerate("xz"):
+        msd = sums[:, :, component]
+        values = tracks.positions[:, component]
+        # Exactly constant, not "tiny": centring leaves rounding residues of ~1e-16 relative.
+        if np.all(np.maximum.reduceat(values, starts) == np.minimum.reduceat(values, starts)):
+            notes.append(f"{axis} does not move in any track: no exponent")
+            continue
+        if np.any(msd.sum(axis=0) <= 0):
+            notes.append(f"{axis}: the MSD is not positive at some fitted lag: no exponent")
+            continue
+        slope, intercept = _estimates(np.ones((1, units)), msd, pairs, lag_sums)
+        exponent[component], prefactor[component] = slope[0], math.exp(intercept[0])
+        if units < 2:
+            notes.append(f"{axis}: one {unit[:-1]} only, no spread to estimate an interval from")
+            continue
+        if unit == "runs":
+            replicates, _ = _estimates(1.0 - np.eye(units), msd, pairs, lag_sums)
+            if not np.all(np.isfinite(replicates)):
+                notes.append(f"{axis}: a fitted lag has pairs from one run only: no interval")
+                continue
+            error = math.sqrt((units - 1) / units * np.sum((replicates - replicates.mean()) ** 2))
+            half = stats.t.ppf(0.5 + 0.5 * confidence, units - 1) * error
+            interval[component] = slope[0] - half, slope[0] + half
+        else:
+            boot, _ = _estimates(weights, msd, pairs, lag_sums)
+            boot = boot[np.isfinite(boot)]
+            usable = min(usable, boot.size)
+            if boot.size < 100:
+                notes.append(f"{axis}: {boot.size} usable bootstrap resamples (< 100): no interval")
+                continue
+            tail = 50.0 * (1.0 - confidence)
+            interval[component] = np.percentile(boot, [tail, 100.0 - tail])
     return MSDExponentFit(
         exponent,
         interval,
         prefactor,
-        (int(low), int(high)),
-        lags,
-        unit,
-        units,
-        resamples,
-        confidence,
+        lags=fitted_lags,
+        unit=unit,
+        units=units,
+        method=method,
+        resamples=usable,
+        confidence=confidence,
+        note="; ".join(notes),
+        **ranges,
     )

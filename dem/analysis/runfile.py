@@ -3,9 +3,9 @@
 Layout used here (times in tau since the outlet opened, lengths in d; x from the left wall,
 z from the floor): /tracking/{time (F,), offset (F+1,), id (N,), position (N, 2)} in CSR per
 frame; /velocity_field/{x, z, stage_drop, stage_time, density (K, nz, nx),
-momentum (K, nz, nx, 2)} with attr kernel_width. A grain's track is its positions in
-consecutive frames while it is in the window, split where it misses a frame. Files are only
-ever read with h5py datasets (nothing is unpickled).
+momentum (K, nz, nx, 2)} with attr kernel_width. A grain's track is its positions in the
+frames where it is in the window; a missed frame is a gap in the track (``Tracks``), not a new
+track. Files are only ever read with h5py datasets (nothing is unpickled).
 """
 
 from collections.abc import Sequence
@@ -61,8 +61,8 @@ def read_tracks(paths: "Path | Sequence[Path]") -> Tracks:
         frame = np.repeat(np.arange(time.size), np.diff(offset))
         order = np.lexsort((frame, grain))  # by grain, then frame
         grain, frame, position = grain[order], frame[order], position[order]
-        # A track ends where the grain changes or a frame is missed.
-        breaks = np.flatnonzero((np.diff(grain) != 0) | (np.diff(frame) != 1)) + 1
+        # A track ends where the grain changes; a missed frame is a gap in its frame labels.
+        breaks = np.flatnonzero(np.diff(grain) != 0) + 1
         bounds = np.concatenate([[0], breaks, [grain.size]])
         long_enough = np.diff(bounds) >= 2  # a single sample has no displacement
         keep = np.repeat(long_enough, np.diff(bounds))

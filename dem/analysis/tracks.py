@@ -1,10 +1,12 @@
 """Grain tracks as plain arrays: many tracks of unequal length, concatenated (CSR layout).
 
-A track is the sequence of (x, z) positions of one grain in consecutive frames (x horizontal,
-z vertical, lengths in grain diameters d in the silo runs). ``Tracks`` stores all of them in
-one (N, 2) array: track k is ``positions[offsets[k]:offsets[k + 1]]``. Each sample carries its
-frame label (consecutive integers along a track, unique across runs) and its time; each track
-carries the index of the run it comes from (the independent unit of the bootstrap).
+A track is the sequence of (x, z) positions of one grain in the frames where it was seen (x
+horizontal, z vertical, lengths in grain diameters d in the silo runs). ``Tracks`` stores all
+of them in one (N, 2) array: track k is ``positions[offsets[k]:offsets[k + 1]]``. Each sample
+carries its frame label and its time; labels increase along a track, by 1 from frame to frame
+and by more where the grain was missed (a gap is a gap: the track goes on, and the MSD pairs
+samples by their frame difference). Labels are unique across runs. Each track carries the
+index of the run it comes from (the independent unit of the interval on the MSD exponent).
 """
 
 from collections.abc import Sequence
@@ -19,7 +21,7 @@ class Tracks:
 
     positions: np.ndarray  # (N, 2) float64, (x, z)
     offsets: np.ndarray  # (T + 1,) int64, offsets[0] = 0, offsets[-1] = N
-    frame: np.ndarray  # (N,) int64 frame label of each sample (unique across runs)
+    frame: np.ndarray  # (N,) int64 frame label of each sample, increasing along a track
     time: np.ndarray  # (N,) float64 time of each sample
     run: np.ndarray  # (T,) int64 run index of each track
 
@@ -29,7 +31,13 @@ class Tracks:
 
     @property
     def lengths(self) -> np.ndarray:
+        """Samples per track."""
         return np.diff(self.offsets)
+
+    @property
+    def spans(self) -> np.ndarray:
+        """Frames per track from its first to its last sample (the length plus its gaps)."""
+        return self.frame[self.offsets[1:] - 1] - self.frame[self.offsets[:-1]] + 1
 
     def track(self, k: int) -> np.ndarray:
         return self.positions[self.offsets[k] : self.offsets[k + 1]]
@@ -37,22 +45,25 @@ class Tracks:
     @classmethod
     def from_arrays(
         cls,
-        tracks: Sequence,
+        positions: Sequence,
         *,
+        frames: Sequence | None = None,
         first_frames=None,
         frame_times=None,
         runs=None,
     ) -> "Tracks":
-        """Tracks from a sequence of (n_i, 2) arrays sampled at one interval.
+        """Tracks from a sequence of (n_i, 2) position arrays.
 
-        ``first_frames`` (T,) gives the frame of each track's first sample (default 0: all
-        tracks start together); ``frame_times`` (F,) the time of each frame (default: the
-        frame index); ``runs`` (T,) the run of each track (default: all in run 0). With
-        several runs, frames are labelled per run and ``frame_times`` is shared.
+        ``frames`` (a sequence of (n_i,) integer arrays, >= 0, increasing along each track)
+        gives the frame of every sample, gaps allowed; without it each track is sampled in
+        consecutive frames from ``first_frames`` (T,) (default 0: all tracks start
+        together). ``frame_times`` (F,) gives the time of each frame (default: the frame
+        index); ``runs`` (T,) the run of each track (default: all in run 0). With several
+        runs, frames are labelled per run and ``frame_times`` is shared.
         """
-        arrays = [np.asarray(t, dtype=np.float64) for t in tracks]
+        arrays = [np.asarray(t, dtype=np.float64) for t in positions]
         if len(arrays) == 0:
-            raise ValueError("Tracks.from_arrays: tracks must hold at least one track")
+            raise ValueError("Tracks.from_arrays: positions must hold at least one track")
         for k, array in enumerate(arrays):
             if array.ndim != 2 or array.shape[1] != 2 or array.shape[0] < 2:
                 raise ValueError(
@@ -60,13 +71,20 @@ class Tracks:
                 )
         count = len(arrays)
         lengths = np.array([a.shape[0] for a in arrays], dtype=np.int64)
-        first = _integers(first_frames, count, "first_frames", default=0)
         run = _integers(runs, count, "runs", default=0)
-        if np.any(first < 0) or np.any(run < 0):
-            raise ValueError("Tracks.from_arrays: first_frames and runs must be >= 0")
+        if np.any(run < 0):
+            raise ValueError("Tracks.from_arrays: runs must be >= 0")
         offsets = np.concatenate([[0], np.cumsum(lengths)])
-        track_of_sample = np.repeat(np.arange(count), lengths)
-        local_frame = first[track_of_sample] + np.arange(offsets[-1]) - offsets[track_of_sample]
+        if frames is None:
+            first = _integers(first_frames, count, "first_frames", default=0)
+            if np.any(first < 0):
+                raise ValueError("Tracks.from_arrays: first_frames must be >= 0")
+            track_of_sample = np.repeat(np.arange(count), lengths)
+            local_frame = first[track_of_sample] + np.arange(offsets[-1]) - offsets[track_of_sample]
+        else:
+            if first_frames is not None:
+                raise ValueError("Tracks.from_arrays: give frames or first_frames, not both")
+            local_frame = _sample_frames(frames, lengths)
         if frame_times is None:
             time = local_frame.astype(np.float64)
         else:
@@ -78,7 +96,7 @@ class Tracks:
                 )
             time = frame_times[local_frame]
         frames_per_run = int(local_frame.max()) + 1
-        frame = local_frame + frames_per_run * run[track_of_sample]
+        frame = local_frame + frames_per_run * np.repeat(run, lengths)
         return build_tracks(np.concatenate(arrays), offsets, frame, time, run)
 
 
@@ -89,6 +107,26 @@ def _integers(values, count: int, name: str, default: int) -> np.ndarray:
     if array.shape != (count,) or not np.issubdtype(array.dtype, np.integer):
         raise ValueError(f"Tracks.from_arrays: {name} must be ({count},) integers")
     return array.astype(np.int64)
+
+
+def _sample_frames(frames: Sequence, lengths: np.ndarray) -> np.ndarray:
+    if len(frames) != lengths.size:
+        raise ValueError(
+            f"Tracks.from_arrays: frames must hold one array per track ({lengths.size}), "
+            f"got {len(frames)}"
+        )
+    arrays = [np.asarray(f) for f in frames]
+    for k, (array, n) in enumerate(zip(arrays, lengths, strict=True)):
+        if array.shape != (n,) or not np.issubdtype(array.dtype, np.integer):
+            raise ValueError(
+                f"Tracks.from_arrays: frames[{k}] must be ({n},) integers, got "
+                f"{array.shape} {array.dtype}"
+            )
+        if array[0] < 0 or np.any(np.diff(array) < 1):
+            raise ValueError(
+                f"Tracks.from_arrays: frames[{k}] must be >= 0 and strictly increasing"
+            )
+    return np.concatenate(arrays).astype(np.int64)
 
 
 def build_tracks(positions, offsets, frame, time, run) -> Tracks:
@@ -112,8 +150,8 @@ def build_tracks(positions, offsets, frame, time, run) -> Tracks:
         raise ValueError("tracks: run must hold one value per track")
     starts = np.zeros(len(positions), dtype=bool)
     starts[offsets[:-1]] = True
-    if np.any(np.diff(frame)[~starts[1:]] != 1):
-        raise ValueError("tracks: frames must be consecutive along each track")
+    if np.any(np.diff(frame)[~starts[1:]] < 1):
+        raise ValueError("tracks: frames must increase along each track")
     return Tracks(positions, offsets, frame, time, run)
 
 
@@ -124,7 +162,11 @@ def as_tracks(tracks) -> Tracks:
 
 @dataclass(frozen=True)
 class Increments:
-    """Displacements between consecutive frames (the sampling resolution) of every track."""
+    """Displacements between consecutive frames (the sampling resolution) of every track.
+
+    Only pairs of samples one frame apart: a pair that spans a gap is not an increment (it is
+    still a pair of the MSD).
+    """
 
     displacement: np.ndarray  # (M, 2)
     midpoint: np.ndarray  # (M, 2) mean of the two positions
@@ -134,13 +176,18 @@ class Increments:
     track: np.ndarray  # (M,) track index
 
 
-def increments(tracks) -> Increments:
-    """One-frame displacements of every track, with where and when each happened."""
-    tracks = as_tracks(tracks)
+def _increment_starts(tracks: Tracks) -> np.ndarray:
+    """First sample of each one-frame increment, in sample order."""
     last = np.zeros(len(tracks.positions), dtype=bool)
     last[tracks.offsets[1:] - 1] = True
     start = np.flatnonzero(~last)
-    track = np.repeat(np.arange(tracks.count), tracks.lengths - 1)
+    return start[tracks.frame[start + 1] - tracks.frame[start] == 1]
+
+
+def increments(tracks) -> Increments:
+    """One-frame displacements of every track, with where and when each happened."""
+    tracks = as_tracks(tracks)
+    start = _increment_starts(tracks)
     p = tracks.positions
     return Increments(
         displacement=p[start + 1] - p[start],
@@ -148,48 +195,40 @@ def increments(tracks) -> Increments:
         mid_time=0.5 * (tracks.time[start + 1] + tracks.time[start]),
         duration=tracks.time[start + 1] - tracks.time[start],
         frame=tracks.frame[start],
-        track=track,
+        track=np.searchsorted(tracks.offsets, start, side="right") - 1,
     )
 
 
 def tracks_from_increments(tracks: Tracks, displacement: np.ndarray, keep=None) -> Tracks:
-    """Rebuild tracks from (corrected) one-frame displacements, from each track's start.
+    """Rebuild tracks from (corrected) one-frame displacements, from each piece's start.
 
-    ``keep`` (M,) marks usable increments; a track is cut where an increment is dropped, and
-    pieces shorter than 2 samples are discarded.
+    ``displacement`` (M, 2) replaces ``increments(tracks).displacement``; ``keep`` (M,) marks
+    usable increments. A piece is a maximal chain of kept increments, each starting at the
+    sample where the previous one ended: a track is cut where an increment is dropped and
+    where it has a gap (the displacement across a gap is not a corrected increment).
     """
-    count = tracks.count
-    steps = tracks.lengths - 1
-    keep = np.ones(displacement.shape[0], dtype=bool) if keep is None else keep
-    track_of_step = np.repeat(np.arange(count), steps)
-    # Pieces: maximal runs of kept increments inside one track.
-    new_piece = keep & ~np.concatenate([[False], keep[:-1] & (np.diff(track_of_step) == 0)])
+    start = _increment_starts(tracks)
+    keep = np.ones(start.size, dtype=bool) if keep is None else keep
+    start, step = start[keep], displacement[keep]
+    if start.size == 0:
+        raise ValueError("tracks_from_increments: no increment is kept")
+    new_piece = np.ones(start.size, dtype=bool)
+    new_piece[1:] = start[1:] != start[:-1] + 1
     piece = np.cumsum(new_piece) - 1
-    kept = np.flatnonzero(keep)
-    piece_of_kept = piece[kept]
-    piece_lengths = np.bincount(piece_of_kept) + 1
-    first_sample_of_step = np.arange(displacement.shape[0]) + track_of_step
-    first_step_of_piece = kept[np.concatenate([[0], np.cumsum(piece_lengths - 1)[:-1]])]
-    start_sample = first_sample_of_step[first_step_of_piece]
-    # Cumulative sums restarted at each piece: position = start + sum of its steps so far.
-    cumulative = np.cumsum(displacement[kept], axis=0)
-    before = np.concatenate([[0], np.cumsum(piece_lengths - 1)[:-1]])
-    base = np.vstack([np.zeros((1, 2)), cumulative])[before]
-    offsets = np.concatenate([[0], np.cumsum(piece_lengths)])
-    positions = np.empty((offsets[-1], 2))
-    positions[offsets[:-1]] = tracks.positions[start_sample]
+    first = np.flatnonzero(new_piece)  # first increment of each piece
+    offsets = np.concatenate([[0], np.cumsum(np.diff(np.append(first, start.size)) + 1)])
     follower = np.ones(offsets[-1], dtype=bool)
     follower[offsets[:-1]] = False
-    positions[follower] = (
-        tracks.positions[start_sample][piece_of_kept] + cumulative - base[piece_of_kept]
-    )
-    sample_index = np.empty(offsets[-1], dtype=np.int64)
-    sample_index[offsets[:-1]] = start_sample
-    sample_index[follower] = first_sample_of_step[kept] + 1
+    sample = np.empty(offsets[-1], dtype=np.int64)  # the original sample of each new one
+    sample[offsets[:-1]] = start[first]
+    sample[follower] = start + 1
+    # Cumulative sums restarted at each piece: position = start + sum of its steps so far.
+    cumulative = np.cumsum(step, axis=0)
+    before = np.vstack([np.zeros((1, 2)), cumulative])[first]
+    positions = np.empty((offsets[-1], 2))
+    positions[offsets[:-1]] = tracks.positions[start[first]]
+    positions[follower] = tracks.positions[start[first]][piece] + cumulative - before[piece]
+    track = np.searchsorted(tracks.offsets, start[first], side="right") - 1
     return build_tracks(
-        positions,
-        offsets,
-        tracks.frame[sample_index],
-        tracks.time[sample_index],
-        tracks.run[track_of_step[first_step_of_piece]],
+        positions, offsets, tracks.frame[sample], tracks.time[sample], tracks.run[track]
     )
