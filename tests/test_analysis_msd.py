@@ -108,7 +108,8 @@ def test_equal_gap_free_tracks_match_trackpy_emsd():
     trackpy = pytest.importorskip("trackpy")
     pandas = pytest.importorskip("pandas")
     rng = np.random.default_rng(22)
-    # Near the origin: trackpy's FFT path does not centre tracks (1.9e-4 relative at 80 d).
+    # Near the origin: trackpy's FFT path does not centre tracks (on these tracks 2e-12
+    # relative 80 d away, against 2e-14 here).
     # emsd weights each track by an effective number of measurements that depends only on
     # the length and lag, so for equal gap-free tracks it equals the pair-weighted MSD.
     positions = [rng.normal(size=(100, 2)).cumsum(0) for _ in range(20)]
