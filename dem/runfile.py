@@ -356,9 +356,9 @@ def _paths(paths: RunFiles) -> list:
 def tracks_from(trackings: Sequence[Tracking]) -> Tracks:
     """Tracks of every grain in the window of several runs (one :class:`Tracking` each).
 
-    A grain's track is its positions in consecutive frames while it is in the window, split
-    where it misses a frame. Frame labels are made unique across runs; ``run`` is the index in
-    ``trackings``.
+    A grain's track is its positions in the frames where it is in the window; a missed frame
+    is a gap in the track (:class:`Tracks` keeps the frame labels), not a new track. Frame
+    labels are made unique across runs; ``run`` is the index in ``trackings``.
     """
     pieces = []
     frame_base = 0
@@ -367,8 +367,8 @@ def tracks_from(trackings: Sequence[Tracking]) -> Tracks:
         frame = np.repeat(np.arange(time.size), np.diff(tracking.offset))
         order = np.lexsort((frame, grain))  # by grain, then frame
         grain, frame, position = grain[order], frame[order], position[order]
-        # A track ends where the grain changes or a frame is missed.
-        breaks = np.flatnonzero((np.diff(grain) != 0) | (np.diff(frame) != 1)) + 1
+        # A track ends where the grain changes; a missed frame is a gap in its frame labels.
+        breaks = np.flatnonzero(np.diff(grain) != 0) + 1
         bounds = np.concatenate([[0], breaks, [grain.size]])
         long_enough = np.diff(bounds) >= 2  # a single sample has no displacement
         keep = np.repeat(long_enough, np.diff(bounds))

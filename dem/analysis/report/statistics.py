@@ -212,7 +212,7 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int)
     msd_fit = _fit(corrected, notes, "reading b, default lags", rng=rng, resamples=1000)
     msd_fit_local = _fit(local, notes, "reading d, default lags", rng=rng, resamples=1000)
     # the longest lag that LATE_TRACKS tracks span: beyond it the MSD rests on a few grains
-    lengths = np.sort(tracks.lengths)[::-1]
+    lengths = np.sort(corrected.spans)[::-1]
     spanned = int(lengths[min(LATE_TRACKS, lengths.size) - 1]) - 1
     late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
     late = (late[0], min(late[1], spanned))
