@@ -57,8 +57,11 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0, d
         figures.append(name)
     figure_pdfs(results, out / "fig2_pdfs.png")
     figure_pdfs_readings(results, out / "fig2s_pdfs_readings.png")
-    figure_msd(results, out / "fig3_msd.png", resolutions.pop())
-    figures += ["fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png"]
+    resolution = resolutions.pop()
+    figure_msd(results, out / "fig3_msd.png", resolution, clock="time")
+    figure_msd(results, out / "fig3s_msd_distance.png", resolution, clock="distance")
+    figures += ["fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png",
+                "fig3s_msd_distance.png"]  # fmt: skip
     rows = table_rows(results)
     write_markdown(out / "report.md", results, rows, figures, title, skipped)
     return write_json(out / "report.json", results, rows, figures, title, skipped)

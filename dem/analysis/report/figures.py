@@ -116,21 +116,28 @@ def figure_pdfs_readings(results: list[OutletResult], path: Path) -> None:
     plt.close(fig)
 
 
-def figure_msd(results: list[OutletResult], path: Path, resolution: float) -> None:
-    """Fig. 3 in the paper's layout: <x^2>, <z^2> of each outlet against lag (frames of
-    ``resolution`` d of mean fall; top axis: distance fallen), each fit over its range with a
-    band for its 95 % interval, and the paper's slope as a dashed line."""
+def figure_msd(results: list[OutletResult], path: Path, resolution: float,
+               clock: str = "time") -> None:  # fmt: skip
+    """Fig. 3 in the paper's layout: <x^2>, <z^2> of each outlet against the time lag (tau;
+    ``clock="time"``, the paper's) or the frame lag (``"distance"``: frames of ``resolution``
+    d of mean fall, top axis the distance fallen), each fit over its range with a band for
+    its 95 % interval, and the paper's slope as a dotted line."""
     plt = _plots()
     fig, axes = plt.subplots(1, len(results), figsize=(4.6 * len(results), 4.0), squeeze=False)
-    fits_of = (("msd_fit", "default lags"), ("msd_fit_late", f"{LATE_FALL[0]:g}-"
-                                            f"{LATE_FALL[1]:g} d fallen"))  # fmt: skip
+    late = f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"
+    if clock == "time":
+        fits_of = (("msd_fit_time", "default stretch"), ("msd_fit_time_late", late))
+    else:
+        fits_of = (("msd_fit", "default lags"), ("msd_fit_late", late))
     for ax, result, letter in zip(axes[0], results, "abcdef", strict=False):
-        lags, msd = result.msd.lags, result.msd.msd
+        msd_of = result.msd_time if clock == "time" else result.msd
+        reached = msd_of.pairs > 0
+        lags, msd = np.asarray(msd_of.lags)[reached], msd_of.msd[reached]
         for component, (label, colour) in enumerate((("<x^2>", "C0"), ("<z^2>", "C1"))):
             ax.loglog(lags, msd[:, component], ".", ms=3, color=colour, label=label)
             for (attribute, range_name), style in zip(fits_of, ("-", "--"), strict=True):
                 fit = getattr(result, attribute)
-                if fit is None:
+                if fit is None or not np.all(np.isfinite(fit.interval[component])):
                     continue
                 k = np.asarray(fit.lags, float)
                 slope, (low, high) = fit.exponent[component], fit.interval[component]
@@ -143,16 +150,21 @@ def figure_msd(results: list[OutletResult], path: Path, resolution: float) -> No
                                 f"[{low:.3f}, {high:.3f}]")  # fmt: skip
             paper = _paper_slope(result, "xz"[component])
             if paper is not None:
-                k = np.asarray([lags[0], lags[-1]], float)
-                anchor = msd[len(lags) // 2, component] / lags[len(lags) // 2] ** paper
-                ax.loglog(k, anchor * k**paper, ":", color=colour, lw=1.2,
+                ends = np.asarray([lags[0], lags[-1]], float)
+                middle = len(lags) // 2
+                anchor = msd[middle, component] / lags[middle] ** paper
+                ax.loglog(ends, anchor * ends**paper, ":", color=colour, lw=1.2,
                           label=f"paper: {label[1]} ~ t^{paper:g}")  # fmt: skip
-        ax.set_xlabel(f"lag (frames of {resolution:g} d mean fall)", fontsize=8)
+        if clock == "time":
+            ax.set_xlabel("time lag t (tau)", fontsize=8)
+        else:
+            ax.set_xlabel(f"lag (frames of {resolution:g} d mean fall)", fontsize=8)
+            top = ax.secondary_xaxis("top", functions=(lambda k: k * resolution,
+                                                       lambda s: s / resolution))  # fmt: skip
+            top.set_xlabel("distance fallen (d)", fontsize=7)
         ax.set_ylabel("MSD (d^2)", fontsize=8)
-        ax.set_title(f"Fig. 3({letter}): {result.label}", fontsize=9)
-        top = ax.secondary_xaxis("top", functions=(lambda k: k * resolution,
-                                                   lambda s: s / resolution))  # fmt: skip
-        top.set_xlabel("distance fallen (d)", fontsize=7)
+        name = "Fig. 3" if clock == "time" else "Fig. 3 on the distance clock"
+        ax.set_title(f"{name} ({letter}): {result.label}", fontsize=9)
         ax.legend(fontsize=5.5)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

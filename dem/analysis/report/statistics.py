@@ -20,6 +20,7 @@ from superstat.fit import compare_to_equation_3_1, compare_with_gaussian
 
 from .. import (
     Tracks,
+    default_fit_range,
     displacement_pdf,
     fit_msd_exponent,
     frame_drift,
@@ -114,6 +115,10 @@ class OutletResult:
     superstatistics: object = None
     msd_fit_local: object = None  # the exponents with the local drift removed (reading d)
     msd_fit_late: object = None  # reading b over lags of 1-2 d of mean fall
+    msd_time: object = field(default=None, repr=False)  # the MSD against time (the paper's)
+    msd_fit_time: object = None  # ... fitted over the default lags' stretch, in time
+    msd_fit_time_late: object = None  # ... and over the late range's
+    frame_interval: float = math.nan  # tau: the median time between consecutive frames
     neighbours_early: MeanOverRuns | None = None
     contacts_early: MeanOverRuns | None = None
     packing_fraction: float = math.nan
@@ -225,6 +230,19 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int)
             f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: only "
             f"{spanned} frames of {data.resolution:g} d are spanned by {LATE_TRACKS} tracks"
         )
+    # The paper's clock: the MSD against time, fitted over the same stretches of lag as the
+    # frame clock (frame lags times the median frame interval)
+    interval = _frame_interval(corrected)
+    edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
+    msd_time = mean_squared_displacement(corrected, lag_edges=edges)
+    stretches = {"time": default_fit_range(corrected), "time_late": late}
+    fits_time = {}
+    for key, (low, high) in stretches.items():
+        fits_time[key] = None
+        if key == "time_late" and msd_fit_late is None:
+            continue
+        fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng, resamples=1000,
+                              time_range=(low * interval, high * interval))  # fmt: skip
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
     primary = drifts[PRIMARY_READING]
     track = increments(tracks).track[primary.keep]
@@ -249,7 +267,8 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int)
             [_early_mean(o, "neighbours_window") for o in data.observables]),
         contacts_early=mean_over_runs(
             [_early_mean(o, "contacts_window") for o in data.observables]),
-        velocity=velocity, notes=notes,
+        velocity=velocity, notes=notes, msd_time=msd_time, msd_fit_time=fits_time["time"],
+        msd_fit_time_late=fits_time["time_late"], frame_interval=interval,
     )  # fmt: skip
     packings = [s.packing for s in data.summaries]
     result.packing_fraction = float(
@@ -260,6 +279,15 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int)
         result.packing_fraction_start = _bulk_fraction(stages, result.packing_height, 0)
         result.packing_fraction_end = _bulk_fraction(stages, result.packing_height, -1)
     return result
+
+
+def _frame_interval(tracks: Tracks) -> float:
+    """The median time between consecutive samples of a track (one frame), tau."""
+    steps = np.diff(tracks.time)
+    within = np.ones(steps.size, dtype=bool)
+    within[tracks.offsets[1:-1] - 1] = False  # a step from one track into the next
+    frames = np.diff(tracks.frame)[within]
+    return float(np.median(steps[within][frames == 1]))
 
 
 def _bulk_fraction(stages, height: float, stage: int) -> float:

@@ -120,12 +120,13 @@ def _paper(result: OutletResult, key: str):
 
 
 def theory_rows(result: OutletResult) -> list[Row]:
-    """q from each MSD exponent (the late range where there is one), the NLDE solved at that
-    q (a check of the solver: q comes from alpha), c and n = 2c."""
+    """q from each MSD exponent on the time clock (the NLDE's; the late range where there is
+    one), the NLDE solved at that q (a check of the solver: q comes from alpha), c and
+    n = 2c."""
     from nldiffusion import scaling_check
 
     rows, D = [], result.label
-    fit = result.msd_fit_late or result.msd_fit
+    fit = result.msd_fit_time_late or result.msd_fit_time
     if fit is None:
         return rows
     for component, axis in enumerate("xz"):
@@ -174,11 +175,13 @@ def theory_rows(result: OutletResult) -> list[Row]:
 
 def _msd_rows(result: OutletResult) -> list[Row]:
     rows = []
+    late = f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"
     fits = (
-        (result.msd_fit, f"drift per frame {PRIMARY_READING}, default lags"),
-        (result.msd_fit_local, "local drift d, default lags"),
-        (result.msd_fit_late,
-         f"drift per frame {PRIMARY_READING}, {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"),
+        (result.msd_fit_time, f"time clock, reading {PRIMARY_READING}, default lags' stretch"),
+        (result.msd_fit, f"distance clock, reading {PRIMARY_READING}, default lags"),
+        (result.msd_fit_local, "distance clock, local drift d, default lags"),
+        (result.msd_fit_time_late, f"time clock, reading {PRIMARY_READING}, {late}"),
+        (result.msd_fit_late, f"distance clock, reading {PRIMARY_READING}, {late}"),
     )  # fmt: skip
     for fit, label in fits:
         if fit is None:

@@ -62,13 +62,17 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
               "increments; increments are correlated, so read them as distances. q: "
               f"maximum likelihood on at most {FIT_SUBSAMPLE} of them, 95 % profile intervals.",
-              f"- MSD: drift removed per frame (reading {PRIMARY_READING}); lags in frames, one "
-              "frame = a mean fall of the window grains of the sampling resolution, so lag is "
-              "proportional to distance fallen (the experiments' clock). Two fit ranges: the "
-              "default (lags 10 to a quarter of the median track, skipping the ballistic "
-              f"start) and the late range of {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen; the "
-              "local exponent falls with the lag from near 2, and the theory rows use the late "
-              "range.", ""]  # fmt: skip
+              f"- MSD: drift removed per frame (reading {PRIMARY_READING}), on two clocks. "
+              "Fig. 3 and the time-clock rows: against the time lag, as the paper plots it "
+              "(pairs of samples binned by their time difference). The distance clock "
+              "(fig3s, its rows): lags in frames, one frame = a mean fall of the window grains "
+              "of the sampling resolution, so lag is proportional to distance fallen (the "
+              "experiments' clock); during the accelerating start-up the two are not "
+              "proportional, so the exponents differ. Two stretches: the default (lags 10 to "
+              "a quarter of the median track, skipping the ballistic start; on the time clock "
+              "the same frame lags times the median frame interval) and the late range of "
+              f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen. The theory rows use the time "
+              "clock (the NLDE's), the late stretch where there is one.", ""]  # fmt: skip
     path.write_text("\n".join(lines))
 
 
