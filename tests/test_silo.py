@@ -339,9 +339,9 @@ def test_analyze_counts_each_run_once(tiny_run, tmp_path):
 def test_resume_refuses_a_damaged_file(tmp_path, series):
     path = tmp_path / "stopped.h5"
     _start_and_stop_in_the_discharge(path, signal.SIGINT)
-    with h5py.File(path, "a") as f:  # cut a series to half, as a damaged copy would be
-        data = f[series][()]
-        f[series].resize(data.shape[0] // 2, axis=0)
+    with h5py.File(path, "a") as f:  # cut a series below its checkpoint's length
+        recorded = json.loads(f["checkpoint"].attrs["state"])["lengths"][series]
+        f[series].resize(recorded // 2, axis=0)
     before = path.read_bytes()
     with pytest.raises(ValueError, match=f"damaged run file: series {series} has"):
         SiloRun.resume(path)
