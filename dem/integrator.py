@@ -63,134 +63,164 @@ def _fastest(velocities, mobile):
     return fastest, math.sqrt(largest2)
 
 
-@cache
-def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
-    """(compute_forces, advance) compiled for one contact-law variant and chunk count."""
-
-    @njit(inline="always", fastmath=_FASTMATH)
-    def pair_row(i, positions, velocities, spins, diameters, start, partners, law, forces,
-                 torques, limit):  # fmt: skip
-        """Forces of the listed pairs (i, j): added to i and (with opposite sign) to j."""
-        k_n, gamma_n, gamma_s, mu = law[0], law[1], law[2], law[3]
-        xi, yi = positions[i, 0], positions[i, 1]
-        vxi, vyi = velocities[i, 0], velocities[i, 1]
-        ai = diameters[i]
-        fxi = 0.0
-        fyi = 0.0
-        ti = 0.0
-        for m in range(start[i], start[i + 1]):
-            j = partners[m]
-            dx = xi - positions[j, 0]
-            dy = yi - positions[j, 1]
-            contact = 0.5 * (ai + diameters[j])
-            distance2 = dx * dx + dy * dy
-            if distance2 >= contact * contact:
-                continue
-            distance = math.sqrt(distance2)
-            overlap = contact - distance
-            if overlap > limit * min(ai, diameters[j]):
-                return j, overlap
-            nx, ny = dx / distance, dy / distance
-            dvx = vxi - velocities[j, 0]
-            dvy = vyi - velocities[j, 1]
-            normal = normal_force_eq_2_1(
-                overlap, dvx * nx + dvy * ny, k_n, gamma_n, clip_attractive
-            )
-            fx = normal * nx
-            fy = normal * ny
-            if frictional:
-                # s = (n_y, -n_x)
-                slip = slip_velocity_eq_2_3(
-                    dvx * ny - dvy * nx, ai, spins[i], diameters[j], spins[j]
-                )
-                tangential = tangential_force_eq_2_2(normal, slip, mu, gamma_s)
-                fx += tangential * ny
-                fy -= tangential * nx
-                ti += 0.5 * ai * tangential
-                torques[j] += 0.5 * diameters[j] * tangential
-            fxi += fx
-            fyi += fy
-            forces[j, 0] -= fx
-            forces[j, 1] -= fy
-        forces[i, 0] += fxi
-        forces[i, 1] += fyi
+# The functions below take the law's switches (and the chunk count) as their last arguments.
+# The closures of :func:`kernels` pass them the constants they captured, which numba types as
+# literals: each variant compiles its own specialisation, with the branches the switches guard
+# folded away. The force loops stay functions of their own, called by the step loops: inlined
+# into them, the serial step measured about 10 % slower. Last, the switches leave the stack
+# layout and so the machine code of the serial force loop as they were when it was a closure
+# (with them first, the same instructions shifted by 16 bytes ran about 10 % slower).
+@njit(inline="always", fastmath=_FASTMATH)
+def _pair_row(i, positions, velocities, spins, diameters, start, partners, law, forces,
+              torques, limit, frictional, clip_attractive):  # fmt: skip
+    """Forces of the listed pairs (i, j): added to i and (with opposite sign) to j."""
+    k_n, gamma_n, gamma_s, mu = law[0], law[1], law[2], law[3]
+    xi, yi = positions[i, 0], positions[i, 1]
+    vxi, vyi = velocities[i, 0], velocities[i, 1]
+    ai = diameters[i]
+    fxi = 0.0
+    fyi = 0.0
+    ti = 0.0
+    for m in range(start[i], start[i + 1]):
+        j = partners[m]
+        dx = xi - positions[j, 0]
+        dy = yi - positions[j, 1]
+        contact = 0.5 * (ai + diameters[j])
+        distance2 = dx * dx + dy * dy
+        if distance2 >= contact * contact:
+            continue
+        distance = math.sqrt(distance2)
+        overlap = contact - distance
+        if overlap > limit * min(ai, diameters[j]):
+            return j, overlap
+        nx, ny = dx / distance, dy / distance
+        dvx = vxi - velocities[j, 0]
+        dvy = vyi - velocities[j, 1]
+        normal = normal_force_eq_2_1(overlap, dvx * nx + dvy * ny, k_n, gamma_n, clip_attractive)
+        fx = normal * nx
+        fy = normal * ny
         if frictional:
-            torques[i] += ti
-        return -1, 0.0
+            # s = (n_y, -n_x)
+            slip = slip_velocity_eq_2_3(dvx * ny - dvy * nx, ai, spins[i], diameters[j], spins[j])
+            tangential = tangential_force_eq_2_2(normal, slip, mu, gamma_s)
+            fx += tangential * ny
+            fy -= tangential * nx
+            ti += 0.5 * ai * tangential
+            torques[j] += 0.5 * diameters[j] * tangential
+        fxi += fx
+        fyi += fy
+        forces[j, 0] -= fx
+        forces[j, 1] -= fy
+    forces[i, 0] += fxi
+    forces[i, 1] += fyi
+    if frictional:
+        torques[i] += ti
+    return -1, 0.0
 
-    @njit(fastmath=_FASTMATH)
-    def compute_forces(positions, velocities, spins, diameters, start, partners, law, forces,
-                       torques, limit):  # fmt: skip
-        """Contact forces and torques of all listed pairs; returns (status, i, j, overlap)."""
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _compute_forces(positions, velocities, spins, diameters, start, partners, law, forces,
+                    torques, limit, frictional, clip_attractive):  # fmt: skip
+    """Contact forces and torques of all listed pairs; returns (status, i, j, overlap)."""
+    forces[:] = 0.0
+    if frictional:
+        torques[:] = 0.0
+    for i in range(positions.shape[0]):
+        j, overlap = _pair_row(i, positions, velocities, spins, diameters, start, partners,
+                               law, forces, torques, limit, frictional,
+                               clip_attractive)  # fmt: skip
+        if j >= 0:
+            return OVERLAP_TOO_LARGE, i, j, overlap
+    return DONE, -1, -1, 0.0
+
+
+@njit(cache=True, parallel=True, fastmath=_FASTMATH)
+def _compute_forces_chunked(positions, velocities, spins, diameters, start, partners, law,
+                            bounds, force_buffers, torque_buffers, limit, problems,
+                            frictional, clip_attractive, chunks):  # fmt: skip
+    """Each chunk of particles into its own buffer; ``problems[c] = (i, j, overlap)``."""
+    for c in prange(chunks):
+        forces, torques = force_buffers[c], torque_buffers[c]
         forces[:] = 0.0
         if frictional:
             torques[:] = 0.0
-        for i in range(positions.shape[0]):
-            j, overlap = pair_row(i, positions, velocities, spins, diameters, start, partners,
-                                  law, forces, torques, limit)  # fmt: skip
+        problems[c, 0] = -1.0
+        for i in range(bounds[c], bounds[c + 1]):
+            j, overlap = _pair_row(i, positions, velocities, spins, diameters, start,
+                                   partners, law, forces, torques, limit, frictional,
+                                   clip_attractive)  # fmt: skip
             if j >= 0:
-                return OVERLAP_TOO_LARGE, i, j, overlap
-        return DONE, -1, -1, 0.0
+                problems[c, 0], problems[c, 1], problems[c, 2] = i, j, overlap
+                break
 
-    @njit(parallel=True, fastmath=_FASTMATH)
-    def compute_forces_chunked(positions, velocities, spins, diameters, start, partners, law,
-                               bounds, force_buffers, torque_buffers, limit, problems):  # fmt: skip
-        """Each chunk of particles into its own buffer; ``problems[c] = (i, j, overlap)``."""
-        for c in prange(chunks):
-            forces, torques = force_buffers[c], torque_buffers[c]
-            forces[:] = 0.0
-            if frictional:
-                torques[:] = 0.0
-            problems[c, 0] = -1.0
-            for i in range(bounds[c], bounds[c + 1]):
-                j, overlap = pair_row(i, positions, velocities, spins, diameters, start,
-                                      partners, law, forces, torques, limit)  # fmt: skip
-                if j >= 0:
-                    problems[c, 0], problems[c, 1], problems[c, 2] = i, j, overlap
-                    break
 
-    @njit(inline="always")
-    def drift(i, positions, velocities, spins, forces, torques, predicted, predicted_spins,
-              reference, inverse_mass, inverse_inertia, gx, gy, dt, half):  # fmt: skip
-        """First half kick and drift of disk i; returns its squared displacement since the
-        list build and its squared drift speed (this step moves it by dt times that speed)."""
-        ax = forces[i, 0] * inverse_mass[i] + gx
-        ay = forces[i, 1] * inverse_mass[i] + gy
-        vx = velocities[i, 0] + half * ax
-        vy = velocities[i, 1] + half * ay
-        velocities[i, 0], velocities[i, 1] = vx, vy
-        positions[i, 0] += dt * vx
-        positions[i, 1] += dt * vy
-        predicted[i, 0] = vx + half * ax
-        predicted[i, 1] = vy + half * ay
-        if frictional:
-            alpha = torques[i] * inverse_inertia[i]
-            spins[i] += half * alpha
-            predicted_spins[i] = spins[i] + half * alpha
-        ddx = positions[i, 0] - reference[i, 0]
-        ddy = positions[i, 1] - reference[i, 1]
-        return ddx * ddx + ddy * ddy, vx * vx + vy * vy
+@njit(inline="always")
+def _drift(i, positions, velocities, spins, forces, torques, predicted, predicted_spins,
+           reference, inverse_mass, inverse_inertia, gx, gy, dt, half,
+           frictional):  # fmt: skip
+    """First half kick and drift of disk i; returns its squared displacement since the
+    list build and its squared drift speed (this step moves it by dt times that speed)."""
+    ax = forces[i, 0] * inverse_mass[i] + gx
+    ay = forces[i, 1] * inverse_mass[i] + gy
+    vx = velocities[i, 0] + half * ax
+    vy = velocities[i, 1] + half * ay
+    velocities[i, 0], velocities[i, 1] = vx, vy
+    positions[i, 0] += dt * vx
+    positions[i, 1] += dt * vy
+    predicted[i, 0] = vx + half * ax
+    predicted[i, 1] = vy + half * ay
+    if frictional:
+        alpha = torques[i] * inverse_inertia[i]
+        spins[i] += half * alpha
+        predicted_spins[i] = spins[i] + half * alpha
+    ddx = positions[i, 0] - reference[i, 0]
+    ddy = positions[i, 1] - reference[i, 1]
+    return ddx * ddx + ddy * ddy, vx * vx + vy * vy
 
-    @njit(inline="always")
-    def tracked_drift(largest2, fastest2, i, positions, velocities, spins, forces, torques,
-                      predicted, predicted_spins, reference, inverse_mass, inverse_inertia, gx,
-                      gy, dt, half):  # fmt: skip
-        """:func:`drift` of disk i, folded into the running largest squared displacement
-        (inf once any displacement is not finite) and largest squared drift speed."""
-        moved2, speed2 = drift(i, positions, velocities, spins, forces, torques, predicted,
-                               predicted_spins, reference, inverse_mass, inverse_inertia, gx,
-                               gy, dt, half)  # fmt: skip
-        return (max(largest2, moved2) if moved2 < 1e300 else np.inf), max(fastest2, speed2)
 
-    @njit(inline="always")
-    def kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy,
-             half):  # fmt: skip
-        velocities[i, 0] += half * (forces[i, 0] * inverse_mass[i] + gx)
-        velocities[i, 1] += half * (forces[i, 1] * inverse_mass[i] + gy)
-        if frictional:
-            spins[i] += half * torques[i] * inverse_inertia[i]
+@njit(inline="always")
+def _tracked_drift(largest2, fastest2, i, positions, velocities, spins, forces, torques,
+                   predicted, predicted_spins, reference, inverse_mass, inverse_inertia, gx,
+                   gy, dt, half, frictional):  # fmt: skip
+    """:func:`_drift` of disk i, folded into the running largest squared displacement
+    (inf once any displacement is not finite) and largest squared drift speed."""
+    moved2, speed2 = _drift(i, positions, velocities, spins, forces, torques, predicted,
+                            predicted_spins, reference, inverse_mass, inverse_inertia, gx,
+                            gy, dt, half, frictional)  # fmt: skip
+    return (max(largest2, moved2) if moved2 < 1e300 else np.inf), max(fastest2, speed2)
 
-    @njit(fastmath=_FASTMATH)
+
+@njit(inline="always")
+def _kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy, half,
+          frictional):  # fmt: skip
+    velocities[i, 0] += half * (forces[i, 0] * inverse_mass[i] + gx)
+    velocities[i, 1] += half * (forces[i, 1] * inverse_mass[i] + gy)
+    if frictional:
+        spins[i] += half * torques[i] * inverse_inertia[i]
+
+
+@cache
+def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
+    """(compute_forces, advance) compiled for one contact-law variant and chunk count.
+
+    Compiled once per machine, not per process: the closures capture nothing but the three
+    arguments, and numba's on-disk cache keys a closure by its bytecode and the pickle of
+    what it captured (and drops it when this file changes). So the functions they call are
+    module-level ones, never closures (a captured dispatcher pickles differently in every
+    process). The cache does not see edits to :mod:`dem.contact`, whose contact law is
+    inlined here: after one, delete ``dem/__pycache__`` (or point ``NUMBA_CACHE_DIR``
+    elsewhere).
+    """
+    frictional, clip_attractive, chunks = bool(frictional), bool(clip_attractive), int(chunks)
+
+    @njit(cache=True, fastmath=_FASTMATH)
+    def compute_forces(positions, velocities, spins, diameters, start, partners, law, forces,
+                       torques, limit):  # fmt: skip
+        """Contact forces and torques of all listed pairs; returns (status, i, j, overlap)."""
+        return _compute_forces(positions, velocities, spins, diameters, start, partners, law,
+                               forces, torques, limit, frictional, clip_attractive)  # fmt: skip
+
+    @njit(cache=True, fastmath=_FASTMATH)
     def advance(positions, velocities, spins, forces, torques, predicted, predicted_spins,
                 reference, diameters, inverse_mass, inverse_inertia, mobile, start, partners,
                 law, gravity, dt, skin, limit, step_limit, max_steps, pending):  # fmt: skip
@@ -216,12 +246,12 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 for i in range(n):
                     if mobile[i]:
                         if steps > 0:  # close the previous step first
-                            kick(i, velocities, spins, forces, torques, inverse_mass,
-                                 inverse_inertia, gx, gy, half)  # fmt: skip
-                        moved2, speed2 = drift(i, positions, velocities, spins, forces,
-                                               torques, predicted, predicted_spins, reference,
-                                               inverse_mass, inverse_inertia, gx, gy, dt,
-                                               half)  # fmt: skip
+                            _kick(i, velocities, spins, forces, torques, inverse_mass,
+                                  inverse_inertia, gx, gy, half, frictional)  # fmt: skip
+                        moved2, speed2 = _drift(i, positions, velocities, spins, forces,
+                                                torques, predicted, predicted_spins,
+                                                reference, inverse_mass, inverse_inertia, gx,
+                                                gy, dt, half, frictional)  # fmt: skip
                         if not moved2 < 1e300:
                             return steps, NOT_FINITE, i, -1, 0.0
                         if speed2 > fastest_allowed2:
@@ -230,9 +260,9 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 if largest2 > allowed2:
                     return steps, NEEDS_REBUILD, -1, -1, 0.0
             drifting = True
-            status, bad_i, bad_j, overlap = compute_forces(
+            status, bad_i, bad_j, overlap = _compute_forces(
                 positions, predicted, predicted_spins, diameters, start, partners, law,
-                forces, torques, limit,
+                forces, torques, limit, frictional, clip_attractive,
             )  # fmt: skip
             if status != DONE:
                 return steps, status, bad_i, bad_j, overlap
@@ -240,11 +270,11 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
             if steps >= max_steps:
                 for i in range(n):
                     if mobile[i]:
-                        kick(i, velocities, spins, forces, torques, inverse_mass,
-                             inverse_inertia, gx, gy, half)  # fmt: skip
+                        _kick(i, velocities, spins, forces, torques, inverse_mass,
+                              inverse_inertia, gx, gy, half, frictional)  # fmt: skip
                 return steps, DONE, -1, -1, 0.0
 
-    @njit(parallel=True, fastmath=_FASTMATH)
+    @njit(cache=True, parallel=True, fastmath=_FASTMATH)
     def advance_chunked(positions, velocities, spins, forces, torques, predicted,
                         predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
                         mobile, start, partners, law, gravity, dt, skin, limit, step_limit,
@@ -269,10 +299,10 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 local_speed2 = 0.0
                 for i in range(ranges[c], ranges[c + 1]):
                     if mobile[i]:
-                        local, local_speed2 = tracked_drift(
+                        local, local_speed2 = _tracked_drift(
                             local, local_speed2, i, positions, velocities, spins, forces,
                             torques, predicted, predicted_spins, reference, inverse_mass,
-                            inverse_inertia, gx, gy, dt, half,
+                            inverse_inertia, gx, gy, dt, half, frictional,
                         )  # fmt: skip
                 largest[c] = local
                 fastest[c] = local_speed2
@@ -284,9 +314,10 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
             if largest.max() > allowed2:
                 return steps, NEEDS_REBUILD, -1, -1, 0.0
         while True:
-            compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
-                                   partners, law, bounds, force_buffers, torque_buffers,
-                                   limit, problems)  # fmt: skip
+            _compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
+                                    partners, law, bounds, force_buffers, torque_buffers,
+                                    limit, problems, frictional, clip_attractive,
+                                    chunks)  # fmt: skip
             for c in range(chunks):
                 if problems[c, 0] >= 0:
                     return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
@@ -309,13 +340,13 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                     if frictional:
                         torques[i] = tq
                     if mobile[i]:
-                        kick(i, velocities, spins, forces, torques, inverse_mass,
-                             inverse_inertia, gx, gy, half)  # fmt: skip
+                        _kick(i, velocities, spins, forces, torques, inverse_mass,
+                              inverse_inertia, gx, gy, half, frictional)  # fmt: skip
                         if more:
-                            local, local_speed2 = tracked_drift(
+                            local, local_speed2 = _tracked_drift(
                                 local, local_speed2, i, positions, velocities, spins, forces,
                                 torques, predicted, predicted_spins, reference, inverse_mass,
-                                inverse_inertia, gx, gy, dt, half,
+                                inverse_inertia, gx, gy, dt, half, frictional,
                             )  # fmt: skip
                 largest[c] = local
                 fastest[c] = local_speed2
