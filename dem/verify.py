@@ -354,7 +354,9 @@ def trapped_on_incline(angle_degrees: float = 15.0, settle_time: float = 10.0) -
     row, gravity = _incline("trapped_on_incline", angle_degrees)
     settle_time = checks.positive("trapped_on_incline", "settle_time", settle_time)
     grain = disks([[5.5, math.sqrt(0.75) + 0.02]])
-    simulation = Simulation(State.concatenate(grain, row), gravity=gravity)
+    # one disk: the serial kernel (a parallel step's two thread rendezvous cost more than
+    # the whole step, and under load each waits for a free core)
+    simulation = Simulation(State.concatenate(grain, row), gravity=gravity, chunks=1)
     simulation.run(int(settle_time / simulation.dt))
     force = _fixed_force(simulation)
     return {
@@ -372,7 +374,7 @@ def rolling_on_incline(angle_degrees: float = 33.0, duration: float = 20.0) -> d
     row, gravity = _incline("rolling_on_incline", angle_degrees, length=400)
     duration = checks.positive("rolling_on_incline", "duration", duration)
     grain = disks([[1.5, math.sqrt(0.75) + 0.01]])
-    simulation = Simulation(State.concatenate(grain, row), gravity=gravity)
+    simulation = Simulation(State.concatenate(grain, row), gravity=gravity, chunks=1)
     samples = {"t": [], "normal": [], "v": [], "v_normal": [], "spin": []}
 
     def sample(sim):
@@ -413,8 +415,9 @@ def _settled_pile(law: ContactLaw, count: int = 30, seed: int = 3) -> State:
     per_row = int(width - 2)
     positions = [(1.5 + (k % per_row) + 0.1 * rng.random(), 1.5 + 1.05 * (k // per_row))
                  for k in range(count)]  # fmt: skip
-    # settled at a safe step (the tangential damping limit / 10 of the stiffest law tested)
-    simulation = Simulation(State.concatenate(disks(positions), box), law, dt=1e-4)
+    # settled at a safe step (the tangential damping limit / 10 of the stiffest law tested),
+    # serially: 30 grains are too few for threads (see trapped_on_incline)
+    simulation = Simulation(State.concatenate(disks(positions), box), law, dt=1e-4, chunks=1)
     simulation.run(int(8.0 / simulation.dt))
     return simulation.state
 
@@ -427,7 +430,7 @@ def is_stable(state: State, law: ContactLaw, dt: float, duration: float = 0.5) -
         raise TypeError(f"is_stable: state must be a State, got {state!r}")
     dt = checks.positive("is_stable", "dt", dt)
     duration = checks.positive("is_stable", "duration", duration)
-    simulation = Simulation(state.copy(), law, dt=dt, allow_unstable_dt=True)
+    simulation = Simulation(state.copy(), law, dt=dt, allow_unstable_dt=True, chunks=1)
     before = simulation.state.kinetic_energy()
     try:
         simulation.run(max(1, int(duration / dt)))
@@ -439,8 +442,13 @@ def is_stable(state: State, law: ContactLaw, dt: float, duration: float = 0.5) -
     return math.isfinite(after) and after <= 10.0 * before + 1e-4
 
 
-def largest_stable_dt(law: ContactLaw, low: float = 1e-6, high: float = 2e-2) -> float:
-    """Bisection in log dt (to 5 %) of the largest dt at which a settled pile stays stable."""
+def largest_stable_dt(law: ContactLaw, low: float = 1e-5, high: float = 2e-2) -> float:
+    """Bisection in log dt (to 5 %) of the largest dt at which a settled pile stays stable.
+
+    ``low`` must be stable (NaN otherwise) and costs the most: every probe runs 0.5 tau, so
+    0.5/low steps. The default bracket holds the estimates of :func:`stability_map`'s laws
+    (all 1.1e-3) with a factor 100 below and 18 above; 1e-5 is also a tenth of the paper's dt.
+    """
     low = checks.positive("largest_stable_dt", "low", low)
     high = checks.positive("largest_stable_dt", "high", high)
     if not low < high:
