@@ -1,5 +1,6 @@
 """Fits: recovery of known q with calibrated intervals, Eq. 3.1 test, model comparison."""
 
+import numba
 import numpy as np
 import pytest
 from scipy import stats
@@ -22,9 +23,21 @@ def test_fit_recovers_q_and_scale(q, scale):
     assert fit.q_interval[0] < fit.q < fit.q_interval[1]
 
 
-def test_profile_intervals_have_their_stated_coverage():
+@pytest.fixture
+def one_numba_thread():
+    """numba's parallel kernels on one thread for the test (restored after)."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(threads)
+
+
+def test_profile_intervals_have_their_stated_coverage(one_numba_thread):
     # 60 independent samples of n = 2000 at the paper's q: the 90 % interval must cover q in
     # about 54 of them; a binomial(60, 0.9) lies in [47, 59] with probability > 0.995.
+    # One thread: the 60 fits evaluate the parallel logpdf 4.5e4 times on 2000 points,
+    # too few to share, and on a loaded machine each parallel call waits for a free core.
+    # The log-likelihoods (elementwise logpdf, summed by numpy) do not depend on the threads.
     rng = np.random.default_rng(2026)
     covered = 0
     for _ in range(60):
