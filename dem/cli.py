@@ -140,8 +140,6 @@ def _run(args) -> int:
     from .protocol import RunFailed, RunInterrupted, SiloRun
     from .scenes.silo import load_scene
 
-    if args.threads:  # the chunk count is the trajectory's: as asked, whatever the cores
-        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
     if args.resume:
         if args.scene or args.seed is not None or args.packing or args.out or args.overwrite:
             raise BadInput("run: --resume FILE takes no scene, --seed, --packing, --out or "
@@ -155,9 +153,16 @@ def _run(args) -> int:
         out = Path(args.out) if args.out else run_path(Path("runs"), scene, seed)
         if out.exists() and not args.overwrite:
             raise BadInput(f"run: {out} exists (--resume it, or --overwrite)")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        run = SiloRun(scene, seed, out, chunks=args.threads, packing=args.packing,
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise BadInput(f"run: cannot make the folder of --out {out}: {error}") from None
+        run = SiloRun(scene, seed, out, packing=args.packing,
                       progress=not args.quiet)  # fmt: skip
+    # threads change the speed, never the trajectory (the chunks fix it): by default one
+    # thread a chunk, at most the cores, so a busy machine is not oversubscribed further
+    cores = numba.config.NUMBA_NUM_THREADS
+    numba.set_num_threads(max(1, min(args.threads or cores, cores, run.chunks)))
     try:
         status = run.execute()
     except (RunInterrupted, RunFailed) as error:
@@ -285,7 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scene", nargs="?", help="a preset (dem presets) or a scene TOML file")
     run.add_argument("--seed", type=non_negative_int, help="random seed (default 0)")
     run.add_argument("--out", help="run file (default runs/SCENE/seed_NNNN.h5)")
-    run.add_argument("--threads", type=positive_int, help="numba threads (= force chunks)")
+    run.add_argument("--threads", type=positive_int,
+                     help="numba threads (speed only; at most the scene's [integration] chunks, "
+                          "which fix the trajectory)")  # fmt: skip
     run.add_argument("--packing", help="settled packing file: used if present, else written")
     run.add_argument("--resume", metavar="FILE", help="continue the run in FILE")
     run.add_argument("--overwrite", action="store_true", help="replace an existing --out")

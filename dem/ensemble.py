@@ -33,10 +33,10 @@ def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
     return Path(out) / scene.name / f"seed_{seed:04d}.h5"
 
 
-def packing_path(out: Path, scene: SiloScene, seed: int, chunks: int) -> Path:
-    """Where the settled packing of ``seed`` for every scene with this fill is kept (the
-    trajectory depends on the force loop's chunk count: one packing per count)."""
-    name = f"{scene.fill_key()}_seed_{seed:04d}_chunks_{chunks}.h5"
+def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
+    """Where the settled packing of ``seed`` for every scene with this fill is kept (the fill
+    key holds the scene's chunk count, on which the trajectory depends)."""
+    name = f"{scene.fill_key()}_seed_{seed:04d}_chunks_{scene.integration.chunks}.h5"
     return Path(out) / "packings" / name
 
 
@@ -47,12 +47,14 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
     from .protocol import SiloRun
     from .runfile import FINISHED, read_summary
 
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     results = []
     for scene in scenes:
+        # threads only change the speed; more threads than chunks would wait
+        usable = min(threads, scene.integration.chunks, numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(max(1, usable))
         path = run_path(Path(out), scene, seed)
         path.parent.mkdir(parents=True, exist_ok=True)
-        packing = packing_path(Path(out), scene, seed, threads) if reuse else None
+        packing = packing_path(Path(out), scene, seed) if reuse else None
         if packing is not None:
             packing.parent.mkdir(parents=True, exist_ok=True)
         status = None
@@ -78,7 +80,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                     run = SiloRun.resume(path)
                 else:
                     path.unlink(missing_ok=True)
-                    run = SiloRun(scene, seed, path, chunks=threads, packing=packing)
+                    run = SiloRun(scene, seed, path, packing=packing)
                 status = run.execute()
                 message = run.record.attrs.get("message", "")
                 break
@@ -94,7 +96,8 @@ def run_ensemble(
     reuse_packing: bool = False, progress: bool = True,
 ) -> list[EnsembleResult]:  # fmt: skip
     """``runs`` seeds of every scene; see the module docstring. ``threads``: numba threads
-    per task (default: the machine's cores over the workers; 1 with a scheduler)."""
+    per task (default: the machine's cores over the workers; 1 with a scheduler), at most the
+    scene's ``chunks``: they change the speed, never the trajectory."""
     from dask.distributed import Client, LocalCluster, as_completed
     from tqdm.auto import tqdm
 

@@ -18,7 +18,6 @@ import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-import numba
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -107,9 +106,10 @@ class _Clock:
 class SiloRun:
     """One run of the protocol, written to ``path`` (see ``docs/data-format.md``).
 
-    ``chunks``: the force loop's chunk count (the trajectory depends on it, not on the
-    thread count; recorded). ``packing``: a file holding the settled packing of this seed:
-    used if it exists (the fill is skipped), written after the fill otherwise. ``progress``:
+    ``chunks``: the force loop's chunk count (default the scene's ``[integration] chunks``;
+    the trajectory depends on it, never on the thread count; recorded). ``packing``: a file
+    holding the settled packing of this seed: used if it exists (the fill is skipped),
+    written after the fill otherwise. ``progress``:
     show progress bars. The run's state is :attr:`progress` (a :class:`Progress`), its data
     :attr:`record`; the phases are :meth:`fill`, :meth:`open` and :meth:`discharge`, and
     :meth:`execute` runs whichever are left.
@@ -126,7 +126,7 @@ class SiloRun:
         if self.seed >= 2**63:  # the run file stores it as an HDF5 int64
             raise checks.InputError(f"SiloRun: seed must be < 2**63, got {self.seed}")
         self.chunks = checks.integer(
-            "SiloRun", "chunks", numba.get_num_threads() if chunks is None else chunks, 1
+            "SiloRun", "chunks", scene.integration.chunks if chunks is None else chunks, 1
         )
         self.packing = None if packing is None else Path(packing)
         if self.packing is not None and self.packing.is_file():

@@ -4,7 +4,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -107,8 +106,9 @@ class Simulation:
     ``removal_height``: mobile disks below it are removed at neighbour-list rebuilds (the
     outlet), at no per-step cost. ``overlap_limit``: the run stops with :class:`DEMError`
     when any overlap exceeds this fraction of the smaller diameter. ``chunks``: how many
-    pair-balanced ranges the force loop is cut into (default: numba's thread count; 1 is
-    the serial kernel). The trajectory depends on ``chunks``, not on the thread count.
+    pair-balanced ranges the force loop is cut into (default 1, the serial kernel; more are
+    run in parallel by numba's threads). The trajectory depends on ``chunks``, never on the
+    thread count: the same ``chunks`` gives the same run on 1 or 64 threads.
 
     A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
     refused (InputError, a ValueError) unless ``allow_unstable_dt=True``, which the attribute
@@ -125,7 +125,7 @@ class Simulation:
     skin: float = 0.15
     overlap_limit: float = OVERLAP_LIMIT
     removal_height: float | None = None
-    chunks: int | None = None
+    chunks: int = 1
     steps: int = 0
     rebuilds: int = 0
     allow_unstable_dt: bool = False
@@ -145,8 +145,6 @@ class Simulation:
         self.gravity = (float(gravity[0]), float(gravity[1]))
         if self.removal_height is not None:
             self.removal_height = checks.finite(where, "removal_height", self.removal_height)
-        if self.chunks is None:
-            self.chunks = numba.get_num_threads()
         self.chunks = checks.integer(where, "chunks", self.chunks, 1)
         self.allow_unstable_dt = checks.flag(where, "allow_unstable_dt", self.allow_unstable_dt)
         if not self.allow_unstable_dt:  # or allow_unstable_dt=True to run anyway

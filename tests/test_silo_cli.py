@@ -135,3 +135,26 @@ def test_quick_presets_end_to_end_in_a_two_run_ensemble(tmp_path):
         assert not np.array_equal(a["fill/kinetic_energy"][:4], b["fill/kinetic_energy"][:4])
     again = _dem(*args)  # finished runs are skipped
     assert again.returncode == 0 and again.stdout.count("(already done)") == 4
+
+
+def test_the_same_scene_and_seed_give_the_same_file_on_1_and_2_threads(tmp_path):
+    # the scene's chunks fix the trajectory; threads only run them (issue: 128 vs 133 exits)
+    scene = tmp_path / "tiny2.toml"
+    scene.write_text(Path(TINY).read_text().replace("[measure]", "[integration]\nchunks = 2\n\n"
+                                                    "[measure]"))  # fmt: skip
+    files = {}
+    for threads in (1, 2):
+        files[threads] = tmp_path / f"t{threads}.h5"
+        completed = _dem("run", str(scene), "--seed", "5", "--threads", str(threads), "--out",
+                         str(files[threads]), "--quiet")  # fmt: skip
+        assert completed.returncode == 0, completed.stderr[-2000:]
+    data = []
+    for path in files.values():
+        with h5py.File(path) as f:
+            assert f.attrs["chunks"] == 2
+            names = []
+            f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+            data.append({name: f[name][()] for name in names})
+    assert set(data[0]) == set(data[1]) and "exits/time" in data[0]
+    for name in data[0]:
+        np.testing.assert_array_equal(data[0][name], data[1][name], err_msg=name)

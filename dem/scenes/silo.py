@@ -123,11 +123,15 @@ class Contact(_Section):
 @dataclass(frozen=True)
 class Integration(_Section):
     """Velocity Verlet with time step ``dt`` (tau; the paper's 1.25e-4), the Verlet list's
-    ``skin`` (d) and ``overlap_limit``, the overlap (fraction of a diameter) that stops a run."""
+    ``skin`` (d) and ``overlap_limit``, the overlap (fraction of a diameter) that stops a run.
+    ``chunks``: the force loop's pair-balanced ranges, the order its sums are taken in; the
+    trajectory depends on it and on nothing about the machine (1: the serial kernel; numba's
+    threads run more chunks in parallel, at most one thread a chunk)."""
 
     dt: float = _number(1.25e-4, 0.0, 1.0, low_inclusive=False)
     skin: float = _number(0.15, 0.0, 5.0, low_inclusive=False)
     overlap_limit: float = _number(OVERLAP_LIMIT, 0.0, 0.5, low_inclusive=False)
+    chunks: int = _number(1, 1, 1024)
 
 
 @dataclass(frozen=True)
@@ -559,7 +563,7 @@ def settled_silo(
 
 
 def open_outlet(
-    simulation: Simulation, width: float, outlet_width: float, *, chunks: int | None = None
+    simulation: Simulation, width: float, outlet_width: float, *, chunks: int = 1
 ) -> Simulation:
     """A new simulation of the same state with an outlet of clear width ``outlet_width``
     (:func:`outlet_floor`); grains 5 d below the floor are removed at list rebuilds."""
