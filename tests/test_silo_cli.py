@@ -137,6 +137,12 @@ def test_quick_presets_end_to_end_in_a_two_run_ensemble(tmp_path):
     assert again.returncode == 0 and again.stdout.count("(already done)") == 4
 
 
+def _datasets(f: h5py.File) -> dict:
+    names = []
+    f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
+    return {name: f[name][()] for name in names}
+
+
 def test_the_same_scene_and_seed_give_the_same_file_on_1_and_2_threads(tmp_path):
     # the scene's chunks fix the trajectory; threads only run them (issue: 128 vs 133 exits)
     scene = tmp_path / "tiny2.toml"
@@ -152,9 +158,7 @@ def test_the_same_scene_and_seed_give_the_same_file_on_1_and_2_threads(tmp_path)
     for path in files.values():
         with h5py.File(path) as f:
             assert f.attrs["chunks"] == 2
-            names = []
-            f.visititems(lambda n, o: names.append(n) if isinstance(o, h5py.Dataset) else None)
-            data.append({name: f[name][()] for name in names})
+            data.append(_datasets(f))
     assert set(data[0]) == set(data[1]) and "exits/time" in data[0]
     for name in data[0]:
         np.testing.assert_array_equal(data[0][name], data[1][name], err_msg=name)
