@@ -52,7 +52,7 @@ class StabilityEstimate:
 
 
 def stability_estimate(
-    law: ContactLaw, diameter: float = 1.0, overlap_fraction: float = 0.1
+    law: ContactLaw, diameter: float = 1.0, overlap_fraction: float = OVERLAP_LIMIT
 ) -> StabilityEstimate:
     """The three limits for two disks of ``diameter`` (the smallest in a system is the
     stiffest) at an overlap of ``overlap_fraction`` of it (Eqs. 2.1-2.2 linearised)."""

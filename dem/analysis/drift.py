@@ -13,8 +13,16 @@ drift-removed displacements (length units) and the same rescaled by a standard d
     grains of the same frame), one global standard deviation.
 
 Mixing frames whose spread differs (reading b) is itself a superstatistics in time; (c) and (d)
-take that mixing out. All readings treat x and z alike (x has no mean drift by symmetry, so
-for x the readings differ only through the spread).
+take that mixing out. All readings treat x and z alike. x has no mean drift by symmetry, yet
+the readings still differ for x: (b)-(d) subtract per-frame or local x means, which removes
+the frames' collective sideways motion (at 11 d the q of x is 1.04 under (a), 1.38 under (b)).
+
+Which reading is the paper's: read literally ("we subtract the mean downward velocity of the
+flow", then rescale "by their standard deviation"), it is (a). The report takes (b) as its
+primary reading, an interpretation: the frame clock is defined by the window's mean drop (a
+frame each time its grains have fallen the sampling resolution on average), so the mean
+velocity a frame's displacements are measured against is that frame's own, and during the
+accelerating start-up one drift (a) folds the acceleration into the spread.
 """
 
 import math
