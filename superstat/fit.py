@@ -3,13 +3,17 @@ parameter-free test against Eq. 3.1, model comparison with a Gaussian, log-binne
 """
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from numbers import Integral, Real
 
 import numpy as np
+from numba import njit
 from scipy import optimize, stats
 
+from . import _cache
 from .qgaussian import qgaussian
 
 # The MLE searches q in [Q_MIN, Q_MAX]; beyond 2.95 the likelihood is flat to rounding.
@@ -203,7 +207,11 @@ class ParameterFreeTest:
 
     ``statistic`` is the raw KS distance; ``pvalue`` is its Monte Carlo p-value under the
     null of exact Eq. 3.1 samples of the same size put through the same rescaling, from
-    ``draws`` null samples of the Generator seeded with ``seed``.
+    ``draws`` null samples of the Generator seeded with ``seed``. ``pvalue_error`` is the
+    Monte Carlo standard error of ``pvalue`` (``sqrt(p (1 - p)/draws)``): the null is one
+    finite draw shared by every sample of size n. ``pvalue_floor`` = 1/(draws + 1) is the
+    smallest value ``pvalue`` can take; at the floor, quote "p < 1/(draws + 1)" rather than
+    the number.
     """
 
     statistic: float
@@ -213,42 +221,98 @@ class ParameterFreeTest:
     n: int
     draws: int
     seed: int
+    pvalue_error: float
+    pvalue_floor: float
 
 
-# Null samples are made and sorted in blocks of at most this many values (bounded memory).
+# Default null draws: the Monte Carlo error of the p-value at p = 0.05 is
+# sqrt(0.05 * 0.95 / 2000) = 0.0049 (docs/analysis.md measures the calibration).
+EQUATION_3_1_DRAWS = 2000
+# Null samples are drawn and sorted in blocks of at most this many values (bounded memory).
 _NULL_BLOCK_VALUES = 1 << 22
-_EQUATION_3_1 = {"q": 1.5, "loc": 0.0, "scale": 0.5}  # (2/pi)/(1 + u^2)^2, unit variance
+# The cache file name carries the null's recipe (standard t3 draws, ddof = 1 rescaling): a
+# change of recipe must change the name.
+_NULL_FILE = "eq31-ks-null-t3-v1-n{n}-draws{draws}-seed{seed}.npy"
+
+
+@njit(cache=True, nogil=True)
+def _ks_of_sorted_rows(rows: np.ndarray) -> np.ndarray:
+    """KS distance to Eq. 3.1 of each sorted row after rescaling it by its mean and std.
+
+    Rescaling by a positive factor keeps the order, so rows are sorted before it. The CDF of
+    Eq. 3.1 is ``1/2 + (arctan u + u/(1 + u^2))/pi``.
+    """
+    count, n = rows.shape
+    out = np.empty(count)
+    for r in range(count):
+        x = rows[r]
+        mean = 0.0
+        for i in range(n):
+            mean += x[i]
+        mean /= n
+        square = 0.0
+        for i in range(n):
+            square += (x[i] - mean) ** 2
+        inverse_std = 1.0 / math.sqrt(square / (n - 1))
+        distance = 0.0
+        for i in range(n):
+            u = (x[i] - mean) * inverse_std
+            rational = 1.0 / u if abs(u) > 1e150 else u / (1.0 + u * u)  # no overflow of u^2
+            model = 0.5 + (math.atan(u) + rational) / math.pi
+            distance = max(distance, (i + 1) / n - model, model - i / n)
+        out[r] = distance
+    return out
 
 
 def _rescaled_ks_statistics(samples: np.ndarray) -> np.ndarray:
     """KS distance to Eq. 3.1 of each row, after rescaling the row by its own mean and std."""
-    n = samples.shape[1]
-    mean = samples.mean(axis=1, keepdims=True)
-    std = samples.std(axis=1, ddof=1, keepdims=True)
-    rescaled = np.sort((samples - mean) / std, axis=1)
-    model = qgaussian.cdf(rescaled, **_EQUATION_3_1)
-    ranks = np.arange(1, n + 1)
-    above = np.max(ranks / n - model, axis=1)
-    below = np.max(model - (ranks - 1) / n, axis=1)
-    return np.maximum(above, below)
+    return _ks_of_sorted_rows(np.sort(samples, axis=1))
 
 
-@lru_cache(maxsize=16)
+def _valid_null(null, draws: int) -> bool:
+    return (
+        isinstance(null, np.ndarray)
+        and null.shape == (draws,)
+        and bool(np.all((null > 0.0) & (null <= 1.0)))
+        and bool(np.all(np.diff(null) >= 0.0))
+    )
+
+
+def _null_block(n: int, count: int, seed: np.random.SeedSequence) -> np.ndarray:
+    block = np.random.default_rng(seed).standard_t(3.0, size=(count, n))
+    block.sort(axis=1)
+    return _ks_of_sorted_rows(block)
+
+
+@lru_cache(maxsize=64)
 def _null_statistics(n: int, draws: int, seed: int) -> np.ndarray:
-    """Sorted KS distances of ``draws`` exact Eq. 3.1 samples of size n, rescaled as the data."""
-    rng = np.random.default_rng(seed)
-    rows = max(1, _NULL_BLOCK_VALUES // n)
-    statistics = np.empty(draws)
-    for start in range(0, draws, rows):
-        count = min(rows, draws - start)
-        block = qgaussian.rvs(size=(count, n), random_state=rng, **_EQUATION_3_1)
-        statistics[start : start + count] = _rescaled_ks_statistics(block)
-    statistics.sort()
+    """Sorted KS distances of ``draws`` exact Eq. 3.1 samples of size n, rescaled as the data.
+
+    Eq. 3.1 is a Student t with 3 degrees of freedom divided by sqrt(3) (the q-Gaussian of
+    q = 3/2); the statistic does not change under x -> a x + b (a > 0), so the null draws are
+    standard t3 values. Blocks of rows have their own streams, spawned from ``seed``, and run
+    on all cores (numpy's draws and sort and the kernel release the GIL): the result depends
+    on (n, draws, seed) only, not on the number of threads. Cached in memory and on disk
+    (``superstat._cache``).
+    """
+    name = _NULL_FILE.format(n=n, draws=draws, seed=seed)
+    statistics = _cache.load(name)
+    if not _valid_null(statistics, draws):
+        rows = max(1, _NULL_BLOCK_VALUES // n)
+        counts = [min(rows, draws - start) for start in range(0, draws, rows)]
+        streams = np.random.SeedSequence(seed).spawn(len(counts))
+        workers = min(len(counts), os.cpu_count() or 1)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            blocks = pool.map(lambda job: _null_block(n, *job), zip(counts, streams, strict=True))
+            statistics = np.sort(np.concatenate(list(blocks)))
+        _cache.store(name, statistics)
     statistics.flags.writeable = False
     return statistics
 
 
-def compare_to_equation_3_1(values, *, draws: int = 200, seed: int = 0) -> ParameterFreeTest:
+def compare_to_equation_3_1(
+    values, *, draws: int = EQUATION_3_1_DRAWS, seed: int = 0
+) -> ParameterFreeTest:
     """Rescale by the sample's own mean and standard deviation, then KS against Eq. 3.1.
 
     This is the paper's comparison: ``P(u) = (2/pi)/(1 + u^2)^2`` (Eq. 3.1), i.e.
@@ -258,9 +322,15 @@ def compare_to_equation_3_1(values, *, draws: int = 200, seed: int = 0) -> Param
     conservative: 2e5 exact draws gave p <= 0.11 for six seeds out of six). So the p-value
     is a parametric bootstrap of the whole procedure: ``draws`` exact Eq. 3.1 samples of the
     same size, each rescaled by its own mean and std, and ``pvalue = (1 + #{D_null >= D})
-    / (draws + 1)``, exact under the null for any ``draws`` (resolution 1/(draws + 1)).
-    The null distances are cached per (n, draws, seed): one sample size costs about
-    ``draws * n`` draws once (measured in docs/superstat.md).
+    / (draws + 1)``, with Monte Carlo error ``pvalue_error`` and floor ``pvalue_floor``.
+
+    The null law depends on n alone, so one null per (n, draws, seed) serves every sample of
+    that size: it is computed once (``draws * n`` t3 draws; about 10-20 s at n = 1e5 with
+    the default 2000 draws) and cached in memory and in the user cache directory
+    (``$SUPERSTAT_CACHE_DIR`` overrides it); later calls cost the sort of the sample. With
+    the default ``draws`` the error is <= 0.005 at p = 0.05, and exact Eq. 3.1 samples get
+    p <= 0.05 in 5 % of cases at every n measured (docs/analysis.md). Fewer draws make a
+    coarser, noisier p-value (it stays valid on average over seeds, not for one seed).
     """
     sample = _sample(values, "compare_to_equation_3_1")
     draws = _positive_int(draws, "draws", "compare_to_equation_3_1")
@@ -272,7 +342,17 @@ def compare_to_equation_3_1(values, *, draws: int = 200, seed: int = 0) -> Param
     null = _null_statistics(sample.size, draws, seed)
     exceed = null.size - np.searchsorted(null, statistic, side="left")
     pvalue = (1.0 + exceed) / (draws + 1.0)
-    return ParameterFreeTest(statistic, float(pvalue), mean, std, sample.size, draws, seed)
+    return ParameterFreeTest(
+        statistic,
+        float(pvalue),
+        mean,
+        std,
+        sample.size,
+        draws,
+        seed,
+        pvalue_error=math.sqrt(pvalue * (1.0 - pvalue) / draws),
+        pvalue_floor=1.0 / (draws + 1.0),
+    )
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,15 @@
 import sys
 from pathlib import Path
 
+import pytest
+
 # tests/mpref.py (the mpmath references) is imported by name from the tests.
 sys.path.insert(0, str(Path(__file__).parent))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_superstat_cache(tmp_path_factory):
+    """Keep every test (and the subprocesses it starts) out of the user's real cache folder."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("SUPERSTAT_CACHE_DIR", str(tmp_path_factory.mktemp("superstat-cache")))
+        yield
