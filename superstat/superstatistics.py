@@ -1,4 +1,5 @@
-"""Superstatistics read from data: Beck's method (Beck, Cohen & Swinney, PRE 72, 056133, 2005).
+"""Superstatistics read from data: Beck's method (Beck, Cohen & Swinney, PRE 72, 056133, 2005),
+with the two checks that decide whether its c and q mean superstatistics at all.
 
 A series u(t) is superstatistical when it is locally Gaussian (Eq. 4.1) with an inverse
 variance beta that changes slowly compared with the time u takes to decorrelate. The method:
@@ -9,40 +10,65 @@ variance beta that changes slowly compared with the time u takes to decorrelate.
    (long windows mix different beta). T is where it crosses 3 (log-linear interpolation
    between candidate windows); when it never does, the longest candidate is used and the
    result says so.
-2. beta: 1/(sample variance, ddof = 1) of each non-overlapping window of T samples (disjoint
-   windows give independent values for the fit below; the kurtosis uses all windows).
-3. The chi-squared class (Eq. 4.3): a Gamma law of shape c and scale b by maximum likelihood,
-   Wald intervals from the Fisher information; q = 1 + 1/(c + 1/2) (Eq. 4.4/4.7). The
-   inverse-chi-squared and log-normal classes (``superstat.mixtures``) are fitted by maximum
-   likelihood too; log-likelihoods, AICs and KS distances compare the three.
-4. Time-scale separation: integrated autocorrelation times (1 + 2 sum of the autocorrelation
-   up to its first non-positive value) of u, in samples, and of the window betas, in samples
-   (windows times T). Their ratio must be large; below ``SEPARATION_RATIO`` the result says
-   plainly that the separation does not hold.
+2. beta: 1/(sample variance, ddof = 1) of each non-overlapping window of T samples.
+3. The chi-squared class (Eq. 4.3): a Gamma law of shape c and scale b by maximum likelihood;
+   q = 1 + 1/(c + 1/2) (Eq. 4.4/4.7). The inverse-chi-squared and log-normal classes
+   (``superstat.mixtures``) are fitted by maximum likelihood too; log-likelihoods, AICs and
+   KS distances compare the three.
+4. Is a fluctuation of beta resolved? The statistic is the variance of ln beta over the
+   windows. Its null is a series with the same autocorrelation and a constant beta: Gaussian
+   surrogates whose covariance is the series' own pooled sample autocovariance (up to lag
+   4 max(T, u's correlation cut-off)), drawn by circulant embedding (Davies & Harte,
+   Biometrika 74, 95, 1987) and cut into the same windows. p-value
+   ``(1 + #{surrogate >= data})/(surrogates + 1)``; resolved when p <= 1 - confidence.
+5. Is the time-scale separation there? Two correlation times, neither from the window:
+   tau_u, the integrated autocorrelation time of u, and tau_beta, that of ln beta read from
+   y = ln|u|. For u = xi/sqrt(beta) with xi Gaussian, Cov(y_t, y_t+k) = Cov(ln beta)/4 +
+   arcsin(rho_u(k))^2/2 (the second term: bivariate normal with correlation rho_u) and
+   Var y = Var(ln beta)/4 + pi^2/8, so rho_lnbeta(k) = [Cov_y(k) - arcsin(rho_u(k))^2/2] /
+   [Var y - pi^2/8]. Each integrated time is 1 + 2 sum of its autocorrelation up to (not
+   including) the first value <= 0. The separation holds when the lower end of the
+   bootstrap interval of tau_beta/tau_u is >= ``SEPARATION_RATIO``.
+6. Intervals, from block bootstraps (``resamples`` each): tau_u, tau_beta and their ratio
+   resample segments of the series (at least 5 times the longest correlation cut-off);
+   c, b resample blocks of consecutive windows (at least twice tau_beta long). The window
+   variances carry their own sampling noise, which lowers c, while a beta that changes
+   within a window raises it; the c interval runs from the lower bootstrap quantile of the
+   maximum-likelihood c to the upper one of ``c_noise_free``, c with the noise removed
+   (psi'(c) = Var ln beta - its surrogate mean, the Gamma law's log-variance). Coverage is
+   measured in docs/analysis.md.
 
-Known limits (measured in docs/analysis.md): beta from T samples carries its own sampling
-noise (relative variance about 2/(T - 1)), which lowers c; and a constant beta gives c near
-(T - 1)/2, the value reported as ``noise_c``: a fitted c near it means no fluctuation of beta
-is resolved.
-
-Several independent series (tracks) are pooled: windows never straddle two series.
+Several independent series (tracks) are pooled: windows, segments and surrogates never
+straddle two series, and the surrogates share one autocovariance (one constant beta for all).
 """
 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
-from scipy import fft, optimize, special, stats
+from scipy import fft, special, stats
 
+from .fit import _non_negative_int, _positive_int
 from .maps import q_from_c
 from .mixtures import chi_squared_beta, inverse_chi_squared_beta, log_normal_beta
 
-# The theory needs beta to vary much more slowly than u decorrelates; below this ratio of
-# correlation times the result states that the separation does not hold.
+# The theory needs beta to vary much more slowly than u decorrelates: the separation holds
+# when the lower confidence bound of tau_beta / tau_u reaches this ratio.
 SEPARATION_RATIO = 10.0
 # Shortest window considered by the kurtosis criterion.
 SHORTEST_WINDOW = 4
+# Var ln|xi| of a Gaussian xi, whatever its variance.
+_LOG_ABS_GAUSSIAN_VARIANCE = math.pi**2 / 8
+# The surrogates' autocovariance is kept up to lag L = this many times max(T, u's correlation
+# cut-off), zero beyond: exact within a window and between neighbouring windows. Each series
+# costs L gap samples more.
+_SUPPORT = 4
+# Bootstrap segments of the time scales are at least this many correlation cut-offs long.
+_SEGMENT_CUTOFFS = 5
+# |u| below this (in units of the pooled std) is floored before ln|u| (exact zeros).
+_SMALLEST_ABS = 1e-12
 
 
 @dataclass(frozen=True)
@@ -59,27 +85,41 @@ class BetaClassFit:
 
 @dataclass(frozen=True)
 class SuperstatisticsEstimate:
-    """Result of ``superstatistics_from_series``; see the module docstring."""
+    """Result of ``superstatistics_from_series``; see the module docstring.
+
+    Quote ``c``, ``q`` as superstatistics only when ``superstatistical`` is True; otherwise
+    ``caveat`` says why they do not mean it (it is "" when both checks pass).
+    """
 
     window: int
     window_from_kurtosis: bool  # False when given, or when the kurtosis never reached 3
     windows: np.ndarray  # candidate windows of the kurtosis criterion
     mean_kurtosis: np.ndarray  # mean local kurtosis at each candidate
     beta: np.ndarray  # local inverse variances, one per disjoint window
-    c: float
-    c_interval: tuple[float, float]
+    c: float  # maximum likelihood
+    c_interval: tuple[float, float]  # bootstrap, bracketing the window noise (docstring)
+    c_noise_free: float  # c with the window variances' own noise removed (inf: none left)
     b: float
-    b_interval: tuple[float, float]
+    b_interval: tuple[float, float]  # bootstrap percentile interval of the ML b
     q: float
     q_interval: tuple[float, float]
     confidence: float
-    noise_c: float  # c of a constant beta seen through windows of T samples, (T - 1)/2
     classes: dict  # name -> BetaClassFit, for "chi-squared", "inverse chi-squared", "log-normal"
     preferred_class: str  # the class of least AIC
-    increment_correlation_time: float  # samples
-    beta_correlation_time: float  # samples
-    separation_ratio: float
+    fluctuation_resolved: bool
+    fluctuation_pvalue: float
+    log_beta_variance: float  # variance of ln beta over the windows (the test statistic)
+    null_log_beta_variance: float  # its mean over the surrogates: sampling noise alone
+    null_c: float  # median ML c of the surrogates: what a constant beta gives at this T
+    surrogates: int
+    increment_correlation_time: float  # tau_u, samples
+    beta_correlation_time: float  # tau_beta, samples, from ln|u| (window independent)
+    separation_ratio: float  # tau_beta / tau_u
+    separation_interval: tuple[float, float]
     separation_holds: bool
+    resamples: int
+    superstatistical: bool  # fluctuation_resolved and separation_holds
+    caveat: str
     statement: str
 
 
@@ -108,49 +148,51 @@ def _as_series(series) -> list[np.ndarray]:
     return out
 
 
-def _window_moments(values: np.ndarray, window: int, step: int):
-    """Central second and fourth moments of the windows of ``window`` samples every ``step``."""
-    power = [np.concatenate([[0.0], np.cumsum(values**p)]) for p in (1, 2, 3, 4)]
-    starts = np.arange(0, values.size - window + 1, step)
-    s1, s2, s3, s4 = ((p[starts + window] - p[starts]) / window for p in power)
+def _mean_kurtosis(power_sums: np.ndarray, sizes: np.ndarray, window: int) -> float:
+    """Mean of m4/m2^2 (local mean removed) over all windows of ``window`` samples that lie
+    inside one series; ``power_sums``: cumulative sums of x^1..4 of the concatenated series,
+    each with a leading 0, (4, n + 1)."""
+    ends = np.cumsum(sizes)
+    starts = np.concatenate(
+        [np.arange(end - size, end - window + 1) for end, size in zip(ends, sizes, strict=True)]
+    )
+    s1, s2, s3, s4 = (power_sums[:, starts + window] - power_sums[:, starts]) / window
     m2 = s2 - s1**2
     m4 = s4 - 4 * s1 * s3 + 6 * s1**2 * s2 - 3 * s1**4
-    return m2, m4
+    ok = m2 > 0
+    return float(np.mean(m4[ok] / m2[ok] ** 2))
 
 
-def _mean_kurtosis(pieces, window: int) -> float:
-    total, count = 0.0, 0
-    for values in pieces:
-        if values.size >= window:
-            m2, m4 = _window_moments(values, window, 1)
-            ok = m2 > 0
-            total += float(np.sum(m4[ok] / m2[ok] ** 2))
-            count += int(ok.sum())
-    return total / count
+def _window_variances(packed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
+    """Sample variances (ddof = 1) of ``packed[..., s : s + window]`` for each start s."""
+    return np.var(packed[..., starts[:, None] + np.arange(window)], axis=-1, ddof=1)
 
 
-def _autocorrelation(pieces, max_lag: int) -> np.ndarray:
-    """Pooled autocorrelation at lags 0..max_lag (each series centred on the pooled mean)."""
-    mean = np.concatenate(pieces).mean()
-    products = np.zeros(max_lag + 1)
-    pairs = np.zeros(max_lag + 1)
-    for values in pieces:
-        centred = values - mean
-        size = fft.next_fast_len(2 * centred.size, real=True)
-        spectrum = fft.rfft(centred, size)
-        correlation = fft.irfft(spectrum * spectrum.conj(), size)[: min(max_lag + 1, centred.size)]
-        products[: correlation.size] += correlation
-        pairs[: correlation.size] += centred.size - np.arange(correlation.size)
-    return products / pairs / (products[0] / pairs[0])
+def _gamma_shape(log_ratio):
+    """The Gamma shape c with ln c - psi(c) = ``log_ratio`` (> 0): the ML c given
+    ln(mean beta) - mean(ln beta). Minka's start, then Newton in 1/c (Minka 2002)."""
+    g = np.asarray(log_ratio, dtype=np.float64)
+    c = (3.0 - g + np.sqrt((g - 3.0) ** 2 + 24.0 * g)) / (12.0 * g)
+    for _ in range(20):
+        f = np.log(c) - special.digamma(c) - g
+        step = f / (c**2 * (1.0 / c - special.polygamma(1, c)))
+        c = 1.0 / (1.0 / c + step)
+        if np.all(np.abs(step * c) < 1e-13):
+            break
+    return c
 
 
-def _integrated_time(pieces) -> float:
-    """1 + 2 sum of the autocorrelation up to (not including) its first value <= 0."""
-    longest = max(p.size for p in pieces)
-    rho = _autocorrelation(pieces, max(1, longest // 4))
-    negative = np.flatnonzero(rho[1:] <= 0)
-    stop = negative[0] + 1 if negative.size else rho.size
-    return 1.0 + 2.0 * float(rho[1:stop].sum())
+def _trigamma_inverse(value):
+    """x with psi'(x) = value (> 0), by Newton from 1/2 + 1/value (Smyth's limma algorithm)."""
+    v = np.asarray(value, dtype=np.float64)
+    x = 0.5 + 1.0 / v
+    for _ in range(50):
+        tri = special.polygamma(1, x)
+        step = tri * (1.0 - tri / v) / special.polygamma(2, x)
+        x = x + step
+        if np.all(np.abs(step) < 1e-12 * x):
+            break
+    return x
 
 
 def _gamma_mle(values: np.ndarray) -> tuple[float, float]:
@@ -158,7 +200,7 @@ def _gamma_mle(values: np.ndarray) -> tuple[float, float]:
     target = math.log(values.mean()) - float(np.log(values).mean())
     if target <= 0:
         raise ValueError("superstatistics_from_series: the window betas are all equal")
-    shape = optimize.brentq(lambda c: math.log(c) - special.digamma(c) - target, 1e-8, 1e10)
+    shape = float(_gamma_shape(target))
     return shape, float(values.mean()) / shape
 
 
@@ -170,19 +212,161 @@ def _class_fit(name, distribution, parameters, beta) -> BetaClassFit:
     )
 
 
+def _lag_sums(segments: list[np.ndarray], max_lag: int) -> dict:
+    """Per segment: sums of x_t x_t+k, of the heads x_0..x_n-1-k and tails x_k..x_n-1, pair
+    counts (lags 0..max_lag), and the segment's sum and size: what a pooled, mean-removed
+    autocovariance of any weighted set of segments needs."""
+    lags = np.arange(max_lag + 1)
+    count = len(segments)
+    products, head, tail = (np.zeros((count, max_lag + 1)) for _ in range(3))
+    sizes = np.array([s.size for s in segments])
+    for size in np.unique(sizes):
+        rows = np.flatnonzero(sizes == size)
+        block = np.stack([segments[i] for i in rows])
+        length = fft.next_fast_len(size + max_lag + 1, real=True)
+        spectrum = fft.rfft(block, length, axis=1)
+        correlation = fft.irfft(spectrum * spectrum.conj(), length, axis=1)[:, : max_lag + 1]
+        correlation[:, lags >= size] = 0.0
+        products[rows] = correlation
+        cumulative = np.pad(np.cumsum(block, axis=1), [(0, 0), (1, 0)])
+        head[rows] = cumulative[:, np.clip(size - lags, 0, size)]
+        tail[rows] = cumulative[:, [size]] - cumulative[:, np.minimum(lags, size)]
+    pairs = np.clip(sizes[:, None] - lags[None, :], 0, None).astype(np.float64)
+    total = np.array([s.sum() for s in segments])
+    return {"products": products, "head": head, "tail": tail, "pairs": pairs, "total": total}
+
+
+def _autocovariance(sums: dict, weights: np.ndarray) -> np.ndarray:
+    """Pooled autocovariance (mean of the weighted segments removed, divided by the pairs) of
+    each row of ``weights`` (resamples x segments); lags without pairs give 0."""
+    mean = (weights @ sums["total"]) / (weights @ sums["pairs"][:, 0])
+    pairs = weights @ sums["pairs"]
+    centred = (
+        weights @ sums["products"]
+        - mean[:, None] * (weights @ sums["head"] + weights @ sums["tail"])
+        + mean[:, None] ** 2 * pairs
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(pairs > 0, centred / pairs, 0.0)
+
+
+def _integrated_times(rho: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """1 + 2 sum of rho[:, k] for k = 1 up to (not including) its first value <= 0, per row;
+    and that cut-off lag."""
+    running = np.cumprod(rho[:, 1:] > 0, axis=1).astype(bool)
+    return 1.0 + 2.0 * np.sum(np.where(running, rho[:, 1:], 0.0), axis=1), running.sum(axis=1)
+
+
+def _time_scales(x_sums: dict, y_sums: dict, weights: np.ndarray):
+    """tau_u, tau_beta and their lag cut-offs (module docstring, step 5) for each row."""
+    cov_x = _autocovariance(x_sums, weights)
+    cov_y = _autocovariance(y_sums, weights)
+    rho_u = cov_x / cov_x[:, :1]
+    tau_u, cut_u = _integrated_times(rho_u)
+    excess = cov_y[:, :1] - _LOG_ABS_GAUSSIAN_VARIANCE
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho_beta = (cov_y - 0.5 * np.arcsin(np.clip(rho_u, -1.0, 1.0)) ** 2) / excess
+    tau_beta, cut_beta = _integrated_times(np.nan_to_num(rho_beta, nan=0.0))
+    # ln|u| varies no more than a Gaussian's: no beta to time (uncorrelated by definition)
+    no_variation = excess[:, 0] <= 0
+    tau_beta[no_variation], cut_beta[no_variation] = 1.0, 0
+    return tau_u, tau_beta, cut_u, cut_beta
+
+
+def _bootstrap_counts(rng: np.random.Generator, units: int, resamples: int) -> np.ndarray:
+    """How often each of ``units`` is drawn in each resample (with replacement): (resamples,
+    units) floats, for sums over resampled units as one matrix product."""
+    return rng.multinomial(units, np.full(units, 1.0 / units), size=resamples).astype(float)
+
+
+def _segments(pieces: list[np.ndarray], length: int) -> list[np.ndarray]:
+    out = []
+    for values in pieces:
+        out.extend(np.array_split(values, max(1, values.size // length)))
+    return out
+
+
+def _surrogate_variances(pieces, window, starts, cut_u, surrogates, rng):
+    """Variances of ln(window variance) and ML c of ``surrogates`` Gaussian series with the
+    pieces' pooled autocovariance (kept to lag L) and the same windows (docstring, step 4)."""
+    longest = max(p.size for p in pieces)
+    support = min(longest - 1, _SUPPORT * max(window, int(cut_u), 1))
+    total = sum(p.size for p in pieces)
+    gamma = np.zeros(support + 1)
+    for values in pieces:  # divided by all samples, not by the pairs: positive definite
+        size = fft.next_fast_len(values.size + support + 1, real=True)
+        spectrum = fft.rfft(values, size)
+        lags = min(support + 1, values.size)
+        gamma[:lags] += fft.irfft(spectrum * spectrum.conj(), size)[:lags]
+    gamma /= total
+    # pieces sit on a circle with gaps of `support` samples: zero covariance between them.
+    # Cutting gamma at the support can make the circulant's spectrum dip below 0 (at most
+    # 0.6 % of its mass for the AR(1) series of the tests): those parts are set to 0.
+    offsets = np.cumsum([0] + [p.size + support for p in pieces[:-1]])
+    size = fft.next_fast_len(max(int(offsets[-1]) + pieces[-1].size + support, 2 * support + 1))
+    row = np.zeros(size)
+    row[: support + 1] = gamma
+    row[size - support :] = gamma[:0:-1]
+    amplitude = np.sqrt(np.clip(fft.fft(row).real, 0.0, None) / size)
+    packed_starts = np.concatenate([o + s for o, s in zip(offsets, starts, strict=True)])
+    variances, shapes = np.empty(surrogates), np.empty(surrogates)
+    for k in range(0, surrogates, 2):
+        draw = rng.standard_normal(2 * size).view(np.complex128)  # real, imaginary parts
+        draw *= amplitude
+        field = fft.fft(draw, overwrite_x=True)[packed_starts[:, None] + np.arange(window)]
+        # the real and imaginary parts are two independent surrogates
+        m2 = np.var(np.stack([field.real, field.imag])[: surrogates - k], axis=-1, ddof=1)
+        log_m2 = np.log(m2)
+        variances[k : k + 2] = np.var(log_m2, axis=1, ddof=1)
+        shapes[k : k + 2] = _gamma_shape(np.log(np.mean(1.0 / m2, axis=1)) + log_m2.mean(axis=1))
+    return variances, shapes
+
+
+def _check_settings(confidence, surrogates, resamples, seed):
+    where = "superstatistics_from_series"
+    if isinstance(confidence, bool) or not isinstance(confidence, Real):
+        raise TypeError(f"{where}: confidence must be a real number, got {confidence!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"{where}: confidence must lie in (0, 1), got {confidence}")
+    surrogates = _positive_int(surrogates, "surrogates", where)
+    least = math.ceil(1.0 / (1.0 - confidence) - 1.0 - 1e-9)
+    if surrogates < least:
+        raise ValueError(
+            f"{where}: surrogates must be >= {least} for p-values down to 1 - confidence = "
+            f"{1 - confidence:g}, got surrogates={surrogates}"
+        )
+    resamples = _positive_int(resamples, "resamples", where)
+    if resamples < 2 * least:
+        raise ValueError(
+            f"{where}: resamples must be >= {2 * least} for {confidence:g} intervals, "
+            f"got resamples={resamples}"
+        )
+    return float(confidence), surrogates, resamples, _non_negative_int(seed, "seed", where)
+
+
 def superstatistics_from_series(
-    series, *, window: int | None = None, confidence: float = 0.95
+    series,
+    *,
+    window: int | None = None,
+    confidence: float = 0.95,
+    surrogates: int = 199,
+    resamples: int = 1000,
+    seed: int = 0,
 ) -> SuperstatisticsEstimate:
     """Beck's superstatistics of one series or several independent ones (module docstring).
 
     ``series``: a 1-D array, or a sequence of 1-D arrays (e.g. the increments of each track).
     ``window``: T in samples; by default where the mean local kurtosis crosses 3.
+    ``surrogates``: constant-beta Gaussian series of the fluctuation test (p-value floor
+    1/(surrogates + 1)); ``resamples``: block-bootstrap resamples of every interval; ``seed``
+    seeds the one Generator behind both.
     """
     pieces = _as_series(series)
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(
-            f"superstatistics_from_series: confidence must lie in (0, 1), got {confidence}"
-        )
+    confidence, surrogates, resamples, seed = _check_settings(
+        confidence, surrogates, resamples, seed
+    )
+    rng = np.random.default_rng(seed)
+    level = 1.0 - confidence
     longest = max(p.size for p in pieces)
     # Kurtosis is scale free: standardise once, so the power sums stay well conditioned.
     pooled = np.concatenate(pieces)
@@ -192,7 +376,10 @@ def superstatistics_from_series(
     standard = [(p - centre) / spread for p in pieces]
     largest = max(SHORTEST_WINDOW + 1, longest // 20)  # >= 20 windows in the longest series
     windows = np.unique(np.round(np.geomspace(SHORTEST_WINDOW, largest, 40)).astype(np.int64))
-    kurtosis = np.array([_mean_kurtosis(standard, int(t)) for t in windows])
+    joined = np.concatenate(standard)
+    power_sums = np.pad(np.cumsum(joined ** np.arange(1, 5)[:, None], axis=1), [(0, 0), (1, 0)])
+    sizes = np.array([p.size for p in standard])
+    kurtosis = np.array([_mean_kurtosis(power_sums, sizes, int(t)) for t in windows])
     if window is None:
         above = np.flatnonzero(kurtosis >= 3.0)
         if above.size and above[0] > 0:
@@ -209,24 +396,19 @@ def superstatistics_from_series(
                 f"superstatistics_from_series: window must be an integer in [2, {longest // 2}]"
             )
         chosen, from_kurtosis = int(window), False
-    betas = []
-    for values in standard:
-        if values.size >= chosen:
-            m2, _ = _window_moments(values, chosen, chosen)
-            betas.append(1.0 / (m2 * chosen / (chosen - 1) * spread**2))
-    beta_per_series = [b for b in betas if b.size]
-    beta = np.concatenate(beta_per_series)
-    if beta.size < 10 or not np.all(np.isfinite(beta)):
+
+    # 2-3: window betas, the three classes
+    starts = [np.arange(0, p.size - chosen + 1, chosen) for p in standard]
+    offsets = np.cumsum([0] + [p.size for p in standard[:-1]])
+    data_starts = np.concatenate([o + s for o, s in zip(offsets, starts, strict=True)])
+    m2 = _window_variances(joined, data_starts, chosen)
+    if m2.size < 10 or not np.all(m2 > 0):
         raise ValueError(
-            f"superstatistics_from_series: only {beta.size} usable windows of {chosen} samples "
+            f"superstatistics_from_series: only {m2.size} usable windows of {chosen} samples "
             "(need >= 10 with non-zero variance)"
         )
+    beta = 1.0 / (m2 * spread**2)
     c, b = _gamma_mle(beta)
-    information = beta.size * np.array([[special.polygamma(1, c), 1 / b], [1 / b, c / b**2]])
-    se_c, se_b = np.sqrt(np.diag(np.linalg.inv(information)))
-    z = stats.norm.ppf(0.5 + 0.5 * confidence)
-    c_interval = (max(c - z * se_c, 1e-12), c + z * se_c)
-    b_interval = (max(b - z * se_b, 1e-300), b + z * se_b)
     inverse_shape, inverse_scale = _gamma_mle(1.0 / beta)
     log_beta = np.log(beta)
     classes = {
@@ -245,38 +427,110 @@ def superstatistics_from_series(
         ),
     }
     preferred = min(classes, key=lambda name: classes[name].aic)
-    tau_u = _integrated_time(standard)
-    long_enough = [s for s in beta_per_series if s.size >= 2]
-    if not long_enough:
-        raise ValueError(
-            "superstatistics_from_series: every series holds a single window; beta's "
-            "correlation time needs series of at least 2 windows"
-        )
-    tau_beta = chosen * _integrated_time(long_enough)
+
+    # 5: time scales of u and of ln beta, window independent, with a segment bootstrap
+    logs = [np.log(np.maximum(np.abs(p), _SMALLEST_ABS)) for p in standard]
+    max_lag = max(1, longest // 4)
+    whole = np.ones((1, len(standard)))
+    tau_u, tau_beta, cut_u, cut_beta = (
+        float(v[0])
+        for v in _time_scales(_lag_sums(standard, max_lag), _lag_sums(logs, max_lag), whole)
+    )
+    length = max(_SEGMENT_CUTOFFS * int(max(cut_u, cut_beta, 1)), math.isqrt(pooled.size))
+    x_segments, y_segments = _segments(standard, length), _segments(logs, length)
+    segment_lag = min(max(s.size for s in x_segments) - 1, max_lag)
+    weights = _bootstrap_counts(rng, len(x_segments), resamples)
+    tau_u_star, tau_beta_star, _, _ = _time_scales(
+        _lag_sums(x_segments, segment_lag), _lag_sums(y_segments, segment_lag), weights
+    )
     ratio = tau_beta / tau_u
-    holds = ratio >= SEPARATION_RATIO
-    noise_c = 0.5 * (chosen - 1)
+    ratio_interval = tuple(
+        float(v) for v in np.quantile(tau_beta_star / tau_u_star, [level / 2, 1 - level / 2])
+    )
+    holds = ratio_interval[0] >= SEPARATION_RATIO
+
+    # 4: is a fluctuation of beta resolved? Constant-beta Gaussian surrogates
+    statistic = float(np.var(log_beta, ddof=1))
+    null_variances, null_shapes = _surrogate_variances(
+        standard, chosen, starts, cut_u, surrogates, rng
+    )
+    pvalue = (1.0 + np.sum(null_variances >= statistic)) / (surrogates + 1.0)
+    resolved = bool(pvalue <= level)
+    noise = float(null_variances.mean())
+
+    # 6: c and b from a bootstrap over blocks of consecutive windows
+    windows_total = m2.size
+    block = max(math.ceil(windows_total ** (1 / 3)), math.ceil(2 * tau_beta / chosen))
+    block = min(block, max(1, windows_total // 10))
+    # blocks never straddle two series: the window index within its series decides the block
+    within = np.concatenate([np.arange(s.size) for s in starts])
+    first_of_block = np.flatnonzero(within % block == 0)
+    block_sums = np.stack(
+        [
+            np.add.reduceat(values, first_of_block)
+            for values in (np.ones(windows_total), beta, log_beta, log_beta**2)
+        ],
+        axis=1,
+    )
+    counts = _bootstrap_counts(rng, len(first_of_block), resamples)
+    n_star, sum_beta, sum_log, sum_square = (counts @ block_sums).T
+    mean_log = sum_log / n_star
+    c_star = _gamma_shape(np.log(sum_beta / n_star) - mean_log)
+    b_star = sum_beta / n_star / c_star
+    excess_star = (sum_square - n_star * mean_log**2) / (n_star - 1) - noise
+    free_star = np.full(resamples, np.inf)
+    free_star[excess_star > 0] = _trigamma_inverse(excess_star[excess_star > 0])
+    c_noise_free = float(_trigamma_inverse(statistic - noise)) if statistic > noise else math.inf
+    c_interval = (
+        float(np.quantile(c_star, level / 2)),
+        float(np.quantile(free_star, 1 - level / 2, method="inverted_cdf")),  # may be inf
+    )
+    b_interval = tuple(float(v) for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
+    q_interval = (
+        1.0 if math.isinf(c_interval[1]) else q_from_c(c_interval[1]),
+        q_from_c(c_interval[0]),
+    )
+
+    # the verdicts, in words
     statement = f"window T = {chosen} samples"
     if not (from_kurtosis or window is not None):
         statement += " (the mean local kurtosis never reached 3: longest window tried)"
     statement += (
-        f"; u decorrelates in {tau_u:.3g} samples, beta in {tau_beta:.3g} samples "
-        f"(ratio {ratio:.3g}): "
+        f"; var ln(beta) over the windows {statistic:.3g} against {noise:.3g} for Gaussian "
+        f"series of the same autocorrelation and constant beta (p = {pvalue:.3g}, "
+        f"{surrogates} surrogates): beta fluctuation "
+        + ("resolved" if resolved else "NOT resolved")
+        + f"; ln beta decorrelates in {tau_beta:.3g} samples, u in {tau_u:.3g} (ratio "
+        f"{ratio:.3g}, {confidence:.0%} interval [{ratio_interval[0]:.3g}, "
+        f"{ratio_interval[1]:.3g}]): "
     )
     if holds:
-        statement += "the time-scale separation holds."
+        statement += "the time-scale separation holds"
     else:
         statement += (
             "the time-scale separation superstatistics needs does NOT hold "
-            f"(ratio < {SEPARATION_RATIO:g})."
+            f"(lower bound < {SEPARATION_RATIO:g})"
         )
-    if c_interval[1] >= noise_c:
-        statement += (
-            f" c = {c:.3g} reaches (T - 1)/2 = {noise_c:.3g}, the value of a constant beta: "
-            "no fluctuation of beta is resolved."
+    statement += (
+        f"; c = {c:.3g} [{c_interval[0]:.3g}, {c_interval[1]:.3g}], q = {q_from_c(c):.3g} "
+        f"(a constant beta gives c = {float(np.median(null_shapes)):.3g} at this T)."
+    )
+    reasons = []
+    if not resolved:
+        reasons.append(
+            "the window variances spread no more than sampling noise makes them, so c "
+            "reflects the window length, not a distribution of beta"
         )
-    q_low = q_from_c(c_interval[1])
-    q_high = q_from_c(c_interval[0])
+    if not holds:
+        reasons.append(
+            "beta does not change slowly compared with the decorrelation of u, so no window "
+            "holds beta fixed while u is locally Gaussian (Eq. 4.1); c and q then describe "
+            "the marginal's shape, not a distribution of beta"
+        )
+    caveat = ""
+    if reasons:
+        caveat = "c and q do not measure superstatistics here: " + "; and ".join(reasons) + "."
+        statement += " " + caveat
     return SuperstatisticsEstimate(
         window=chosen,
         window_from_kurtosis=from_kurtosis,
@@ -285,17 +539,27 @@ def superstatistics_from_series(
         beta=beta,
         c=c,
         c_interval=c_interval,
+        c_noise_free=c_noise_free,
         b=b,
         b_interval=b_interval,
         q=q_from_c(c),
-        q_interval=(q_low, q_high),
+        q_interval=q_interval,
         confidence=confidence,
-        noise_c=noise_c,
         classes=classes,
         preferred_class=preferred,
+        fluctuation_resolved=resolved,
+        fluctuation_pvalue=float(pvalue),
+        log_beta_variance=statistic,
+        null_log_beta_variance=noise,
+        null_c=float(np.median(null_shapes)),
+        surrogates=surrogates,
         increment_correlation_time=tau_u,
         beta_correlation_time=tau_beta,
         separation_ratio=ratio,
+        separation_interval=ratio_interval,
         separation_holds=holds,
+        resamples=resamples,
+        superstatistical=resolved and holds,
+        caveat=caveat,
         statement=statement,
     )

@@ -1,11 +1,21 @@
-"""Beck's superstatistics from series with a known precision process."""
+"""Beck's superstatistics from series with a known precision process, and its two checks."""
+
+import math
 
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import special, stats
+from scipy.signal import lfilter
 
 from dem.analysis.synthetic import gamma_precision_series
 from superstat import superstatistics_from_series
+from superstat.superstatistics import SEPARATION_RATIO, _gamma_mle, _trigamma_inverse
+
+
+def _ar1(phi: float, length: int, rng: np.random.Generator) -> np.ndarray:
+    """Gaussian AR(1), u_t = phi u_t-1 + e_t: constant precision, correlation time
+    (1 + phi)/(1 - phi)."""
+    return lfilter([1.0], [1.0, -phi], rng.standard_normal(length))
 
 
 def test_gamma_blocks_with_the_window_given():
@@ -18,10 +28,14 @@ def test_gamma_blocks_with_the_window_given():
     assert result.q_interval[0] < 1.5 < result.q_interval[1]  # q = 1 + 1/(c + 1/2)
     assert result.q == pytest.approx(1 + 1 / (result.c + 0.5), rel=1e-14)
     assert result.preferred_class == "chi-squared"
-    # u is white (1 sample); beta is constant over blocks of 100 samples.
+    # u is white (tau_u = 1); ln beta's autocorrelation is the triangle 1 - k/100, whose
+    # integrated time is the block: the ratio is 100
     assert result.increment_correlation_time == pytest.approx(1.0, abs=0.05)
-    assert 50 < result.beta_correlation_time < 200
+    assert result.separation_interval[0] < 100 < result.separation_interval[1]
     assert result.separation_holds and "holds" in result.statement
+    assert result.fluctuation_resolved
+    assert result.fluctuation_pvalue == pytest.approx(1 / (result.surrogates + 1))
+    assert result.superstatistical and result.caveat == ""
 
 
 def test_gamma_blocks_with_the_window_from_the_kurtosis():
@@ -34,31 +48,107 @@ def test_gamma_blocks_with_the_window_from_the_kurtosis():
     # Windows shorter than the blocks: bias of c measured in docs/analysis.md (< 5 % here).
     assert abs(result.c - 1.5) < 0.1
     assert abs(result.q - 1.5) < 0.03
+    # the interval brackets the window noise: ML c below, noise-free c above
+    assert result.c_interval[0] < result.c < result.c_noise_free < result.c_interval[1]
+    # the noise a constant beta shows through windows of T white samples: ln of a
+    # chi-squared(T - 1)/(T - 1) has variance psi'((T - 1)/2)
+    noise = special.polygamma(1, (result.window - 1) / 2)
+    assert result.null_log_beta_variance == pytest.approx(noise, rel=0.05)
 
 
 def test_gaussian_series_shows_no_superstatistics():
     rng = np.random.default_rng(32)
     result = superstatistics_from_series(rng.standard_normal(50_000))
     assert result.q < 1.01
-    assert "no fluctuation of beta is resolved" in result.statement
+    assert not result.fluctuation_resolved and "NOT resolved" in result.statement
+    assert not result.separation_holds and not result.superstatistical
+    assert "sampling noise" in result.caveat and result.caveat in result.statement
+
+
+def test_constant_variance_through_short_windows_is_not_a_fluctuation():
+    # the issue's reproducer: windows of 5 white samples give c = 1.34, q = 1.54
+    u = np.random.default_rng(1).standard_normal(200_000)
+    result = superstatistics_from_series(u, window=5)
+    assert result.q > 1.5  # the window noise alone
+    assert not result.fluctuation_resolved and result.fluctuation_pvalue > 0.05
+    # what a constant beta gives at T = 5 (from the surrogates): the same c
+    assert result.null_c == pytest.approx(result.c, rel=0.05)
+    assert "do not measure superstatistics" in result.statement
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.9])
+def test_fluctuation_test_keeps_its_level_for_constant_precision(phi):
+    # 20 constant-precision series (white, AR(1)), 19 surrogates each: "resolved" has
+    # probability 1/20 for an exact test. binomial(20, 0.05): P(>= 5) = 0.0026.
+    resolved = []
+    for i in range(20):
+        u = _ar1(phi, 5000, np.random.default_rng([33, i]))
+        result = superstatistics_from_series(u, surrogates=19, resamples=100, seed=i)
+        resolved.append(result.fluctuation_resolved)
+        assert not result.separation_holds
+    assert sum(resolved) <= 4
+
+
+@pytest.mark.parametrize("block", [50, 200])
+def test_gamma_blocks_resolve_the_fluctuation(block):
+    rng = np.random.default_rng(34 + block)
+    u, _ = gamma_precision_series(20_000, block, 1.5, 2.0, rng)
+    result = superstatistics_from_series(u)
+    assert result.window < block  # the kurtosis window (26-46 here) is shorter than a block
+    assert result.fluctuation_resolved
+    assert result.fluctuation_pvalue == pytest.approx(1 / (result.surrogates + 1))
+    assert result.log_beta_variance > 5 * result.null_log_beta_variance
+
+
+@pytest.mark.parametrize("block", [1, 2, 3, 150, 400])
+def test_separation_needs_a_slowly_changing_precision(block):
+    # tau_u = 1 (white) and tau_beta = block (the triangle 1 - k/block): the ratio is block.
+    rng = np.random.default_rng(35 + block)
+    u, _ = gamma_precision_series(100_000, block, 1.5, 2.0, rng)
+    result = superstatistics_from_series(u, resamples=400)
+    low, high = result.separation_interval
+    assert low <= block <= high
+    assert result.separation_holds == (block >= 150)
+    if block < 10:
+        assert "does NOT hold" in result.statement and not result.superstatistical
+        assert "does not change slowly" in result.caveat
 
 
 def test_correlated_increments_break_the_separation():
-    rng = np.random.default_rng(33)
     phi = 0.98  # AR(1): integrated correlation time (1 + phi)/(1 - phi) = 99 samples
-    noise = rng.standard_normal(50_000)
-    u = np.empty_like(noise)
-    u[0] = noise[0]
-    for t in range(1, u.size):  # the test's own reference process, not library code
-        u[t] = phi * u[t - 1] + noise[t]
+    u = _ar1(phi, 50_000, np.random.default_rng(36))
     result = superstatistics_from_series(u, window=200)
     assert result.increment_correlation_time == pytest.approx(99, rel=0.3)
-    assert not result.separation_holds
+    assert not result.separation_holds and result.separation_interval[0] < SEPARATION_RATIO
     assert "does NOT hold" in result.statement
 
 
+def test_log_abs_covariance_of_correlated_gaussians():
+    # The identity behind tau_beta: for standard normals of correlation r,
+    # Cov(ln|X|, ln|Y|) = arcsin(r)^2 / 2 and Var ln|X| = pi^2/8 (Monte Carlo, 5 sigma).
+    rng = np.random.default_rng(37)
+    x, e = rng.standard_normal((2, 2_000_000))
+    for r in (0.5, 0.9):
+        a, b = np.log(np.abs(x)), np.log(np.abs(r * x + math.sqrt(1 - r * r) * e))
+        products = (a - a.mean()) * (b - b.mean())
+        assert abs(products.mean() - 0.5 * math.asin(r) ** 2) < 5 * products.std() / 1414
+    assert np.var(np.log(np.abs(x))) == pytest.approx(math.pi**2 / 8, rel=0.01)
+
+
+def test_tracks_with_their_own_precision_resolve_a_fluctuation():
+    rng = np.random.default_rng(38)
+    lengths = rng.integers(200, 400, 150)
+    betas = rng.gamma(1.5, 2.0 / 3.0, lengths.size)
+    tracks = [rng.standard_normal(n) / math.sqrt(b) for n, b in zip(lengths, betas, strict=True)]
+    result = superstatistics_from_series(tracks)
+    assert result.fluctuation_resolved
+    assert result.c_interval[0] < 1.5 < result.c_interval[1]
+    same = superstatistics_from_series([rng.standard_normal(n) for n in lengths])
+    assert not same.fluctuation_resolved
+
+
 def test_windows_never_straddle_two_series():
-    rng = np.random.default_rng(34)
+    rng = np.random.default_rng(39)
     series = [rng.standard_normal(5000), 4.0 * rng.standard_normal(5000)]
     result = superstatistics_from_series(series, window=50)
     assert result.beta.size == 200
@@ -76,6 +166,22 @@ def test_log_normal_precision_prefers_the_log_normal_class():
     assert superstatistics_from_series(u, window=100).preferred_class == "log-normal"
 
 
+def test_the_seed_fixes_the_random_parts():
+    u, _ = gamma_precision_series(10_000, 100, 1.5, 2.0, np.random.default_rng(40))
+    first, again = (superstatistics_from_series(u, seed=3) for _ in range(2))
+    other = superstatistics_from_series(u, seed=4)
+    assert first.c_interval == again.c_interval and first.statement == again.statement
+    assert first.c == other.c and first.c_interval != other.c_interval
+
+
+def test_gamma_shape_and_trigamma_inverse():
+    beta = np.random.default_rng(41).gamma(1.5, 2.0, 20_000)
+    shape, _, scale = stats.gamma.fit(beta, floc=0)  # scipy's own maximum likelihood
+    assert _gamma_mle(beta) == pytest.approx((shape, scale), rel=1e-6)
+    values = np.logspace(-6, 6, 25)
+    assert special.polygamma(1, _trigamma_inverse(values)) == pytest.approx(values, rel=1e-10)
+
+
 def test_bad_series_are_rejected():
     with pytest.raises(ValueError, match="series 0"):
         superstatistics_from_series(np.zeros(3))
@@ -85,3 +191,26 @@ def test_bad_series_are_rejected():
         superstatistics_from_series(np.ones(100) + np.arange(100), window=1)
     with pytest.raises(ValueError, match="1-D array or a sequence"):
         superstatistics_from_series(np.zeros((10, 10)))
+    u = np.random.default_rng(0).standard_normal(1000)
+    with pytest.raises(ValueError, match="surrogates must be >= 19"):
+        superstatistics_from_series(u, surrogates=10)
+    with pytest.raises(ValueError, match="resamples must be >= 38"):
+        superstatistics_from_series(u, resamples=20)
+    with pytest.raises(TypeError, match="seed"):
+        superstatistics_from_series(u, seed=1.5)
+    with pytest.raises(ValueError, match="confidence must lie"):
+        superstatistics_from_series(u, confidence=1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("phi", [0.0, 0.9])
+def test_fluctuation_test_level_with_more_repeats(phi):
+    # 200 series of 2e4 samples, default 199 surrogates (benchmarks/superstatistics_checks.py
+    # tabulates the same): binomial(200, 0.05) lies in [2, 19] with probability > 0.998.
+    resolved = sum(
+        superstatistics_from_series(
+            _ar1(phi, 20_000, np.random.default_rng([42, i])), seed=i
+        ).fluctuation_resolved
+        for i in range(200)
+    )
+    assert 2 <= resolved <= 19
