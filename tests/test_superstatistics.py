@@ -214,3 +214,15 @@ def test_fluctuation_test_level_with_more_repeats(phi):
         for i in range(200)
     )
     assert 2 <= resolved <= 19
+
+
+@pytest.mark.slow
+def test_c_interval_covers_the_true_c():
+    # 40 series, Gamma blocks of 100 (benchmarks/superstatistics_checks.py coverage: 93 % of
+    # 100 at this size, the old Wald interval 63 %). binomial(40, 0.93): P(< 32) = 0.03.
+    covered = 0
+    for i in range(40):
+        u, _ = gamma_precision_series(20_000, 100, 1.5, 2.0, np.random.default_rng([43, i]))
+        result = superstatistics_from_series(u, seed=i)
+        covered += result.c_interval[0] < 1.5 < result.c_interval[1]
+    assert covered >= 32
