@@ -44,7 +44,7 @@ def outlet_data(runs: list[Run], label: str, case: str | None) -> OutletData:
     )  # fmt: skip
 
 
-def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: int = 200,
+def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0,
             title: str = "", paper_cases: dict[str, str] | None = None) -> dict:  # fmt: skip
     """Figures, ``report.md`` and ``report.json`` in ``out`` from run files (any mix of
     scenes); returns the JSON. ``paper_cases``: scene key -> the paper's outlet, for scenes
@@ -86,7 +86,7 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, draws: i
             label += f" ({scene.name})"
         case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
         outlets.append(outlet_data(runs, label, case))
-    return write_report(outlets, out, seed=seed, draws=draws, title=title, skipped=skipped)
+    return write_report(outlets, out, seed=seed, title=title, skipped=skipped)
 
 
 def finished(paths: list[Path]) -> list[Path]:

@@ -120,7 +120,7 @@ def _statistics(paths: list[Path], rng: np.random.Generator):
         return None
     runs = [read_run(p) for p in done]
     data = outlet_data(runs, f"D = {runs[0].summary.scene.silo.outlet_width:g} d", None)
-    return outlet_statistics(data, rng=rng, draws=100)
+    return outlet_statistics(data, rng=rng)
 
 
 def _sensitivity_row(value, result, base_result) -> str:

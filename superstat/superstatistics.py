@@ -50,6 +50,7 @@ from numbers import Real
 import numpy as np
 from scipy import fft, special, stats
 
+from ._checks import InputError, InputTypeError
 from .fit import _non_negative_int, _positive_int
 from .maps import q_from_c
 from .mixtures import chi_squared_beta, inverse_chi_squared_beta, log_normal_beta
@@ -127,7 +128,7 @@ def _as_series(series) -> list[np.ndarray]:
     if isinstance(series, np.ndarray) and series.ndim == 1:
         pieces = [series]
     elif isinstance(series, np.ndarray) or not isinstance(series, Sequence):
-        raise ValueError(
+        raise InputError(
             "superstatistics_from_series: series must be a 1-D array or a sequence of them"
         )
     else:
@@ -136,15 +137,15 @@ def _as_series(series) -> list[np.ndarray]:
     for k, piece in enumerate(pieces):
         values = np.asarray(piece, dtype=np.float64)
         if values.ndim != 1 or values.size < 2 * SHORTEST_WINDOW:
-            raise ValueError(
+            raise InputError(
                 f"superstatistics_from_series: series {k} must be 1-D with >= "
                 f"{2 * SHORTEST_WINDOW} samples, got shape {values.shape}"
             )
         if not np.all(np.isfinite(values)):
-            raise ValueError(f"superstatistics_from_series: series {k} has non-finite values")
+            raise InputError(f"superstatistics_from_series: series {k} has non-finite values")
         out.append(values)
     if not out:
-        raise ValueError("superstatistics_from_series: no series given")
+        raise InputError("superstatistics_from_series: no series given")
     return out
 
 
@@ -199,7 +200,7 @@ def _gamma_mle(values: np.ndarray) -> tuple[float, float]:
     """Shape and scale of a Gamma law: ln c - digamma(c) = ln mean - mean ln."""
     target = math.log(values.mean()) - float(np.log(values).mean())
     if target <= 0:
-        raise ValueError("superstatistics_from_series: the window betas are all equal")
+        raise InputError("superstatistics_from_series: the window betas are all equal")
     shape = float(_gamma_shape(target))
     return shape, float(values.mean()) / shape
 
@@ -325,19 +326,19 @@ def _surrogate_variances(pieces, window, starts, cut_u, surrogates, rng):
 def _check_settings(confidence, surrogates, resamples, seed):
     where = "superstatistics_from_series"
     if isinstance(confidence, bool) or not isinstance(confidence, Real):
-        raise TypeError(f"{where}: confidence must be a real number, got {confidence!r}")
+        raise InputTypeError(f"{where}: confidence must be a real number, got {confidence!r}")
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"{where}: confidence must lie in (0, 1), got {confidence}")
+        raise InputError(f"{where}: confidence must lie in (0, 1), got {confidence}")
     surrogates = _positive_int(surrogates, "surrogates", where)
     least = math.ceil(1.0 / (1.0 - confidence) - 1.0 - 1e-9)
     if surrogates < least:
-        raise ValueError(
+        raise InputError(
             f"{where}: surrogates must be >= {least} for p-values down to 1 - confidence = "
             f"{1 - confidence:g}, got surrogates={surrogates}"
         )
     resamples = _positive_int(resamples, "resamples", where)
     if resamples < 2 * least:
-        raise ValueError(
+        raise InputError(
             f"{where}: resamples must be >= {2 * least} for {confidence:g} intervals, "
             f"got resamples={resamples}"
         )
@@ -372,7 +373,7 @@ def superstatistics_from_series(
     pooled = np.concatenate(pieces)
     centre, spread = float(pooled.mean()), float(pooled.std())
     if spread == 0.0:
-        raise ValueError("superstatistics_from_series: the series is constant")
+        raise InputError("superstatistics_from_series: the series is constant")
     standard = [(p - centre) / spread for p in pieces]
     largest = max(SHORTEST_WINDOW + 1, longest // 20)  # >= 20 windows in the longest series
     windows = np.unique(np.round(np.geomspace(SHORTEST_WINDOW, largest, 40)).astype(np.int64))
@@ -392,7 +393,7 @@ def superstatistics_from_series(
             chosen, from_kurtosis = int(windows[-1]), False
     else:
         if not isinstance(window, int | np.integer) or not 2 <= window <= longest // 2:
-            raise ValueError(
+            raise InputError(
                 f"superstatistics_from_series: window must be an integer in [2, {longest // 2}]"
             )
         chosen, from_kurtosis = int(window), False
@@ -403,7 +404,7 @@ def superstatistics_from_series(
     data_starts = np.concatenate([o + s for o, s in zip(offsets, starts, strict=True)])
     m2 = _window_variances(joined, data_starts, chosen)
     if m2.size < 10 or not np.all(m2 > 0):
-        raise ValueError(
+        raise InputError(
             f"superstatistics_from_series: only {m2.size} usable windows of {chosen} samples "
             "(need >= 10 with non-zero variance)"
         )

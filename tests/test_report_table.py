@@ -63,3 +63,10 @@ def test_mean_over_runs_t_interval():
     assert m.mean == pytest.approx(5.425) and m.runs == 4
     assert m.interval == pytest.approx((5.425 - half, 5.425 + half), rel=1e-12)
     assert math.isnan(mean_over_runs([5.0]).interval[0])
+
+
+def test_pvalue_text_at_the_floor_is_a_bound():
+    from dem.analysis.report.table import pvalue_text
+
+    assert pvalue_text(1 / 2001, 0.0005, 1 / 2001) == "< 0.0005 (beyond all 2000 null draws)"
+    assert pvalue_text(0.0512, 0.0049, 1 / 2001) == "0.0512 +- 0.005"

@@ -60,12 +60,12 @@ def test_bad_input_from_the_library_exits_2_without_a_traceback(capsys, tmp_path
 )
 def test_an_internal_error_shows_its_traceback_and_exits_1(bug, capsys, monkeypatch, tmp_path):
     # a ValueError that is not an InputError is a bug, not the user's input: no exit 2
-    import dem.protocol
+    import dem.runfile
 
     def broken(path):
         raise bug
 
-    monkeypatch.setattr(dem.protocol, "run_summary", broken)
+    monkeypatch.setattr(dem.runfile, "read_summary", broken)
     assert main(["info", str(tmp_path / "run.h5")]) == 1
     err = capsys.readouterr().err
     assert err.startswith("Traceback (most recent call last):")

@@ -51,7 +51,7 @@ class MeanSquaredDisplacement(NamedTuple):
 def _check_lags(lags, longest: int) -> np.ndarray:
     lags = np.asarray(lags, dtype=np.int64)
     if lags.ndim != 1 or lags.size == 0 or lags.min() < 1 or lags.max() >= longest:
-        raise ValueError(
+        raise checks.InputError(
             f"lags must be a 1-D array of integers in [1, {longest - 1}] (the longest track "
             f"spans {longest} frames), got {lags}"
         )
@@ -219,7 +219,7 @@ def _time_sums(positions, offsets, times, edges, group, groups):
 def _lag_edges(where: str, value) -> np.ndarray:
     edges = checks.real_array(where, "lag_edges", value, (-1,))
     if edges.size < 2 or edges[0] < 0 or np.any(np.diff(edges) <= 0):
-        raise ValueError(
+        raise checks.InputError(
             f"{where}: lag_edges must be at least 2 time lags >= 0, strictly increasing, "
             f"got {edges}"
         )
@@ -231,22 +231,22 @@ def _sample_times(where: str, tracks: Tracks, frame_times) -> np.ndarray:
     if frame_times is None:
         times = tracks.time
         if not np.all(np.isfinite(times)):
-            raise ValueError(f"{where}: the tracks' sample times must be finite")
+            raise checks.InputError(f"{where}: the tracks' sample times must be finite")
     else:
         times = checks.real_array(where, "frame_times", frame_times, (-1,))
         need = int(tracks.frame.max()) + 1
         if times.size < need:
-            raise ValueError(
+            raise checks.InputError(
                 f"{where}: frame_times must hold one time per frame label 0..{need - 1} "
                 f"(at least {need} values), got {times.size}"
             )
         if np.any(np.diff(times) <= 0):
-            raise ValueError(f"{where}: frame_times must be strictly increasing")
+            raise checks.InputError(f"{where}: frame_times must be strictly increasing")
         times = times[tracks.frame]
     within = np.ones(times.size - 1, dtype=bool)
     within[tracks.offsets[1:-1] - 1] = False
     if np.any(np.diff(times)[within] <= 0):
-        raise ValueError(
+        raise checks.InputError(
             f"{where}: the tracks' sample times must increase strictly along each track "
             "(pass frame_times to set them per frame)"
         )
@@ -282,7 +282,7 @@ def mean_squared_displacement(
     tracks = as_tracks(tracks)
     if lag_edges is None:
         if frame_times is not None:
-            raise ValueError(
+            raise checks.InputError(
                 f"{where}: frame_times sets the time clock, which needs lag_edges (time-lag "
                 "bin edges); without them the lags are frames"
             )
@@ -290,13 +290,15 @@ def mean_squared_displacement(
         if max_lag is None:
             max_lag = longest - 1
         if not isinstance(max_lag, int | np.integer) or not 1 <= max_lag < longest:
-            raise ValueError(f"{where}: max_lag must be an integer in [1, {longest - 1}]")
+            raise checks.InputError(f"{where}: max_lag must be an integer in [1, {longest - 1}]")
         lags = np.arange(1, max_lag + 1)
         sums, pairs = displacement_sums(tracks, lags)
         sums, pairs = sums.sum(axis=0), pairs.sum(axis=0)
     else:
         if max_lag is not None:
-            raise ValueError(f"{where}: max_lag is a frame lag; with lag_edges the bins set lags")
+            raise checks.InputError(
+                f"{where}: max_lag is a frame lag; with lag_edges the bins set lags"
+            )
         edges = _lag_edges(where, lag_edges)
         times = _sample_times(where, tracks, frame_times)
         sums, pairs, lag_sums = _time_clock(tracks, times, edges, np.zeros(tracks.count), 1)
@@ -362,7 +364,7 @@ def _frame_range(where: str, tracks: Tracks, lag_range) -> tuple[int, int]:
     high = checks.integer(where, "lag_range[1]", high, 1)
     longest = int(tracks.spans.max())
     if not low < high < longest:
-        raise ValueError(
+        raise checks.InputError(
             f"{where}: lag_range (frames) must satisfy 1 <= low < high < {longest} (the "
             f"longest track's span), got {(low, high)}"
         )
@@ -398,10 +400,10 @@ def fit_msd_exponent(
     where = "fit_msd_exponent"
     tracks = as_tracks(tracks)
     if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"{where}: rng must be a numpy.random.Generator")
+        raise checks.InputTypeError(f"{where}: rng must be a numpy.random.Generator")
     confidence = checks.real(where, "confidence", confidence)
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"{where}: confidence must lie in (0, 1), got {confidence}")
+        raise checks.InputError(f"{where}: confidence must lie in (0, 1), got {confidence}")
     resamples = checks.integer(where, "resamples", resamples, 100)
     points = checks.integer(where, "points", points, 2)
     runs = np.unique(tracks.run)
@@ -412,7 +414,9 @@ def fit_msd_exponent(
     units = int(label.max()) + 1
     if time_range is None:
         if frame_times is not None:
-            raise ValueError(f"{where}: frame_times sets the time clock, which needs time_range")
+            raise checks.InputError(
+                f"{where}: frame_times sets the time clock, which needs time_range"
+            )
         low, high = _frame_range(where, tracks, lag_range)
         lags = np.unique(np.round(np.geomspace(low, high, points)).astype(np.int64))
         track_sums, track_pairs = displacement_sums(tracks, lags)
@@ -425,12 +429,16 @@ def fit_msd_exponent(
         ranges = {"lag_range": (low, high), "time_range": None}
     else:
         if lag_range is not None:
-            raise ValueError(f"{where}: give lag_range (frames) or time_range (time), not both")
+            raise checks.InputError(
+                f"{where}: give lag_range (frames) or time_range (time), not both"
+            )
         low, high = (
             checks.positive(where, f"time_range[{i}]", v) for i, v in enumerate(time_range)
         )
         if not low < high:
-            raise ValueError(f"{where}: time_range must satisfy 0 < low < high, got {time_range}")
+            raise checks.InputError(
+                f"{where}: time_range must satisfy 0 < low < high, got {time_range}"
+            )
         times = _sample_times(where, tracks, frame_times)
         edges = np.geomspace(low, high, points + 1)
         sums, pairs, lag_sums = _time_clock(tracks, times, edges, label, units)
@@ -442,7 +450,7 @@ def fit_msd_exponent(
     sums, pairs, lag_sums = sums[:, fitted], pairs[:, fitted], lag_sums[:, fitted]
     fitted_lags = fitted_lags[fitted]
     if fitted.sum() < 2:
-        raise ValueError(f"{where}: fewer than 2 of the fitted lags have a pair of samples")
+        raise checks.InputError(f"{where}: fewer than 2 of the fitted lags have a pair of samples")
     notes = []
     exponent, prefactor, interval = np.full(2, np.nan), np.full(2, np.nan), np.full((2, 2), np.nan)
     usable = resamples if unit == "tracks" and units > 1 else 0

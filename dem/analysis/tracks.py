@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dem.checks import InputError
+
 
 @dataclass(frozen=True)
 class Tracks:
@@ -63,34 +65,34 @@ class Tracks:
         """
         arrays = [np.asarray(t, dtype=np.float64) for t in positions]
         if len(arrays) == 0:
-            raise ValueError("Tracks.from_arrays: positions must hold at least one track")
+            raise InputError("Tracks.from_arrays: positions must hold at least one track")
         for k, array in enumerate(arrays):
             if array.ndim != 2 or array.shape[1] != 2 or array.shape[0] < 2:
-                raise ValueError(
+                raise InputError(
                     f"Tracks.from_arrays: track {k} must be (n, 2) with n >= 2, got {array.shape}"
                 )
         count = len(arrays)
         lengths = np.array([a.shape[0] for a in arrays], dtype=np.int64)
         run = _integers(runs, count, "runs", default=0)
         if np.any(run < 0):
-            raise ValueError("Tracks.from_arrays: runs must be >= 0")
+            raise InputError("Tracks.from_arrays: runs must be >= 0")
         offsets = np.concatenate([[0], np.cumsum(lengths)])
         if frames is None:
             first = _integers(first_frames, count, "first_frames", default=0)
             if np.any(first < 0):
-                raise ValueError("Tracks.from_arrays: first_frames must be >= 0")
+                raise InputError("Tracks.from_arrays: first_frames must be >= 0")
             track_of_sample = np.repeat(np.arange(count), lengths)
             local_frame = first[track_of_sample] + np.arange(offsets[-1]) - offsets[track_of_sample]
         else:
             if first_frames is not None:
-                raise ValueError("Tracks.from_arrays: give frames or first_frames, not both")
+                raise InputError("Tracks.from_arrays: give frames or first_frames, not both")
             local_frame = _sample_frames(frames, lengths)
         if frame_times is None:
             time = local_frame.astype(np.float64)
         else:
             frame_times = np.asarray(frame_times, dtype=np.float64)
             if frame_times.ndim != 1 or frame_times.size <= local_frame.max():
-                raise ValueError(
+                raise InputError(
                     "Tracks.from_arrays: frame_times must be 1-D and cover every frame "
                     f"(need {local_frame.max() + 1}, got shape {frame_times.shape})"
                 )
@@ -105,25 +107,25 @@ def _integers(values, count: int, name: str, default: int) -> np.ndarray:
         return np.full(count, default, dtype=np.int64)
     array = np.asarray(values)
     if array.shape != (count,) or not np.issubdtype(array.dtype, np.integer):
-        raise ValueError(f"Tracks.from_arrays: {name} must be ({count},) integers")
+        raise InputError(f"Tracks.from_arrays: {name} must be ({count},) integers")
     return array.astype(np.int64)
 
 
 def _sample_frames(frames: Sequence, lengths: np.ndarray) -> np.ndarray:
     if len(frames) != lengths.size:
-        raise ValueError(
+        raise InputError(
             f"Tracks.from_arrays: frames must hold one array per track ({lengths.size}), "
             f"got {len(frames)}"
         )
     arrays = [np.asarray(f) for f in frames]
     for k, (array, n) in enumerate(zip(arrays, lengths, strict=True)):
         if array.shape != (n,) or not np.issubdtype(array.dtype, np.integer):
-            raise ValueError(
+            raise InputError(
                 f"Tracks.from_arrays: frames[{k}] must be ({n},) integers, got "
                 f"{array.shape} {array.dtype}"
             )
         if array[0] < 0 or np.any(np.diff(array) < 1):
-            raise ValueError(
+            raise InputError(
                 f"Tracks.from_arrays: frames[{k}] must be >= 0 and strictly increasing"
             )
     return np.concatenate(arrays).astype(np.int64)
@@ -134,24 +136,24 @@ def build_tracks(positions, offsets, frame, time, run) -> Tracks:
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     offsets = np.asarray(offsets, dtype=np.int64)
     if positions.ndim != 2 or positions.shape[1] != 2:
-        raise ValueError(f"tracks: positions must be (N, 2), got {positions.shape}")
+        raise InputError(f"tracks: positions must be (N, 2), got {positions.shape}")
     if not np.all(np.isfinite(positions)):
-        raise ValueError("tracks: positions must be finite")
+        raise InputError("tracks: positions must be finite")
     if offsets.ndim != 1 or offsets.size < 2 or offsets[0] != 0 or offsets[-1] != len(positions):
-        raise ValueError("tracks: offsets must run from 0 to the number of samples")
+        raise InputError("tracks: offsets must run from 0 to the number of samples")
     if np.any(np.diff(offsets) < 2):
-        raise ValueError("tracks: every track needs at least 2 samples")
+        raise InputError("tracks: every track needs at least 2 samples")
     frame = np.asarray(frame, dtype=np.int64)
     time = np.asarray(time, dtype=np.float64)
     run = np.asarray(run, dtype=np.int64)
     if frame.shape != (len(positions),) or time.shape != (len(positions),):
-        raise ValueError("tracks: frame and time must hold one value per sample")
+        raise InputError("tracks: frame and time must hold one value per sample")
     if run.shape != (offsets.size - 1,):
-        raise ValueError("tracks: run must hold one value per track")
+        raise InputError("tracks: run must hold one value per track")
     starts = np.zeros(len(positions), dtype=bool)
     starts[offsets[:-1]] = True
     if np.any(np.diff(frame)[~starts[1:]] < 1):
-        raise ValueError("tracks: frames must increase along each track")
+        raise InputError("tracks: frames must increase along each track")
     return Tracks(positions, offsets, frame, time, run)
 
 
@@ -211,7 +213,7 @@ def tracks_from_increments(tracks: Tracks, displacement: np.ndarray, keep=None) 
     keep = np.ones(start.size, dtype=bool) if keep is None else keep
     start, step = start[keep], displacement[keep]
     if start.size == 0:
-        raise ValueError("tracks_from_increments: no increment is kept")
+        raise InputError("tracks_from_increments: no increment is kept")
     new_piece = np.ones(start.size, dtype=bool)
     new_piece[1:] = start[1:] != start[:-1] + 1
     piece = np.cumsum(new_piece) - 1

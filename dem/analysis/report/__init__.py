@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 
-def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0, draws: int = 200,
+def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
                  title: str = "", skipped=()) -> dict:  # fmt: skip
     """Statistics, figures, ``report.md`` and ``report.json`` in ``out``; returns the JSON.
 
@@ -45,7 +45,7 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0, d
     if len(resolutions) > 1:
         raise InputError(f"report: the outlets mix sampling resolutions {sorted(resolutions)}")
     rng = np.random.default_rng(seed)
-    results = [outlet_statistics(o, rng=rng, draws=draws) for o in outlets]
+    results = [outlet_statistics(o, rng=rng) for o in outlets]
     figures = []
     widths = [r.outlet for r in results]
     for r in results:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from superstat import superstatistics_from_series
+from superstat import InputError, superstatistics_from_series
 from superstat.fit import compare_to_equation_3_1, compare_with_gaussian
 
 from .. import (
@@ -88,6 +88,7 @@ class ReadingResult:
     std: list  # (x, z) in d, before rescaling
     pvalue: list  # calibrated Eq. 3.1 p-values (subsample)
     pvalue_error: list  # their Monte Carlo standard errors
+    pvalue_floor: list  # the smallest p-value the null's draws can give, 1/(draws + 1)
     statistic: list  # KS distances to Eq. 3.1
     sample_size: list  # increments in the Eq. 3.1 test
     q: list
@@ -151,10 +152,10 @@ def _subsample(values: np.ndarray, rng: np.random.Generator, size: int) -> np.nd
     return values[rng.choice(values.size, size, replace=False)]
 
 
-def _reading(name: str, reading, rng: np.random.Generator, draws: int) -> ReadingResult:
+def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
     """The x and z statistics of one drift reading (a ``DriftReading``)."""
-    keys = ("pvalue", "pvalue_error", "statistic", "sample_size", "q", "q_interval",
-            "delta_aic")  # fmt: skip
+    keys = ("pvalue", "pvalue_error", "pvalue_floor", "statistic", "sample_size", "q",
+            "q_interval", "delta_aic")  # fmt: skip
     values_of = {key: [] for key in keys}
     pdfs, stds = [], []
     for component in range(2):
@@ -162,11 +163,12 @@ def _reading(name: str, reading, rng: np.random.Generator, draws: int) -> Readin
         stds.append(float(np.std(reading.displacement[:, component], ddof=1)))
         pdfs.append(displacement_pdf(values))
         sample = _subsample(values, rng, SUBSAMPLE)
-        test = compare_to_equation_3_1(sample, draws=draws, seed=0)
+        test = compare_to_equation_3_1(sample, seed=0)  # the shared, calibrated null
         fitted = _subsample(sample, rng, FIT_SUBSAMPLE)
         comparison = compare_with_gaussian(fitted / np.std(fitted), loc=0.0)
         values_of["pvalue"].append(test.pvalue)
-        values_of["pvalue_error"].append(getattr(test, "pvalue_error", math.nan))
+        values_of["pvalue_error"].append(test.pvalue_error)
+        values_of["pvalue_floor"].append(test.pvalue_floor)
         values_of["statistic"].append(test.statistic)
         values_of["sample_size"].append(int(sample.size))
         values_of["q"].append(comparison.qgaussian_fit.q)
@@ -200,17 +202,17 @@ def _fit(tracks, notes: list, label: str, **options):
     """An MSD exponent fit, or None with the reason in ``notes`` (tracks too short...)."""
     try:
         return fit_msd_exponent(tracks, **options)
-    except ValueError as error:
+    except InputError as error:
         notes.append(f"MSD fit ({label}) not made: {error}")
         return None
 
 
-def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int) -> OutletResult:
+def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletResult:
     """Every statistic of one outlet's runs (the figures and the table are drawn from it)."""
     tracks, notes = data.tracks, []
     drifts = {key: (local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None
                     else function(tracks)) for key, (_, function) in READINGS.items()}  # fmt: skip
-    readings = {key: _reading(READINGS[key][0], drifts[key], rng, draws) for key in READINGS}
+    readings = {key: _reading(READINGS[key][0], drifts[key], rng) for key in READINGS}
     corrected = drifts[PRIMARY_READING].corrected_tracks()
     msd = mean_squared_displacement(corrected)
     local = drifts["d"].corrected_tracks()
@@ -251,7 +253,7 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator, draws: int)
     series = [p for p in np.split(values, np.flatnonzero(np.diff(track)) + 1) if p.size >= 8]
     try:
         superstatistics = superstatistics_from_series(series)
-    except ValueError as error:
+    except InputError as error:
         superstatistics = None
         notes.append(f"Beck's method not applied: {error}")
     stages = data.stages

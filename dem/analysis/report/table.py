@@ -114,6 +114,14 @@ def compared(outlet: str, quantity: str, paper: float | None, value: float, inte
     )  # fmt: skip
 
 
+def pvalue_text(p: float, error: float, floor: float) -> str:
+    """A Monte Carlo p-value as text: with its standard error, or as a bound at the floor
+    1/(draws + 1), where the data lie beyond every null draw."""
+    if p <= floor * (1 + 1e-9):
+        return f"< {floor:.1g} (beyond all {round(1 / floor) - 1} null draws)"
+    return f"{p:.3g} +- {error:.1g}"
+
+
 def _paper(result: OutletResult, key: str):
     case = result.data.paper_case
     return None if case is None else PAPER[case][key]
@@ -212,8 +220,9 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
         for key, reading in r.readings.items():
             for component, axis in enumerate("xz"):
                 q, interval = reading.q[component], reading.q_interval[component]
-                p, error = reading.pvalue[component], reading.pvalue_error[component]
-                p_text = f"{p:.3g}" + (f" +- {error:.1g}" if math.isfinite(error) else "")
+                p_text = pvalue_text(reading.pvalue[component], reading.pvalue_error[component],
+                                     reading.pvalue_floor[component])  # fmt: skip
+                p = reading.pvalue[component]
                 rows.append(compared(
                     D, f"q of {axis} PDF, reading {key}", PAPER_Q, q, interval,
                     paper_text="1.5 (Eq. 3.1)",
@@ -224,7 +233,7 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
         rows += theory_rows(r)
         s = r.superstatistics
         if s is not None:
-            caveat = "" if s.separation_holds else "; time scales NOT separated"
+            caveat = "" if s.superstatistical else f"; NOT superstatistics: {s.caveat}"
             rows.append(compared(
                 D, f"Gamma shape c from Beck's method (z, reading {PRIMARY_READING})", PAPER_C,
                 s.c, s.c_interval,
