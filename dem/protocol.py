@@ -206,6 +206,11 @@ class SiloRun:
             self._finish("failed", str(error))
             raise
         except Exception as error:
+            if _caused_by_ctrl_c(error):  # a library wrapped the KeyboardInterrupt
+                self._finish("interrupted", "stopped by the user (Ctrl-C); resume with --resume")
+                raise RunInterrupted(
+                    f"{self.path}: interrupted; resume with dem run --resume"
+                ) from None
             message = f"{type(error).__name__}: {error}"
             self._finish("failed", message)
             raise RunFailed(f"{self.path}: {message}") from error
@@ -514,6 +519,17 @@ class _Scanner:
         self.last_z.fill(np.nan)
         self.last_z[ids] = s.positions[inside, 1]
         progress.frames += 1
+
+
+def _caused_by_ctrl_c(error: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in the chain of causes of ``error``."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, KeyboardInterrupt):
+            return True
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return False
 
 
 def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> None:

@@ -174,7 +174,8 @@ def test_resume_after_a_stop_gives_the_same_data_bit_for_bit(
     path = tmp_path / "stopped.h5"
     _start_and_stop_in_the_discharge(path, stop_signal)
     with h5py.File(path, "r") as f:
-        assert f.attrs["status"] == status  # SIGKILL leaves no chance to say anything else
+        # SIGKILL leaves no chance to say anything else
+        assert f.attrs["status"] == status, f.attrs.get("message")
     _readers_take_an_unfinished_run(path, status, capsys)
     assert SiloRun.resume(path).execute() == "complete"
     ours, our_attrs = _datasets(path)
