@@ -13,3 +13,15 @@ def _private_superstat_cache(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("SUPERSTAT_CACHE_DIR", str(tmp_path_factory.mktemp("superstat-cache")))
         yield
+
+
+@pytest.fixture
+def one_numba_thread():
+    """numba's parallel kernels on one thread for the test (restored after): small problems
+    only wait for a second core, which a loaded machine does not give."""
+    import numba
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(threads)

@@ -7,7 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
 
@@ -62,16 +61,7 @@ def _docs_scene() -> str:
     return match.group(1)
 
 
-@pytest.fixture
-def one_thread():
-    """The serial kernel: the scene's 19 disks are too few to share between threads."""
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(before)
-
-
-def test_the_docs_scene_falls_freely_then_rests_on_the_floor(one_thread):
+def test_the_docs_scene_falls_freely_then_rests_on_the_floor(one_numba_thread):
     namespace = {}
     exec(compile(_docs_scene(), "docs/dem.md", "exec"), namespace)
     simulation, heights = namespace["simulation"], np.array(namespace["heights"])

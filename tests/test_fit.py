@@ -1,6 +1,5 @@
 """Fits: recovery of known q with calibrated intervals, Eq. 3.1 test, model comparison."""
 
-import numba
 import numpy as np
 import pytest
 from scipy import stats
@@ -21,15 +20,6 @@ def test_fit_recovers_q_and_scale(q, scale):
     assert fit.q_interval[0] < q < fit.q_interval[1]
     assert fit.scale_interval[0] < scale < fit.scale_interval[1]
     assert fit.q_interval[0] < fit.q < fit.q_interval[1]
-
-
-@pytest.fixture
-def one_numba_thread():
-    """numba's parallel kernels on one thread for the test (restored after)."""
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(threads)
 
 
 def test_profile_intervals_have_their_stated_coverage(one_numba_thread):
