@@ -69,4 +69,4 @@ def test_pvalue_text_at_the_floor_is_a_bound():
     from dem.analysis.report.table import pvalue_text
 
     assert pvalue_text(1 / 2001, 0.0005, 1 / 2001) == "< 0.0005 (beyond all 2000 null draws)"
-    assert pvalue_text(0.0512, 0.0049, 1 / 2001) == "0.0512 +- 0.005"
+    assert pvalue_text(0.0512, 0.0049, 1 / 2001) == "= 0.0512 +- 0.005"

@@ -115,11 +115,11 @@ def compared(outlet: str, quantity: str, paper: float | None, value: float, inte
 
 
 def pvalue_text(p: float, error: float, floor: float) -> str:
-    """A Monte Carlo p-value as text: with its standard error, or as a bound at the floor
-    1/(draws + 1), where the data lie beyond every null draw."""
+    """A Monte Carlo p-value as text after "p": "= p +- its standard error", or a bound
+    "< floor" at 1/(draws + 1), where the data lie beyond every null draw."""
     if p <= floor * (1 + 1e-9):
         return f"< {floor:.1g} (beyond all {round(1 / floor) - 1} null draws)"
-    return f"{p:.3g} +- {error:.1g}"
+    return f"= {p:.3g} +- {error:.1g}"
 
 
 def _paper(result: OutletResult, key: str):
@@ -226,7 +226,7 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                 rows.append(compared(
                     D, f"q of {axis} PDF, reading {key}", PAPER_Q, q, interval,
                     paper_text="1.5 (Eq. 3.1)",
-                    text=f"{_fmt_interval(q, interval)}; Eq. 3.1 p = {p_text}", pvalue=p,
+                    text=f"{_fmt_interval(q, interval)}; Eq. 3.1 p {p_text}", pvalue=p,
                     n=reading.sample_size[component],
                 ))  # fmt: skip
         rows += _msd_rows(r)
