@@ -347,3 +347,18 @@ def test_resume_refuses_a_damaged_file(tmp_path, series):
     with pytest.raises(ValueError, match=f"damaged run file: series {series} has"):
         SiloRun.resume(path)
     assert path.read_bytes() == before  # a refused resume leaves the file as it was
+
+
+@pytest.mark.parametrize("attribute", ["status", "seed", "chunks"])
+def test_a_missing_attribute_names_the_file(tiny_run, tmp_path, attribute, capsys):
+    from dem.cli import main
+
+    path, _ = tiny_run
+    damaged = tmp_path / "damaged.h5"
+    damaged.write_bytes(path.read_bytes())
+    with h5py.File(damaged, "a") as f:
+        del f.attrs[attribute]
+    assert main(["info", str(damaged)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{damaged}: damaged run file, missing" in err
+    assert attribute in err
