@@ -87,10 +87,3 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0,
         case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
         outlets.append(outlet_data(runs, label, case))
     return write_report(outlets, out, seed=seed, title=title, skipped=skipped)
-
-
-def finished(paths: list[Path]) -> list[Path]:
-    """The run files among ``paths`` that exist and hold a finished run."""
-    from .runfile import read_summary
-
-    return [p for p in paths if p.is_file() and read_summary(p).finished]

@@ -44,7 +44,7 @@ def reproduce(
     progress: bool = True,
 ) -> tuple[Path, int]:  # fmt: skip
     """Run, analyse and report; returns the path of ``report.md`` and how many runs failed."""
-    from .analyze import analyze, finished
+    from .analyze import analyze
 
     if scale not in SCALES:
         raise InputError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
@@ -60,7 +60,8 @@ def reproduce(
                            reuse_packing=True, progress=progress)  # fmt: skip
     ensemble_time = time.perf_counter() - started
     failed = [r for r in results if r.status in ("error", "failed")]
-    paths = finished([p for s in scenes for p in _paths(runs_dir, s, runs)])
+    # analyze reads each file once and lists the unfinished ones it leaves out
+    paths = [p for s in scenes for p in _paths(runs_dir, s, runs) if p.is_file()]
     _say(progress, f"[2/3] analysis of {len(paths)} run files ({len(failed)} failed)")
     title = (f"Silo discharge reproduced at {scale} scale ({runs} runs per outlet)"
              + (" — QUICK SCALE: qualitative only" if scale == "quick" else ""))  # fmt: skip
@@ -112,13 +113,12 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, wor
 def _statistics(paths: list[Path], rng: np.random.Generator):
     """The outlet statistics of the finished runs among ``paths`` (None if there are none)."""
     from .analysis.report import outlet_statistics
-    from .analyze import finished, outlet_data
+    from .analyze import outlet_data
     from .runfile import read_run
 
-    done = finished(paths)
-    if not done:
+    runs = [run for run in (read_run(p) for p in paths if p.is_file()) if run.summary.finished]
+    if not runs:
         return None
-    runs = [read_run(p) for p in done]
     data = outlet_data(runs, f"D = {runs[0].summary.scene.silo.outlet_width:g} d", None)
     return outlet_statistics(data, rng=rng)
 

@@ -282,16 +282,15 @@ class SiloScene:
     def replace(self, **changes) -> "SiloScene":
         """A copy with fields changed by name: ``name``, ``description`` or any field of a
         section (field names are unique across sections)."""
-        top = {k: changes.pop(k) for k in ("name", "description") if k in changes}
-        parts = {}
-        for section, cls in SECTIONS.items():
-            names = {f.name for f in fields(cls)}
-            mine = {k: changes.pop(k) for k in list(changes) if k in names}
-            if mine:
-                parts[section] = replace(getattr(self, section), **mine)
-        if changes:
-            raise InputError(f"scene: unknown field(s) {', '.join(sorted(changes))}; allowed: "
+        unknown = sorted(set(changes) - {"name", "description", *_FIELD_SECTION})
+        if unknown:
+            raise InputError(f"scene: unknown field(s) {', '.join(unknown)}; allowed: "
                              f"name, description, {', '.join(sorted(_FIELD_SECTION))}")  # fmt: skip
+        top = {k: changes.pop(k) for k in ("name", "description") if k in changes}
+        by_section: dict[str, dict] = {}
+        for key, value in changes.items():
+            by_section.setdefault(_FIELD_SECTION[key], {})[key] = value
+        parts = {s: replace(getattr(self, s), **mine) for s, mine in by_section.items()}
         return replace(self, **top, **parts)
 
     # -- TOML --------------------------------------------------------------------------------
