@@ -7,7 +7,10 @@ dem run PRESET|SCENE.toml [--seed N] [--out FILE] [--threads N]   one silo run
 dem run --resume FILE          continue an interrupted run, bit for bit
 dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
-dem analyze RUNFILES... [--out DIR]   Figs. 1-3 and report.md from run files
+dem analyze RUNFILES... [--out DIR] [--json]   Figs. 1-3 and report.md from run files
+dem analyze-tracks FILE... --diameter D [--fps F | --time COL] [--up +1|-1] [--out DIR] [--json]
+                               the same report from CSV/Parquet tracks in trackpy's layout
+dem tracks RUNFILE --csv|--parquet --out FILE   a run's window tracks in trackpy's layout
 dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--out DIR]
 """
 
@@ -250,9 +253,78 @@ def _ensemble(args) -> int:
 def _analyze(args) -> int:
     from .analyze import analyze
 
-    analyze(args.files, args.out, seed=args.seed)
-    print(f"{Path(args.out) / 'report.md'}")
+    summary = analyze(args.files, args.out, seed=args.seed)
+    _print_report(summary, args)
     return 0
+
+
+def _print_report(summary: dict, args) -> None:
+    """report.json on stdout with ``--json`` (for jq), else the report's path."""
+    if args.json:
+        print(json.dumps(summary, indent=1, allow_nan=False))
+    else:
+        print(f"{Path(args.out) / 'report.md'}")
+
+
+# -- tables of tracks: dem analyze-tracks, dem tracks -----------------------------------------
+def _analyze_tracks(args) -> int:
+    from .track_tables import analyze_tracks
+
+    summary = analyze_tracks(
+        args.files, args.out, diameter=args.diameter, fps=args.fps, time=args.time, x=args.x,
+        y=args.y, frame=args.frame, particle=args.particle, up=args.up, seed=args.seed,
+    )  # fmt: skip
+    _print_report(summary, args)
+    return 0
+
+
+def _tracks(args) -> int:
+    from .track_tables import export_tracks
+
+    print(export_tracks(args.file, args.out, "csv" if args.csv else "parquet"))
+    return 0
+
+
+def _up(text: str) -> int:
+    """argparse type of --up: +1 or -1."""
+    if text.strip() not in ("+1", "1", "-1"):
+        raise argparse.ArgumentTypeError(f"expected +1 (y points up) or -1 (down), got {text!r}")
+    return -1 if text.strip() == "-1" else 1
+
+
+def _add_track_commands(commands) -> None:
+    """The subcommands for tables of tracks (trackpy's layout)."""
+    analyze = commands.add_parser(
+        "analyze-tracks", help="the report of dem analyze from CSV/Parquet tables of tracks"
+    )
+    analyze.add_argument("files", nargs="+", help="CSV or Parquet files, one run each")
+    analyze.add_argument("--diameter", type=positive_float, required=True,
+                         help="the grain diameter in the table's length unit (e.g. pixels): "
+                              "lengths are divided by it")  # fmt: skip
+    clock = analyze.add_mutually_exclusive_group()
+    clock.add_argument("--fps", type=positive_float, help="frames per second (t = frame/fps)")
+    clock.add_argument("--time", metavar="COL", help="a column of each detection's time")
+    for name in ("x", "y", "frame", "particle"):
+        analyze.add_argument(f"--{name}", default=name, metavar="COL",
+                             help=f"the {name} column (default {name})")  # fmt: skip
+    analyze.add_argument(
+        "--up",
+        type=_up,
+        default=1,
+        metavar="+1|-1",
+        help="+1 if y points up, -1 if down (image rows; default +1)",
+    )
+    analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
+    analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.add_argument("--json", action="store_true", help="print report.json to stdout")
+    analyze.set_defaults(handler=_analyze_tracks)
+    tracks = commands.add_parser("tracks", help="a run file's window tracks as a table")
+    tracks.add_argument("file", help="a run file")
+    kind = tracks.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--csv", action="store_true", help="write CSV")
+    kind.add_argument("--parquet", action="store_true", help="write Parquet (pyarrow)")
+    tracks.add_argument("--out", required=True, help="the file to write (its folder must exist)")
+    tracks.set_defaults(handler=_tracks)
 
 
 def _reproduce(args) -> int:
@@ -321,7 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("files", nargs="+", help="run files (any mix of outlets)")
     analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
     analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.add_argument("--json", action="store_true", help="print report.json to stdout")
     analyze.set_defaults(handler=_analyze)
+    _add_track_commands(commands)
     reproduce = commands.add_parser("reproduce", help="the paper end to end: runs, report")
     reproduce.add_argument(
         "--scale",

@@ -101,6 +101,40 @@ class Tracks:
         frame = local_frame + frames_per_run * np.repeat(run, lengths)
         return build_tracks(np.concatenate(arrays), offsets, frame, time, run)
 
+    @classmethod
+    def from_dataframe(cls, df, *, x: str = "x", y: str = "y", frame: str = "frame",
+                       particle: str = "particle", run: str | None = None,
+                       time: str | None = None, length_unit: float = 1.0,
+                       up: int = +1) -> "Tracks":  # fmt: skip
+        """Tracks from a pandas DataFrame of detections in trackpy's layout (one row per
+        particle per frame; pandas is the ``tracks`` extra).
+
+        ``x``, ``y``, ``frame``, ``particle``: the columns of the position, the frame number
+        (integers >= 0) and the track label (any sortable labels; unique within a frame).
+        ``run``: a column whose distinct values are independent runs (the unit of the MSD
+        exponent's interval; default: one run); frame labels are made unique across runs as
+        in :meth:`from_arrays`. ``time``: a column of each detection's time, increasing
+        along every track (default: the frame number). Positions become ``x / length_unit``
+        and ``z = up * y / length_unit``: ``length_unit`` is the grain diameter in the
+        table's unit (pixels per diameter for an image), ``up`` is +1 if ``y`` points up
+        and -1 if it points down (image rows). A missed frame is a gap in the track; a
+        particle seen in one frame only has no displacement and is left out. Tracks are
+        ordered by run, then particle label; samples by frame.
+        """
+        from .dataframes import tracks_from_dataframe
+
+        return tracks_from_dataframe(df, x=x, y=y, frame=frame, particle=particle, run=run,
+                                     time=time, length_unit=length_unit, up=up)  # fmt: skip
+
+    def to_dataframe(self):
+        """The tracks as a pandas DataFrame in trackpy's layout, one row per sample: ``x``,
+        ``y`` (= z, pointing up, in the tracks' length unit), ``frame`` (the frame label,
+        unique across runs), ``particle`` (the track's index), ``time`` and ``run``.
+        ``Tracks.from_dataframe(df, run="run", time="time")`` reads it back."""
+        from .dataframes import tracks_to_dataframe
+
+        return tracks_to_dataframe(self)
+
 
 def _integers(values, count: int, name: str, default: int) -> np.ndarray:
     if values is None:

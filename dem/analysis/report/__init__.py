@@ -7,6 +7,9 @@ rows and the one :func:`verdict`), :mod:`.figures` (Figs. 1-3) and :mod:`.writer
 grouping them by scene is the caller's (``dem.analyze``).
 """
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -38,18 +41,45 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
 
     ``outlets``: one :class:`OutletData` per scene (in the order of the table); ``seed``:
     the bootstrap's and subsamples' generator; ``skipped``: names of inputs left out, listed.
+    The files are written into a temporary folder inside ``out`` and moved into place at the
+    end: a report that fails midway leaves no partial files.
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     resolutions = {o.resolution for o in outlets}
+    if None in resolutions and len(resolutions) > 1:
+        raise InputError(
+            "report: tracks whose frames come at a fixed rate (a table of "
+            "tracks) and silo runs (frames at a fixed fall) cannot share a report"
+        )
     if len(resolutions) > 1:
         raise InputError(f"report: the outlets mix sampling resolutions {sorted(resolutions)}")
     rng = np.random.default_rng(seed)
     results = [outlet_statistics(o, rng=rng) for o in outlets]
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
+    try:
+        figures = _figures(results, staging, resolutions.pop())
+        rows = table_rows(results)
+        write_markdown(staging / "report.md", results, rows, figures, title, skipped)
+        summary = write_json(staging / "report.json", results, rows, figures, title, skipped)
+        for name in [*figures, "report.md", "report.json"]:
+            os.replace(staging / name, out / name)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    staging.rmdir()
+    return summary
+
+
+def _figures(results, out: Path, resolution: float | None) -> list[str]:
+    """Figs. 1-3 (those the outlets have data for) in ``out``; their file names."""
     figures = []
     widths = [r.outlet for r in results]
     for r in results:
-        if r.stages is None:  # every run clogged before the first stage
+        if r.stages is None:  # every run clogged before the first stage, or no silo
             continue
         unique = widths.count(r.outlet) == 1
         name = f"fig1_velocity_{f'D{r.outlet:g}' if unique else r.data.scene_name}.png"
@@ -57,11 +87,12 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         figures.append(name)
     figure_pdfs(results, out / "fig2_pdfs.png")
     figure_pdfs_readings(results, out / "fig2s_pdfs_readings.png")
-    resolution = resolutions.pop()
-    figure_msd(results, out / "fig3_msd.png", resolution, clock="time")
-    figure_msd(results, out / "fig3s_msd_distance.png", resolution, clock="distance")
-    figures += ["fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png",
-                "fig3s_msd_distance.png"]  # fmt: skip
-    rows = table_rows(results)
-    write_markdown(out / "report.md", results, rows, figures, title, skipped)
-    return write_json(out / "report.json", results, rows, figures, title, skipped)
+    figures += ["fig2_pdfs.png", "fig2s_pdfs_readings.png"]
+    if all(r.msd_time is not None for r in results):
+        figure_msd(results, out / "fig3_msd.png", resolution, clock="time")
+        figures.append("fig3_msd.png")
+    # the frame lag: a distance fallen for our runs, a time for a camera's frames
+    clock = "frame" if resolution is None else "distance"
+    figure_msd(results, out / f"fig3s_msd_{clock}.png", resolution, clock=clock)
+    figures.append(f"fig3s_msd_{clock}.png")
+    return figures

@@ -116,12 +116,13 @@ def figure_pdfs_readings(results: list[OutletResult], path: Path) -> None:
     plt.close(fig)
 
 
-def figure_msd(results: list[OutletResult], path: Path, resolution: float,
+def figure_msd(results: list[OutletResult], path: Path, resolution: float | None,
                clock: str = "time") -> None:  # fmt: skip
-    """Fig. 3 in the paper's layout: <x^2>, <z^2> of each outlet against the time lag (tau;
-    ``clock="time"``, the paper's) or the frame lag (``"distance"``: frames of ``resolution``
-    d of mean fall, top axis the distance fallen), each fit over its range with a band for
-    its 95 % interval, and the paper's slope as a dotted line."""
+    """Fig. 3 in the paper's layout: <x^2>, <z^2> of each outlet against the time lag (in the
+    tracks' time unit, tau for our runs; ``clock="time"``, the paper's) or the frame lag
+    (``"distance"``: frames of ``resolution`` d of mean fall, top axis the distance fallen;
+    ``"frame"``: frames at a fixed rate, a camera's), each fit over its range with a band
+    for its 95 % interval, and the paper's slope as a dotted line."""
     plt = _plots()
     fig, axes = plt.subplots(1, len(results), figsize=(4.6 * len(results), 4.0), squeeze=False)
     late = f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"
@@ -156,14 +157,16 @@ def figure_msd(results: list[OutletResult], path: Path, resolution: float,
                 ax.loglog(ends, anchor * ends**paper, ":", color=colour, lw=1.2,
                           label=f"paper: {label[1]} ~ t^{paper:g}")  # fmt: skip
         if clock == "time":
-            ax.set_xlabel("time lag t (tau)", fontsize=8)
+            ax.set_xlabel(f"time lag t ({result.data.time_unit})", fontsize=8)
+        elif clock == "frame":
+            ax.set_xlabel("lag (frames)", fontsize=8)
         else:
             ax.set_xlabel(f"lag (frames of {resolution:g} d mean fall)", fontsize=8)
             top = ax.secondary_xaxis("top", functions=(lambda k: k * resolution,
                                                        lambda s: s / resolution))  # fmt: skip
             top.set_xlabel("distance fallen (d)", fontsize=7)
         ax.set_ylabel("MSD (d^2)", fontsize=8)
-        name = "Fig. 3" if clock == "time" else "Fig. 3 on the distance clock"
+        name = "Fig. 3" if clock == "time" else f"Fig. 3 on the {clock} clock"
         ax.set_title(f"{name} ({letter}): {result.label}", fontsize=9)
         ax.legend(fontsize=5.5)
     fig.tight_layout()

@@ -56,27 +56,43 @@ PRIMARY_READING = "b"
 
 @dataclass(frozen=True)
 class OutletData:
-    """The inputs of one outlet (one scene): its runs' arrays, read by the caller.
+    """The inputs of one outlet (one scene, or one set of tracks): its runs' arrays, read by
+    the caller.
 
-    ``summaries``: one per run, with ``status``, ``clogged``, ``exits``, ``flow_rate``,
-    ``wall_time``, ``packing`` (dict: packing_fraction, fill_height, ...). ``observables``:
-    one dict of arrays per run (``time``, ``neighbours_window``, ``contacts_window``).
-    ``stages``: the velocity-field stages stacked over the runs that reached every stage
-    (None if none did). ``paper_case``: the paper's outlet this scene reproduces ("3.8 d",
-    "11 d") or None.
+    ``summaries``: one per silo run, with ``status``, ``clogged``, ``exits``, ``flow_rate``,
+    ``wall_time``, ``packing`` (dict: packing_fraction, fill_height, ...); None for tracks
+    that come without a silo run (a table of tracks: then no row that needs the silo is
+    made). ``observables``: one dict of arrays per run (``time``, ``neighbours_window``,
+    ``contacts_window``). ``stages``: the velocity-field stages stacked over the runs that
+    reached every stage (None if none did, or there is no silo). ``paper_case``: the
+    paper's outlet this scene reproduces ("3.8 d", "11 d") or None. ``resolution``: d of
+    mean fall between frames (our frames: a distance clock); None for frames taken at a
+    fixed rate (a camera's), whose frame lag is a time. ``time_unit``: the unit of
+    ``tracks.time``; None where the tracks have no clock but the frame (no time-clock MSD).
+    ``source``: for tracks from a table, where they came from and how they were converted
+    (JSON-ready; report.json's ``tracks``).
     """
 
     label: str  # e.g. "D = 3.8 d"
-    outlet_width: float  # d, the scene's
-    scene_name: str
-    scene_key: str
+    outlet_width: float | None  # d, the scene's (None: not a silo run)
+    scene_name: str | None
+    scene_key: str | None
     paper_case: str | None
-    summaries: Sequence
+    summaries: Sequence | None
     tracks: Tracks
-    resolution: float  # d of mean fall between frames
-    observables: Sequence[dict]
+    resolution: float | None  # d of mean fall between frames
+    observables: Sequence[dict] = ()
     stages: object = None
     window: tuple | None = None  # the tracking window (x0, x1, z0, z1), d
+    time_unit: str | None = "tau"
+    source: dict | None = None
+
+    @property
+    def run_count(self) -> int:
+        """The independent runs (silo runs, or the tracks' runs: files of a table)."""
+        if self.summaries is not None:
+            return len(self.summaries)
+        return int(np.unique(self.tracks.run).size)
 
 
 @dataclass
@@ -139,6 +155,7 @@ class OutletResult:
 
     @property
     def runs(self):
+        """The silo runs' summaries (None for tracks without a silo)."""
         return self.data.summaries
 
     @property
@@ -198,6 +215,13 @@ def _early_mean(observables: dict, name: str) -> float:
     return float(np.nanmean(values[early])) if np.any(early) else math.nan
 
 
+def _mean_observable(observables: Sequence[dict], name: str) -> MeanOverRuns | None:
+    """The early mean of an observable over runs, None where the runs record none."""
+    if not observables:
+        return None
+    return mean_over_runs([_early_mean(o, name) for o in observables])
+
+
 def _fit(tracks, notes: list, label: str, **options):
     """An MSD exponent fit, or None with the reason in ``notes`` (tracks too short...)."""
     try:
@@ -221,28 +245,41 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     # the longest lag that LATE_TRACKS tracks span: beyond it the MSD rests on a few grains
     lengths = np.sort(corrected.spans)[::-1]
     spanned = int(lengths[min(LATE_TRACKS, lengths.size) - 1]) - 1
-    late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
-    late = (late[0], min(late[1], spanned))
-    if late[1] > late[0] + 10:
-        msd_fit_late = _fit(corrected, notes, "late range", lag_range=late, rng=rng,
-                            resamples=1000)  # fmt: skip
-    else:
-        msd_fit_late = None
+    if data.resolution is None:
+        late, msd_fit_late = None, None
         notes.append(
-            f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: only "
-            f"{spanned} frames of {data.resolution:g} d are spanned by {LATE_TRACKS} tracks"
+            f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: the frames "
+            "come at a fixed rate, not at a fixed fall (no distance clock)"
         )
+    else:
+        late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
+        late = (late[0], min(late[1], spanned))
+        if late[1] > late[0] + 10:
+            msd_fit_late = _fit(corrected, notes, "late range", lag_range=late, rng=rng,
+                                resamples=1000)  # fmt: skip
+        else:
+            msd_fit_late = None
+            notes.append(
+                f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: only "
+                f"{spanned} frames of {data.resolution:g} d are spanned by {LATE_TRACKS} "
+                "tracks"
+            )
     # The paper's clock: the MSD against time, fitted over the same stretches of lag as the
     # frame clock (frame lags times the median frame interval)
     interval = _frame_interval(corrected)
-    edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
-    msd_time = mean_squared_displacement(corrected, lag_edges=edges)
     stretches = {"time": default_fit_range(corrected), "time_late": late}
-    fits_time = {}
-    for key, (low, high) in stretches.items():
-        fits_time[key] = None
+    fits_time = dict.fromkeys(stretches)
+    msd_time = None
+    if data.time_unit is None:
+        stretches = {}
+        notes.append("MSD against time not computed: the tracks' only clock is the frame")
+    else:
+        edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
+        msd_time = mean_squared_displacement(corrected, lag_edges=edges)
+    for key, stretch in stretches.items():
         if key == "time_late" and msd_fit_late is None:
             continue
+        low, high = stretch
         fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng, resamples=1000,
                               time_range=(low * interval, high * interval))  # fmt: skip
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
@@ -265,13 +302,13 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     result = OutletResult(
         data, readings, msd, msd_fit, superstatistics, msd_fit_local=msd_fit_local,
         msd_fit_late=msd_fit_late,
-        neighbours_early=mean_over_runs(
-            [_early_mean(o, "neighbours_window") for o in data.observables]),
-        contacts_early=mean_over_runs(
-            [_early_mean(o, "contacts_window") for o in data.observables]),
+        neighbours_early=_mean_observable(data.observables, "neighbours_window"),
+        contacts_early=_mean_observable(data.observables, "contacts_window"),
         velocity=velocity, notes=notes, msd_time=msd_time, msd_fit_time=fits_time["time"],
         msd_fit_time_late=fits_time["time_late"], frame_interval=interval,
     )  # fmt: skip
+    if data.summaries is None:  # tracks without a silo: no packing to describe
+        return result
     packings = [s.packing for s in data.summaries]
     result.packing_fraction = float(
         np.mean([p.get("packing_fraction", math.nan) for p in packings])

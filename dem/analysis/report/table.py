@@ -129,12 +129,14 @@ def _paper(result: OutletResult, key: str):
 
 def theory_rows(result: OutletResult) -> list[Row]:
     """q from each MSD exponent on the time clock (the NLDE's; the late range where there is
-    one), the NLDE solved at that q (a check of the solver: q comes from alpha), c and
-    n = 2c."""
+    one; for frames at a fixed rate without times, the frame clock), the NLDE solved at that
+    q (a check of the solver: q comes from alpha), c and n = 2c."""
     from nldiffusion import scaling_check
 
     rows, D = [], result.label
     fit = result.msd_fit_time_late or result.msd_fit_time
+    if fit is None and result.data.resolution is None:
+        fit = result.msd_fit  # frames at a fixed rate: the frame lag is a time lag
     if fit is None:
         return rows
     for component, axis in enumerate("xz"):
@@ -184,12 +186,14 @@ def theory_rows(result: OutletResult) -> list[Row]:
 def _msd_rows(result: OutletResult) -> list[Row]:
     rows = []
     late = f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"
+    # our frames are a fixed mean fall (a distance clock), a camera's a fixed interval
+    frames = "distance clock" if result.data.resolution is not None else "frame clock"
     fits = (
         (result.msd_fit_time, f"time clock, reading {PRIMARY_READING}, default lags' stretch"),
-        (result.msd_fit, f"distance clock, reading {PRIMARY_READING}, default lags"),
-        (result.msd_fit_local, "distance clock, local drift d, default lags"),
+        (result.msd_fit, f"{frames}, reading {PRIMARY_READING}, default lags"),
+        (result.msd_fit_local, f"{frames}, local drift d, default lags"),
         (result.msd_fit_time_late, f"time clock, reading {PRIMARY_READING}, {late}"),
-        (result.msd_fit_late, f"distance clock, reading {PRIMARY_READING}, {late}"),
+        (result.msd_fit_late, f"{frames}, reading {PRIMARY_READING}, {late}"),
     )  # fmt: skip
     for fit, label in fits:
         if fit is None:
@@ -209,13 +213,17 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
     for r in results:
         D = r.label
         primary = r.readings[PRIMARY_READING]
+        scales = (
+            "the frame interval"
+            if r.data.resolution is None
+            else f"the sampling resolution {r.data.resolution:g} d, ours as the paper's"
+        )
         for component, axis in enumerate("xz"):
             std = primary.std[component]
             rows.append(Row(
                 D, f"std of {axis} displacements per frame (d), reading {PRIMARY_READING}",
-                "~1e-3", f"{std:.2e}",
-                f"- (scales with the sampling resolution {r.data.resolution:g} d, ours as "
-                "the paper's: compare orders only)", std, n=primary.increments,
+                "~1e-3", f"{std:.2e}", f"- (scales with {scales}: compare orders only)", std,
+                n=primary.increments,
             ))  # fmt: skip
         for key, reading in r.readings.items():
             for component, axis in enumerate("xz"):
@@ -253,6 +261,8 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                      f"{measured.interval[1]:.2f}] (spread {measured.spread:.2f}, "
                      f"{measured.runs} runs)", n=measured.runs,
             ))  # fmt: skip
+        if r.runs is None:  # tracks without a silo: no packing, no clogs
+            continue
         phi, dphi = r.packing_fraction_start, r.packing_fraction_start - r.packing_fraction_end
         omega = abs(dphi) / phi**2 if math.isfinite(dphi) else math.nan
         rows.append(Row(
@@ -275,7 +285,7 @@ def beverloo_rows(results: list[OutletResult]) -> list[Row]:
     """Flow rates and the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2)."""
     rows, points = [], []
     for r in results:
-        rates = [s.flow_rate for s in r.runs if s.flow_rate is not None]
+        rates = [s.flow_rate for s in r.runs or () if s.flow_rate is not None]
         if rates:
             mean, spread = float(np.mean(rates)), float(np.std(rates))
             rows.append(Row(r.label, "flow rate W (grains/tau)", "-",

@@ -25,6 +25,8 @@ READING_TEXT = (
 
 
 def _outlet_line(result) -> str:
+    if result.runs is None:
+        return _tracks_line(result)
     statuses = Counter(s.status for s in result.runs)
     counted = ", ".join(f"{n} {status}" for status, n in sorted(statuses.items()))
     wall = sum(s.wall_time for s in result.runs)
@@ -33,6 +35,58 @@ def _outlet_line(result) -> str:
         f"{sum(s.exits for s in result.runs)} exits, "
         f"{result.readings[PRIMARY_READING].increments} window increments, run wall time "
         f"{wall:.0f} s (a fill shared with another outlet is counted where it was made)"
+    )
+
+
+def _tracks_line(result) -> str:
+    """The outlet line of tracks from a table: where they came from and how they were read
+    (``OutletData.source``: ``files`` and ``conversion``, as ``dem analyze-tracks`` makes)."""
+    tracks, source = result.data.tracks, result.data.source or {}
+    files, conversion = source.get("files", []), source.get("conversion", {})
+    how = []
+    if "diameter" in conversion:
+        how.append(f"lengths / {conversion['diameter']:g} (the grain diameter in the table's "
+                   "unit)")  # fmt: skip
+    if "up" in conversion:
+        how.append(f"y pointing {'up' if conversion['up'] == 1 else 'down'}")
+    if conversion.get("fps") is not None:
+        how.append(f"t = frame / {conversion['fps']:g} s")
+    elif conversion.get("time") is not None:
+        how.append(f"times from column {conversion['time']!r}")
+    elif conversion:
+        how.append("no clock but the frame")
+    return (
+        f"- {result.label}: {result.data.run_count} runs ({len(files)} files: "
+        f"{', '.join(files)}), {tracks.count} tracks, "
+        f"{result.readings[PRIMARY_READING].increments} one-frame increments"
+        + (f"; {', '.join(how)}" if how else "")
+    )
+
+
+def _msd_note(results) -> str:
+    """What the MSD rows and Fig. 3 measure, for our runs or for a camera's frames."""
+    if results and results[0].data.resolution is None:
+        return (
+            f"- MSD: drift removed per frame (reading {PRIMARY_READING}). The frame clock "
+            "(fig3s_msd_frame, its rows): lags in frames, taken at a fixed rate, so the frame "
+            "lag is a time lag; Fig. 3 and the time-clock rows (where the tracks have times): "
+            "pairs of samples binned by their time difference. Default stretch: lags 10 to a "
+            "quarter of the median track. No late range of "
+            f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen: frames at a fixed rate are no "
+            "distance clock. The theory rows use the time clock, else the frame clock."
+        )
+    return (
+        f"- MSD: drift removed per frame (reading {PRIMARY_READING}), on two clocks. "
+        "Fig. 3 and the time-clock rows: against the time lag, as the paper plots it "
+        "(pairs of samples binned by their time difference). The distance clock "
+        "(fig3s, its rows): lags in frames, one frame = a mean fall of the window grains "
+        "of the sampling resolution, so lag is proportional to distance fallen (the "
+        "experiments' clock); during the accelerating start-up the two are not "
+        "proportional, so the exponents differ. Two stretches: the default (lags 10 to "
+        "a quarter of the median track, skipping the ballistic start; on the time clock "
+        "the same frame lags times the median frame interval) and the late range of "
+        f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen. The theory rows use the time "
+        "clock (the NLDE's), the late stretch where there is one."
     )
 
 
@@ -62,17 +116,7 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
               "increments; increments are correlated, so read them as distances. q: "
               f"maximum likelihood on at most {FIT_SUBSAMPLE} of them, 95 % profile intervals.",
-              f"- MSD: drift removed per frame (reading {PRIMARY_READING}), on two clocks. "
-              "Fig. 3 and the time-clock rows: against the time lag, as the paper plots it "
-              "(pairs of samples binned by their time difference). The distance clock "
-              "(fig3s, its rows): lags in frames, one frame = a mean fall of the window grains "
-              "of the sampling resolution, so lag is proportional to distance fallen (the "
-              "experiments' clock); during the accelerating start-up the two are not "
-              "proportional, so the exponents differ. Two stretches: the default (lags 10 to "
-              "a quarter of the median track, skipping the ballistic start; on the time clock "
-              "the same frame lags times the median frame interval) and the late range of "
-              f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen. The theory rows use the time "
-              "clock (the NLDE's), the late stretch where there is one.", ""]  # fmt: skip
+              _msd_note(results), ""]  # fmt: skip
     path.write_text("\n".join(lines))
 
 
@@ -86,8 +130,9 @@ def write_json(path: Path, results, rows: list[Row], figures, title: str, skippe
         "outlets": [r.outlet for r in results],
         "scenes": [
             {"label": r.label, "scene": r.data.scene_name, "scene_key": r.data.scene_key,
-             "paper_case": r.data.paper_case, "outlet_width": r.outlet, "runs": len(r.runs),
-             "statuses": dict(Counter(s.status for s in r.runs)), "notes": r.notes}
+             "paper_case": r.data.paper_case, "outlet_width": r.outlet, "runs": r.data.run_count,
+             "statuses": None if r.runs is None else dict(Counter(s.status for s in r.runs)),
+             "notes": r.notes, "tracks": r.data.source}
             for r in results
         ],
         "rows": [row.as_dict() for row in rows],

@@ -1,0 +1,164 @@
+"""Tracks to and from a table of detections in trackpy's layout (pandas; the ``tracks`` extra).
+
+trackpy (and most particle-tracking codes) keep one row per detection: the particle's
+position in the image (``x``, ``y``), its frame (``frame``, an integer) and, once linked, its
+track label (``particle``). A particle missed in a frame and found again is one track with a
+gap (trackpy's ``memory``); :class:`~dem.analysis.Tracks` keeps it so (the frame label of
+each sample).
+
+Units and axes: the analysis works in grain diameters with z pointing up. A table in pixels
+with image rows counting down (the usual camera convention) is read with ``length_unit`` =
+the grain diameter in pixels and ``up=-1``: ``x_d = x / length_unit``, ``z_d = up * y /
+length_unit``. The origin stays the table's (every statistic here uses displacements or
+differences of positions).
+"""
+
+import math
+
+import numpy as np
+
+from ..checks import InputError, InputTypeError, choice, positive
+from .tracks import Tracks, build_tracks
+
+EXTRA = 'pip install "silo-superstat[tracks]"'
+
+
+class MissingExtra(InputError, ImportError):
+    """An optional dependency is not installed: the message names the extra to install (an
+    :class:`InputError`, so the command line reports it in one line, and an ImportError)."""
+
+
+def pandas(where: str):
+    """The pandas module, or :class:`MissingExtra` naming the ``tracks`` extra."""
+    try:
+        import pandas
+    except ImportError:
+        raise MissingExtra(f"{where} needs pandas: {EXTRA}") from None
+    return pandas
+
+
+def tracks_from_dataframe(df, *, x: str = "x", y: str = "y", frame: str = "frame",
+                          particle: str = "particle", run: str | None = None,
+                          time: str | None = None, length_unit: float = 1.0,
+                          up: int = +1) -> Tracks:  # fmt: skip
+    """See :meth:`Tracks.from_dataframe`."""
+    where = "Tracks.from_dataframe"
+    pd = pandas(where)
+    if not isinstance(df, pd.DataFrame):
+        raise InputTypeError(f"{where}: df must be a pandas DataFrame, got {type(df).__name__}")
+    length_unit = positive(where, "length_unit", length_unit)
+    up = choice(where, "up", up, (1, -1))
+    names = {"x": x, "y": y, "frame": frame, "particle": particle, "run": run, "time": time}
+    missing = [f"{key}={name!r}" for key, name in names.items()
+               if name is not None and name not in df.columns]  # fmt: skip
+    if missing:
+        raise InputError(
+            f"{where}: the table has no column {', '.join(missing)}; its columns are "
+            f"{[str(c) for c in df.columns]}"
+        )
+    if len(df) == 0:
+        raise InputError(f"{where}: the table has no rows")
+    position = np.column_stack([_real(df[x], where, x), _real(df[y], where, y)])
+    bad = ~np.isfinite(position)
+    if np.any(bad):
+        rows = np.flatnonzero(bad.any(axis=1))
+        raise InputError(
+            f"{where}: {rows.size} rows have a NaN or infinite position (columns {x!r}, "
+            f"{y!r}), the first is row {_plain(df.index[rows[0]])!r}: drop them or fill them in"
+        )
+    local_frame = _frames(df[frame], where, frame)
+    particle_code = _codes(df[particle], where, particle)
+    run_code = np.zeros(len(df), dtype=np.int64) if run is None else _codes(df[run], where, run)
+    order = np.lexsort((local_frame, particle_code, run_code))
+    local_frame, particle_code, run_code = (a[order] for a in (local_frame, particle_code,
+                                                               run_code))  # fmt: skip
+    position = position[order]
+    new_track = np.ones(order.size, dtype=bool)
+    new_track[1:] = (particle_code[1:] != particle_code[:-1]) | (run_code[1:] != run_code[:-1])
+    repeated = np.flatnonzero(~new_track[1:] & (local_frame[1:] == local_frame[:-1]))
+    if repeated.size:
+        row, value = (_plain(v) for v in (df.index[order[repeated[0]]],
+                                          df[particle].iloc[order[repeated[0]]]))  # fmt: skip
+        raise InputError(
+            f"{where}: particle {value!r} appears twice in frame {local_frame[repeated[0]]} "
+            f"(column {frame!r}, first at row {row!r}; {repeated.size} repeats in all): a "
+            f"{particle!r} label must be unique within a frame (link the detections first)"
+        )
+    if time is None:
+        sample_time = local_frame.astype(np.float64)
+    else:
+        sample_time = _real(df[time], where, time)[order]
+        if not np.all(np.isfinite(sample_time)):
+            raise InputError(f"{where}: the {time!r} column holds NaN or infinite times")
+        step = np.diff(sample_time)[~new_track[1:]]
+        if np.any(step <= 0):
+            raise InputError(f"{where}: times ({time!r}) must increase with the frame along "
+                             "every track")  # fmt: skip
+    bounds = np.append(np.flatnonzero(new_track), order.size)
+    lengths = np.diff(bounds)
+    keep = np.repeat(lengths >= 2, lengths)  # one detection has no displacement
+    if not np.any(keep):
+        raise InputError(f"{where}: no particle is seen in two frames: nothing to track")
+    lengths = lengths[lengths >= 2]
+    local_frame, run_code, sample_time = local_frame[keep], run_code[keep], sample_time[keep]
+    position = position[keep] / length_unit
+    position[:, 1] *= up
+    # frame labels unique across runs (as Tracks.from_arrays makes them)
+    label = local_frame + (int(local_frame.max()) + 1) * run_code
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    return build_tracks(position, offsets, label, sample_time, run_code[offsets[:-1]])
+
+
+def _plain(value):
+    """A numpy scalar as the Python value (its repr is what a user typed: 3, not np.int64(3))."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _real(column, where: str, name: str) -> np.ndarray:
+    values = column.to_numpy()
+    if values.dtype.kind not in "iuf":
+        raise InputError(f"{where}: column {name!r} must hold numbers, got {values.dtype}")
+    return values.astype(np.float64)
+
+
+def _frames(column, where: str, name: str) -> np.ndarray:
+    """Frame numbers as int64: integers, or floats with integer values (a CSV column with
+    no NaN is read as integers; one written by a float pipeline may not be)."""
+    values = column.to_numpy()
+    if values.dtype.kind in "iu":
+        frames = values.astype(np.int64)
+    elif values.dtype.kind == "f" and np.all(np.isfinite(values)) and np.all(values % 1 == 0):
+        frames = values.astype(np.int64)
+    else:
+        shown = next((v for v in values if not (isinstance(v, int | float | np.number)
+                      and math.isfinite(v) and float(v).is_integer())), values[0])  # fmt: skip
+        raise InputError(
+            f"{where}: frames (column {name!r}) must be integers, got {values.dtype} "
+            f"values such as {shown!r}"
+        )
+    if frames.min() < 0:
+        raise InputError(f"{where}: frames (column {name!r}) must be >= 0, got {frames.min()}")
+    return frames
+
+
+def _codes(column, where: str, name: str) -> np.ndarray:
+    """Labels (particles, runs: any comparable values) as integer codes in sorted order."""
+    if column.isna().any():
+        raise InputError(f"{where}: column {name!r} has missing labels (NaN): every row "
+                         "needs one")  # fmt: skip
+    try:
+        _, codes = np.unique(column.to_numpy(), return_inverse=True)
+    except TypeError:
+        raise InputError(f"{where}: the labels of column {name!r} cannot be ordered "
+                         "(mixed types?)") from None  # fmt: skip
+    return codes.astype(np.int64).ravel()
+
+
+def tracks_to_dataframe(tracks: Tracks):
+    """See :meth:`Tracks.to_dataframe`."""
+    pd = pandas("Tracks.to_dataframe")
+    track = np.repeat(np.arange(tracks.count), tracks.lengths)
+    return pd.DataFrame({
+        "x": tracks.positions[:, 0], "y": tracks.positions[:, 1], "frame": tracks.frame,
+        "particle": track, "time": tracks.time, "run": tracks.run[track],
+    })  # fmt: skip

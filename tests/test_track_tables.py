@@ -1,0 +1,320 @@
+"""Tracks in trackpy's layout: DataFrames in and out (gaps, units, the vertical axis), the
+tables on disk (CSV, Parquet), ``dem analyze-tracks``, ``dem tracks`` and the ``--json``
+report on stdout."""
+
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+
+from dem.analysis import Tracks, increments
+from dem.analysis.dataframes import MissingExtra
+from dem.analysis.synthetic import fractional_brownian_tracks
+from dem.checks import InputError
+from dem.cli import main
+from dem.scenes.silo import load_scene
+from dem.track_tables import read_table, write_table
+
+TINY = load_scene(str(Path(__file__).parent / "data" / "tiny_silo.toml"))
+
+
+def _detections() -> pd.DataFrame:
+    """Three particles in pixels, image y pointing down; particle "b" misses frames 2 and 3,
+    particle "c" is seen once. Rows shuffled (a table need not be sorted)."""
+    rows = [
+        ("a", 0, 10.0, 100.0), ("a", 1, 12.0, 104.0), ("a", 2, 14.0, 108.0),
+        ("b", 0, 50.0, 40.0), ("b", 1, 52.0, 38.0), ("b", 4, 58.0, 32.0),
+        ("c", 3, 70.0, 70.0),
+    ]  # fmt: skip
+    table = pd.DataFrame(rows, columns=["particle", "frame", "x", "y"])
+    return table.iloc[[5, 0, 3, 6, 2, 1, 4]].reset_index(drop=True)
+
+
+def test_from_dataframe_converts_pixels_and_the_axis_and_keeps_gaps():
+    tracks = Tracks.from_dataframe(_detections(), length_unit=2.0, up=-1)
+    assert tracks.count == 2  # "c" has no displacement
+    np.testing.assert_array_equal(tracks.lengths, [3, 3])
+    np.testing.assert_array_equal(tracks.spans, [3, 5])  # "b": frames 0, 1, 4
+    np.testing.assert_array_equal(tracks.frame, [0, 1, 2, 0, 1, 4])
+    np.testing.assert_array_equal(tracks.time, [0, 1, 2, 0, 1, 4])
+    # x / 2 and z = -y / 2: "a" moves down the image, so z falls
+    expected = [[5, -50], [6, -52], [7, -54], [25, -20], [26, -19], [29, -16]]
+    np.testing.assert_array_equal(tracks.positions, expected)
+    # the gap is no one-frame increment: "b" has one (frames 0 -> 1)
+    np.testing.assert_array_equal(increments(tracks).track, [0, 0, 1])
+
+
+def test_runs_and_times_from_columns():
+    table = pd.concat([_detections().assign(take=7), _detections().assign(take=3)])
+    table["seconds"] = 0.5 * table["frame"] + 10.0
+    tracks = Tracks.from_dataframe(table, run="take", time="seconds")
+    np.testing.assert_array_equal(tracks.run, [0, 0, 1, 1])  # take 3 sorts first
+    np.testing.assert_array_equal(tracks.time, np.tile([10, 10.5, 11, 10, 10.5, 12], 2))
+    # 5 frames (0..4) per run: the second run's labels are shifted by 5
+    np.testing.assert_array_equal(tracks.frame[6:], [5, 6, 7, 5, 6, 9])
+
+
+def test_to_dataframe_round_trip():
+    rng = np.random.default_rng(3)
+    positions = [rng.normal(size=(n, 2)) for n in (6, 4, 9)]
+    frames = [np.array([0, 1, 3, 4, 5, 8]), np.arange(2, 6), np.arange(9)]
+    times = np.cumsum(rng.uniform(0.1, 1.0, 10))
+    single = Tracks.from_arrays(positions, frames=frames, frame_times=times)
+    back = Tracks.from_dataframe(single.to_dataframe(), time="time")
+    for name in ("positions", "offsets", "frame", "time", "run"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(single, name), name)
+    several = Tracks.from_arrays(positions, frames=frames, frame_times=times, runs=[0, 1, 1])
+    back = Tracks.from_dataframe(several.to_dataframe(), run="run", time="time")
+    for name in ("positions", "offsets", "time", "run"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(several, name), name)
+    # labels stay unique across runs, and every track keeps its frame steps (gaps)
+    inside = np.diff(np.repeat(np.arange(several.count), several.lengths)) == 0
+    np.testing.assert_array_equal(np.diff(back.frame)[inside], np.diff(several.frame)[inside])
+    first_run = back.frame[: back.offsets[1]]  # track 0, the only one of run 0
+    assert not set(first_run) & set(back.frame[back.offsets[1] :])
+
+
+@pytest.mark.parametrize(
+    ("change", "options", "words"),
+    [
+        (lambda t: t.drop(columns="frame"), {}, "no column frame='frame'"),
+        (lambda t: t, {"x": "x_px"}, "no column x='x_px'"),
+        (lambda t: t.assign(frame=t["frame"] + 0.5), {}, "(column 'frame') must be integers"),
+        (lambda t: t.assign(frame=-t["frame"]), {}, "must be >= 0"),
+        (lambda t: t.assign(particle="a"), {}, "particle 'a' appears twice in frame 0"),
+        (lambda t: t.assign(y=t["y"].where(t.index != 2)), {}, "1 rows have a NaN or infinite"),
+        (lambda t: t.assign(x="left"), {}, "column 'x' must hold numbers"),
+        (lambda t: t.assign(particle=t["particle"].where(t.index != 1)), {}, "missing labels"),
+        (lambda t: t.assign(s=-t["frame"]), {"time": "s"}, "must increase with the frame"),
+        (lambda t: t.iloc[:0], {}, "the table has no rows"),
+        (lambda t: t[t["particle"] == "c"], {}, "no particle is seen in two frames"),
+        (lambda t: t, {"up": 0}, "up must be 1 or -1"),
+        (lambda t: t, {"length_unit": 0.0}, "length_unit must be finite and > 0"),
+    ],
+)  # fmt: skip
+def test_bad_tables_are_named(change, options, words):
+    with pytest.raises(InputError) as error:
+        Tracks.from_dataframe(change(_detections()), **options)
+    assert words in str(error.value)
+    assert str(error.value).startswith("Tracks.from_dataframe: ")
+
+
+def test_without_pandas_the_extra_is_named(monkeypatch):
+    tracks = Tracks.from_arrays([np.zeros((3, 2))])
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas raises ImportError
+    for call in (lambda: tracks.to_dataframe(), lambda: Tracks.from_dataframe(object())):
+        with pytest.raises(ImportError, match=r'pip install "silo-superstat\[tracks\]"'):
+            call()
+    with pytest.raises(MissingExtra, match="needs pandas"):  # an InputError: dem exits 2
+        read_table("tracks.csv")
+
+
+def test_a_dataframe_linked_by_trackpy_goes_through():
+    trackpy = pytest.importorskip("trackpy")
+    trackpy.quiet()
+    rng = np.random.default_rng(11)
+    start = np.stack(np.meshgrid(np.arange(6.0), np.arange(4.0)), -1).reshape(-1, 2) * 20.0
+    steps = rng.normal(0.0, 0.5, size=(30, *start.shape))
+    truth = start + np.cumsum(steps, axis=0)  # (frame, particle, xy), in pixels
+    missed = (12, 5)  # particle 5 is not detected in frame 12
+    rows = [(x, y, f) for f in range(30) for p, (x, y) in enumerate(truth[f])
+            if (f, p) != missed]  # fmt: skip
+    linked = trackpy.link(pd.DataFrame(rows, columns=["x", "y", "frame"]), search_range=3,
+                          memory=2)  # fmt: skip
+    tracks = Tracks.from_dataframe(linked, length_unit=20.0, up=-1)
+    assert tracks.count == start.shape[0]
+    assert sorted(tracks.lengths) == [29] + [30] * (start.shape[0] - 1)
+    assert np.all(tracks.spans == 30)  # the missed frame is a gap, not a new track
+    for k in range(tracks.count):  # each track is one particle's truth, converted
+        first = tracks.track(k)[0] * [20.0, -20.0]
+        p = int(np.argmin(np.linalg.norm(truth[0] - first, axis=1)))
+        frames = tracks.frame[tracks.offsets[k] : tracks.offsets[k + 1]]
+        np.testing.assert_allclose(tracks.track(k), truth[frames, p] / [20.0, -20.0])
+
+
+def test_tables_on_disk(tmp_path):
+    table = _detections().assign(mass=np.linspace(1, 2, 7))
+    for name, kind in (("t.csv", "csv"), ("t.parquet", "parquet")):
+        if kind == "parquet":
+            pytest.importorskip("pyarrow")
+        write_table(table, tmp_path / name, kind)
+        pd.testing.assert_frame_equal(read_table(tmp_path / name), table)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.parquet"]  # no temp
+    with pytest.raises(InputError, match=r"its folder .* does not exist"):
+        write_table(table, tmp_path / "missing" / "t.csv", "csv")
+    with pytest.raises(InputError, match=r"must be \.csv, \.parquet or \.pq"):
+        read_table(tmp_path / "t.txt")
+
+
+# -- dem analyze-tracks on a synthetic experiment ---------------------------------------------
+PIXELS = 20.0  # per grain diameter
+ALPHA_X = 1.5  # fractional Brownian x
+SIGMA_Z = 0.05  # d: z steps are SIGMA_Z * t(3 dof) - the flow's fall: q = 3/2, alpha_z = 1
+
+
+def _experiment(rng, particles=60, frames=160) -> pd.DataFrame:
+    """One run as a camera and trackpy would give it: pixels, y down, a few missed frames.
+
+    A Student t with 3 degrees of freedom is the q-Gaussian of q = 1 + 2/(3 + 1) = 3/2
+    (Eq. 3.1's law); iid steps of finite variance give an MSD linear in the lag."""
+    x = fractional_brownian_tracks(np.full(particles, frames), ALPHA_X, rng, scale=0.05)
+    parts = []
+    for p, track in enumerate(x):
+        z = np.concatenate([[0.0], np.cumsum(SIGMA_Z * rng.standard_t(3, frames - 1) - 0.02)])
+        seen = np.ones(frames, dtype=bool)
+        seen[1:-1] = rng.random(frames - 2) > 0.02
+        f = np.flatnonzero(seen)
+        parts.append(pd.DataFrame({
+            "y": 800.0 - PIXELS * (z[f] + rng.uniform(10, 30)),
+            "x": PIXELS * (track[f, 0] + rng.uniform(0, 30)), "mass": 1.0, "frame": f,
+            "particle": p,
+        }))  # fmt: skip
+    return pd.concat(parts, ignore_index=True)
+
+
+def _row(report: dict, quantity: str) -> dict:
+    (row,) = [r for r in report["rows"] if r["quantity"] == quantity]
+    return row
+
+
+def test_analyze_tracks_recovers_the_exponents_and_q(tmp_path, capsys, one_numba_thread):
+    rng = np.random.default_rng(7)
+    files = [tmp_path / f"take{k}.csv" for k in range(3)]
+    for path in files:
+        _experiment(rng).to_csv(path, index=False)
+    out = tmp_path / "report"
+    args = ["analyze-tracks", *map(str, files), "--diameter", "20", "--up", "-1", "--fps",
+            "100", "--out", str(out), "--json"]  # fmt: skip
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)  # --json: report.json on stdout
+    assert report == json.loads((out / "report.json").read_text())
+    (scene,) = report["scenes"]
+    assert scene["runs"] == 3 and scene["outlet_width"] is None and scene["statuses"] is None
+    assert scene["tracks"]["conversion"]["diameter"] == 20.0
+    for fit in ("frame clock, reading b, default lags", "time clock, reading b, default "
+                "lags' stretch"):  # fmt: skip
+        for axis, alpha in (("x", ALPHA_X), ("z", 1.0)):
+            row = _row(report, f"MSD exponent alpha_{axis} ({fit})")
+            low, high = row["interval"]
+            # within the 95 % interval, and near: 180 tracks cut by gaps into ~40 frames
+            assert low < alpha < high and abs(row["value"] - alpha) < 0.1, row
+    # q of the literal reading (one drift, one std): Gaussian x, Eq. 3.1's z
+    for axis, q in (("x", 1.0), ("z", 1.5)):
+        low, high = _row(report, f"q of {axis} PDF, reading a")["interval"]
+        assert low < q < high
+    # lengths in grain diameters: the z steps' std is SIGMA_Z sqrt(3) (t3's variance is 3)
+    std = _row(report, "std of z displacements per frame (d), reading b")["value"]
+    assert std == pytest.approx(SIGMA_Z * np.sqrt(3), rel=0.1)
+    quantities = " ".join(r["quantity"] for r in report["rows"])
+    for silo_only in ("flow rate", "clogged", "omega", "neighbours", "Beverloo"):
+        assert silo_only not in quantities  # left out, not faked
+    assert "Gamma shape c from Beck's method" in quantities
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png", "fig3s_msd_frame.png",
+         "report.json", "report.md"])  # fmt: skip
+    assert "y pointing down, t = frame / 100 s" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (["--diameter", "0"], "--diameter: expected a finite number > 0"),
+        (["--diameter", "20", "--up", "2"], "--up: expected +1 (y points up) or -1"),
+        (["--diameter", "20", "--fps", "10", "--time", "t"], "not allowed with argument"),
+        (["--diameter", "20", "--x", "x_px"], "no column x='x_px'"),
+        (["--diameter", "20", "--frame", "mass"], "frames (column 'mass') must be integers"),
+    ],
+)
+def test_analyze_tracks_bad_input_exits_2_and_writes_nothing(extra, words, tmp_path, capsys):
+    table = tmp_path / "take.csv"
+    _detections().assign(mass=1.5).to_csv(table, index=False)
+    out = tmp_path / "report"
+    assert main(["analyze-tracks", str(table), "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dem: ") and err.count("\n") == 1 and words in err
+    assert not out.exists()
+
+
+def test_analyze_tracks_names_the_file(tmp_path, capsys):
+    good, bad = tmp_path / "good.csv", tmp_path / "bad.csv"
+    _detections().to_csv(good, index=False)
+    _detections().assign(particle="a").to_csv(bad, index=False)
+    assert main(["analyze-tracks", str(good), str(bad), "--diameter", "1",
+                 "--out", str(tmp_path / "r")]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert f"dem: {bad}: Tracks.from_dataframe: particle 'a' appears twice" in err
+    assert main(["analyze-tracks", str(tmp_path / "none.csv"), "--diameter", "1"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+# -- our runs out: dem tracks; dem analyze --json ------------------------------------------------
+def _run_file(path, rng, grains=50, frames=120) -> np.ndarray:
+    """A finished run file in the documented layout (docs/data-format.md) whose window holds
+    random walks; grain 4 misses frame 30. Returns the (frame, grain, xz) positions."""
+    steps = 0.01 * rng.standard_t(3, size=(frames, grains, 2)) - [0.0, 0.01]
+    position = np.cumsum(steps, axis=0) + rng.uniform(1, 5, size=(grains, 2))
+    seen = np.ones((frames, grains), dtype=bool)
+    seen[30, 4] = False
+    with h5py.File(path, "w") as f:
+        f.attrs.update({"format": "silo-superstat run", "format_version": 1,
+                        "library_version": "test", "seed": 1, "status": "complete",
+                        "chunks": 1, "scene": TINY.to_toml()})  # fmt: skip
+        tracking = f.create_group("tracking")
+        tracking["time"] = np.cumsum(rng.uniform(0.05, 0.1, frames))
+        tracking["offset"] = np.concatenate([[0], np.cumsum(seen.sum(axis=1))])
+        tracking["id"] = np.nonzero(seen)[1]
+        tracking["position"] = position[seen]
+        tracking.attrs["window"] = [0.0, 6.0, 0.0, 6.0]
+        tracking.attrs["resolution"] = 0.01
+    return position
+
+
+def test_dem_tracks_writes_trackpy_layout(tmp_path, capsys):
+    position = _run_file(tmp_path / "run.h5", np.random.default_rng(5))
+    for flag, name in (("--csv", "tracks.csv"), ("--parquet", "tracks.parquet")):
+        if flag == "--parquet":
+            pytest.importorskip("pyarrow")
+        out = tmp_path / name
+        assert main(["tracks", str(tmp_path / "run.h5"), flag, "--out", str(out)]) == 0
+        assert capsys.readouterr().out.strip() == str(out)
+        table = read_table(out)
+        assert list(table.columns) == ["x", "y", "frame", "particle", "time", "run"]
+        assert len(table) == position.shape[0] * position.shape[1] - 1
+        # particle k is grain k (tracks in grain order); y is z, pointing up, in d
+        np.testing.assert_array_equal(table[["x", "y"]], position[table["frame"],
+                                                                   table["particle"]])  # fmt: skip
+        with h5py.File(tmp_path / "run.h5") as f:
+            np.testing.assert_array_equal(table["time"], f["tracking/time"][()][table["frame"]])
+    assert 30 not in table[table["particle"] == 4]["frame"].to_list()
+    assert main(["tracks", str(tmp_path / "run.h5"), "--csv", "--out",
+                 str(tmp_path / "no" / "t.csv")]) == 2  # fmt: skip
+    assert "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "no").exists()
+
+
+def test_analyze_json_and_our_tracks_through_analyze_tracks(tmp_path, capsys, one_numba_thread):
+    _run_file(tmp_path / "run.h5", np.random.default_rng(9))
+    assert main(["analyze", str(tmp_path / "run.h5"), "--out", str(tmp_path / "a"),
+                 "--json"]) == 0  # fmt: skip
+    ours = json.loads(capsys.readouterr().out)
+    assert ours == json.loads((tmp_path / "a" / "report.json").read_text())
+    assert ours["schema"] == "silo-superstat report" and ours["scenes"][0]["tracks"] is None
+    assert main(["tracks", str(tmp_path / "run.h5"), "--csv", "--out",
+                 str(tmp_path / "t.csv")]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["analyze-tracks", str(tmp_path / "t.csv"), "--diameter", "1", "--time",
+                 "time", "--out", str(tmp_path / "b"), "--json"]) == 0  # fmt: skip
+    theirs = json.loads(capsys.readouterr().out)
+    # the same increments through either door: every PDF row (q, p) is the same number (up
+    # to the CSV's last digit: pandas before 3.1 may read a float one unit off in the last bit)
+    pdf_rows = [r for r in ours["rows"] if " PDF, reading " in r["quantity"]]
+    assert len(pdf_rows) == 8
+    for row in pdf_rows:
+        other = _row(theirs, row["quantity"])
+        assert other["pvalue"] == row["pvalue"]
+        assert [other["value"], *other["interval"]] == pytest.approx(
+            [row["value"], *row["interval"]], rel=1e-9)  # fmt: skip
