@@ -85,6 +85,10 @@ def test_to_dataframe_round_trip():
         (lambda t: t, {"x": "x_px"}, "no column x='x_px'"),
         (lambda t: t.assign(frame=t["frame"] + 0.5), {}, "(column 'frame') must be integers"),
         (lambda t: t.assign(frame=-t["frame"]), {}, "must be >= 0"),
+        (lambda t: t.assign(frame=t["frame"].where(t.index != 3)), {}, "values such as nan"),
+        (lambda t: t.assign(frame="one"), {}, "(column 'frame') must be integers"),
+        (lambda t: t.assign(x=t["x"].astype("Float64").where(t.index != 4, pd.NA)), {},
+         "1 rows have a NaN or infinite position (columns 'x', 'y'), the first is row 4"),
         (lambda t: t.assign(particle="a"), {}, "particle 'a' appears twice in frame 0"),
         (lambda t: t.assign(y=t["y"].where(t.index != 2)), {}, "1 rows have a NaN or infinite"),
         (lambda t: t.assign(x="left"), {}, "column 'x' must hold numbers"),
@@ -294,6 +298,14 @@ def test_dem_tracks_writes_trackpy_layout(tmp_path, capsys):
                  str(tmp_path / "no" / "t.csv")]) == 2  # fmt: skip
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "no").exists()
+    with h5py.File(tmp_path / "filling.h5", "w") as f:  # stopped before the discharge
+        f.attrs.update({"format": "silo-superstat run", "format_version": 1,
+                        "library_version": "test", "seed": 1, "status": "interrupted",
+                        "chunks": 1, "scene": TINY.to_toml()})  # fmt: skip
+    assert main(["tracks", str(tmp_path / "filling.h5"), "--csv", "--out",
+                 str(tmp_path / "f.csv")]) == 2  # fmt: skip
+    assert "no window tracks (status interrupted" in capsys.readouterr().err
+    assert not (tmp_path / "f.csv").exists()
 
 
 def test_analyze_json_and_our_tracks_through_analyze_tracks(tmp_path, capsys, one_numba_thread):

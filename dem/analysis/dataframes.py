@@ -13,8 +13,6 @@ length_unit``. The origin stays the table's (every statistic here uses displacem
 differences of positions).
 """
 
-import math
-
 import numpy as np
 
 from ..checks import InputError, InputTypeError, choice, positive
@@ -115,27 +113,26 @@ def _plain(value):
 
 
 def _real(column, where: str, name: str) -> np.ndarray:
-    values = column.to_numpy()
-    if values.dtype.kind not in "iuf":
-        raise InputError(f"{where}: column {name!r} must hold numbers, got {values.dtype}")
-    return values.astype(np.float64)
+    """A numeric column as float64, missing values (NaN, pandas' NA) as NaN."""
+    pd = pandas(where)
+    if not pd.api.types.is_numeric_dtype(column) or pd.api.types.is_bool_dtype(column):
+        raise InputError(f"{where}: column {name!r} must hold numbers, got {column.dtype}")
+    return column.to_numpy(dtype=np.float64, na_value=np.nan)
 
 
 def _frames(column, where: str, name: str) -> np.ndarray:
     """Frame numbers as int64: integers, or floats with integer values (a CSV column with
-    no NaN is read as integers; one written by a float pipeline may not be)."""
-    values = column.to_numpy()
-    if values.dtype.kind in "iu":
-        frames = values.astype(np.int64)
-    elif values.dtype.kind == "f" and np.all(np.isfinite(values)) and np.all(values % 1 == 0):
-        frames = values.astype(np.int64)
-    else:
-        shown = next((v for v in values if not (isinstance(v, int | float | np.number)
-                      and math.isfinite(v) and float(v).is_integer())), values[0])  # fmt: skip
-        raise InputError(
-            f"{where}: frames (column {name!r}) must be integers, got {values.dtype} "
-            f"values such as {shown!r}"
-        )
+    a missing value is read as floats)."""
+    pd = pandas(where)
+    integral = np.zeros(len(column), dtype=bool)  # a column of text: no frame is an integer
+    if pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column):
+        values = column.to_numpy(dtype=np.float64, na_value=np.nan)
+        integral = np.isfinite(values) & (values % 1 == 0)
+    if not np.all(integral):
+        shown = _plain(column.iloc[int(np.argmin(integral))])
+        raise InputError(f"{where}: frames (column {name!r}) must be integers, got "
+                         f"{column.dtype} values such as {shown!r}")  # fmt: skip
+    frames = values.astype(np.int64)
     if frames.min() < 0:
         raise InputError(f"{where}: frames (column {name!r}) must be >= 0, got {frames.min()}")
     return frames
