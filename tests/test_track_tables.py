@@ -330,3 +330,24 @@ def test_analyze_json_and_our_tracks_through_analyze_tracks(tmp_path, capsys, on
         assert other["pvalue"] == row["pvalue"]
         assert [other["value"], *other["interval"]] == pytest.approx(
             [row["value"], *row["interval"]], rel=1e-9)  # fmt: skip
+
+
+def test_tracks_without_a_clock_and_too_sparse_for_the_local_reading(one_numba_thread):
+    from dem.analysis.report import OutletData, outlet_statistics, table_rows
+
+    rng = np.random.default_rng(2)
+    # lengths left in pixels: no other grain within the local drift's 1-unit kernel
+    tracks = Tracks.from_dataframe(_experiment(rng, particles=40, frames=100), up=-1)
+    data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
+                      paper_case=None, summaries=None, tracks=tracks, resolution=None,
+                      time_unit=None)  # fmt: skip
+    result = outlet_statistics(data, rng=np.random.default_rng(0))
+    assert result.msd_time is None and result.msd_fit_time is None
+    assert "MSD against time not computed: the tracks' only clock is the frame" in result.notes
+    assert sorted(result.readings) == ["a", "b", "c"]
+    assert any(note.startswith("reading (d) not made: ") for note in result.notes)
+    rows = {row.quantity: row for row in table_rows([result])}
+    assert not any("time clock" in q or "local drift" in q or "reading d" in q for q in rows)
+    # the theory rows take the frame clock's exponent: q = 3 - 2 / alpha
+    alpha = result.msd_fit.exponent[1]
+    assert rows["q from alpha_z = 2/(3-q)"].value == pytest.approx(3 - 2 / alpha)

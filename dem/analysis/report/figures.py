@@ -105,7 +105,11 @@ def figure_pdfs_readings(results: list[OutletResult], path: Path) -> None:
                              3.0 * len(results)), squeeze=False, sharey=True)  # fmt: skip
     for row, result in enumerate(results):
         for column, key in enumerate(READINGS):
-            ax, reading = axes[row, column], result.readings[key]
+            ax, reading = axes[row, column], result.readings.get(key)
+            if reading is None:  # too little data for this reading (the report's notes)
+                ax.set_axis_off()
+                ax.set_title(f"{result.label}, reading {key}: not made", fontsize=7)
+                continue
             for component, (label, marker) in enumerate((("x", "o"), ("z", "s"))):
                 _pdf_panel(ax, reading, component, label, marker)
             _pdf_references(ax)

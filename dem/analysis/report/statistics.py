@@ -234,14 +234,27 @@ def _fit(tracks, notes: list, label: str, **options):
 def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletResult:
     """Every statistic of one outlet's runs (the figures and the table are drawn from it)."""
     tracks, notes = data.tracks, []
-    drifts = {key: (local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None
-                    else function(tracks)) for key, (_, function) in READINGS.items()}  # fmt: skip
-    readings = {key: _reading(READINGS[key][0], drifts[key], rng) for key in READINGS}
+    drifts, readings = {}, {}
+    for key, (name, function) in READINGS.items():
+        # a secondary reading may have too little data (sparse tracers: no other grain within
+        # the local kernel); the report goes on without it, saying why
+        try:
+            drift = (local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None
+                     else function(tracks))  # fmt: skip
+            readings[key] = _reading(name, drift, rng)
+        except InputError as error:
+            if key == PRIMARY_READING:
+                raise
+            notes.append(f"reading ({key}) not made: {error}")
+            continue
+        drifts[key] = drift
     corrected = drifts[PRIMARY_READING].corrected_tracks()
     msd = mean_squared_displacement(corrected)
-    local = drifts["d"].corrected_tracks()
     msd_fit = _fit(corrected, notes, "reading b, default lags", rng=rng, resamples=1000)
-    msd_fit_local = _fit(local, notes, "reading d, default lags", rng=rng, resamples=1000)
+    msd_fit_local = None
+    if "d" in drifts:
+        msd_fit_local = _fit(drifts["d"].corrected_tracks(), notes, "reading d, default lags",
+                             rng=rng, resamples=1000)  # fmt: skip
     # the longest lag that LATE_TRACKS tracks span: beyond it the MSD rests on a few grains
     lengths = np.sort(corrected.spans)[::-1]
     spanned = int(lengths[min(LATE_TRACKS, lengths.size) - 1]) - 1
@@ -267,21 +280,19 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     # The paper's clock: the MSD against time, fitted over the same stretches of lag as the
     # frame clock (frame lags times the median frame interval)
     interval = _frame_interval(corrected)
-    stretches = {"time": default_fit_range(corrected), "time_late": late}
-    fits_time = dict.fromkeys(stretches)
-    msd_time = None
+    fits_time, msd_time = {"time": None, "time_late": None}, None
     if data.time_unit is None:
-        stretches = {}
         notes.append("MSD against time not computed: the tracks' only clock is the frame")
     else:
         edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
         msd_time = mean_squared_displacement(corrected, lag_edges=edges)
-    for key, stretch in stretches.items():
-        if key == "time_late" and msd_fit_late is None:
-            continue
-        low, high = stretch
-        fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng, resamples=1000,
-                              time_range=(low * interval, high * interval))  # fmt: skip
+        stretches = {"time": default_fit_range(corrected)}
+        if msd_fit_late is not None:
+            stretches["time_late"] = late
+        for key, (low, high) in stretches.items():
+            fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng,
+                                  resamples=1000,
+                                  time_range=(low * interval, high * interval))  # fmt: skip
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
     primary = drifts[PRIMARY_READING]
     track = increments(tracks).track[primary.keep]
