@@ -298,11 +298,13 @@ def _add_track_commands(commands) -> None:
         "analyze-tracks", help="the report of dem analyze from CSV/Parquet tables of tracks"
     )
     analyze.add_argument("files", nargs="+", help="CSV or Parquet files, one run each")
-    analyze.add_argument("--diameter", type=positive_float, required=True,
+    analyze.add_argument("--diameter", type=positive_float, required=True, metavar="D",
                          help="the grain diameter in the table's length unit (e.g. pixels): "
                               "lengths are divided by it")  # fmt: skip
     clock = analyze.add_mutually_exclusive_group()
-    clock.add_argument("--fps", type=positive_float, help="frames per second (t = frame/fps)")
+    clock.add_argument(
+        "--fps", type=positive_float, metavar="F", help="frames per second (t = frame/fps)"
+    )
     clock.add_argument("--time", metavar="COL", help="a column of each detection's time")
     for name in ("x", "y", "frame", "particle"):
         analyze.add_argument(f"--{name}", default=name, metavar="COL",
