@@ -9,6 +9,8 @@ dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
 dem analyze RUNFILES... [--out DIR]   Figs. 1-3 and report.md from run files
 dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--out DIR]
+dem fidelity [--scale quick|paper] [--factor NAME]... [--runs N] [--out DIR]   what moves the
+                               exponents and tails (docs/fidelity.md)
 """
 
 import argparse
@@ -266,6 +268,15 @@ def _reproduce(args) -> int:
     return 1 if failed else 0
 
 
+def _fidelity(args) -> int:
+    from .fidelity import fidelity
+
+    report = fidelity(scale=args.scale, runs=args.runs, workers=args.workers,
+                      scheduler=args.scheduler, out=args.out, only=args.factor)  # fmt: skip
+    print(report)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="dem", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"dem {__version__}")
@@ -338,6 +349,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-sensitivity", action="store_true", help="skip the quick-scale sensitivity tables"
     )
     reproduce.set_defaults(handler=_reproduce)
+    from .fidelity import FACTOR_NAMES
+
+    study = commands.add_parser(
+        "fidelity", help="what moves the exponents and the tails: factor by factor, paired runs"
+    )
+    study.add_argument("--scale", choices=("quick", "paper"), default="quick",
+                       help="quick (default: 6 runs per level, outlet) or paper (20)")  # fmt: skip
+    study.add_argument("--factor", action="append", choices=FACTOR_NAMES,
+                       help="only this factor (repeatable; default: all)")  # fmt: skip
+    study.add_argument("--runs", type=positive_int, help="runs per level and outlet")
+    where = study.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, help="local worker processes")
+    where.add_argument("--scheduler", help="address of a running dask scheduler")
+    study.add_argument("--out", default="fidelity", help="output folder (default fidelity)")
+    study.set_defaults(handler=_fidelity)
     return parser
 
 

@@ -34,9 +34,12 @@ from ..state import State, disks, wall_of_disks
 _SAFE_NAME = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
 
 
-def _number(default, low: float, high: float, *, low_inclusive: bool = True):
-    """A numeric scene field with its allowed range ``[low, high]`` (``(low, high]``)."""
-    return field(default=default, metadata={"range": (low, high, low_inclusive)})
+def _number(
+    default, low: float, high: float, *, low_inclusive: bool = True, high_inclusive: bool = True
+):
+    """A numeric scene field with its allowed range ``[low, high]`` (``(`` or ``)`` where an
+    end is excluded)."""
+    return field(default=default, metadata={"range": (low, high, low_inclusive, high_inclusive)})
 
 
 @dataclass(frozen=True)
@@ -65,25 +68,32 @@ def _checked(section: str, f, value):
         kind = "an integer" if integer else "a number"
         raise InputTypeError(f"{where} must be {kind}, got {value!r}")
     value = int(value) if integer else float(value)  # TOML's 30 and 30.0 are one scene
-    low, high, inclusive = f.metadata["range"]
-    inside = (value >= low if inclusive else value > low) and value <= high
+    low, high, low_inclusive, high_inclusive = f.metadata["range"]
+    inside = (value >= low if low_inclusive else value > low) and (
+        value <= high if high_inclusive else value < high
+    )
     if not (math.isfinite(value) and inside):
-        bracket = "[" if inclusive else "("
         raise InputError(
             f"scene: [{section}] {f.name} = {value!r} outside the allowed range "
-            f"{bracket}{low:g}, {high:g}]"
+            f"{'[' if low_inclusive else '('}{low:g}, {high:g}{']' if high_inclusive else ')'}"
         )
     return value
 
 
 @dataclass(frozen=True)
 class Silo(_Section):
-    """``grains`` mobile unit disks in a silo ``silo_width`` wide (d); the outlet's clear
-    width ``outlet_width`` (d) is the gap between the surfaces of its two edge disks."""
+    """``grains`` mobile disks in a silo ``silo_width`` wide (d); the outlet's clear width
+    ``outlet_width`` (d) is the gap between the surfaces of its two edge disks.
+
+    The paper's disks are of one size (``polydispersity = 0``, the default). With
+    ``polydispersity = p`` > 0 the grains' diameters are drawn uniformly from ``[1 - p, 1 + p]``
+    d (mean 1 d, the length unit), masses proportional to area; walls, floor and hopper
+    stay unit disks. A study of packing order (docs/fidelity.md), not the paper's model."""
 
     grains: int = _number(5000, 10, 1_000_000)
     silo_width: float = _number(50.0, 5.0, 1000.0)
     outlet_width: float = _number(11.0, 0.0, math.inf, low_inclusive=False)
+    polydispersity: float = _number(0.0, 0.0, 0.5, high_inclusive=False)
 
 
 @dataclass(frozen=True)
@@ -182,7 +192,8 @@ SECTION_NAMES = {cls: name for name, cls in SECTIONS.items()}
 #: the fields a settled packing depends on: scenes that agree on these share one (the
 #: checkpoint interval is there because every checkpoint re-sorts the neighbour list)
 PACKING_FIELDS = (
-    ("silo", "grains"), ("silo", "silo_width"), *(("fill", f.name) for f in fields(Fill)),
+    ("silo", "grains"), ("silo", "silo_width"), ("silo", "polydispersity"),
+    *(("fill", f.name) for f in fields(Fill)),
     *(("contact", f.name) for f in fields(Contact)),
     *(("integration", f.name) for f in fields(Integration)),
     ("discharge", "checkpoint_interval"),
@@ -231,7 +242,13 @@ class SiloScene:
             value = getattr(getattr(self, section), key)
             if value > width:
                 raise InputError(f"scene: {key} = {value:g} must be <= silo_width = {width:g}")
-        require_stable_dt("scene", self.law, self.integration.dt, 1.0,
+        spread, spacing = silo.polydispersity, self.fill.lattice_spacing
+        if spacing < 1.0 + spread:
+            raise InputError(
+                f"scene: lattice_spacing = {spacing:g} must be >= 1 + polydispersity = "
+                f"{1.0 + spread:g} (the largest diameter), or the starting lattice overlaps"
+            )
+        require_stable_dt("scene", self.law, self.integration.dt, self.smallest_diameter,
                           self.integration.overlap_limit)  # fmt: skip
 
     # -- derived -----------------------------------------------------------------------------
@@ -240,13 +257,19 @@ class SiloScene:
         return self.contact.law
 
     @property
+    def smallest_diameter(self) -> float:
+        return 1.0 - self.silo.polydispersity
+
+    @property
     def axis(self) -> float:
         return 0.5 * self.silo.silo_width
 
     @property
     def expected_fill_height(self) -> float:
-        """The fill height at packing fraction 0.85 (sets the wall height, with margin)."""
-        return self.silo.grains * (math.pi / 4) / (0.85 * self.silo.silo_width)
+        """The fill height at packing fraction 0.85 (sets the wall height, with margin); the
+        mean grain area is pi/4 (1 + p^2/3) for diameters uniform in [1 - p, 1 + p]."""
+        mean_area = (math.pi / 4) * (1.0 + self.silo.polydispersity**2 / 3.0)
+        return self.silo.grains * mean_area / (0.85 * self.silo.silo_width)
 
     @property
     def wall_height(self) -> float:
@@ -450,10 +473,12 @@ def hopper_bottom(scene: SiloScene) -> float:
 
 def lattice_grains(
     count: int, width: float, rng: np.random.Generator, *, spacing: float = 0.998,
-    speed: float = 0.1, bottom: float = 0.6,
+    speed: float = 0.1, bottom: float = 0.6, polydispersity: float = 0.0,
 ) -> State:  # fmt: skip
-    """``count`` unit grains on a triangular lattice filling the width from ``bottom`` up,
-    with Gaussian velocities of standard deviation ``speed``."""
+    """``count`` grains on a triangular lattice filling the width from ``bottom`` up, with
+    Gaussian velocities of standard deviation ``speed``: unit disks, or with
+    ``polydispersity`` p > 0 diameters uniform in ``[1 - p, 1 + p]`` (drawn after the
+    velocities, so p = 0 leaves the random stream, and the run, as it was)."""
     if not (isinstance(count, int | np.integer) and count >= 1):
         raise InputError(f"lattice_grains: count must be an integer >= 1, got {count!r}")
     if not (math.isfinite(spacing) and spacing >= 0.998):
@@ -466,7 +491,15 @@ def lattice_grains(
     x = 0.5 + spacing * column + 0.5 * spacing * (row % 2)
     y = bottom + row * spacing * math.sqrt(3.0) / 2.0
     velocities = rng.normal(scale=speed, size=(count, 2))
-    return disks(np.column_stack([x, y]), velocities=velocities)
+    grains = disks(np.column_stack([x, y]), velocities=velocities)
+    if polydispersity > 0.0:
+        if not (polydispersity < 0.5 and spacing >= 1.0 + polydispersity):
+            raise InputError(
+                f"lattice_grains: polydispersity must be in [0, 0.5) and <= spacing - 1 = "
+                f"{spacing - 1.0:g}, got {polydispersity!r}"
+            )
+        grains.diameters[:] = rng.uniform(1.0 - polydispersity, 1.0 + polydispersity, count)
+    return grains
 
 
 def filling_silo(scene: SiloScene, rng: np.random.Generator) -> State:
@@ -479,6 +512,7 @@ def filling_silo(scene: SiloScene, rng: np.random.Generator) -> State:
     grains = lattice_grains(
         scene.silo.grains, scene.silo.silo_width, rng, spacing=scene.fill.lattice_spacing,
         speed=scene.fill.initial_speed, bottom=top + 1.5,
+        polydispersity=scene.silo.polydispersity,
     )  # fmt: skip
     lattice_top = float(grains.positions[:, 1].max()) + 2.0
     return State.concatenate(
@@ -510,13 +544,14 @@ def outlet_floor(state: State, axis: float, outlet_width: float) -> tuple[State,
     edges = np.array([[axis - half_gap - 0.5, -0.5], [axis + half_gap + 0.5, -0.5]])
     mobile = ~state.fixed
     grains = state.positions[mobile]
-    resting = 1.0 - np.min(
+    reach = 0.5 * (state.diameters[mobile] + 1.0)  # centre distance of a grain touching a unit disk
+    resting = reach - np.min(
         np.linalg.norm(grains[:, None, :] - state.positions[floor][None, :, :], axis=2), axis=1
     )
     largest_resting = max(float(resting.max()), 0.0)
     to_edges = np.linalg.norm(grains[:, None, :] - edges[None, :, :], axis=2)
     overlapping = np.zeros(state.n, dtype=bool)
-    overlapping[mobile] = np.any(1.0 - to_edges > largest_resting, axis=1)
+    overlapping[mobile] = np.any(reach[:, None] - to_edges > largest_resting, axis=1)
     blocking = floor & (np.abs(x - axis) < half_gap + 1.0)
     kept = select(state, ~(blocking | overlapping))
     edge_disks = disks(edges, fixed=True)

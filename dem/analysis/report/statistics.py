@@ -294,7 +294,7 @@ def _frame_interval(tracks: Tracks) -> float:
 
 def _bulk_fraction(stages, height: float, stage: int) -> float:
     """Packing fraction of the bulk at one stage, from the coarse-grained density (area
-    fraction = mass density x pi/4 for unit disks of mass 1), runs averaged."""
+    fraction = mass density x pi/4, since a disk of diameter a has mass a^2), runs averaged."""
     width = float(stages.x[-1] + stages.x[0])
     x, z = np.meshgrid(stages.x, stages.z)
     bulk = (x > 3) & (x < width - 3) & (z > 3) & (z < height - 6)

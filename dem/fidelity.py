@@ -1,0 +1,435 @@
+"""``dem fidelity``: what moves the exponents and the tails away from the paper's.
+
+Each factor's levels run side by side with the same seeds as the preset (paired runs), both
+outlets, on the ensemble machinery (finished run files are reused, so a second call only
+analyses). Per level and outlet: the MSD exponents on both clocks, the q of the one-frame
+displacements (readings a and b), the standard deviation per frame, neighbours, packing
+fraction, psi_6, fill height and flow rate, each with its interval. The noise row (the preset
+on fresh seeds) is what every other row is read against.
+
+Factors (docs/fidelity.md): the clock and lag range (no new runs), the tracking window,
+packing order (polydispersity), the time step, the contact law's clip, and the seed alone.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .checks import InputError, integer
+from .ensemble import run_ensemble, run_path
+from .scenes.silo import PRESETS, SiloScene
+
+SCALES = {"quick": 6, "paper": 20}  # runs per level and outlet
+CASES = ("3.8d", "11d")  # the paper's outlets, as preset suffixes
+
+
+@dataclass(frozen=True)
+class Level:
+    """One level of a factor: the changes from the preset and the first seed."""
+
+    label: str
+    changes: dict = field(default_factory=dict)
+    slug: str = ""  # the scene-name suffix of its runs ("" = the preset's own runs)
+    seed0: int = 0
+
+
+def factors(base: SiloScene, runs: int) -> dict[str, list[Level]]:
+    """The simulated factors, each a list of levels whose first is the reference."""
+    preset = Level("preset")
+    dt = base.integration.dt
+    return {
+        "seed only": [preset, Level("fresh seeds", seed0=runs)],
+        "window": [
+            preset,
+            Level("10 d", {"window_size": 10.0}, "win10"),
+            Level("20 d", {"window_size": 20.0}, "win20"),
+            Level("centre at 0.5 H", {"window_height": 0.5}, "winlow"),
+            Level("centre at 0.85 H", {"window_height": 0.85}, "winhigh"),
+        ],
+        "polydispersity": [preset]
+        + [Level(f"+-{p:.0%}", {"polydispersity": p}, f"poly{p:g}") for p in (0.05, 0.1, 0.2)],
+        "time step": [preset, Level(f"dt/2 = {dt / 2:g}", {"dt": dt / 2}, "dthalf")],
+        "contact law": [preset, Level("no clip", {"clip_attractive": False}, "noclip")],
+    }
+
+
+FACTOR_NAMES = ("seed only", "window", "polydispersity", "time step", "contact law")
+
+
+def level_scene(base: SiloScene, level: Level) -> SiloScene:
+    if not level.slug:
+        return base
+    return base.replace(name=f"{base.name}-{level.slug}", **level.changes)
+
+
+@dataclass
+class Estimate:
+    """A value with its 95 % interval (NaN where it could not be made)."""
+
+    value: float
+    low: float = math.nan
+    high: float = math.nan
+
+    def text(self, digits: int = 3) -> str:
+        if not math.isfinite(self.value):
+            return "-"
+        if not (math.isfinite(self.low) and math.isfinite(self.high)):
+            return f"{self.value:.{digits}f}"
+        return f"{self.value:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
+    def separated_from(self, other: "Estimate") -> bool:
+        """The two intervals do not overlap (a conservative reading of a difference)."""
+        return self.low > other.high or self.high < other.low
+
+
+@dataclass
+class LevelResult:
+    factor: str
+    level: str
+    outlet: str
+    runs: int
+    finished: int
+    numbers: dict  # name -> Estimate
+    wall_time: tuple[float, float]  # s of one core: median per run after the fill, and fill
+
+
+NUMBERS = {  # name -> (heading, digits)
+    "alpha_x_distance": ("alpha_x dist", 3), "alpha_z_distance": ("alpha_z dist", 3),
+    "alpha_x_time": ("alpha_x time", 3), "alpha_z_time": ("alpha_z time", 3),
+    "q_x_a": ("q_x (a)", 3), "q_z_a": ("q_z (a)", 3),
+    "q_x_b": ("q_x (b)", 3), "q_z_b": ("q_z (b)", 3),
+    "std_z": ("std z per frame (d)", 5), "neighbours": ("neighbours", 2),
+    "phi": ("phi", 3), "psi6_local": ("psi6 local", 3), "psi6_global": ("psi6 global", 3),
+    "fill_height": ("fill height (d)", 1), "flow_rate": ("flow rate (1/tau)", 2),
+}  # fmt: skip
+EXPONENTS = [k for k in NUMBERS if k.startswith(("alpha", "q_", "std"))]
+PACKING = [k for k in NUMBERS if k not in EXPONENTS]
+
+
+def _fit_estimates(fit, prefix: str, suffix: str) -> dict:
+    out = {}
+    for c, axis in enumerate("xz"):
+        if fit is None:
+            out[f"{prefix}_{axis}_{suffix}"] = Estimate(math.nan)
+        else:
+            out[f"{prefix}_{axis}_{suffix}"] = Estimate(
+                float(fit.exponent[c]), float(fit.interval[c][0]), float(fit.interval[c][1])
+            )
+    return out
+
+
+def _mean(values) -> Estimate:
+    from .analysis.report.statistics import mean_over_runs
+
+    m = mean_over_runs([float(v) if v is not None else math.nan for v in values])
+    return Estimate(m.mean, *m.interval)
+
+
+def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
+    """The study's numbers of one outlet's finished runs, and the clock/lag fits (for the
+    analysis-only factor)."""
+    from .analysis.drift import frame_drift
+    from .analysis.report.statistics import _fit, outlet_statistics
+    from .analyze import outlet_data
+    from .runfile import tracks_from
+
+    data = outlet_data(runs, "", None)
+    result = outlet_statistics(data, rng=rng)
+    numbers = {}
+    numbers |= _fit_estimates(result.msd_fit, "alpha", "distance")
+    numbers |= _fit_estimates(result.msd_fit_time, "alpha", "time")
+    for reading in ("a", "b"):
+        r = result.readings[reading]
+        for c, axis in enumerate("xz"):
+            numbers[f"q_{axis}_{reading}"] = Estimate(r.q[c], *r.q_interval[c])
+    stds = []
+    for run in runs:  # the spread of the per-frame std over runs gives its interval
+        reading = frame_drift(tracks_from([run.tracking]))
+        stds.append(float(np.std(reading.displacement[:, 1], ddof=1)))
+    numbers["std_z"] = _mean(stds)
+    from .analysis.report.statistics import _early_mean
+
+    numbers["neighbours"] = _mean([_early_mean(o, "neighbours_window") for o in data.observables])
+    packings = [r.summary.packing for r in runs]
+    for key, name in (("phi", "packing_fraction"), ("psi6_local", "psi6_local"),
+                      ("psi6_global", "psi6_global"), ("fill_height", "fill_height")):  # fmt: skip
+        numbers[key] = _mean([p.get(name, math.nan) for p in packings])
+    numbers["flow_rate"] = _mean([r.summary.flow_rate for r in runs])
+    # the clock and lag-range factor: fits over fixed stretches of mean fall
+    corrected = frame_drift(data.tracks).corrected_tracks()
+    interval, per_frame = result.frame_interval, data.resolution
+    clocks = {"default lags": (result.msd_fit, result.msd_fit_time)}
+    for low, high in ((0.0, 1.0), (1.0, 2.0)):
+        lags = (max(1, round(low / per_frame)), round(high / per_frame))
+        notes: list = []
+        distance = _fit(corrected, notes, "", lag_range=lags, rng=rng, resamples=1000)
+        in_time = _fit(corrected, notes, "", rng=rng, resamples=1000,
+                       time_range=(lags[0] * interval, lags[1] * interval))  # fmt: skip
+        clocks[f"{low:g}-{high:g} d fallen"] = (distance, in_time)
+    return numbers, clocks
+
+
+def _wall_times(runs: list) -> tuple[float, float]:
+    """Median wall time per run of the phases after the fill, and of the fills this level's
+    runs made themselves (NaN when every fill was shared from another scene), s of one core."""
+    after, fills = [], []
+    for run in runs:
+        phases = dict(run.summary.wall_time_phases)
+        fill = phases.pop("fill", 0.0)
+        after.append(sum(phases.values()))
+        if not run.summary.packing_reused:
+            fills.append(fill)
+    median = lambda values: float(np.median(values)) if values else math.nan  # noqa: E731
+    return median(after), median(fills)
+
+
+def fidelity(
+    *, scale: str = "quick", runs: int | None = None, workers: int | None = None,
+    scheduler: str | None = None, out: str | Path = "fidelity", only: list[str] | None = None,
+    progress: bool = True,
+) -> Path:  # fmt: skip
+    """Run every factor's levels (reusing finished runs), analyse them and write
+    ``fidelity.md`` with one figure per factor into ``out``; returns the markdown's path.
+    ``only``: the factors to study (names of :data:`FACTOR_NAMES`; default all)."""
+    if scale not in SCALES:
+        raise InputError(f"fidelity: scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    runs = SCALES[scale] if runs is None else integer("fidelity", "runs", runs, 2)
+    bases = {case.replace("d", " d"): PRESETS[f"{scale}-{case}"] for case in CASES}
+    return study(bases, runs, out, scale=scale, only=only, workers=workers,
+                 scheduler=scheduler, progress=progress)  # fmt: skip
+
+
+def study(
+    bases: dict[str, SiloScene], runs: int, out: str | Path, *, scale: str,
+    only: list[str] | None = None, workers: int | None = None, scheduler: str | None = None,
+    progress: bool = True,
+) -> Path:  # fmt: skip
+    """The study of :func:`fidelity` on any scenes: ``bases`` maps an outlet's label
+    ("3.8 d", "11 d": the paper's, for its reference lines) to the scene the levels change."""
+    from tqdm.auto import tqdm
+
+    from .runfile import read_run
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"fidelity: --out {out} exists and is not a folder")
+    unknown = sorted(set(only or ()) - set(FACTOR_NAMES))
+    if unknown:
+        raise InputError(f"fidelity: unknown factor(s) {unknown}; allowed: {FACTOR_NAMES}")
+    runs_dir = out / "runs"
+    plan = {
+        case: {k: v for k, v in factors(base, runs).items() if not only or k in only}
+        for case, base in bases.items()
+    }
+    started = time.perf_counter()
+    scenes, fresh = [], []
+    for case, base in bases.items():
+        for levels in plan[case].values():
+            for level in levels:
+                scene = level_scene(base, level)
+                target = fresh if level.seed0 else scenes
+                if scene not in target:
+                    target.append(scene)
+    _say(progress, f"[1/3] {len(scenes)} scenes x {runs} seeds at {scale} scale -> {runs_dir}")
+    results = run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
+                           reuse_packing=True, progress=progress)  # fmt: skip
+    if fresh:
+        _say(progress, f"[2/3] the noise row: {len(fresh)} scenes x {runs} fresh seeds")
+        results += run_ensemble(fresh, runs, seed0=runs, out=runs_dir, workers=workers,
+                                scheduler=scheduler, reuse_packing=True,
+                                progress=progress)  # fmt: skip
+    ensemble_time = time.perf_counter() - started
+    failed = [r for r in results if r.status in ("error", "failed")]
+    _say(progress, "[3/3] analysis")
+    rng = np.random.default_rng(0)
+    rows: list[LevelResult] = []
+    clocks: dict[str, dict] = {}
+    cache: dict = {}
+    todo = [(case, name, level) for case in bases for name, levels in plan[case].items()
+            for level in levels]  # fmt: skip
+    for case, name, level in tqdm(todo, desc="analysis", disable=not progress):
+        scene = level_scene(bases[case], level)
+        key = (scene.name, level.seed0)
+        if key not in cache:
+            paths = [run_path(runs_dir, scene, s) for s in range(level.seed0, level.seed0 + runs)]
+            done = [r for r in (read_run(p) for p in paths if p.is_file()) if r.summary.finished]
+            numbers, fits = level_numbers(done, rng) if done else ({}, {})
+            cache[key] = (len(paths), done, numbers, fits)
+        count, done, numbers, fits = cache[key]
+        if not level.slug and not level.seed0:
+            clocks[case] = fits
+        rows.append(LevelResult(name, level.label, case, count, len(done), numbers,
+                                _wall_times(done)))  # fmt: skip
+    report = write_fidelity(out, rows, clocks, scale=scale, runs=runs,
+                            ensemble_time=ensemble_time, failed=failed)  # fmt: skip
+    _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
+    return report
+
+
+def _say(progress: bool, message: str) -> None:
+    if progress:
+        print(message, flush=True)
+
+
+# -- the report ------------------------------------------------------------------------------
+KEY_NUMBERS = ("alpha_x_time", "alpha_z_time", "q_z_b", "phi")  # the conclusions' numbers
+
+
+def _paper(outlet: str, name: str) -> float:
+    from .analysis.report.table import PAPER, PAPER_Q
+
+    if name.startswith("alpha"):
+        return PAPER.get(outlet, {}).get(name[:7], math.nan)
+    if name.startswith("q_"):
+        return PAPER_Q
+    return math.nan
+
+
+def conclusion(rows: list[LevelResult]) -> str:
+    """One line: each level's shift of the key numbers from the factor's reference level,
+    starred where the two intervals do not overlap."""
+    reference = {r.outlet: r for r in rows if r.level == rows[0].level}
+    parts = []
+    for row in rows:
+        if row.level == rows[0].level:
+            continue
+        base = reference[row.outlet]
+        shifts = []
+        for name in KEY_NUMBERS:
+            mine, theirs = row.numbers.get(name), base.numbers.get(name)
+            if mine is None or theirs is None or not math.isfinite(mine.value - theirs.value):
+                continue
+            star = "*" if mine.separated_from(theirs) else ""
+            shifts.append(f"{NUMBERS[name][0]} {mine.value - theirs.value:+.3f}{star}")
+        parts.append(f"{row.level} ({row.outlet}): " + ", ".join(shifts))
+    return "; ".join(parts)
+
+
+def toward_paper(rows: list[LevelResult]) -> float:
+    """The largest reduction, over this factor's levels, of the mean distance of the two
+    time-clock exponents from the paper's (both outlets): positive = closer to the paper."""
+
+    def distance(level: str) -> float:
+        gaps = [abs(r.numbers[n].value - _paper(r.outlet, n)) for r in rows if r.level == level
+                for n in ("alpha_x_time", "alpha_z_time") if n in r.numbers]  # fmt: skip
+        return float(np.mean(gaps)) if gaps else math.nan
+
+    start = distance(rows[0].level)
+    others = {r.level for r in rows} - {rows[0].level}
+    return max((start - distance(level) for level in others), default=math.nan)
+
+
+def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: str, runs: int,
+                   ensemble_time: float, failed: list) -> Path:  # fmt: skip
+    """``fidelity.md`` and one figure per factor (``fidelity_<factor>.png``) in ``out``."""
+    by_factor: dict[str, list[LevelResult]] = {}
+    for row in rows:
+        by_factor.setdefault(row.factor, []).append(row)
+    lines = [
+        f"# Fidelity study at {scale} scale ({runs} runs per level and outlet)", "",
+        "Generated by `dem fidelity`. Every level of a factor runs the preset's seeds (paired "
+        "runs; the noise row uses fresh seeds). Intervals are 95 %: exponents by the "
+        "delete-one-run jackknife, q by profile likelihood, the rest by Student t over runs. "
+        "alpha on the distance clock (frames of equal mean fall) and the time clock (the "
+        "paper's), over the default lags; q of the one-frame displacements, readings (a) one "
+        "drift and one std and (b) the drift of each frame removed. In the conclusions a * "
+        "marks a shift whose two intervals do not overlap.", "",
+        f"Ensemble wall time of this call {ensemble_time:.0f} s (finished runs are reused); "
+        f"failed runs: {len(failed)}.",
+        *[f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed], "",
+    ]  # fmt: skip
+    lines += _clock_table(clocks)
+    for factor, group in by_factor.items():
+        slug = factor.replace(" ", "_")
+        figure = out / f"fidelity_{slug}.png"
+        _figure(group, factor, figure)
+        lines += [f"## {factor}", "", f"![{factor}](fidelity_{slug}.png)", ""]
+        lines += _table(group, ["runs", *EXPONENTS])
+        lines += _table(group, [*PACKING, "wall"])
+        lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", "",
+                  f"Closest approach to the paper's exponents (time clock): "
+                  f"{toward_paper(group):+.3f} in mean |alpha - paper|.", ""]  # fmt: skip
+    path = out / "fidelity.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _clock_table(clocks: dict) -> list[str]:
+    lines = ["## clock and lag range (the preset's runs, no new runs)", "",
+             "| outlet | stretch | alpha_x dist | alpha_z dist | alpha_x time | alpha_z time |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for case, fits in clocks.items():
+        for stretch, (distance, in_time) in fits.items():
+            cells = []
+            for fit in (distance, in_time):
+                for c in range(2):
+                    cells.append(
+                        "-"
+                        if fit is None
+                        else Estimate(float(fit.exponent[c]), *map(float, fit.interval[c])).text()
+                    )
+            lines.append(f"| {case} | {stretch} | " + " | ".join(cells) + " |")
+    lines += ["", "The time clock's stretches are the frame lags times the median frame "
+              "interval (the fall per frame is fixed, its duration is not).", ""]  # fmt: skip
+    return lines
+
+
+def _table(group: list[LevelResult], columns: list[str]) -> list[str]:
+    heads = []
+    for c in columns:
+        heads.append(
+            {"runs": "runs (finished)", "wall": "s/run after fill | s/fill"}.get(
+                c, NUMBERS.get(c, (c,))[0]
+            )
+        )
+    lines = ["| level | outlet | " + " | ".join(heads) + " |",
+             "|---|---|" + "---|" * sum(h.count("|") + 1 for h in heads)]  # fmt: skip
+    for row in group:
+        cells = []
+        for c in columns:
+            if c == "runs":
+                cells.append(f"{row.runs} ({row.finished})")
+            elif c == "wall":
+                cells.append(f"{row.wall_time[0]:.0f} | "
+                             + ("shared" if math.isnan(row.wall_time[1])
+                                else f"{row.wall_time[1]:.0f}"))  # fmt: skip
+            else:
+                cells.append(row.numbers.get(c, Estimate(math.nan)).text(NUMBERS[c][1]))
+        lines.append(f"| {row.level} | {row.outlet} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _figure(group: list[LevelResult], factor: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    levels = list(dict.fromkeys(r.level for r in group))
+    fig, axes = plt.subplots(1, len(KEY_NUMBERS), figsize=(3.6 * len(KEY_NUMBERS), 3.4),
+                             constrained_layout=True)  # fmt: skip
+    for ax, name in zip(axes, KEY_NUMBERS, strict=True):
+        for shift, (outlet, colour) in zip((-0.1, 0.1), (("3.8 d", "C0"), ("11 d", "C1")),
+                                           strict=True):  # fmt: skip
+            rows = {r.level: r for r in group if r.outlet == outlet}
+            x = np.arange(len(levels)) + shift
+            est = [rows[level].numbers.get(name, Estimate(math.nan)) if level in rows
+                   else Estimate(math.nan) for level in levels]  # fmt: skip
+            value = np.array([e.value for e in est])
+            low = np.array([e.low for e in est])
+            high = np.array([e.high for e in est])
+            error = np.vstack([value - low, high - value])
+            ax.errorbar(x, value, yerr=np.where(np.isfinite(error), error, 0), fmt="o",
+                        color=colour, capsize=3, label=outlet)  # fmt: skip
+            paper = _paper(outlet, name)
+            if math.isfinite(paper):
+                ax.axhline(paper, color=colour, ls="--", lw=1)
+        ax.set_xticks(range(len(levels)), levels, rotation=30, ha="right", fontsize=8)
+        ax.set_title(NUMBERS[name][0], fontsize=10)
+        ax.set_xlabel(factor)
+    axes[0].legend(title="outlet (dashed: paper)", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
