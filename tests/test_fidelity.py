@@ -1,0 +1,97 @@
+"""The fidelity study: its levels, its reading of differences, and a small study end to end."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem.checks import InputError
+from dem.ensemble import run_path
+from dem.fidelity import (
+    FACTOR_NAMES,
+    Estimate,
+    LevelResult,
+    conclusion,
+    factors,
+    fidelity,
+    level_scene,
+    study,
+)
+from dem.runfile import read_summary
+from dem.scenes.silo import PRESETS, load_scene
+
+TINY = Path(__file__).parent / "data" / "tiny_silo.toml"
+
+
+def test_levels_change_one_field_and_pair_their_seeds():
+    base = PRESETS["quick-11d"]
+    plan = factors(base, 6)
+    assert tuple(plan) == FACTOR_NAMES
+    for name, levels in plan.items():
+        assert levels[0].label == "preset" and level_scene(base, levels[0]) is base
+        for level in levels[1:]:
+            scene = level_scene(base, level)
+            changed = {f for f in level.changes if scene.value(f) != base.value(f)}
+            assert changed == set(level.changes), name  # each change really applied
+            # the other fields are the preset's
+            assert scene.replace(**{f: base.value(f) for f in changed}, name=base.name) == base
+            assert level.seed0 == (6 if name == "seed only" else 0)
+    assert level_scene(base, plan["time step"][1]).integration.dt == base.integration.dt / 2
+
+
+def test_a_shift_is_starred_only_when_the_intervals_part():
+    a, b = Estimate(1.0, 0.9, 1.1), Estimate(1.3, 1.15, 1.45)
+    assert a.separated_from(b) and b.separated_from(a)
+    assert not a.separated_from(Estimate(1.2, 1.05, 1.35))
+    assert not a.separated_from(Estimate(1.3))  # no interval: never a difference
+    rows = [
+        LevelResult("f", "preset", "11 d", 6, 6, {"phi": a}, (1.0, 1.0)),
+        LevelResult("f", "other", "11 d", 6, 6, {"phi": b}, (1.0, 1.0)),
+    ]
+    assert conclusion(rows) == "other (11 d): phi +0.300*"
+    rows[1].numbers["phi"] = Estimate(1.2, 1.05, 1.35)
+    assert conclusion(rows) == "other (11 d): phi +0.200"
+
+
+def test_bad_arguments_are_named(tmp_path):
+    with pytest.raises(InputError, match="scale must be one of quick, paper"):
+        fidelity(scale="huge", out=tmp_path)
+    with pytest.raises(InputError, match="unknown factor"):
+        study({"11 d": PRESETS["quick-11d"]}, 2, tmp_path, scale="quick", only=["gravity"])
+    afile = tmp_path / "a.txt"
+    afile.write_text("")
+    with pytest.raises(InputError, match="not a folder"):
+        study({"11 d": PRESETS["quick-11d"]}, 2, afile, scale="quick")
+
+
+@pytest.mark.slow  # four tiny runs, a dask cluster twice and the analysis: about a minute
+def test_a_small_study_end_to_end(tmp_path):
+    base = load_scene(str(TINY)).replace(name="tiny-f")
+    out = tmp_path / "study"
+    report = study({"11 d": base}, 2, out, scale="tiny", only=["contact law"], workers=1,
+                   progress=False)  # fmt: skip
+    text = report.read_text()
+    assert "## contact law" in text and (out / "fidelity_contact_law.png").is_file()
+    noclip = base.replace(name="tiny-f-noclip", clip_attractive=False)
+    summaries = {
+        label: [read_summary(run_path(out / "runs", scene, seed)) for seed in (0, 1)]
+        for label, scene in (("preset", base), ("no clip", noclip))
+    }
+    assert all(s.scene == noclip for s in summaries["no clip"])
+    for label, group in summaries.items():
+        # the table's packing fraction is the runs' mean, with the t interval over the two
+        phi = [s.packing["packing_fraction"] for s in group]
+        half = 12.706204736174707 * np.std(phi, ddof=1) / math.sqrt(2)  # t_{0.975, 1}
+        cell = Estimate(np.mean(phi), np.mean(phi) - half, np.mean(phi) + half).text(3)
+        row = next(line for line in text.splitlines()
+                   if line.startswith(f"| {label} | 11 d | ") and "(1/tau)" not in line
+                   and cell in line)  # fmt: skip
+        assert row
+    # a second call reuses every run file and writes the same tables
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
+    again = study({"11 d": base}, 2, out, scale="tiny", only=["contact law"], workers=1,
+                  progress=False)  # fmt: skip
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    strip = lambda t: [ln for ln in t.splitlines() if "wall time" not in ln]  # noqa: E731
+    assert strip(again.read_text()) == strip(text)
