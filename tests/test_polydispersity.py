@@ -41,7 +41,7 @@ def test_the_time_step_is_checked_at_the_smallest_grain():
     assert small < unit
     dt = 0.5 * (small + unit)
     base.replace(dt=dt)  # unit disks: accepted
-    with pytest.raises(InputError, match="smallest diameter 0.6"):
+    with pytest.raises(InputError, match=r"smallest diameter 0\.6"):
         base.replace(dt=dt, polydispersity=0.4, lattice_spacing=1.4)
 
 
