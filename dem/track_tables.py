@@ -8,7 +8,6 @@ for Parquet) are the ``tracks`` extra.
 
 import dataclasses
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -50,8 +49,8 @@ def write_table(df, path: str | os.PathLike, kind: str) -> Path:
     kind = choice("write_table", "kind", kind, ("csv", "parquet"))
     if not path.parent.is_dir():
         raise InputError(f"{path}: its folder {str(path.parent)!r} does not exist")
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(handle)
+    # a plain new file (mkstemp's would keep its owner-only mode after the rename)
+    temporary = path.parent / f".{path.name}.{os.getpid()}.partial"
     try:
         if kind == "csv":
             df.to_csv(temporary, index=False)

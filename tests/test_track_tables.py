@@ -148,6 +148,9 @@ def test_tables_on_disk(tmp_path):
         write_table(table, tmp_path / name, kind)
         pd.testing.assert_frame_equal(read_table(tmp_path / name), table)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.parquet"]  # no temp
+    (tmp_path / "plain").write_text("")  # the mode any new file gets (the umask's)
+    assert (tmp_path / "t.csv").stat().st_mode == (tmp_path / "plain").stat().st_mode
+    (tmp_path / "plain").unlink()
     with pytest.raises(InputError, match=r"its folder .* does not exist"):
         write_table(table, tmp_path / "missing" / "t.csv", "csv")
     with pytest.raises(InputError, match=r"must be \.csv, \.parquet or \.pq"):
