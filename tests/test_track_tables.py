@@ -354,3 +354,23 @@ def test_tracks_without_a_clock_and_too_sparse_for_the_local_reading(one_numba_t
     # the theory rows take the frame clock's exponent: q = 3 - 2 / alpha
     alpha = result.msd_fit.exponent[1]
     assert rows["q from alpha_z = 2/(3-q)"].value == pytest.approx(3 - 2 / alpha)
+
+
+def test_a_report_that_fails_midway_leaves_nothing(tmp_path, monkeypatch, one_numba_thread):
+    import dem.analysis.report as report
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(report, "figure_msd", broken)  # after Fig. 2 is written
+    table = tmp_path / "take.csv"
+    _experiment(np.random.default_rng(4), particles=30, frames=80).to_csv(table, index=False)
+    out = tmp_path / "report"
+    args = ["analyze-tracks", str(table), "--diameter", "20", "--out", str(out)]
+    assert main(args) == 1  # not bad input: the environment's failure, with its traceback
+    assert not out.exists()
+    out.mkdir()
+    (out / "report.md").write_text("the last report")
+    assert main(args) == 1
+    assert [p.name for p in out.iterdir()] == ["report.md"]  # no staging folder, no figure
+    assert (out / "report.md").read_text() == "the last report"

@@ -1,7 +1,8 @@
 """From tracks and fields to the paper's statistics (Sections 3-4; docs/model.md): MSDs and
 their exponents, four drift readings, displacement PDFs, velocity-field stages, and the report
-built on them. Plain arrays in (experimental tracks work too): the run files are read by
-:mod:`dem.runfile`, which this package never imports."""
+built on them. Plain arrays in (experimental tracks work too: :meth:`Tracks.from_dataframe`
+reads trackpy's tables): the run files are read by :mod:`dem.runfile`, which this package
+never imports."""
 
 from .drift import (
     DriftReading,
