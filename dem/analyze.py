@@ -7,7 +7,7 @@ file is read once (:func:`dem.runfile.read_run`), the runs are grouped by scene 
 from pathlib import Path
 
 from .analysis.report import OutletData, write_report
-from .checks import InputError
+from .checks import InputError, output_folder
 from .runfile import Run, read_run, stack_stages, tracks_from
 from .scenes.silo import PRESETS, SiloScene
 
@@ -52,6 +52,7 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0,
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("analyze: give at least one run file")
+    out = output_folder("analyze", "out", out)  # before minutes of reading and fitting
     seen: dict = {}
     for path in paths:
         if path.resolve() in seen:

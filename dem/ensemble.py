@@ -15,7 +15,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from .checks import InputError, InputTypeError, integer
+from .checks import InputError, InputTypeError, integer, output_folder
 from .scenes.silo import SiloScene
 
 
@@ -90,6 +90,30 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
     return results
 
 
+#: seconds to reach a scheduler: a live one answers within them, a wrong address fails fast
+#: (dask's own default waits 30 s)
+SCHEDULER_TIMEOUT = 10.0
+
+
+def _connect(scheduler: str):
+    """A client of the scheduler at ``scheduler``; a bad or unreachable address is an
+    InputError naming it."""
+    from dask.distributed import Client
+
+    try:
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+    except ValueError as error:  # dask's word on the address's form
+        raise InputError(
+            f"ensemble: scheduler = {scheduler!r} is not a dask scheduler address "
+            f"(tcp://HOST:PORT): {error}"
+        ) from None
+    except OSError as error:  # refused or silent: dask's connect timed out
+        raise InputError(
+            f"ensemble: cannot reach the dask scheduler at {scheduler!r} within "
+            f"{SCHEDULER_TIMEOUT:g} s: {error}"
+        ) from None
+
+
 def run_ensemble(
     scenes: list[SiloScene], runs: int, *, seed0: int = 0, out: str | Path = "runs",
     workers: int | None = None, scheduler: str | None = None, threads: int | None = None,
@@ -111,6 +135,7 @@ def run_ensemble(
     runs, seed0 = integer("ensemble", "runs", runs, 1), integer("ensemble", "seed0", seed0, 0)
     if workers is not None and scheduler is not None:
         raise InputError("ensemble: give workers (a local cluster) or scheduler, not both")
+    out = output_folder("ensemble", "out", out)  # before a worker starts
     cores = os.cpu_count() or 1
     if scheduler is None:
         workers = workers or max(1, min(cores, runs))
@@ -120,7 +145,7 @@ def run_ensemble(
         client = Client(cluster)
     else:
         threads = threads or 1
-        cluster, client = None, Client(scheduler)
+        cluster, client = None, _connect(scheduler)
     groups: dict[str, list[SiloScene]] = {}
     for scene in scenes:  # scenes that share a fill share a task (and its packing)
         key = scene.fill_key() if reuse_packing else scene.name

@@ -25,7 +25,7 @@ from . import __version__, checks
 from .measure import discharge as measure
 from .measure.structure import packing_report
 from .measure.velocity_field import coarse_grained_fields
-from .runfile import RunRecord
+from .runfile import RunRecord, check_writable, read_summary
 from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
 from .simulation import DEMError, Simulation, Writer
 from .state import State
@@ -131,6 +131,10 @@ class SiloRun:
         self.packing = None if packing is None else Path(packing)
         if self.packing is not None and self.packing.is_file():
             self._load_packing()  # bad input fails here, before anything runs
+        # a file that cannot be written fails now, not at the first flush after the fill
+        check_writable("SiloRun", "path", self.path)
+        if self.packing is not None and not self.packing.is_file():
+            check_writable("SiloRun", "packing", self.packing)
         self.show_progress = progress
         self.rng = np.random.default_rng(self.seed)
         self.record = RunRecord(
@@ -153,18 +157,18 @@ class SiloRun:
     @classmethod
     def resume(cls, path: str | Path, *, progress: bool = False) -> "SiloRun":
         """The run in ``path`` at its last checkpoint (data after it is dropped and redone)."""
+        summary = read_summary(path)  # every attribute checked, a damaged one named
         record = RunRecord.load(path)
         if record.checkpoint is None:
             raise checks.InputError(f"{path}: the run file has no checkpoint to resume from")
-        scene = SiloScene.from_toml(record.attrs["scene"], source=f"{path} (scene)")
         packing = record.attrs.get("packing_file") or None
-        run = cls(scene, record.attrs["seed"], path, chunks=record.attrs["chunks"],
-                  packing=packing, progress=progress)  # fmt: skip
+        run = cls(summary.scene, summary.seed, path, chunks=summary.chunks, packing=packing,
+                  progress=progress)  # fmt: skip
         run._restore(record)
         return run
 
     def _restore(self, record: RunRecord) -> None:
-        progress = Progress.from_json(record.checkpoint_attrs)
+        progress = _checkpoint_progress(self.path, record)
         if progress.phase == "done":
             raise checks.InputError(
                 f"{self.path}: the run is finished (status {record.attrs['status']}): "
@@ -226,18 +230,15 @@ class SiloRun:
 
     def _load_packing(self) -> RunRecord:
         """The packing file's record, checked against this run (InputError otherwise)."""
+        summary = read_summary(self.packing)
         packing = RunRecord.load(self.packing)
-        theirs = SiloScene.from_toml(packing.attrs["scene"], source=str(self.packing))
-        mismatch = self.scene.packing_differences(theirs)
-        if mismatch or packing.attrs["seed"] != self.seed:
+        mismatch = self.scene.packing_differences(summary.scene)
+        if mismatch or summary.seed != self.seed:
             raise checks.InputError(
                 f"packing {self.packing}: made for another scene or seed (differs in "
                 f"{', '.join(mismatch) or 'seed'})"
             )
-        if (
-            packing.checkpoint_attrs.get("phase") != "open"
-            or packing.attrs["chunks"] != self.chunks
-        ):
+        if packing.checkpoint_attrs.get("phase") != "open" or summary.chunks != self.chunks:
             raise checks.InputError(
                 f"packing {self.packing}: not a settled packing for chunks = {self.chunks}"
             )
@@ -530,6 +531,50 @@ def _caused_by_ctrl_c(error: BaseException) -> bool:
         seen.add(id(error))
         error = error.__cause__ or error.__context__
     return False
+
+
+#: the checkpoint's arrays: the simulation's (:meth:`Simulation.checkpoint`), and from the
+#: opening on the exit scan's per-grain memory
+_SIMULATION_ARRAYS = (*Simulation.CHECKPOINT_ARRAYS, "predicted", "predicted_spins", "counters")
+_SCANNER_ARRAYS = ("exited", "last_z")
+
+
+def _checkpoint_progress(path: Path, record: RunRecord) -> Progress:
+    """The checkpoint's progress, refused (naming the file and what is wrong) unless its
+    state holds what a resume starts from and its arrays are all there."""
+    state = record.checkpoint_attrs
+    missing = [key for key in ("phase", "rng", "lengths") if key not in state]
+    unknown = sorted(set(state) - {f.name for f in fields(Progress)})
+    if missing or unknown:
+        raise checks.InputError(
+            f"{path}: damaged run file: the checkpoint's attribute 'state' "
+            + (f"lacks {', '.join(missing)}" if missing else f"has unknown keys {unknown}")
+            + "; not resumed"
+        )
+    progress = Progress.from_json(state)
+    phases = ("fill", "open", "discharge", "done")
+    if progress.phase not in phases or not isinstance(progress.lengths, dict):
+        raise checks.InputError(
+            f"{path}: damaged run file: the checkpoint's attribute 'state' has phase "
+            f"{progress.phase!r} (one of {', '.join(phases)}) and lengths "
+            f"{type(progress.lengths).__name__} (a JSON object); not resumed"
+        )
+    try:
+        np.random.default_rng().bit_generator.state = progress.rng
+    except (TypeError, ValueError, KeyError):
+        raise checks.InputError(
+            f"{path}: damaged run file: the checkpoint's attribute 'state' has no valid "
+            "generator state (rng); not resumed"
+        ) from None
+    if progress.phase != "done":
+        needed = _SIMULATION_ARRAYS + (_SCANNER_ARRAYS if progress.phase == "discharge" else ())
+        absent = [name for name in needed if name not in record.checkpoint]
+        if absent:
+            raise checks.InputError(
+                f"{path}: damaged run file, missing dataset "
+                f"{', '.join('checkpoint/' + name for name in absent)}; not resumed"
+            )
+    return progress
 
 
 def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> None:

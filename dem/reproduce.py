@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import InputError
+from .checks import InputError, output_folder
 from .ensemble import run_ensemble, run_path
 from .scenes.silo import PRESETS, SiloScene
 
@@ -49,7 +49,8 @@ def reproduce(
     if scale not in SCALES:
         raise InputError(f"reproduce: scale must be one of {', '.join(SCALES)}, got {scale!r}")
     runs = SCALES[scale] if runs is None else runs
-    out = Path(out)
+    # the report goes into out after the ensemble: a folder that cannot hold it fails now
+    out = output_folder("reproduce", "out", out)
     runs_dir = out / "runs"
     # the paper's outlets and the presets that reproduce them, keyed by the paper's case
     cases = {"3.8 d": PRESETS[f"{scale}-3.8d"], "11 d": PRESETS[f"{scale}-11d"]}

@@ -13,6 +13,12 @@ HDF5 itself is not safe against a process killed in the middle of a write (its m
 be left inconsistent, the file unreadable); a rename is atomic, so at any moment the file on
 disk is the complete record of the last flush, its checkpoint included. Nothing is pickled:
 datasets are numeric arrays, the scene is TOML text, small state is JSON text.
+
+Every dataset is written by :func:`create_dataset`: chunked, each chunk with HDF5's Fletcher-32
+checksum, which HDF5 verifies whenever the chunk is read. A flipped byte in the data is then an
+:class:`InputError` naming the file and the dataset, never a silently different number. Files
+written before the checksums (same format version, see ``docs/data-format.md``) read as before,
+unchecked. Every reader error names the file and the dataset or attribute.
 """
 
 import json
@@ -35,6 +41,43 @@ FORMAT = "silo-superstat run"
 FORMAT_VERSION = 1
 #: the statuses of a run that ended by the protocol's own rule (its data is complete)
 FINISHED = ("complete", "clogged", "timeout")
+#: the phases after the opening: the discharge's datasets exist from then on
+OPENED = ("discharge", "done")
+#: the series under /observables, one row per observation
+OBSERVABLES = (
+    "time", "kinetic_energy", "top_drop", "mobile_grains", "contacts_bulk", "contacts_window",
+    "neighbours_bulk", "neighbours_window",
+)  # fmt: skip
+
+
+def create_dataset(group: h5py.Group, name: str, data: np.ndarray, *,
+                   appendable: bool = False) -> h5py.Dataset:  # fmt: skip
+    """Dataset ``name`` of ``group`` holding ``data`` (one or more dimensions), chunked, with
+    the Fletcher-32 checksum of each chunk (HDF5 checks it on every read). ``appendable``:
+    unlimited along the first axis (a series that grows from flush to flush)."""
+    data = np.asarray(data)
+    maxshape = (None, *data.shape[1:]) if appendable else data.shape
+    return group.create_dataset(name, data=data, maxshape=maxshape, chunks=True,
+                                fletcher32=True)  # fmt: skip
+
+
+def check_writable(where: str, name: str, path: str | os.PathLike) -> None:
+    """Fail now, before any compute, if a run file cannot be written at ``path`` (its folder
+    missing or read-only, ``path`` a folder, ...): :class:`InputError` naming ``name`` and
+    the operating system's reason. The probe is the file a flush writes first
+    (``NAME.partial``), made and removed."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{where}: {name} = {str(path)!r} is a folder, not a run file")
+    partial = path.with_name(path.name + ".partial")
+    try:
+        with open(partial, "wb"):
+            pass
+        partial.unlink()
+    except OSError as error:
+        raise InputError(
+            f"{where}: {name} = {str(path)!r} cannot be written: {error.strerror or error}"
+        ) from None
 
 
 class RunRecord:
@@ -92,9 +135,9 @@ class RunRecord:
                 f.attrs[key] = _attr(value)
             for name, parts in self.series.items():
                 data = np.concatenate(parts) if len(parts) > 1 else parts[0]
-                f.create_dataset(name, data=data, maxshape=(None, *data.shape[1:]), chunks=True)
+                create_dataset(f, name, data, appendable=True)
             for name, data in self.arrays.items():
-                f.create_dataset(name, data=data)
+                create_dataset(f, name, data)
             for group, attrs in self.group_attrs.items():
                 g = f.require_group(group)
                 for key, value in attrs.items():
@@ -102,7 +145,7 @@ class RunRecord:
             if self.checkpoint is not None:
                 g = f.create_group("checkpoint")
                 for name, data in self.checkpoint.items():
-                    g.create_dataset(name, data=data)
+                    create_dataset(g, name, data)
                 g.attrs["state"] = json.dumps(self.checkpoint_attrs)
             f.flush()
             os.fsync(f.id.get_vfd_handle())
@@ -121,17 +164,17 @@ class RunRecord:
                     return
                 if isinstance(item, h5py.Dataset):
                     if item.maxshape and item.maxshape[0] is None:
-                        record.series[name] = [item[()]]
+                        record.series[name] = [_read(f, name, path)]
                     else:
-                        record.arrays[name] = item[()]
+                        record.arrays[name] = _read(f, name, path)
                 elif item.attrs:
                     record.group_attrs[name] = {k: _python(v) for k, v in item.attrs.items()}
 
             f.visititems(visit)
             if "checkpoint" in f:
                 g = f["checkpoint"]
-                record.checkpoint = {name: g[name][()] for name in g}
-                record.checkpoint_attrs = json.loads(g.attrs["state"])
+                record.checkpoint = {name: _read(g, name, path) for name in g}
+                record.checkpoint_attrs = _attribute(g, "state", path, _json_object)
         return record
 
 
@@ -281,53 +324,62 @@ def read_run(path: str | os.PathLike) -> Run:
     """Everything the analysis needs from one run file, read in one opening."""
     with open_run(path) as f:
         summary = _summary(f, path)
-        tracking = _tracking(f, path) if "tracking/time" in f else None
-        stages = _stages(f) if "velocity_field/density" in f else None
-        observables = (
-            {name: f["observables"][name][()] for name in f["observables"]}
-            if "observables" in f else {}
-        )  # fmt: skip
-        exit_times = f["exits/time"][()] if "exits/time" in f else np.empty(0)
+        opened = summary.phase in OPENED  # from then on the discharge's datasets must be there
+        tracking = _tracking(f, path) if opened or "tracking/time" in f else None
+        stages = _stages(f, path) if opened or "velocity_field/density" in f else None
+        present = tuple(f["observables"]) if "observables" in f else ()
+        names = dict.fromkeys((*OBSERVABLES, *present)) if opened else present
+        observables = {name: _read(f, f"observables/{name}", path) for name in names}
+        exit_times = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)
     return Run(summary, tracking, stages, observables, exit_times)
 
 
 def _summary(f: h5py.File, path) -> RunSummary:
-    attrs = f.attrs
+    def attribute(key, convert, default=_REQUIRED):
+        return _attribute(f, key, path, convert, default)
 
-    def number(key):
-        value = attrs.get(key)
-        return None if value is None or value == "null" else float(value)
+    scene = SiloScene.from_toml(attribute("scene", _text), source=f"{path} (scene)")
+    phase = attribute("phase", _text, "")
+    opened = phase in OPENED
 
-    try:
-        scene = SiloScene.from_toml(str(attrs["scene"]), source=f"{path} (scene)")
-        exits = f["exits/time"][()] if "exits/time" in f else np.empty(0)
-        return RunSummary(
-            path=str(path), status=str(attrs["status"]), phase=str(attrs.get("phase", "")),
-            message=str(attrs.get("message", "")), scene=scene, seed=int(attrs["seed"]),
-            library_version=str(attrs["library_version"]), chunks=int(attrs["chunks"]),
-            outlet_gap=number("outlet_gap"),
-            mobile_grains=int(attrs["mobile_grains"]) if "mobile_grains" in attrs else None,
-            duration=number("duration"), exits=int(exits.size), flow_rate=flow_rate(exits),
-            drop_time=number("drop_time"),
-            clogs=int(f["clogs/time"].size) if "clogs/time" in f else 0,
-            unclogs=int(number("unclogs") or 0), fill_time=number("fill_time"),
-            settle_time=number("settle_time"),
-            packing={k: float(v) for k, v in f["packing"].attrs.items()} if "packing" in f else {},
-            frames=int(f["tracking/time"].size) if "tracking/time" in f else 0,
-            wall_time_phases=json.loads(attrs["wall_time"]) if "wall_time" in attrs else {},
-            packing_reused=bool(attrs.get("packing_reused", False)),
-        )  # fmt: skip
-    except KeyError as error:
-        raise InputError(f"{path}: damaged run file, missing {error}") from None
+    def rows(name) -> int:  # the length of a series, which exists once the outlet opened
+        return _dataset(f, name, path).shape[0] if opened or name in f else 0
+
+    exits = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)
+    return RunSummary(
+        path=str(path), status=attribute("status", _text), phase=phase,
+        message=attribute("message", _text, ""), scene=scene, seed=attribute("seed", _integer),
+        library_version=attribute("library_version", _text),
+        chunks=attribute("chunks", _integer), outlet_gap=attribute("outlet_gap", _number, None),
+        mobile_grains=attribute("mobile_grains", _integer, None),
+        duration=attribute("duration", _number, None), exits=int(exits.size),
+        flow_rate=flow_rate(exits), drop_time=attribute("drop_time", _number, None),
+        clogs=rows("clogs/time"), unclogs=attribute("unclogs", _integer, 0),
+        fill_time=attribute("fill_time", _number, None),
+        settle_time=attribute("settle_time", _number, None),
+        packing=_packing(f, path) if "packing" in f else {}, frames=rows("tracking/time"),
+        wall_time_phases=attribute("wall_time", _seconds, {}),
+        packing_reused=attribute("packing_reused", _flag, False),
+    )  # fmt: skip
+
+
+def _packing(f: h5py.File, path) -> dict:
+    """The settled packing's measures: numbers, null where not measured, and the ``note``
+    that says why."""
+    group = f["packing"]
+    return {
+        key: _attribute(group, key, path, _text if key == "note" else _number)
+        for key in group.attrs
+    }
 
 
 def _tracking(f: h5py.File, path) -> Tracking:
-    group = f["tracking"]
+    group = _dataset(f, "tracking", path)
     tracking = Tracking(
-        group["time"][()], group["offset"][()].astype(np.int64),
-        group["id"][()].astype(np.int64), group["position"][()],
-        tuple(float(v) for v in group.attrs.get("window", ())),
-        float(group.attrs["resolution"]),
+        _read(f, "tracking/time", path), _read(f, "tracking/offset", path).astype(np.int64),
+        _read(f, "tracking/id", path).astype(np.int64), _read(f, "tracking/position", path),
+        tuple(_attribute(group, "window", path, _window)),
+        _attribute(group, "resolution", path, _number),
     )  # fmt: skip
     offset, frames = tracking.offset, tracking.time.size
     rows = tracking.id.size
@@ -336,13 +388,114 @@ def _tracking(f: h5py.File, path) -> Tracking:
     return tracking
 
 
-def _stages(f: h5py.File) -> VelocityStages:
-    group = f["velocity_field"]
+def _stages(f: h5py.File, path) -> VelocityStages:
+    group = _dataset(f, "velocity_field", path)
+
+    def read(name):
+        return _read(f, f"velocity_field/{name}", path)
+
     return VelocityStages(
-        group["x"][()], group["z"][()], group["stage_drop"][()], group["stage_time"][()][None],
-        group["density"][()][None], group["momentum"][()][None],
-        float(group.attrs["kernel_width"]),
+        read("x"), read("z"), read("stage_drop"), read("stage_time")[None],
+        read("density")[None], read("momentum")[None],
+        _attribute(group, "kernel_width", path, _number),
     )  # fmt: skip
+
+
+# -- reading one item, naming the file and the item in every error --------------------------------
+_REQUIRED = object()
+
+
+def _dataset(f: h5py.Group, name: str, path):
+    """The dataset (or group) ``name``; missing: an InputError naming the file and ``name``."""
+    if name not in f:
+        kind = "group" if name in ("tracking", "velocity_field", "packing") else "dataset"
+        raise InputError(f"{path}: damaged run file, missing {kind} {name}")
+    return f[name]
+
+
+def _read(f: h5py.Group, name: str, path) -> np.ndarray:
+    """The data of dataset ``name``, every chunk's checksum verified by HDF5: a missing or
+    unreadable dataset is an InputError naming the file and the dataset."""
+    dataset = _dataset(f, name, path)
+    try:
+        return dataset[()]
+    except OSError as error:  # HDF5 refuses a chunk whose Fletcher-32 checksum fails
+        where = dataset.name.lstrip("/")
+        check = "fails its checksum" if dataset.fletcher32 else "cannot be read"
+        raise InputError(
+            f"{path}: damaged run file: dataset {where} {check}, the file is corrupt ({error})"
+        ) from None
+
+
+def _attribute(item: h5py.Group | h5py.Dataset, key: str, path, convert, default=_REQUIRED):
+    """Attribute ``key`` of ``item`` through ``convert`` (which raises ValueError saying what
+    it expected); missing (without a default) or of another kind: an InputError naming the
+    file and the attribute."""
+    where = f"attribute {key!r}" + (f" of {item.name.lstrip('/')}" if item.name != "/" else "")
+    if key not in item.attrs:
+        if default is _REQUIRED:
+            raise InputError(f"{path}: damaged run file, missing {where}")
+        return default
+    value = _python(item.attrs[key])
+    try:
+        return convert(value)
+    except ValueError as error:
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise InputError(f"{path}: damaged run file: {where} = {shown}, expected {error}") from None
+
+
+def _text(value) -> str:
+    if not isinstance(value, str):
+        raise ValueError("text")
+    return value
+
+
+def _integer(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError("an integer")
+    return value
+
+
+def _number(value) -> float | None:
+    """A number; None for null (not measured)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError("a number or null")
+    return float(value)
+
+
+def _flag(value) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError("true or false")
+    return value
+
+
+def _window(value) -> list[float]:
+    if not (isinstance(value, list) and len(value) == 4 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value)):  # fmt: skip
+        raise ValueError("[x_min, x_max, z_min, z_max]")
+    return [float(v) for v in value]
+
+
+def _json_object(value) -> dict:
+    """A JSON object given as text."""
+    try:
+        data = json.loads(value) if isinstance(value, str) else None
+    except json.JSONDecodeError:
+        data = None
+    if not isinstance(data, dict):
+        raise ValueError("a JSON object")
+    return data
+
+
+def _seconds(value) -> dict[str, float]:
+    """JSON ``{phase: seconds}``."""
+    data = _json_object(value)
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in data.values()):
+        raise ValueError('a JSON object {"phase": seconds}')
+    return {key: float(v) for key, v in data.items()}
 
 
 # -- several runs -------------------------------------------------------------------------------
@@ -423,7 +576,7 @@ def read_velocity_stages(paths: RunFiles) -> VelocityStages:
     stages = []
     for path in paths:
         with open_run(path) as f:
-            stages.append(_stages(f))
+            stages.append(_stages(f, path))
     return stack_stages(stages, [str(p) for p in paths])
 
 

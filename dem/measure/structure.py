@@ -15,16 +15,27 @@ def packing_report(state: State, silo_width: float) -> dict:
     highest grain in each 1 d column, plus 1/2). ``packing_fraction``: grain area over
     the area of the bulk [2, W-2] x [2, fill_height - 5]. ``psi6_local``: mean |psi_6| of
     the bulk grains (neighbours within a gap of 0.2 d), ``psi6_global``: |mean psi_6|;
-    ``mean_contacts``: disks touching (overlap > 0) a bulk grain. Unit disks.
+    ``mean_contacts``: disks touching (overlap > 0) a bulk grain. Unit disks. A measure that
+    has no grain to average over is None, and ``note`` says why (a silo filled lower than
+    7 d has no bulk).
     """
     mobile = ~state.fixed
     p = state.positions[mobile]
+    if p.shape[0] == 0:
+        return {"packing_fraction": None, "fill_height": None, "psi6_local": None,
+                "psi6_global": None, "mean_contacts": None,
+                "note": "no mobile grain: nothing to measure"}  # fmt: skip
     columns = np.clip((p[:, 0] // 1.0).astype(int), 0, int(silo_width) - 1)
     tops = np.full(int(silo_width), -np.inf)
     np.maximum.at(tops, columns, p[:, 1])
     fill_height = float(np.mean(tops[np.isfinite(tops)]) + 0.5)
     x, z = p[:, 0], p[:, 1]
     bulk = (x > 2) & (x < silo_width - 2) & (z > 2) & (z < fill_height - 5)
+    if not np.any(bulk):
+        return {"packing_fraction": None, "fill_height": fill_height, "psi6_local": None,
+                "psi6_global": None, "mean_contacts": None,
+                "note": f"no grain in the bulk [2, {silo_width - 2:g}] x [2, "
+                        f"{fill_height - 5:.3g}] d (fill height {fill_height:.3g} d)"}  # fmt: skip
     area = (silo_width - 4) * (fill_height - 7)
     phi = float(np.count_nonzero(bulk) * math.pi / 4 / area)
     tree = cKDTree(p)

@@ -272,7 +272,9 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         velocity=velocity, notes=notes, msd_time=msd_time, msd_fit_time=fits_time["time"],
         msd_fit_time_late=fits_time["time_late"], frame_interval=interval,
     )  # fmt: skip
-    packings = [s.packing for s in data.summaries]
+    # a measure the run could not make (None: an empty bulk) is NaN in the mean
+    packings = [{k: math.nan if v is None else v for k, v in s.packing.items()}
+                for s in data.summaries]  # fmt: skip
     result.packing_fraction = float(
         np.mean([p.get("packing_fraction", math.nan) for p in packings])
     )
