@@ -175,6 +175,8 @@ class SiloRun:
                 "nothing to resume"
             )
         _check_lengths(self.path, record, progress.lengths)
+        if progress.phase == "discharge":
+            _check_opened(self.path, record)
         record.truncate(progress.lengths)
         record.attrs["status"] = "running"
         record.attrs.pop("message", None)
@@ -582,7 +584,12 @@ def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> No
     whose frames no longer match their ids (a damaged file would end finished and corrupt)."""
     have = record.lengths()
     for name, length in lengths.items():
-        if have.get(name, -1) < length:
+        if name not in have:
+            raise checks.InputError(
+                f"{path}: damaged run file, missing dataset {name} (the checkpoint recorded "
+                f"{length} rows); not resumed"
+            )
+        if have[name] < length:
             raise checks.InputError(
                 f"{path}: damaged run file: series {name} has {have.get(name, 0)} rows, its "
                 f"checkpoint recorded {length}; not resumed"
@@ -594,6 +601,27 @@ def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> No
                 f"{path}: damaged run file: tracking/offset ends at {offsets[-1]}, the "
                 f"checkpoint recorded {lengths.get('tracking/id', 0)} tracking ids; not resumed"
             )
+
+
+#: what the opening writes once, beside the series, and the discharge goes on using
+_OPENING_ARRAYS = ("opening/removed_ids", "velocity_field/x", "velocity_field/z")
+_OPENING_ATTRS = {"tracking": ("window", "resolution"), "velocity_field": ("kernel_width",)}
+
+
+def _check_opened(path: Path, record: RunRecord) -> None:
+    """Refuse to resume a discharge whose file lost what the opening wrote once (the
+    resumed run would fail later, or end with a file the readers refuse)."""
+    for name in _OPENING_ARRAYS:
+        if name not in record.arrays:
+            raise checks.InputError(
+                f"{path}: damaged run file, missing dataset {name}; not resumed"
+            )
+    for group, keys in _OPENING_ATTRS.items():
+        for key in keys:
+            if key not in record.group_attrs.get(group, {}):
+                raise checks.InputError(
+                    f"{path}: damaged run file, missing attribute {key!r} of {group}; not resumed"
+                )
 
 
 def _mean(values: np.ndarray, mask: np.ndarray) -> float:

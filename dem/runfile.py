@@ -48,6 +48,14 @@ OBSERVABLES = (
     "time", "kinetic_energy", "top_drop", "mobile_grains", "contacts_bulk", "contacts_window",
     "neighbours_bulk", "neighbours_window",
 )  # fmt: skip
+#: the datasets every run has from its opening on (``docs/data-format.md``)
+DISCHARGE_DATASETS = (
+    "opening/removed_ids", "exits/time", "exits/id", "clogs/time", "clogs/unclogged",
+    "tracking/time", "tracking/offset", "tracking/id", "tracking/position",
+    "velocity_field/x", "velocity_field/z", "velocity_field/stage_drop",
+    "velocity_field/stage_time", "velocity_field/density", "velocity_field/momentum",
+    *(f"observables/{name}" for name in OBSERVABLES),
+)  # fmt: skip
 
 
 def create_dataset(group: h5py.Group, name: str, data: np.ndarray, *,
@@ -182,6 +190,8 @@ def open_run(path: str | os.PathLike) -> h5py.File:
     """Open a run file read-only, checking that it is one of a version this library reads
     (:class:`InputError` naming the file otherwise)."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"run file {str(path)!r} is a folder")
     if not path.is_file():
         raise InputError(f"run file {str(path)!r} does not exist")
     try:
@@ -341,6 +351,9 @@ def _summary(f: h5py.File, path) -> RunSummary:
     scene = SiloScene.from_toml(attribute("scene", _text), source=f"{path} (scene)")
     phase = attribute("phase", _text, "")
     opened = phase in OPENED
+    if opened:  # a deleted dataset is damage, not an empty series (names only: cheap)
+        for name in DISCHARGE_DATASETS:
+            _dataset(f, name, path)
 
     def rows(name) -> int:  # the length of a series, which exists once the outlet opened
         return _dataset(f, name, path).shape[0] if opened or name in f else 0
@@ -399,6 +412,14 @@ def _stages(f: h5py.File, path) -> VelocityStages:
         read("density")[None], read("momentum")[None],
         _attribute(group, "kernel_width", path, _number),
     )  # fmt: skip
+
+
+def _check_opened(f: h5py.File, path, what: str) -> None:
+    """A run that has not reached its opening has no discharge data yet: say so (not
+    "damaged") when ``what`` is asked of it."""
+    phase = _attribute(f, "phase", path, _text, "")
+    if phase and phase not in OPENED:
+        raise InputError(f"{path}: no {what}: the run has not reached its opening (phase {phase})")
 
 
 # -- reading one item, naming the file and the item in every error --------------------------------
@@ -547,6 +568,7 @@ def read_tracks(paths: RunFiles) -> Tracks:
     trackings = []
     for path in _paths(paths):
         with open_run(path) as f:
+            _check_opened(f, path, "tracks")
             trackings.append(_tracking(f, path))
     return tracks_from(trackings)
 
@@ -576,6 +598,7 @@ def read_velocity_stages(paths: RunFiles) -> VelocityStages:
     stages = []
     for path in paths:
         with open_run(path) as f:
+            _check_opened(f, path, "velocity stages")
             stages.append(_stages(f, path))
     return stack_stages(stages, [str(p) for p in paths])
 
