@@ -183,7 +183,13 @@ class SiloRun:
         record.attrs.setdefault("packing_reused", False)
         self._last_good = (record.checkpoint, record.checkpoint_attrs)
         self.record, self.progress = record, progress
-        self.rng.bit_generator.state = progress.rng
+        try:
+            self.rng.bit_generator.state = progress.rng
+        except (TypeError, ValueError, KeyError):
+            raise checks.InputError(
+                f"{self.path}: damaged run file: the checkpoint's attribute 'state' holds no "
+                "valid generator state (rng); not resumed"
+            ) from None
         arrays = dict(record.checkpoint)
         scanned = {k: arrays.pop(k) for k in ("exited", "last_z") if k in arrays}
         if progress.phase == "open":
@@ -561,13 +567,6 @@ def _checkpoint_progress(path: Path, record: RunRecord) -> Progress:
             f"{progress.phase!r} (one of {', '.join(phases)}) and lengths "
             f"{type(progress.lengths).__name__} (a JSON object); not resumed"
         )
-    try:
-        np.random.default_rng().bit_generator.state = progress.rng
-    except (TypeError, ValueError, KeyError):
-        raise checks.InputError(
-            f"{path}: damaged run file: the checkpoint's attribute 'state' has no valid "
-            "generator state (rng); not resumed"
-        ) from None
     if progress.phase != "done":
         needed = _SIMULATION_ARRAYS + (_SCANNER_ARRAYS if progress.phase == "discharge" else ())
         absent = [name for name in needed if name not in record.checkpoint]
@@ -603,19 +602,14 @@ def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> No
             )
 
 
-#: what the opening writes once, beside the series, and the discharge goes on using
-_OPENING_ARRAYS = ("opening/removed_ids", "velocity_field/x", "velocity_field/z")
+#: the group attributes the opening writes once (its datasets: runfile.DISCHARGE_DATASETS,
+#: checked by read_summary)
 _OPENING_ATTRS = {"tracking": ("window", "resolution"), "velocity_field": ("kernel_width",)}
 
 
 def _check_opened(path: Path, record: RunRecord) -> None:
-    """Refuse to resume a discharge whose file lost what the opening wrote once (the
-    resumed run would fail later, or end with a file the readers refuse)."""
-    for name in _OPENING_ARRAYS:
-        if name not in record.arrays:
-            raise checks.InputError(
-                f"{path}: damaged run file, missing dataset {name}; not resumed"
-            )
+    """Refuse to resume a discharge whose file lost an attribute the opening wrote once (the
+    resumed run would end with a file the readers refuse)."""
     for group, keys in _OPENING_ATTRS.items():
         for key in keys:
             if key not in record.group_attrs.get(group, {}):

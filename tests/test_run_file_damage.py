@@ -197,13 +197,18 @@ def test_a_deleted_dataset_names_file_and_dataset_in_info_and_analyze(
         ("velocity_field", "missing dataset velocity_field/"),
         ("observables/neighbours_window", "missing dataset observables/neighbours_window"),
         ("checkpoint/positions", "missing dataset checkpoint/positions"),
+        ("tracking.window", "missing attribute 'window' of tracking"),
     ],
 )
-def test_a_deleted_dataset_refuses_the_resume(runs, tmp_path, item, words, capsys):
+def test_deleted_data_refuses_the_resume(runs, tmp_path, item, words, capsys):
     interrupted, _ = runs
     damaged = _copy(interrupted, tmp_path)
     with h5py.File(damaged, "a") as f:
-        del f[item]
+        group, _, key = item.partition(".")
+        if key:
+            del f[group].attrs[key]
+        else:
+            del f[group]
     before = damaged.read_bytes()
     assert main(["run", "--resume", str(damaged), "--quiet"]) == 2
     assert f"{damaged}: damaged run file, {words}" in _one_line_error(capsys)
@@ -217,12 +222,16 @@ def test_a_deleted_dataset_refuses_the_resume(runs, tmp_path, item, words, capsy
         ('{"phase": "discharge"', "attribute 'state' of checkpoint = "),
         ("[1, 2]", "expected a JSON object"),
         ('{"phase": "fly", "rng": {}, "lengths": {}}', "has phase 'fly'"),
+        ("RNG", "holds no valid generator state (rng)"),
     ],
 )
 def test_a_damaged_checkpoint_state_refuses_the_resume(runs, tmp_path, state, words, capsys):
     interrupted, _ = runs
     damaged = _copy(interrupted, tmp_path)
     with h5py.File(damaged, "a") as f:
+        if state == "RNG":  # the checkpoint's own state with its generator's spoiled
+            good = json.loads(f["checkpoint"].attrs["state"])
+            state = json.dumps({**good, "rng": {"bit_generator": "PCG64", "state": 3}})
         f["checkpoint"].attrs["state"] = state
     assert main(["run", "--resume", str(damaged), "--quiet"]) == 2
     err = _one_line_error(capsys)
