@@ -359,6 +359,9 @@ def test_analyze_out_that_is_a_file(runs, tmp_path, capsys, monkeypatch):
     assert "analyze: out = " in _one_line_error(capsys)
     assert main(["analyze", str(finished), "--out", str(tmp_path / "afile.txt" / "sub")]) == 2
     assert "cannot be an output folder: Not a directory" in _one_line_error(capsys)
+    if Path("/proc/self").is_dir():  # Linux: a folder no one can write into, not even root
+        assert main(["analyze", str(finished), "--out", "/proc/report"]) == 2
+        assert "out = '/proc/report' cannot be an output folder" in _one_line_error(capsys)
 
 
 def _never(*args, **kwargs):
