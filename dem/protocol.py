@@ -25,7 +25,7 @@ from . import __version__, checks
 from .measure import discharge as measure
 from .measure.structure import packing_report
 from .measure.velocity_field import coarse_grained_fields
-from .runfile import RunRecord
+from .runfile import RunRecord, check_writable, read_summary
 from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
 from .simulation import DEMError, Simulation, Writer
 from .state import State
@@ -131,6 +131,10 @@ class SiloRun:
         self.packing = None if packing is None else Path(packing)
         if self.packing is not None and self.packing.is_file():
             self._load_packing()  # bad input fails here, before anything runs
+        # a file that cannot be written fails now, not at the first flush after the fill
+        check_writable("SiloRun", "path", self.path)
+        if self.packing is not None and not self.packing.is_file():
+            check_writable("SiloRun", "packing", self.packing)
         self.show_progress = progress
         self.rng = np.random.default_rng(self.seed)
         self.record = RunRecord(
@@ -153,31 +157,39 @@ class SiloRun:
     @classmethod
     def resume(cls, path: str | Path, *, progress: bool = False) -> "SiloRun":
         """The run in ``path`` at its last checkpoint (data after it is dropped and redone)."""
+        summary = read_summary(path)  # every attribute checked, a damaged one named
         record = RunRecord.load(path)
         if record.checkpoint is None:
             raise checks.InputError(f"{path}: the run file has no checkpoint to resume from")
-        scene = SiloScene.from_toml(record.attrs["scene"], source=f"{path} (scene)")
         packing = record.attrs.get("packing_file") or None
-        run = cls(scene, record.attrs["seed"], path, chunks=record.attrs["chunks"],
-                  packing=packing, progress=progress)  # fmt: skip
+        run = cls(summary.scene, summary.seed, path, chunks=summary.chunks, packing=packing,
+                  progress=progress)  # fmt: skip
         run._restore(record)
         return run
 
     def _restore(self, record: RunRecord) -> None:
-        progress = Progress.from_json(record.checkpoint_attrs)
+        progress = _checkpoint_progress(self.path, record)
         if progress.phase == "done":
             raise checks.InputError(
                 f"{self.path}: the run is finished (status {record.attrs['status']}): "
                 "nothing to resume"
             )
         _check_lengths(self.path, record, progress.lengths)
+        if progress.phase == "discharge":
+            _check_opened(self.path, record)
         record.truncate(progress.lengths)
         record.attrs["status"] = "running"
         record.attrs.pop("message", None)
         record.attrs.setdefault("packing_reused", False)
         self._last_good = (record.checkpoint, record.checkpoint_attrs)
         self.record, self.progress = record, progress
-        self.rng.bit_generator.state = progress.rng
+        try:
+            self.rng.bit_generator.state = progress.rng
+        except (TypeError, ValueError, KeyError):
+            raise checks.InputError(
+                f"{self.path}: damaged run file: the checkpoint's attribute 'state' holds no "
+                "valid generator state (rng); not resumed"
+            ) from None
         arrays = dict(record.checkpoint)
         scanned = {k: arrays.pop(k) for k in ("exited", "last_z") if k in arrays}
         if progress.phase == "open":
@@ -226,18 +238,15 @@ class SiloRun:
 
     def _load_packing(self) -> RunRecord:
         """The packing file's record, checked against this run (InputError otherwise)."""
+        summary = read_summary(self.packing)
         packing = RunRecord.load(self.packing)
-        theirs = SiloScene.from_toml(packing.attrs["scene"], source=str(self.packing))
-        mismatch = self.scene.packing_differences(theirs)
-        if mismatch or packing.attrs["seed"] != self.seed:
+        mismatch = self.scene.packing_differences(summary.scene)
+        if mismatch or summary.seed != self.seed:
             raise checks.InputError(
                 f"packing {self.packing}: made for another scene or seed (differs in "
                 f"{', '.join(mismatch) or 'seed'})"
             )
-        if (
-            packing.checkpoint_attrs.get("phase") != "open"
-            or packing.attrs["chunks"] != self.chunks
-        ):
+        if packing.checkpoint_attrs.get("phase") != "open" or summary.chunks != self.chunks:
             raise checks.InputError(
                 f"packing {self.packing}: not a settled packing for chunks = {self.chunks}"
             )
@@ -532,12 +541,54 @@ def _caused_by_ctrl_c(error: BaseException) -> bool:
     return False
 
 
+#: the checkpoint's arrays: the simulation's (:meth:`Simulation.checkpoint`), and from the
+#: opening on the exit scan's per-grain memory
+_SIMULATION_ARRAYS = (*Simulation.CHECKPOINT_ARRAYS, "predicted", "predicted_spins", "counters")
+_SCANNER_ARRAYS = ("exited", "last_z")
+
+
+def _checkpoint_progress(path: Path, record: RunRecord) -> Progress:
+    """The checkpoint's progress, refused (naming the file and what is wrong) unless its
+    state holds what a resume starts from and its arrays are all there."""
+    state = record.checkpoint_attrs
+    missing = [key for key in ("phase", "rng", "lengths") if key not in state]
+    unknown = sorted(set(state) - {f.name for f in fields(Progress)})
+    if missing or unknown:
+        raise checks.InputError(
+            f"{path}: damaged run file: the checkpoint's attribute 'state' "
+            + (f"lacks {', '.join(missing)}" if missing else f"has unknown keys {unknown}")
+            + "; not resumed"
+        )
+    progress = Progress.from_json(state)
+    phases = ("fill", "open", "discharge", "done")
+    if progress.phase not in phases or not isinstance(progress.lengths, dict):
+        raise checks.InputError(
+            f"{path}: damaged run file: the checkpoint's attribute 'state' has phase "
+            f"{progress.phase!r} (one of {', '.join(phases)}) and lengths "
+            f"{type(progress.lengths).__name__} (a JSON object); not resumed"
+        )
+    if progress.phase != "done":
+        needed = _SIMULATION_ARRAYS + (_SCANNER_ARRAYS if progress.phase == "discharge" else ())
+        absent = [name for name in needed if name not in record.checkpoint]
+        if absent:
+            raise checks.InputError(
+                f"{path}: damaged run file, missing dataset "
+                f"{', '.join('checkpoint/' + name for name in absent)}; not resumed"
+            )
+    return progress
+
+
 def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> None:
     """Refuse to resume a file whose series are shorter than its checkpoint recorded, or
     whose frames no longer match their ids (a damaged file would end finished and corrupt)."""
     have = record.lengths()
     for name, length in lengths.items():
-        if have.get(name, -1) < length:
+        if name not in have:
+            raise checks.InputError(
+                f"{path}: damaged run file, missing dataset {name} (the checkpoint recorded "
+                f"{length} rows); not resumed"
+            )
+        if have[name] < length:
             raise checks.InputError(
                 f"{path}: damaged run file: series {name} has {have.get(name, 0)} rows, its "
                 f"checkpoint recorded {length}; not resumed"
@@ -549,6 +600,22 @@ def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> No
                 f"{path}: damaged run file: tracking/offset ends at {offsets[-1]}, the "
                 f"checkpoint recorded {lengths.get('tracking/id', 0)} tracking ids; not resumed"
             )
+
+
+#: the group attributes the opening writes once (its datasets: runfile.DISCHARGE_DATASETS,
+#: checked by read_summary)
+_OPENING_ATTRS = {"tracking": ("window", "resolution"), "velocity_field": ("kernel_width",)}
+
+
+def _check_opened(path: Path, record: RunRecord) -> None:
+    """Refuse to resume a discharge whose file lost an attribute the opening wrote once (the
+    resumed run would end with a file the readers refuse)."""
+    for group, keys in _OPENING_ATTRS.items():
+        for key in keys:
+            if key not in record.group_attrs.get(group, {}):
+                raise checks.InputError(
+                    f"{path}: damaged run file, missing attribute {key!r} of {group}; not resumed"
+                )
 
 
 def _mean(values: np.ndarray, mask: np.ndarray) -> float:
