@@ -320,7 +320,9 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     )  # fmt: skip
     if data.summaries is None:  # tracks without a silo: no packing to describe
         return result
-    packings = [s.packing for s in data.summaries]
+    # a measure the run could not make (None: an empty bulk) is NaN in the mean
+    packings = [{k: math.nan if v is None else v for k, v in s.packing.items()}
+                for s in data.summaries]  # fmt: skip
     result.packing_fraction = float(
         np.mean([p.get("packing_fraction", math.nan) for p in packings])
     )
