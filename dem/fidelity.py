@@ -308,14 +308,18 @@ def _say(progress: bool, message: str) -> None:
 KEY_NUMBERS = ("alpha_x_time", "alpha_z_time", "q_z_b", "phi")  # the conclusions' numbers
 
 
+PAPER_PACKING_FRACTION = 0.8  # section 2: "phi = 0.8 what we typically find"
+
+
 def _paper(outlet: str, name: str) -> float:
+    """The paper's value of one of the study's numbers (NaN where it gives none)."""
     from .analysis.report.table import PAPER, PAPER_Q
 
     if name.startswith("alpha"):
         return PAPER.get(outlet, {}).get(name[:7], math.nan)
     if name.startswith("q_"):
         return PAPER_Q
-    return math.nan
+    return PAPER_PACKING_FRACTION if name == "phi" else math.nan
 
 
 def conclusion(rows: list[LevelResult]) -> str:
