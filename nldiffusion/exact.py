@@ -58,43 +58,86 @@ def _times(where: str, t) -> np.ndarray:
     return t
 
 
+# 1/3 - float(1/3): near the 3D bound nu = 1/3, nu - 1/3 keeps every digit with it.
+_THIRD_LOW = 2.0**-54 / 3.0
+
+
+def _excess(nu: float, dimension: int) -> float:
+    """e = nu - (d - 2)/d > 0, to full relative precision (alpha = 1/e, beta = 1/(d e)).
+
+    Near the finite-mass bound alpha grows like 1/e, and the exponents that must cancel
+    against it (2p - d below) are all formed from this one e.
+    """
+    if dimension == 3:
+        return (nu - 1.0 / 3.0) - _THIRD_LOW  # the first difference is exact (Sterbenz)
+    return nu - (dimension - 2) / dimension  # nu + 1 or nu: no cancellation
+
+
 def exponents(nu: float, dimension: int = 1) -> tuple[float, float]:
     """(alpha, beta): amplitude ~ t^-alpha, width ~ t^beta; <r^2> ~ t^(2 beta)."""
     nu, _, _, dimension = _check("exponents", nu, 1.0, 1.0, dimension)
-    alpha = dimension / (dimension * (nu - 1.0) + 2.0)
-    return alpha, alpha / dimension
+    excess = _excess(nu, dimension)
+    return 1.0 / excess, 1.0 / (dimension * excess)
 
 
 def log_normalisation(q: float, dimension: int) -> float:
     """ln of int e_q(-r^2/2) d^d r (the d-dimensional q-Gaussian's Z at unit scale)."""
+    return _log_normalisation(2.0 - q, dimension)  # exact for 0 <= q <= 4 (Sterbenz)
+
+
+def _log_normalisation(nu: float, dimension: int) -> float:
+    """ln Z of :func:`log_normalisation` at q = 2 - nu, from nu itself: for q > 1 the
+    Gamma argument p - d/2 = d e/(2 (1 - nu)) comes from :func:`_excess`, not from a
+    difference that loses it near the finite-mass bound (or loses nu when q rounds to 2)."""
     half_d = 0.5 * dimension
-    if q == 1.0:
+    if nu == 1.0:
         return half_d * math.log(2.0 * math.pi)
-    if q > 1.0:
-        p = 1.0 / (q - 1.0)
-        if not p > half_d:
+    if nu < 1.0:
+        p = 1.0 / (1.0 - nu)
+        gamma_argument = dimension * _excess(nu, dimension) / (2.0 * (1.0 - nu))  # p - d/2
+        if not gamma_argument > 0:
             return math.inf
         # (2 pi p)^(d/2) Gamma(p - d/2)/Gamma(p)
-        return half_d * math.log(2.0 * math.pi) + log_gamma_ratio(p, -half_d, p - half_d)
-    m = 1.0 / (1.0 - q)
-    # (2 pi m)^(d/2) Gamma(m + 1)/Gamma(m + 1 + d/2)
+        return half_d * math.log(2.0 * math.pi) + log_gamma_ratio(p, -half_d, gamma_argument)
+    m = 1.0 / (nu - 1.0)
+    # (2 pi m)^(d/2) Gamma(m + 1)/Gamma(m + 1 + d/2), with m/(m + 1) = 1/nu
     return (
         half_d * math.log(2.0 * math.pi)
         - log_gamma_ratio(m + 1.0, half_d, m + 1.0 + half_d)
-        - half_d * math.log1p(1.0 / m)
+        - half_d * math.log(nu)
     )
 
 
-def _sigma(t: np.ndarray, nu: float, diffusivity: float, mass: float, dimension: int):
-    """sigma(t) from validated arguments (see :func:`barenblatt_scale`)."""
-    alpha, beta = exponents(nu, dimension)
-    q = 2.0 - nu
-    # s^2 = C nu d / alpha and M = C^(1/(nu - 1)) s^d Z  =>  ln s below (exact also at nu = 1)
-    log_nu_d_over_alpha = math.log(nu * dimension / alpha)
-    log_s = 0.5 * log_nu_d_over_alpha + alpha * (nu - 1.0) / dimension * (
-        math.log(mass) - 0.5 * dimension * log_nu_d_over_alpha - log_normalisation(q, dimension)
+def _log_sigma(t, nu: float, diffusivity: float, mass: float, dimension: int):
+    """ln sigma(t) from validated arguments (see :func:`barenblatt_scale`).
+
+    Kept as a logarithm: near the finite-mass bound sigma is far outside float64 (ln sigma
+    ~ -1e6 at nu = 1/3 + 1e-6 in 3D) although the density beyond the core is not.
+    """
+    excess = _excess(nu, dimension)
+    # s^2 = C nu d / alpha and M = C^(1/(nu - 1)) s^d Z  =>  ln s below (exact also at nu = 1);
+    # nu d / alpha = nu d e and alpha (nu - 1)/d = (nu - 1)/(d e), formed so none overflows.
+    log_nu_d_over_alpha = math.log(nu) + math.log(dimension * excess)
+    log_s = 0.5 * log_nu_d_over_alpha + (nu - 1.0) / (dimension * excess) * (
+        math.log(mass) - 0.5 * dimension * log_nu_d_over_alpha - _log_normalisation(nu, dimension)
     )
-    return np.exp(log_s + beta * np.log(diffusivity * t))
+    # ln D + ln t: D t may overflow where sigma does not
+    return log_s + (math.log(diffusivity) + np.log(t)) / (dimension * excess)
+
+
+def _sigma(where: str, t, nu: float, diffusivity: float, mass: float, dimension: int):
+    """sigma(t), refused where it is not a positive normal float64 (see :func:`_log_sigma`)."""
+    log_sigma = np.asarray(_log_sigma(t, nu, diffusivity, mass, dimension))
+    tiny, huge = math.log(np.finfo(float).tiny), math.log(np.finfo(float).max)
+    outside = (log_sigma < tiny) | (log_sigma > huge)
+    if np.any(outside):
+        bound = (dimension - 2) / dimension
+        raise InputError(
+            f"{where}: the width sigma(t) = exp({float(log_sigma[outside][0]):.6g}) of the "
+            f"solution at nu = {nu!r} in d = {dimension} is outside float64 (it vanishes as nu -> "
+            f"(d - 2)/d = {bound:.4g}); barenblatt still evaluates the density"
+        )
+    return np.exp(log_sigma)
 
 
 def barenblatt_scale(
@@ -105,29 +148,75 @@ def barenblatt_scale(
     nu, diffusivity, mass, dimension = _check(
         where, nu, diffusivity, mass, dimension, diffusivity_name="diffusivity"
     )
-    return _sigma(_times(where, t), nu, diffusivity, mass, dimension)
+    return _sigma(where, _times(where, t), nu, diffusivity, mass, dimension)
 
 
 def barenblatt(
     x, t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1
 ) -> np.ndarray:
-    """The exact density p(x, t) (1D, x signed) or p(r, t) (radial, d = 2, 3)."""
+    """The exact density p(x, t) (1D, x signed) or p(r, t) (radial, d = 2, 3).
+
+    Near the finite-mass bound nu -> (d - 2)/d, sigma(t) leaves float64 while the density
+    beyond the core does not (the mass collapses into the core, the tail stays finite):
+    there it is evaluated from ln sigma (see :func:`_log_profile`).
+    """
     where = "barenblatt"
     nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
-    sigma = float(_sigma(_checks.positive(where, "t", t), nu, D, mass, dimension))
+    t = _checks.positive(where, "t", t)
     x = _checks.real_array(where, "x", x)
     if dimension > 1 and np.any(x < 0):
         raise InputError(
             f"{where}: x is the radius r >= 0 in dimension {dimension}, got min {x.min()}"
         )
+    log_sigma = float(_log_sigma(t, nu, D, mass, dimension))
+    if not math.isfinite(log_sigma):
+        raise InputError(
+            f"{where}: nu = {nu!r} is too close to the finite-mass bound (d - 2)/d = "
+            f"{(dimension - 2) / dimension:.4g} in d = {dimension}: even ln sigma(t) overflows"
+        )
+    if not math.log(np.finfo(float).tiny) <= log_sigma <= math.log(np.finfo(float).max):
+        log_density = _log_profile(np.abs(x).ravel(), nu, log_sigma, dimension)
+        with np.errstate(over="ignore"):  # the core's density itself exceeds float64: inf
+            return (mass * np.exp(log_density)).reshape(x.shape)
+    sigma = math.exp(log_sigma)
     q = 2.0 - nu
     if dimension == 1:
         return mass * qgaussian.pdf(np.atleast_1d(x), q, 0.0, sigma).reshape(x.shape)
     # e_q(-r^2/(2 sigma^2)) / (sigma^d Z_d), through the 1D kernel: pdf_1 * Z_1 = e_q.
     standard = np.atleast_1d(x / sigma)
     log_eq = qgaussian.logpdf(standard, q) + log_normalisation(q, 1)
-    log_density = log_eq - dimension * math.log(sigma) - log_normalisation(q, dimension)
+    log_density = log_eq - dimension * log_sigma - _log_normalisation(nu, dimension)
     return (mass * np.exp(log_density)).reshape(x.shape)
+
+
+def _log_profile(r: np.ndarray, nu: float, log_sigma: float, dimension: int) -> np.ndarray:
+    """ln[e_q(-r^2/(2 sigma^2)) / (sigma^d Z)], q = 2 - nu, from ln sigma alone.
+
+    For q > 1 and ``w = (q - 1) r^2/(2 sigma^2) > 1`` it is written as
+    ``(2p - d) ln sigma - ln Z - p ln((q - 1) r^2/2) - p ln(1 + 1/w)``, p = 1/(q - 1): near the
+    bound ln sigma ~ 1/e and ln Z are huge and cancel (exactly, as (2p - d) alpha (nu - 1)/d
+    = -1); both factors come from the same e = nu - (d - 2)/d, so the product cancels too.
+    """
+    log_z = _log_normalisation(nu, dimension)
+    with np.errstate(divide="ignore"):
+        log_r2 = 2.0 * np.log(r)
+    if nu == 1.0:
+        return -0.5 * np.exp(log_r2 - 2.0 * log_sigma) - dimension * log_sigma - log_z
+    if nu > 1.0:  # compact support
+        w = np.exp(math.log(0.5 * (nu - 1.0)) + log_r2 - 2.0 * log_sigma)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inside = np.log1p(-np.minimum(w, 1.0)) / (nu - 1.0)
+        return np.where(w < 1.0, inside, -np.inf) - dimension * log_sigma - log_z
+    p = 1.0 / (1.0 - nu)
+    log_w = math.log(0.5 * (1.0 - nu)) + log_r2 - 2.0 * log_sigma
+    core = -p * np.log1p(np.exp(np.minimum(log_w, 0.0))) - dimension * log_sigma
+    tail_exponent = dimension * _excess(nu, dimension) / (1.0 - nu)  # 2p - d
+    tail = (
+        tail_exponent * log_sigma
+        - p * (math.log(0.5 * (1.0 - nu)) + log_r2)
+        - p * np.log1p(np.exp(-np.maximum(log_w, 0.0)))
+    )
+    return np.where(log_w > 0.0, tail, core) - log_z
 
 
 def _radial_probabilities(r, q: float, dimension: int):
@@ -170,7 +259,7 @@ def share_beyond(
     order = _checks.choice(where, "order", order, (0, 2))
     radius = _checks.non_negative(where, "radius", radius)
     t = _checks.positive(where, "t", t)
-    sigma = float(_sigma(t, nu, D, mass, dimension))
+    sigma = float(_sigma(where, t, nu, D, mass, dimension))
     q = 2.0 - nu
     r = radius / sigma
     if order == 0:
@@ -208,7 +297,7 @@ def cell_masses(
         raise InputError(
             f"{where}: faces are radii r >= 0 in dimension {dimension}, got {faces[0]}"
         )
-    sigma = float(_sigma(_checks.positive(where, "t", t), nu, D, mass, dimension))
+    sigma = float(_sigma(where, _checks.positive(where, "t", t), nu, D, mass, dimension))
     q = 2.0 - nu
     if dimension == 1:
         # superstat's qgaussian: each tail from its own small argument, exact near q = 1
@@ -230,7 +319,7 @@ def second_moment(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: in
     """
     where = "second_moment"
     nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
-    sigma = _sigma(_times(where, t), nu, D, mass, dimension)
+    sigma = _sigma(where, _times(where, t), nu, D, mass, dimension)
     q = 2.0 - nu
     denominator = 2.0 - (q - 1.0) * (dimension + 2)
     if denominator <= 0:
@@ -242,7 +331,7 @@ def front_position(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: i
     """Edge of the support for nu > 1 (porous medium): sigma sqrt(2/(nu - 1)); inf otherwise."""
     where = "front_position"
     nu, D, mass, dimension = _check(where, nu, D, mass, dimension)
-    sigma = _sigma(_times(where, t), nu, D, mass, dimension)
+    sigma = _sigma(where, _times(where, t), nu, D, mass, dimension)
     if nu <= 1:
         return np.full_like(sigma, np.inf)
     return sigma * math.sqrt(2.0 / (nu - 1.0))

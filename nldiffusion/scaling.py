@@ -24,6 +24,11 @@ _TRUNCATION_TARGET = 1e-7
 _MASS_TRUNCATION_TARGET = 1e-8
 _CELL_WIDTH_S = 0.03
 _MAX_DOMAIN = 1e30  # in widths sigma(t1); beyond, tails fall below 1e-100 anyway
+# Shortest ln(t1/t0) of an exponent fit: the recorded <x^2> carries ~1e-6 relative error,
+# which over this span is ~1e-4 on the fitted exponent.
+_SHORTEST_LOG_SPAN = 0.01
+# Largest share of a relaxation start's mass that may lie beyond the domain designed for t1.
+_START_OUTSIDE = 1e-8
 
 
 def _time_span(where: str, t0, t1) -> tuple[float, float]:
@@ -148,6 +153,12 @@ def scaling_check(
     where = "scaling_check"
     nu, D, mass, dimension = exact._check(where, nu, D, mass, dimension)
     t0, t1 = _time_span(where, t0, t1)
+    if not math.log(t1 / t0) >= _SHORTEST_LOG_SPAN:
+        raise InputError(
+            f"{where}: t1/t0 must be >= exp({_SHORTEST_LOG_SPAN:g}) = "
+            f"{math.exp(_SHORTEST_LOG_SPAN):.4g} to fit the exponent of <x^2> ~ t^alpha "
+            f"(over a shorter span the ~1e-6 error of <x^2> swamps it), got t0={t0!r}, t1={t1!r}"
+        )
     samples = _checks.integer(where, "samples", samples, 3)
     rtol = _checks.positive(where, "rtol", rtol)
     progress = _checks.flag(where, "progress", progress)
@@ -249,6 +260,11 @@ def relaxation_check(
     t1 = _checks.positive(where, "t1", t1)
     samples = _checks.integer(where, "samples", samples, 2)
     t_first = t1 * 1e-3
+    tiny = np.finfo(float).tiny
+    if not width**2 >= tiny:  # the grid resolves the start at t0 = width^2
+        raise InputError(f"{where}: width must be >= {math.sqrt(tiny):.3g}, got {width!r}")
+    if not t_first >= tiny:
+        raise InputError(f"{where}: t1 must be >= {tiny / 1e-3:.3g}, got {t1!r}")
     domain = design_grid(nu, min(t_first, width**2), t1, D)
     equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
     geometry = equation.geometry(domain.grid)
@@ -259,6 +275,13 @@ def relaxation_check(
         masses = 0.5 * np.diff(special.erf(faces / (width * math.sqrt(2.0))))
     else:
         masses = np.diff(np.clip(faces, -width, width)) / (2.0 * width)
+    outside = 1.0 - float(masses.sum())
+    if outside > _START_OUTSIDE:
+        raise InputError(
+            f"{where}: width must be small against the domain designed for t1 (half-width "
+            f"{domain.half_width:.4g}): the {start} of width {width!r} has {outside:.2g} of its "
+            f"mass beyond it (at most {_START_OUTSIDE:g} allowed)"
+        )
     state = ScalarField(domain.grid, masses / geometry.volumes)
     times = np.geomspace(t_first, t1, samples)
     distances = []
@@ -270,12 +293,18 @@ def relaxation_check(
     from pde.trackers import CallbackTracker
 
     # The start has no fat tail to protect: an absolute tolerance suffices (L1 is measured).
-    equation.solve(
-        state,
-        t_range=(0.0, t1),
-        tracker=[CallbackTracker(record, FixedInterrupts(times))],
-        atol=1e-12 * float(state.data.max()),
-    )
+    try:
+        equation.solve(
+            state,
+            t_range=(0.0, t1),
+            tracker=[CallbackTracker(record, FixedInterrupts(times))],
+            atol=1e-12 * float(state.data.max()),
+        )
+    except ScipySolverError as error:
+        raise UnstableRunError(
+            f"{where}: the solver failed on the {start} of width {width!r} at nu = {nu} "
+            f"({error}); a start this narrow is too stiff for it: take a wider one"
+        ) from error
     return Relaxation(times[: len(distances)], np.array(distances))
 
 

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 from pde.trackers.base import TrackerBase
+from pde.trackers.interrupts import InterruptsBase
 
 from superstat import _checks
 from superstat._checks import InputError, InputTypeError
@@ -31,6 +32,11 @@ class MomentTracker(TrackerBase):
     solution, its <x^2> and the exponent are wrong from then on although the mass stays
     exact. On the grids of :func:`nldiffusion.design_grid` the wall cells hold < 1e-9 of the
     mass (measured: 7e-10 at nu = 1/3, 1e-23 at nu = 0.5).
+
+    ``interrupts``: py-pde's: a time step > 0, a sequence of increasing times, a py-pde
+    interrupt string or an interrupt object. A state that is zero everywhere (valid: it
+    stays zero) is recorded with mass 0 and ``<x^2>`` nan, the second moment of no mass
+    being undefined; it reaches no wall.
     """
 
     name = "nld-moments"
@@ -49,9 +55,9 @@ class MomentTracker(TrackerBase):
                 "MomentTracker: geometry must be a Geometry (from nldiffusion.geometry_of or "
                 f"NonlinearDiffusionPDE.geometry), got {type(geometry).__name__}"
             )
-        super().__init__(interrupts=interrupts)
-        self.geometry = geometry
         where = "MomentTracker"
+        super().__init__(interrupts=_interrupts(where, interrupts))
+        self.geometry = geometry
         self.mass_tolerance = _checks.positive(where, "mass_tolerance", mass_tolerance)
         self.negative_tolerance = _checks.positive(where, "negative_tolerance", negative_tolerance)
         self.wall_tolerance = _checks.positive(where, "wall_tolerance", wall_tolerance)
@@ -86,7 +92,7 @@ class MomentTracker(TrackerBase):
             raise UnstableRunError(
                 f"negative density {smallest:.3g} in cell {int(density.argmin())} at t = {t:.6g}"
             )
-        for cell, position in self._walls:
+        for cell, position in self._walls if mass > 0 else ():
             share = density[cell] * self.geometry.volumes[cell] / mass
             if share > self.wall_tolerance:
                 raise WallReachedError(
@@ -97,7 +103,7 @@ class MomentTracker(TrackerBase):
                 )
         self.times.append(float(t))
         self.masses.append(mass)
-        self.second_moments.append(self.geometry.second_moment(density))
+        self.second_moments.append(self.geometry.second_moment(density) if mass else math.nan)
         self.minimum_density.append(smallest)
 
     @property
@@ -115,3 +121,22 @@ class MomentTracker(TrackerBase):
         if t.size < 3 or not np.all(moment > 0):
             return math.nan
         return float(np.polyfit(np.log(t), np.log(moment), 1)[0])
+
+
+def _interrupts(where: str, interrupts):
+    """py-pde interrupt data, refused here rather than at the first step of a run."""
+    if isinstance(interrupts, InterruptsBase | str):
+        return interrupts  # py-pde's own objects and strings ("geometric(1, 2)", "0:10")
+    if _checks._is_real(interrupts):
+        return _checks.positive(where, "interrupts", interrupts)
+    wanted = (
+        "a time step > 0, a sequence of increasing times, a py-pde interrupt string or an "
+        "InterruptsBase"
+    )
+    if interrupts is None or isinstance(interrupts, bool | np.bool_ | bytes | complex):
+        given = _checks._given(interrupts)
+        raise InputTypeError(f"{where}: interrupts must be {wanted}, got {given}")
+    times = _checks.real_array(where, "interrupts", interrupts, (-1,))
+    if times.size == 0 or np.any(np.diff(times) <= 0):
+        raise InputError(f"{where}: interrupts must be {wanted}, got {_checks._shown(interrupts)}")
+    return times
