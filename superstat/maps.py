@@ -13,11 +13,13 @@ and refusing input outside its domain with a message that names the parameter an
 """
 
 import math
+import sys
 
 from . import _checks
 from ._checks import InputError
 
 FINITE_VARIANCE_LIMIT = 5.0 / 3.0
+_LARGEST = sys.float_info.max
 
 
 def _check_q(q: float, where: str) -> float:
@@ -52,7 +54,12 @@ def squared_gaussians_from_q(q: float) -> float:
 def q_from_squared_gaussians(n: float) -> float:
     """q from the number n = 2c of squared Gaussians: q = 1 + 2/(n + 1)."""
     n = _checks.positive("q_from_squared_gaussians", "n", n)
-    return q_from_c(0.5 * n)
+    q = 1.0 + 2.0 / (n + 1.0)
+    if not q < 3.0:  # n below ~2e-16: q rounds to 3, outside q < 3
+        raise InputError(
+            f"q_from_squared_gaussians: n = {n!r} is too small to resolve q < 3 in float64"
+        )
+    return q
 
 
 def student_dof_from_q(q: float) -> float:
@@ -64,7 +71,12 @@ def student_dof_from_q(q: float) -> float:
 def q_from_student_dof(dof: float) -> float:
     """q from Student-t degrees of freedom: q = (dof + 3)/(dof + 1)."""
     dof = _checks.positive("q_from_student_dof", "dof", dof)
-    return (dof + 3.0) / (dof + 1.0)
+    q = (dof + 3.0) / (dof + 1.0)
+    if not q < 3.0:  # dof below ~1e-16: q rounds to 3, outside q < 3
+        raise InputError(
+            f"q_from_student_dof: dof = {dof!r} is too small to resolve q < 3 in float64"
+        )
+    return q
 
 
 def q_from_nlde_exponent(nu: float) -> float:
@@ -103,21 +115,37 @@ def q_from_msd_exponent(alpha: float) -> float:
     :func:`has_finite_variance`. The paper's 11 d exponent 1.5 gives q = 5/3 exactly.
     """
     alpha = _checks.positive("q_from_msd_exponent", "alpha", alpha)
-    return 3.0 - 2.0 / alpha
+    q = 3.0 - 2.0 / alpha
+    if not -math.inf < q < 3.0:
+        raise InputError(
+            f"q_from_msd_exponent: alpha must give a finite q < 3 in float64 (2/alpha "
+            f"overflows below {2.0 / _LARGEST:.3g}, q rounds to 3 above ~9e15), got {alpha!r}"
+        )
+    return q
 
 
 def b_from_beta_prime(beta_prime: float, q: float) -> float:
     """Eq. 4.3 scale b from the Eq. 4.7 inverse temperature: b = beta' (q - 1)."""
     q = _check_q_superstatistical(q, "b_from_beta_prime")
     beta_prime = _checks.positive("b_from_beta_prime", "beta_prime", beta_prime)
-    return beta_prime * (q - 1.0)
+    return _scale_in_range("b_from_beta_prime", "b", beta_prime * (q - 1.0), beta_prime, q)
 
 
 def beta_prime_from_b(b: float, q: float) -> float:
     """Eq. 4.7 inverse temperature from the Eq. 4.3 scale: beta' = b/(q - 1)."""
     q = _check_q_superstatistical(q, "beta_prime_from_b")
     b = _checks.positive("beta_prime_from_b", "b", b)
-    return b / (q - 1.0)
+    return _scale_in_range("beta_prime_from_b", "beta_prime", b / (q - 1.0), b, q)
+
+
+def _scale_in_range(where: str, name: str, value: float, given: float, q: float) -> float:
+    """The mapped scale, refused where it leaves float64 (0 or inf is not a scale)."""
+    if not 0.0 < value < math.inf:
+        raise InputError(
+            f"{where}: {name} = {value!r} from {given!r} at q = {q!r} is outside the "
+            "positive float64 range"
+        )
+    return value
 
 
 def qgaussian_scale_from_chi_squared(c: float, b: float) -> float:
@@ -128,14 +156,18 @@ def qgaussian_scale_from_chi_squared(c: float, b: float) -> float:
     """
     c = _checks.positive("qgaussian_scale_from_chi_squared", "c", c)
     b = _checks.positive("qgaussian_scale_from_chi_squared", "b", b)
-    return 1.0 / math.sqrt(b * (c + 0.5))
+    product = b * (c + 0.5)
+    if sys.float_info.min <= product < math.inf:
+        return 1.0 / math.sqrt(product)
+    return 1.0 / (math.sqrt(b) * math.sqrt(c + 0.5))  # the product under- or overflows
 
 
 def moment_is_finite(q: float, order: float) -> bool:
-    """Whether E|x|^order of qgaussian(q) is finite: q < 1 + 2/(order + 1) (any q < 1 is)."""
+    """Whether E|x|^order of qgaussian(q) is finite: q < 1 + 2/(order + 1) (any q <= 1 is)."""
     q = _check_q(q, "moment_is_finite")
     order = _checks.non_negative("moment_is_finite", "order", order)
-    return q < 1.0 + 2.0 / (order + 1.0)
+    # (q - 1)(order + 1) < 2: 1 + 2/(order + 1) rounds to 1 for orders above ~1e16
+    return q <= 1.0 or (q - 1.0) * (order + 1.0) < 2.0
 
 
 def has_finite_variance(q: float) -> bool:
