@@ -20,7 +20,7 @@ import numpy as np
 from scipy import integrate, stats
 
 from . import _checks
-from ._checks import InputTypeError
+from ._checks import InputError, InputTypeError
 from .maps import q_from_c, qgaussian_scale_from_chi_squared
 from .qgaussian import qgaussian
 
@@ -63,6 +63,9 @@ def chi_squared_marginal(c: float, b: float):
 
 
 _LOG_BETA_RANGE = 700.0
+_LOG_SMALLEST = math.log(np.finfo(float).tiny)
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
+_TAIL_PROBABILITIES = np.array([1e-15, 1e-10, 1e-6, 1e-3, 0.05, 0.25, 0.5])
 
 
 @dataclass(frozen=True)
@@ -77,37 +80,86 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     """p(u) = int g(beta) f_B(u | beta) d beta (Eq. 4.2) by adaptive quadrature.
 
     The integral runs over ln beta on the whole real line (scipy's ``quad_vec``, all u at
-    once), where the integrand is smooth and decays on both sides for the three classes.
-    ``error`` is quad_vec's estimate of the absolute error (max-norm over u).
+    once), where the integrand is smooth and decays on both sides for the three classes, with
+    breakpoints at quantiles of g. ``error`` is quad_vec's estimate of the absolute error
+    (max-norm over u) plus ``|int g - 1|`` times the largest density: the density is only as
+    exact as g's own logpdf (scipy's gamma at shape c loses ~1e-16 c of it: 3e-3 at c = 1e12),
+    and that shows in the integral of g.
     """
     rtol = _checks.in_range("marginal_pdf", "rtol", rtol, 0.0, 1.0)
     _check_beta_distribution(beta_distribution, "marginal_pdf")
     u = _checks.real_array("marginal_pdf", "u", u)
     half_u2 = 0.5 * u.ravel() ** 2
-    centre = math.log(beta_distribution.median())
+    median = float(beta_distribution.median())
+    if not 0.0 < median < math.inf:
+        raise InputError(
+            f"marginal_pdf: beta_distribution's median must be a positive float64 (the "
+            f"integral is centred there), got {median!r} for {beta_distribution.dist.name}"
+        )
+    centre = math.log(median)
+    # ln(beta/median) at quantiles of g far into both tails and at the support's ends: the
+    # breakpoints by which quad_vec finds a narrow g (chi-squared c = 1e8) and its edges
+    quantiles = np.concatenate(
+        [
+            beta_distribution.ppf(_TAIL_PROBABILITIES),
+            beta_distribution.isf(_TAIL_PROBABILITIES),
+            beta_distribution.support(),
+        ]
+    )
+    quantiles = quantiles[(quantiles > 0) & np.isfinite(quantiles)]
+    with np.errstate(divide="ignore"):  # a quantile below 1e-16 median: -inf, dropped
+        points = np.unique(np.log1p((quantiles - median) / median))
 
     def integrand(log_ratio):
         log_beta = centre + log_ratio
-        if abs(log_beta) > _LOG_BETA_RANGE:  # g(beta) beta underflows long before
-            return np.zeros_like(half_u2)
+        if abs(log_beta) > _LOG_BETA_RANGE:  # beta itself leaves float64
+            return np.zeros(half_u2.size + 1)
         beta = math.exp(log_beta)
-        weight = beta_distribution.pdf(beta) * beta  # d beta = beta d ln beta
-        if weight == 0.0:
-            return np.zeros_like(half_u2)
-        return weight * math.sqrt(beta / (2.0 * math.pi)) * np.exp(-beta * half_u2)
+        # g(beta) beta, the density of ln beta; nan where scipy's (beta - loc)/scale
+        # overflowed, far in the tail, where it is 0 in float64
+        log_weight = float(beta_distribution.logpdf(beta)) + log_beta
+        if not log_weight > _LOG_SMALLEST:
+            return np.zeros(half_u2.size + 1)
+        # sqrt(beta/(2 pi)) = sqrt(median) sqrt(ratio/(2 pi)): sqrt(median) is applied after,
+        # so the integrand stays in float64 for a median of 1e300 (or 1e-300); the last
+        # component integrates g itself, to 1 where its logpdf is exact
+        gaussian = math.exp(log_weight + 0.5 * log_ratio) / _SQRT_2PI * np.exp(-beta * half_u2)
+        return np.append(gaussian, math.exp(log_weight))
 
     density, error = integrate.quad_vec(
-        integrand, -np.inf, np.inf, epsrel=rtol, epsabs=0.0, norm="max", limit=2000
+        integrand,
+        -np.inf,
+        np.inf,
+        epsrel=rtol,
+        epsabs=0.0,
+        norm="max",
+        limit=2000,
+        points=points[np.abs(points) < _LOG_BETA_RANGE],
     )
+    density, mass = density[:-1] * math.sqrt(median), density[-1]
+    error = error * math.sqrt(median) + abs(mass - 1.0) * float(np.max(density, initial=0.0))
     return MarginalEstimate(density.reshape(u.shape), float(error))
 
 
 def _check_beta_distribution(beta_distribution, where: str) -> None:
-    """TypeError unless it is a frozen scipy law of beta (one of the three classes above)."""
+    """A frozen continuous scipy law of beta (e.g. one of the three classes above) whose
+    support lies in beta >= 0: beta is an inverse variance (Eq. 4.1)."""
+    wanted = "a frozen continuous scipy distribution of beta (e.g. chi_squared_beta(c, b))"
     if not isinstance(beta_distribution, stats.distributions.rv_frozen):
         raise InputTypeError(
-            f"{where}: beta_distribution must be a frozen scipy distribution of beta (e.g. "
-            f"chi_squared_beta(c, b)), got {type(beta_distribution).__name__}"
+            f"{where}: beta_distribution must be {wanted}, got {type(beta_distribution).__name__}"
+        )
+    if not isinstance(beta_distribution.dist, stats.rv_continuous):
+        raise InputTypeError(
+            f"{where}: beta_distribution must be {wanted}, got the discrete "
+            f"{beta_distribution.dist.name}"
+        )
+    low, high = (float(v) for v in beta_distribution.support())
+    if not (low >= 0.0 and high > low):
+        raise InputError(
+            f"{where}: beta_distribution must have its support in beta >= 0 (beta is an "
+            f"inverse variance, Eq. 4.1), got {beta_distribution.dist.name} with support "
+            f"({low:g}, {high:g})"
         )
 
 

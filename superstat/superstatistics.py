@@ -135,7 +135,16 @@ def _as_series(series) -> list[np.ndarray]:
         pieces = list(series)
     out = []
     for k, piece in enumerate(pieces):
-        values = np.asarray(piece, dtype=np.float64)
+        try:
+            values = np.asarray(piece)
+        except ValueError as error:  # ragged nested sequences
+            raise InputError(f"superstatistics_from_series: series {k}: {error}") from None
+        if values.dtype.kind not in "iuf":  # bool, complex, strings, objects
+            raise InputTypeError(
+                f"superstatistics_from_series: series {k} must hold real numbers, got dtype "
+                f"{values.dtype}"
+            )
+        values = values.astype(np.float64)
         if values.ndim != 1 or values.size < 2 * SHORTEST_WINDOW:
             raise InputError(
                 f"superstatistics_from_series: series {k} must be 1-D with >= "
@@ -149,10 +158,17 @@ def _as_series(series) -> list[np.ndarray]:
     return out
 
 
-def _mean_kurtosis(power_sums: np.ndarray, sizes: np.ndarray, window: int) -> float:
+def _mean_kurtosis(
+    power_sums: np.ndarray, changes: np.ndarray, sizes: np.ndarray, window: int
+) -> float:
     """Mean of m4/m2^2 (local mean removed) over all windows of ``window`` samples that lie
-    inside one series; ``power_sums``: cumulative sums of x^1..4 of the concatenated series,
-    each with a leading 0, (4, n + 1)."""
+    inside one series and are not constant; ``power_sums``: cumulative sums of x^1..4 of the
+    concatenated series, each with a leading 0, (4, n + 1); ``changes[j]``: how many of
+    x[1..j] differ from their predecessor.
+
+    A constant window has no kurtosis; the difference of cumulative sums would give it a
+    variance of rounding size, of either sign, so it is recognised exactly by ``changes``.
+    """
     ends = np.cumsum(sizes)
     starts = np.concatenate(
         [np.arange(end - size, end - window + 1) for end, size in zip(ends, sizes, strict=True)]
@@ -160,8 +176,8 @@ def _mean_kurtosis(power_sums: np.ndarray, sizes: np.ndarray, window: int) -> fl
     s1, s2, s3, s4 = (power_sums[:, starts + window] - power_sums[:, starts]) / window
     m2 = s2 - s1**2
     m4 = s4 - 4 * s1 * s3 + 6 * s1**2 * s2 - 3 * s1**4
-    ok = m2 > 0
-    return float(np.mean(m4[ok] / m2[ok] ** 2))
+    ok = (changes[starts + window - 1] > changes[starts]) & (m2 > 0)
+    return float(np.mean(m4[ok] / m2[ok] ** 2)) if ok.any() else math.nan
 
 
 def _window_variances(packed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
@@ -205,8 +221,21 @@ def _gamma_mle(values: np.ndarray) -> tuple[float, float]:
     return shape, float(values.mean()) / shape
 
 
-def _class_fit(name, distribution, parameters, beta) -> BetaClassFit:
-    log_l = float(np.sum(distribution.logpdf(beta)))
+def _check_units(values, spread: float, log_beta: float) -> None:
+    """Refuse a series whose beta (or b) in its own units is not a normal float64."""
+    values = np.asarray(values)
+    if not np.all((values >= np.finfo(float).tiny) & (values < np.inf)):
+        raise InputError(
+            f"superstatistics_from_series: the series' scale (std {spread:.3g}) puts beta = "
+            f"1/variance outside float64 (beta ~ 10^{log_beta / math.log(10):.0f}): rescale "
+            "the series (c and q do not depend on its scale)"
+        )
+
+
+def _class_fit(name, distribution, parameters, beta, log_unit: float) -> BetaClassFit:
+    """``distribution`` and ``beta`` in the standardised units, ``parameters`` in the data's:
+    beta_data = beta e^log_unit, whose density is the standardised one times e^-log_unit."""
+    log_l = float(np.sum(distribution.logpdf(beta))) - beta.size * log_unit
     ks = stats.kstest(beta, distribution.cdf)
     return BetaClassFit(
         name, parameters, log_l, 4.0 - 2.0 * log_l, float(ks.statistic), float(ks.pvalue)
@@ -369,18 +398,29 @@ def superstatistics_from_series(
     rng = np.random.default_rng(seed)
     level = 1.0 - confidence
     longest = max(p.size for p in pieces)
-    # Kurtosis is scale free: standardise once, so the power sums stay well conditioned.
+    # The method is scale free: standardise once (after an exact power-of-2 scaling, so that
+    # neither the mean nor the variance of a series x 1e200 or x 1e-200 leaves float64) and
+    # keep every step in those units; beta and b return to the data's units at the end.
     pooled = np.concatenate(pieces)
+    largest = float(np.max(np.abs(pooled)))
+    exponent = math.frexp(largest)[1]
+    pooled = np.ldexp(pooled, -exponent)
     centre, spread = float(pooled.mean()), float(pooled.std())
     if spread == 0.0:
         raise InputError("superstatistics_from_series: the series is constant")
-    standard = [(p - centre) / spread for p in pieces]
+    standard = [(np.ldexp(p, -exponent) - centre) / spread for p in pieces]
+    # beta_data = beta / (spread 2^exponent)^2
+    with np.errstate(over="ignore"):  # refused by _check_units below
+        unit = float(np.ldexp(1.0 / spread**2, -2 * exponent))
+    spread_data = float(np.ldexp(spread, exponent))
+    log_unit = -2.0 * (math.log(spread) + exponent * math.log(2.0))
     largest = max(SHORTEST_WINDOW + 1, longest // 20)  # >= 20 windows in the longest series
     windows = np.unique(np.round(np.geomspace(SHORTEST_WINDOW, largest, 40)).astype(np.int64))
     joined = np.concatenate(standard)
     power_sums = np.pad(np.cumsum(joined ** np.arange(1, 5)[:, None], axis=1), [(0, 0), (1, 0)])
+    changes = np.concatenate([[0], np.cumsum(joined[1:] != joined[:-1])])
     sizes = np.array([p.size for p in standard])
-    kurtosis = np.array([_mean_kurtosis(power_sums, sizes, int(t)) for t in windows])
+    kurtosis = np.array([_mean_kurtosis(power_sums, changes, sizes, int(t)) for t in windows])
     if window is None:
         above = np.flatnonzero(kurtosis >= 3.0)
         if above.size and above[0] > 0:
@@ -403,28 +443,41 @@ def superstatistics_from_series(
     offsets = np.cumsum([0] + [p.size for p in standard[:-1]])
     data_starts = np.concatenate([o + s for o, s in zip(offsets, starts, strict=True)])
     m2 = _window_variances(joined, data_starts, chosen)
-    if m2.size < 10 or not np.all(m2 > 0):
+    if m2.size < 10:
         raise InputError(
-            f"superstatistics_from_series: only {m2.size} usable windows of {chosen} samples "
-            "(need >= 10 with non-zero variance)"
+            f"superstatistics_from_series: only {m2.size} windows of {chosen} samples (need >= 10)"
         )
-    beta = 1.0 / (m2 * spread**2)
+    if not np.all(m2 > 0):
+        raise InputError(
+            f"superstatistics_from_series: {int(np.sum(m2 <= 0))} of the {m2.size} windows of "
+            f"{chosen} samples are constant (beta = 1/variance infinite): the series is not "
+            "locally Gaussian (discrete values or constant stretches)"
+        )
+    beta = 1.0 / m2  # standardised units, as every step below
     c, b = _gamma_mle(beta)
-    inverse_shape, inverse_scale = _gamma_mle(1.0 / beta)
     log_beta = np.log(beta)
+    scale_of_beta = log_unit + float(log_beta.mean())
+    _check_units((beta.min() * unit, beta.max() * unit, b * unit), spread_data, scale_of_beta)
+    inverse_shape, inverse_scale = _gamma_mle(1.0 / beta)
+    beta_mean_inverse = 1 / (inverse_shape * inverse_scale)
+    median = math.exp(log_beta.mean())
     classes = {
-        "chi-squared": _class_fit("chi-squared", chi_squared_beta(c, b), {"c": c, "b": b}, beta),
+        "chi-squared": _class_fit(
+            "chi-squared", chi_squared_beta(c, b), {"c": c, "b": b * unit}, beta, log_unit
+        ),
         "inverse chi-squared": _class_fit(
             "inverse chi-squared",
-            inverse_chi_squared_beta(2 * inverse_shape, 1 / (inverse_shape * inverse_scale)),
-            {"n": 2 * inverse_shape, "beta_mean_inverse": 1 / (inverse_shape * inverse_scale)},
+            inverse_chi_squared_beta(2 * inverse_shape, beta_mean_inverse),
+            {"n": 2 * inverse_shape, "beta_mean_inverse": beta_mean_inverse * unit},
             beta,
+            log_unit,
         ),
         "log-normal": _class_fit(
             "log-normal",
-            log_normal_beta(math.exp(log_beta.mean()), float(log_beta.std())),
-            {"beta_median": math.exp(log_beta.mean()), "log_width": float(log_beta.std())},
+            log_normal_beta(median, float(log_beta.std())),
+            {"beta_median": median * unit, "log_width": float(log_beta.std())},
             beta,
+            log_unit,
         ),
     }
     preferred = min(classes, key=lambda name: classes[name].aic)
@@ -486,7 +539,8 @@ def superstatistics_from_series(
         float(np.quantile(c_star, level / 2)),
         float(np.quantile(free_star, 1 - level / 2, method="inverted_cdf")),  # may be inf
     )
-    b_interval = tuple(float(v) for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
+    b_interval = tuple(float(v) * unit for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
+    _check_units(b_interval, spread_data, scale_of_beta)
     q_interval = (
         1.0 if math.isinf(c_interval[1]) else q_from_c(c_interval[1]),
         q_from_c(c_interval[0]),
@@ -537,11 +591,11 @@ def superstatistics_from_series(
         window_from_kurtosis=from_kurtosis,
         windows=windows,
         mean_kurtosis=kurtosis,
-        beta=beta,
+        beta=beta * unit,
         c=c,
         c_interval=c_interval,
         c_noise_free=c_noise_free,
-        b=b,
+        b=b * unit,
         b_interval=b_interval,
         q=q_from_c(c),
         q_interval=q_interval,
