@@ -356,6 +356,83 @@ def test_drawn_bad_values_get_a_named_error(data):
     assert_kind(error, expected, f"{label}({name}={value!r})")
 
 
+# Issue 18, held-out campaign item 14: each reproducer gives a clear error or the right answer.
+
+
+def test_a_zero_state_is_tracked_as_no_mass():
+    # a zero state is valid and stays zero (the exact solution); its <x^2> is undefined
+    tracker = nldiffusion.MomentTracker(GEOMETRY, 0.25)
+    final = EQUATION.solve(ScalarField(GRID, 0.0), t_range=1.0, tracker=tracker)
+    assert np.all(final.data == 0.0)
+    np.testing.assert_allclose(tracker.data["t"], [0.0, 0.25, 0.5, 0.75, 1.0])
+    assert np.all(tracker.data["mass"] == 0.0)
+    assert np.all(np.isnan(tracker.data["second_moment"]))
+    assert math.isnan(tracker.fitted_exponent())
+
+
+@pytest.mark.parametrize(
+    ("interrupts", "expected"),
+    [
+        (-1, ValueError),
+        (0.0, ValueError),
+        (nan, ValueError),
+        (inf, ValueError),
+        ([1.0, 0.5], ValueError),
+        ([], ValueError),
+        ([0.1, nan], ValueError),
+        (None, TypeError),
+        (True, TypeError),
+        (1j, TypeError),
+        (["a"], TypeError),
+    ],
+)
+def test_moment_tracker_refuses_bad_interrupts_when_made(interrupts, expected):
+    with pytest.raises(expected, match="MomentTracker: interrupts must") as caught:
+        nldiffusion.MomentTracker(GEOMETRY, interrupts)
+    assert_kind(caught.value, expected, f"MomentTracker(interrupts={interrupts!r})")
+
+
+@pytest.mark.parametrize(
+    ("interrupts", "times"),
+    [
+        (0.5, [1.0, 1.5, 2.0]),
+        (np.float32(0.5), [1.0, 1.5, 2.0]),
+        (np.int64(1), [1.0, 2.0]),
+        ([1.2, 1.6], [1.2, 1.6]),
+        ("geometric(0.5, 2)", [1.0, 2.0]),
+    ],
+)
+def test_moment_tracker_records_at_valid_interrupts(interrupts, times):
+    tracker = nldiffusion.MomentTracker(GEOMETRY, interrupts)
+    EQUATION.solve(STATE.copy(), t_range=(1.0, 2.0), tracker=tracker)
+    np.testing.assert_allclose(tracker.times, times, atol=1e-7)
+    np.testing.assert_allclose(tracker.masses, 1.0, rtol=1e-6)  # the start's exact mass
+
+
+def test_relaxation_check_blames_the_width():
+    with pytest.raises(ValueError, match=r"relaxation_check: width must be >= 1.49e-154") as caught:
+        nldiffusion.relaxation_check(2.0, width=1e-300)
+    assert "t0" not in str(caught.value)
+    # a start wider than the domain designed for t1 would lose mass through its edges
+    with pytest.raises(ValueError, match=r"relaxation_check: width must be small .* 0.29 of"):
+        nldiffusion.relaxation_check(2.0, width=10.0)
+    with pytest.raises(ValueError, match=r"relaxation_check: t1 must be >="):
+        nldiffusion.relaxation_check(2.0, t1=1e-310)
+
+
+def test_relaxation_check_names_the_width_when_the_solver_fails():
+    with pytest.raises(nldiffusion.UnstableRunError, match=r"gaussian of width 1e-08 at nu"):
+        nldiffusion.relaxation_check(2.0, width=1e-8, samples=2)
+
+
+def test_scaling_check_needs_a_time_span_to_fit_an_exponent():
+    with pytest.raises(ValueError, match=r"scaling_check: t1/t0 must be >= exp\(0.01\)"):
+        nldiffusion.scaling_check(2.0, t1=1 + 1e-15)
+    # just above the shortest span the exponent is still fitted to the documented accuracy
+    check = nldiffusion.scaling_check(2.0, t1=math.exp(0.0101), samples=5)
+    assert check.alpha == pytest.approx(exact.msd_exponent(2.0), rel=1e-4)
+
+
 if __name__ == "__main__":
     # one line per case from index argv[1] on, so that a driver can restart after a crash
     import sys

@@ -136,3 +136,69 @@ def test_invalid_parameters_are_refused(kwargs, fragment):
     args = {"x": np.array([0.0]), "t": 1.0, **kwargs}
     with pytest.raises(ValueError, match=fragment):
         exact.barenblatt(**args)
+
+
+def _mp_barenblatt_closed_form(r, t, nu, dimension, D=1, mass=1):
+    """p(r, t) = (D t)^-alpha [C - k xi^2]_+^(1/(nu - 1)) with C from the mass integral in
+    closed form (a Beta function), in mpmath at 60 digits: usable where the quadrature of
+    ``_mp_barenblatt`` cannot follow (sigma ~ exp(-1e6) near the finite-mass bound)."""
+    with mp.workdps(60):
+        nu, t, D, mass, r = (mp.mpf(v) for v in (nu, t, D, mass, r))
+        d, half_d = dimension, mp.mpf(dimension) / 2
+        alpha = d / (d * (nu - 1) + 2)
+        k = alpha * (nu - 1) / (2 * nu * d)
+        area = 2 * mp.pi**half_d / mp.gamma(half_d) if d > 1 else mp.mpf(2)
+        xi2 = (r * (D * t) ** (-alpha / d)) ** 2
+        if nu < 1:  # mass = area C^(d/2 - p) |k|^(-d/2) B(d/2, p - d/2) / 2
+            p = 1 / (1 - nu)
+            beta_function = mp.beta(half_d, p - half_d) / 2
+            log_c = (mp.log(mass / (area * beta_function)) + half_d * mp.log(-k)) / (half_d - p)
+            return float((D * t) ** (-alpha) * (mp.exp(log_c) - k * xi2) ** (-p))
+        m = 1 / (nu - 1)  # mass = area C^(d/2 + m) k^(-d/2) B(d/2, m + 1) / 2
+        beta_function = mp.beta(half_d, m + 1) / 2
+        log_c = (mp.log(mass / (area * beta_function)) + half_d * mp.log(k)) / (half_d + m)
+        base = mp.exp(log_c) - k * xi2
+        return float((D * t) ** (-alpha) * base**m) if base > 0 else 0.0
+
+
+@pytest.mark.parametrize(
+    ("nu", "dimension"),
+    [
+        (1 / 3 + 1e-6, 3),  # issue 18: "math domain error"
+        (1 / 3 + 1e-12, 3),
+        (float(np.nextafter(1 / 3, 1)), 3),  # the first float above the bound
+        (1e-6, 2),
+        (1e-20, 2),
+        (0.5, 3),  # an ordinary case through the same reference
+    ],
+)
+def test_barenblatt_near_the_finite_mass_bound(nu, dimension):
+    # sigma(t) is exp(-1e6) or smaller there; beyond the core the density is finite
+    r = np.array([0.5, 1.0, 3.0])
+    ours = exact.barenblatt(r, 1.3, nu, 0.8, 2.0, dimension)
+    expected = [_mp_barenblatt_closed_form(x, 1.3, nu, dimension, 0.8, 2.0) for x in r]
+    np.testing.assert_allclose(ours, expected, rtol=1e-12)
+
+
+def test_width_outside_float64_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"barenblatt_scale: the width sigma\(t\) = exp\(-9"):
+        exact.barenblatt_scale(1.0, 1 / 3 + 1e-6, dimension=3)
+    with pytest.raises(ValueError, match=r"cell_masses: the width sigma\(t\)"):
+        exact.cell_masses([0.0, 1.0], 1.0, 1 / 3 + 1e-6, dimension=3)
+    # D t overflows where ln sigma does not: refused, not sigma = inf
+    with pytest.raises(ValueError, match=r"second_moment: the width sigma\(t\) = exp\(92"):
+        exact.second_moment(1e300, 0.5, 1e300)
+    with pytest.raises(ValueError, match=r"barenblatt: nu = 1e-320 is too close"):
+        exact.barenblatt([1.0], 1.0, 1e-320, dimension=2)
+
+
+@pytest.mark.parametrize("dimension", [1, 2, 3])
+def test_mesa_limit_of_a_huge_exponent(dimension):
+    # nu -> inf: the porous-medium solution tends to a plateau of height 1 (issue 18: nan)
+    r = np.array([0.0, 0.3]) if dimension > 1 else np.array([-0.3, 0.0, 0.3, 0.9])
+    ours = exact.barenblatt(r, 1.0, 1e300, dimension=dimension)
+    expected = [_mp_barenblatt_closed_form(abs(x), 1.0, 1e300, dimension) for x in r]
+    np.testing.assert_allclose(ours, expected, rtol=1e-12)
+    if dimension == 1:  # the plateau holds the mass: [-M/2, M/2] at height 1
+        np.testing.assert_allclose(ours, [1.0, 1.0, 1.0, 0.0], rtol=1e-12)
+        assert float(exact.front_position(1.0, 1e300, mass=2.0)) == pytest.approx(1.0, rel=1e-12)
