@@ -79,3 +79,62 @@ def test_moment_conditions_match_scipy(order):
 def test_domain_errors_name_the_parameter(function, argument, fragment):
     with pytest.raises(ValueError, match=fragment):
         function(argument)
+
+
+# Issue 18: inputs at 1e-320 / 1e300 that left the documented ranges.
+@pytest.mark.parametrize(
+    ("function", "argument", "fragment"),
+    [
+        (maps.q_from_student_dof, 1e-320, "dof = 1e-320 is too small to resolve q < 3"),
+        (maps.q_from_student_dof, 1e-16, "dof = 1e-16 is too small"),
+        (maps.q_from_squared_gaussians, 1e-320, "n = 1e-320 is too small to resolve q < 3"),
+        (maps.q_from_msd_exponent, 1e-320, "alpha must give a finite q < 3 .* got 1e-320"),
+        (maps.q_from_msd_exponent, 1e300, "alpha must give a finite q < 3 .* got 1e\\+300"),
+    ],
+)
+def test_maps_refuse_what_float64_cannot_map(function, argument, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        function(argument)
+
+
+def test_maps_just_inside_float64_against_mpmath():
+    import mpmath as mp
+
+    with mp.workdps(40):
+        for dof in (1e-15, 1e-10, 1e300):
+            exact = (mp.mpf(dof) + 3) / (mp.mpf(dof) + 1)
+            assert maps.q_from_student_dof(dof) == pytest.approx(float(exact), rel=1e-15)
+        for n in (1e-15, 1e300):
+            exact = 1 + 2 / (mp.mpf(n) + 1)
+            assert maps.q_from_squared_gaussians(n) == pytest.approx(float(exact), rel=1e-15)
+        for alpha in (1e-300, 2.3e-308, 1e15):
+            exact = 3 - 2 / mp.mpf(alpha)
+            assert maps.q_from_msd_exponent(alpha) == pytest.approx(float(exact), rel=1e-15)
+        for c, b in ((1e-320, 1e-320), (1e308, 1e308), (1e-320, 1e308), (1.5, 2.0)):
+            exact = 1 / mp.sqrt(mp.mpf(b) * (mp.mpf(c) + mp.mpf(1) / 2))
+            scale = maps.qgaussian_scale_from_chi_squared(c, b)
+            assert scale == pytest.approx(float(exact), rel=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("function", "value", "q", "fragment"),
+    [
+        (maps.b_from_beta_prime, 1e-320, 1 + 2**-52, "b = 0.0 from 1e-320"),
+        (maps.b_from_beta_prime, 1.7e308, 2.5, "b = inf from 1.7e\\+308"),
+        (maps.beta_prime_from_b, 1e300, 1 + 2**-52, "beta_prime = inf from 1e\\+300"),
+    ],
+)
+def test_scale_maps_refuse_results_outside_float64(function, value, q, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        function(value, q)
+
+
+def test_moment_condition_for_huge_orders_against_mpmath():
+    import mpmath as mp
+
+    # q < 1 + 2/(order + 1), decided in 40 digits; 1 + 2/(order + 1) rounds to 1 in float64
+    for q in (0.5, 1.0, 1 + 2**-52, 1 + 1e-10, 1.5):
+        for order in (0.0, 2.0, 1e10, 1e17, 1e300):
+            with mp.workdps(400):
+                exact = mp.mpf(q) < 1 + 2 / (mp.mpf(order) + 1)
+            assert maps.moment_is_finite(q, order) == bool(exact), (q, order)
