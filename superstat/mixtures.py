@@ -62,8 +62,8 @@ def chi_squared_marginal(c: float, b: float):
     return qgaussian(q_from_c(c), scale=qgaussian_scale_from_chi_squared(c, b))
 
 
-_LOG_BETA_RANGE = 700.0
 _LOG_SMALLEST = math.log(np.finfo(float).tiny)
+_LOG_LARGEST = math.log(np.finfo(float).max)
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
 _TAIL_PROBABILITIES = np.array([1e-15, 1e-10, 1e-6, 1e-3, 0.05, 0.25, 0.5])
 
@@ -112,12 +112,14 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
 
     def integrand(log_ratio):
         log_beta = centre + log_ratio
-        if abs(log_beta) > _LOG_BETA_RANGE:  # beta itself leaves float64
+        # beta must be a normal float64; g's mass beyond shows in |int g - 1| (``error``)
+        if not _LOG_SMALLEST <= log_beta <= _LOG_LARGEST:
             return np.zeros(half_u2.size + 1)
         beta = math.exp(log_beta)
         # g(beta) beta, the density of ln beta; nan where scipy's (beta - loc)/scale
         # overflowed, far in the tail, where it is 0 in float64
-        log_weight = float(beta_distribution.logpdf(beta)) + log_beta
+        with np.errstate(over="ignore", invalid="ignore"):
+            log_weight = float(beta_distribution.logpdf(beta)) + log_beta
         if not log_weight > _LOG_SMALLEST:
             return np.zeros(half_u2.size + 1)
         # sqrt(beta/(2 pi)) = sqrt(median) sqrt(ratio/(2 pi)): sqrt(median) is applied after,
@@ -133,8 +135,10 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
         epsrel=rtol,
         epsabs=0.0,
         norm="max",
-        limit=2000,
-        points=points[np.abs(points) < _LOG_BETA_RANGE],
+        # a smooth integrand converges in ~20 intervals; a law with a noisy logpdf (a narrow
+        # g) never meets rtol, and more intervals only cost time
+        limit=200,
+        points=points[(points >= _LOG_SMALLEST - centre) & (points <= _LOG_LARGEST - centre)],
     )
     density, mass = density[:-1] * math.sqrt(median), density[-1]
     error = error * math.sqrt(median) + abs(mass - 1.0) * float(np.max(density, initial=0.0))

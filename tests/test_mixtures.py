@@ -74,3 +74,51 @@ def test_bad_parameters_are_refused():
         mixtures.log_normal_beta(1.0, -1.0)
     with pytest.raises(ValueError, match="rtol must lie in"):
         mixtures.marginal_pdf([0.0], mixtures.chi_squared_beta(1.0, 1.0), rtol=0.0)
+
+
+# Issue 18, held-out campaign item 15: laws of beta that are not laws of a precision.
+@pytest.mark.parametrize(
+    ("distribution", "expected", "fragment"),
+    [
+        (stats.norm(), ValueError, r"support in beta >= 0 .* norm with support \(-inf, inf\)"),
+        (stats.uniform(-1, 2), ValueError, r"support in beta >= 0 .* support \(-1, 1\)"),
+        (stats.poisson(3), TypeError, "continuous scipy distribution .* the discrete poisson"),
+    ],
+)
+def test_laws_outside_positive_beta_are_refused(distribution, expected, fragment):
+    rng = np.random.default_rng(0)
+    with pytest.raises(expected, match="sample_superstatistics: beta_distribution must"):
+        mixtures.sample_superstatistics(distribution, 100, rng)
+    with pytest.raises(expected, match=f"marginal_pdf: beta_distribution must .*{fragment}"):
+        mixtures.marginal_pdf([0.0, 1.0], distribution)
+
+
+def test_a_law_whose_median_leaves_float64_is_refused():
+    # Gamma shape 1e-300: the median underflows to 0 (and q_from_c refuses this c too)
+    with pytest.raises(ValueError, match=r"median must be a positive float64 .*, got 0\.0"):
+        mixtures.marginal_pdf([0.0, 1.0], mixtures.chi_squared_beta(1e-300, 1.0))
+
+
+@pytest.mark.parametrize("b", [1e-300, 1e300])
+def test_marginal_of_extreme_scales_is_the_closed_form(b):
+    # Eq. 4.4 holds at every scale b; the quadrature overflowed (nan) at 1e-300 before
+    u = np.array([0.0, 0.5, 3.0]) / np.sqrt(b)
+    estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(1.5, b))
+    expected = mixtures.chi_squared_marginal(1.5, b).pdf(u)
+    np.testing.assert_allclose(estimate.density, expected, rtol=1e-9)
+
+
+def test_marginal_of_a_bounded_law_is_its_closed_form():
+    # beta ~ Uniform(0, 1): p(0) = E sqrt(beta/(2 pi)) = (2/3)/sqrt(2 pi); the edge at 1 is a
+    # breakpoint, so the quadrature does not step over it
+    estimate = mixtures.marginal_pdf([0.0], stats.uniform(0, 1))
+    assert estimate.density[0] == pytest.approx(2 / 3 / np.sqrt(2 * np.pi), rel=1e-10)
+
+
+@pytest.mark.parametrize("c", [1e4, 1e12])
+def test_marginal_error_covers_an_inexact_law(c):
+    # scipy's Gamma logpdf loses ~1e-16 c at shape c: the error estimate must cover it
+    u = np.array([0.0, 0.5, 1.0, 3.0])
+    estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 1.0 / c))
+    expected = mixtures.chi_squared_marginal(c, 1.0 / c).pdf(u)
+    assert np.max(np.abs(estimate.density - expected)) <= estimate.error
