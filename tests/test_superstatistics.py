@@ -202,6 +202,73 @@ def test_bad_series_are_rejected():
         superstatistics_from_series(u, confidence=1.0)
 
 
+# Issue 18, held-out campaign item 15: the reproducers give a clear error or the right answer.
+def _gamma_blocks(length=4000, block=100, seed=1):
+    rng = np.random.default_rng(seed)
+    precision = np.repeat(rng.gamma(3.0, size=length // block), block)
+    return rng.standard_normal(length) / np.sqrt(precision)
+
+
+@pytest.mark.parametrize(
+    ("series", "dtype"),
+    [
+        (np.random.default_rng(0).random(2000) > 0.5, "bool"),
+        (_gamma_blocks() * (1 + 1j), "complex128"),
+        (np.array(["1.0"] * 100), "<U3"),
+    ],
+)
+def test_series_that_are_not_real_numbers_are_refused(series, dtype):
+    with pytest.raises(TypeError, match=f"series 0 must hold real numbers, got dtype {dtype}"):
+        superstatistics_from_series(series)
+
+
+@pytest.mark.parametrize("factor", [2.0**-480, 1e-150, 3.0, 1e150, 2.0**480])
+def test_the_method_is_scale_free(factor):
+    # c, q, the window and both tests do not depend on the series' units; beta and b scale
+    # as 1/factor^2, the log-likelihoods shift by N ln(factor^2)
+    u = _gamma_blocks()
+    settings = {"surrogates": 39, "resamples": 80}
+    reference = superstatistics_from_series(u, **settings)
+    scaled = superstatistics_from_series(u * factor, **settings)
+    assert scaled.window == reference.window
+    for name in ("c", "q", "c_noise_free", "fluctuation_pvalue", "separation_ratio"):
+        assert getattr(scaled, name) == pytest.approx(getattr(reference, name), rel=1e-12)
+    np.testing.assert_allclose(scaled.c_interval, reference.c_interval, rtol=1e-12)
+    np.testing.assert_allclose(scaled.beta * factor**2, reference.beta, rtol=1e-12)
+    np.testing.assert_allclose(np.array(scaled.b_interval) * factor**2, reference.b_interval)
+    assert scaled.b * factor**2 == pytest.approx(reference.b, rel=1e-12)
+    shift = reference.beta.size * math.log(factor**2)
+    for name, fitted in scaled.classes.items():
+        expected = reference.classes[name].log_likelihood + shift
+        assert fitted.log_likelihood == pytest.approx(expected, rel=1e-12, abs=1e-6)
+
+
+@pytest.mark.parametrize("factor", [1e200, 1e-200])
+def test_a_beta_outside_float64_is_refused_not_miscomputed(factor):
+    # beta = 1/variance ~ 1e-400 or 1e400: the estimate could not hold it (issue 18:
+    # ZeroDivisionError at 1e200, "the series is constant" at 1e-200)
+    with pytest.raises(ValueError, match="puts beta = 1/variance outside float64"):
+        superstatistics_from_series(_gamma_blocks() * factor, surrogates=39, resamples=80)
+
+
+def test_constant_windows_of_a_discrete_series():
+    rng = np.random.default_rng(0)
+    coin = (rng.random(2000) > 0.5).astype(np.int64)
+    # a window of 4 coin flips is constant 1/8 of the time: beta would be infinite
+    with pytest.raises(ValueError, match=r"of the 500 windows of 4 samples are constant"):
+        superstatistics_from_series(coin, window=4, surrogates=39, resamples=80)
+    result = superstatistics_from_series(coin, surrogates=39, resamples=80)
+    # the kurtosis criterion skips constant windows: against a direct two-pass computation
+    standard = (coin - coin.mean()) / coin.std()
+    for window, kurtosis in zip(result.windows, result.mean_kurtosis, strict=True):
+        views = np.lib.stride_tricks.sliding_window_view(standard, window)
+        views = views[np.ptp(views, axis=1) > 0]
+        centred = views - views.mean(axis=1, keepdims=True)
+        m2, m4 = np.mean(centred**2, axis=1), np.mean(centred**4, axis=1)
+        assert kurtosis == pytest.approx(np.mean(m4 / m2**2), rel=1e-9)
+    assert not result.superstatistical
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("phi", [0.0, 0.9])
 def test_fluctuation_test_level_with_more_repeats(phi):
