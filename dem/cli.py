@@ -2,7 +2,7 @@
 
 dem verify collision --speed V [--no-clip] [--tangential VT] [--json]
 dem verify table [--json]      every verification scene against its reference
-dem presets                    the silo presets
+dem presets [--toml NAME]      the silo presets; the full TOML of one (units, ranges)
 dem run PRESET|SCENE.toml [--seed N] [--out FILE] [--threads N]   one silo run
 dem run --resume FILE          continue an interrupted run, bit for bit
 dem info FILE [--json]         summary of a run file
@@ -128,6 +128,11 @@ def _table(args) -> int:
 def _presets(args) -> int:
     from .scenes.silo import PRESETS
 
+    if args.toml is not None:
+        if args.toml not in PRESETS:
+            raise BadInput(f"presets: no preset {args.toml!r}; presets: {', '.join(PRESETS)}")
+        print(PRESETS[args.toml].to_toml(commented=True), end="")
+        return 0
     for name, scene in PRESETS.items():
         print(f"{name:12s} {scene.description}")
     return 0
@@ -285,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     table.set_defaults(handler=_table)
 
     presets = commands.add_parser("presets", help="the silo presets")
+    presets.add_argument(
+        "--toml", metavar="NAME",
+        help='the full TOML of preset NAME, with units and allowed ranges (a scene of your own: '
+             'extends = "NAME" and only the keys it changes; docs/silo.md)',
+    )  # fmt: skip
     presets.set_defaults(handler=_presets)
     run = commands.add_parser("run", help="one silo run (fill, settle, discharge) to a run file")
     run.add_argument("scene", nargs="?", help="a preset (dem presets) or a scene TOML file")

@@ -1,11 +1,14 @@
 """The silo protocol: scene files, the exact outlet, run files, resume bit for bit, the CLI."""
 
 import json
+import math
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import fields
 from pathlib import Path
 
 import h5py
@@ -14,7 +17,15 @@ import pytest
 
 from dem.protocol import SiloRun
 from dem.runfile import RunRecord, open_run
-from dem.scenes.silo import PRESETS, SiloScene, load_scene, outlet_floor, outlet_gap, silo_walls
+from dem.scenes.silo import (
+    PRESETS,
+    SECTIONS,
+    SiloScene,
+    load_scene,
+    outlet_floor,
+    outlet_gap,
+    silo_walls,
+)  # fmt: skip
 from dem.state import State, disks
 
 TINY = Path(__file__).parent / "data" / "tiny_silo.toml"
@@ -41,6 +52,65 @@ def test_scene_toml_round_trip_and_presets():
     assert (
         PRESETS["paper-3.8d"].silo.outlet_width == 3.8 and PRESETS["paper-11d"].silo.grains == 5000
     )
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_a_commented_preset_loads_back_as_the_preset_with_the_loaders_ranges(name):
+    # what dem presets --toml prints: the same scene, and each comment's range is the one
+    # the loader enforces (checked at both ends against the loader itself)
+    text = PRESETS[name].to_toml(commented=True)
+    assert SiloScene.from_toml(text) == PRESETS[name]
+    noted = re.findall(r"^(\w+) = (\S+) +# (?:[^,\n]*, )?(true or false|[\[(]\S+, \S+[\])])$",
+                       text, flags=re.M)  # fmt: skip
+    sections = {key: section for section, cls in SECTIONS.items() for key in
+                (f.name for f in fields(cls))}  # fmt: skip
+    assert sorted(key for key, _, _ in noted) == sorted(sections)
+    for key, _, allowed in noted:
+        if allowed == "true or false":
+            continue
+        integer = isinstance(PRESETS[name].value(key), int)
+        low, high = (float(v) for v in allowed[1:-1].split(", "))
+
+        def loads(value, key=key, integer=integer):
+            literal = str(int(value)) if integer else repr(float(value))
+            try:
+                SiloScene.from_toml(f'extends = "{name}"\n[{sections[key]}]\n{key} = {literal}')
+            except ValueError as error:
+                return "outside the allowed range" not in str(error)  # another rule refused it
+            return True
+
+        below = low - 1 if integer else (low - max(abs(low), 1.0) * 1e-9)
+        assert loads(low) == (allowed[0] == "["), key
+        assert not loads(below), key
+        if math.isfinite(high):
+            assert loads(high) and allowed[-1] == "]", key
+            assert not loads(high + 1 if integer else high * (1 + 1e-9)), key
+
+
+def test_a_scene_file_extends_a_preset_and_states_only_what_it_changes():
+    scene = SiloScene.from_toml('extends = "quick-11d"\n[silo]\noutlet_width = 6.0\n'
+                                '[discharge]\nunclog = true\n')  # fmt: skip
+    base = PRESETS["quick-11d"]
+    assert scene == base.replace(name="custom", description="", outlet_width=6.0, unclog=True)
+    assert scene.silo.grains == 1500 and scene.fill.hopper_mouth == 20.0  # from the preset
+    # the full scene is what a run file records: no extends in it
+    assert "extends" not in scene.to_toml() and SiloScene.from_toml(scene.to_toml()) == scene
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ('extends = "quick-6d"', "extends = 'quick-6d' is not a preset; allowed: paper-11d, "
+         "paper-3.8d, quick-11d, quick-3.8d"),
+        ("extends = 3", "extends = 3 is not a preset"),
+        ('[scene]\nextends = "quick-11d"', "extends goes at the top of the file"),
+        ('extends = "quick-11d"\n[silo]\noutlet_width = 29.0', "must be < silo_width - 2 = 28"),
+    ],
+)  # fmt: skip
+def test_bad_extends_is_a_clear_error(text, words):
+    with pytest.raises(ValueError, match=None) as caught:
+        SiloScene.from_toml(text, source="my.toml")
+    assert words in str(caught.value) and str(caught.value).startswith(("my.toml", "scene:"))
 
 
 @pytest.mark.parametrize(

@@ -162,3 +162,73 @@ def test_the_same_scene_and_seed_give_the_same_file_on_1_and_2_threads(tmp_path)
     assert set(data[0]) == set(data[1]) and "exits/time" in data[0]
     for name in data[0]:
         np.testing.assert_array_equal(data[0][name], data[1][name], err_msg=name)
+
+
+# -- a scene of one's own -------------------------------------------------------------------
+def test_presets_toml_prints_a_preset_that_loads_back(capsys):
+    from dem.scenes.silo import SiloScene
+
+    for name, scene in PRESETS.items():
+        assert main(["presets", "--toml", name]) == 0
+        text = capsys.readouterr().out
+        assert SiloScene.from_toml(text) == scene
+        assert "outlet_width = " in text and "# d, (0, inf)" in text
+    assert main(["presets", "--toml", "quick-6d"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("dem: presets: no preset 'quick-6d'; presets: paper-11d, paper-3.8d, "
+                   "quick-11d, quick-3.8d\n")  # fmt: skip
+
+
+def _toml(document: dict) -> str:
+    """A scene document (top-level scalars, then one level of tables of scalars) as TOML."""
+
+    def value(v):
+        return json.dumps(v) if isinstance(v, str | bool) else repr(v)
+
+    top = [f"{k} = {value(v)}" for k, v in document.items() if not isinstance(v, dict)]
+    tables = [
+        f"[{name}]\n" + "".join(f"{k} = {value(v)}\n" for k, v in table.items())
+        for name, table in document.items()
+        if isinstance(table, dict)
+    ]
+    return "\n".join(top) + "\n\n" + "\n".join(tables)
+
+
+def test_the_docs_example_scene_loads_and_runs(tmp_path):
+    import re
+    import tomllib
+
+    from dem.runfile import read_summary
+    from dem.scenes.silo import load_scene
+
+    docs = (Path(__file__).parents[1] / "docs" / "silo.md").read_text()
+    (example,) = re.findall(r"```toml\n(extends = .*?)```", docs, flags=re.S)
+    path = tmp_path / "quick-6d.toml"
+    path.write_text(example)
+    scene = load_scene(str(path))
+    expected = PRESETS["quick-11d"].replace(
+        name="quick-6d", description=scene.description, outlet_width=6.0,
+        max_duration=250.0, unclog=True,
+    )  # fmt: skip
+    assert scene == expected and scene.description.startswith("quick-11d with a 6 d outlet")
+    # run it shrunk to the tiny scene's size (seconds): the same file plus those keys
+    document = tomllib.loads(example)
+    tiny = tomllib.loads(Path(TINY).read_text())
+    for section, table in tiny.items():
+        if section not in ("scene", "silo"):
+            document.setdefault(section, {}).update(table)
+    document["silo"].update(grains=200, silo_width=12.0)
+    document["discharge"]["max_duration"] = 20.0
+    small = tmp_path / "small.toml"
+    small.write_text(_toml(document))
+    completed = _dem("run", str(small), "--out", str(tmp_path / "r.h5"), "--threads", "1",
+                     "--quiet")  # fmt: skip
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    summary = read_summary(tmp_path / "r.h5")
+    assert summary.status in ("complete", "clogged", "timeout") and summary.exits > 0
+    # the run file holds the resolved scene: the preset's keys the file did not state
+    assert summary.scene == load_scene(str(small))
+    assert summary.scene.contact == PRESETS["quick-11d"].contact
+    assert summary.scene.silo.outlet_width == 6.0 and summary.scene.discharge.unclog
+    with h5py.File(tmp_path / "r.h5") as f:
+        assert "extends" not in f.attrs["scene"]

@@ -17,6 +17,7 @@ width down to a mouth of clear width ``hopper_mouth``, just above the walls.
 """
 
 import hashlib
+import inspect
 import math
 import re
 import tomllib
@@ -297,12 +298,22 @@ class SiloScene:
     @classmethod
     def from_toml(cls, text: str, *, source: str = "scene") -> "SiloScene":
         """A scene from TOML text: sections as in :data:`SECTIONS` plus ``[scene]`` (name,
-        description); missing keys default."""
+        description). Missing keys take the paper's defaults, or with a top-level
+        ``extends = "PRESET"`` (before any section) the preset's: the file then states only
+        what it changes. ``[scene]`` is never inherited (name "custom", no description)."""
         try:
             document = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:
             raise InputError(f"{source}: not valid TOML: {error}") from None
-        values: dict = {}
+        base = cls()
+        if "extends" in document:
+            preset = document.pop("extends")
+            if not (isinstance(preset, str) and preset in PRESETS):
+                raise InputError(
+                    f"{source}: extends = {preset!r} is not a preset; allowed: {', '.join(PRESETS)}"
+                )
+            base = PRESETS[preset]
+        values: dict = {section: getattr(base, section) for section in SECTIONS}
         for section, content in document.items():
             if section != "scene" and section not in SECTIONS:
                 raise InputError(
@@ -314,21 +325,47 @@ class SiloScene:
                        else tuple(f.name for f in fields(SECTIONS[section])))  # fmt: skip
             for key in content:
                 if key not in allowed:
+                    hint = (" (extends goes at the top of the file, before any [section])"
+                            if key == "extends" else "")  # fmt: skip
                     raise InputError(
                         f"{source}: unknown key {key!r} in [{section}]; allowed: "
-                        f"{', '.join(allowed)}"
+                        f"{', '.join(allowed)}{hint}"
                     )
             if section == "scene":
                 values.update(content)
             else:
-                values[section] = SECTIONS[section](**content)
+                values[section] = replace(values[section], **content)
         return cls(**values)
 
-    def to_toml(self) -> str:
-        """The full scene as TOML (every field, so a run file is self-contained)."""
+    def to_toml(self, *, commented: bool = False) -> str:
+        """The full scene as TOML (every field, so a run file is self-contained);
+        ``commented``: each section's meaning and each field's unit and allowed range as
+        TOML comments (``dem presets --toml``), the same scene when read back."""
         head = ["[scene]", f"name = {_toml_value(self.name)}",
                 f"description = {_toml_value(self.description)}", ""]  # fmt: skip
-        return "\n".join(head) + "\n" + self._sections_toml()
+        if not commented:
+            return "\n".join(head) + "\n" + self._sections_toml()
+        base = self.name if self.name in PRESETS else "quick-11d"
+        lines = [
+            f"# The scene {self.name!r} in full. Units: d (grain diameter), m (grain mass),",
+            "# g (gravity), tau = sqrt(d/g); after each key its unit and allowed range. Also:",
+            "# outlet_width < silo_width - 2, hopper_mouth and window_size <= silo_width, dt",
+            "# below the contact law's stability estimate. A scene of your own states only",
+            f'# what it changes: a first line extends = "{base}",',
+            "# then the sections and keys that differ (docs/silo.md).",
+            "",
+            "# name: the folder of the run files (runs/NAME/); description: free text",
+            *head,
+        ]
+        for section, cls in SECTIONS.items():
+            lines += [f"# {line}".rstrip() for line in _section_text(cls)]
+            lines.append(f"[{section}]")
+            part = getattr(self, section)
+            for f in fields(part):
+                line = f"{f.name} = {_toml_value(getattr(part, f.name))}"
+                lines.append(f"{line:32s} # {_field_note(f)}")
+            lines.append("")
+        return "\n".join(lines)
 
     def _sections_toml(self) -> str:
         lines = []
@@ -341,6 +378,40 @@ class SiloScene:
 
 
 _FIELD_SECTION = {f.name: s for s, cls in SECTIONS.items() for f in fields(cls)}
+#: each field's unit (counts and pure numbers: what they count, or ""), for the commented
+#: TOML of ``dem presets --toml``
+FIELD_UNITS = {
+    "grains": "grains", "silo_width": "d", "outlet_width": "d",
+    "hopper_mouth": "d", "hopper_angle": "degrees from the horizontal", "lattice_spacing": "d",
+    "initial_speed": "sqrt(g d)", "settle_energy": "m g d per grain", "max_fill_time": "tau",
+    "k_n": "m g / d^1.5", "gamma_n": "m sqrt(g/d)", "gamma_s": "m sqrt(g/d)",
+    "mu": "Coulomb coefficient", "clip_attractive": "",
+    "dt": "tau", "skin": "d", "overlap_limit": "fraction of a diameter", "chunks": "ranges",
+    "target_drop": "d", "top_band": "d", "top_grains": "grains", "clog_time": "tau",
+    "clog_energy": "m g d per grain", "unclog": "", "max_unclogs": "times",
+    "max_duration": "tau", "checkpoint_interval": "tau",
+    "stages": "stages", "kernel_width": "d", "grid_spacing": "d", "window_size": "d",
+    "window_height": "fraction of the fill height", "resolution": "d", "neighbour_gap": "d",
+    "observe_interval": "tau",
+}  # fmt: skip
+
+
+def _section_text(cls: type) -> list[str]:
+    """A section's docstring as plain lines (the markup dropped)."""
+    return inspect.cleandoc(cls.__doc__).replace("``", "").splitlines()
+
+
+def _field_note(f) -> str:
+    """``unit, allowed range`` of a field (``true or false`` for a flag)."""
+    unit = FIELD_UNITS[f.name]
+    if f.type is bool:
+        allowed = "true or false"
+    else:
+        low, high, inclusive = f.metadata["range"]
+        text = (lambda v: f"{v:d}") if f.type is int else (lambda v: f"{v:g}")
+        upper = "inf)" if math.isinf(high) else f"{text(high)}]"
+        allowed = f"{'[' if inclusive else '('}{text(low)}, {upper}"
+    return f"{unit}, {allowed}" if unit else allowed
 
 
 def _toml_value(value) -> str:
