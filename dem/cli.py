@@ -279,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenes = verify_parser.add_subparsers(dest="scene", required=True)
     collision = scenes.add_parser("collision", help="two-disk head-on collision vs an ODE")
     collision.add_argument(
-        "--speed", type=positive_float, required=True, help="impact speed, sqrt(g d)"
+        "--speed", type=positive_float, required=True, help="impact speed, sqrt(g d) (>= 1e-6)"
     )
     collision.add_argument("--tangential", type=finite_float, default=0.0, help="tangential speed")
     collision.add_argument("--no-clip", action="store_true", help="keep attractive F_n")

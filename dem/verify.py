@@ -28,6 +28,10 @@ from .state import State, disks, wall_of_disks
 # contact after this time (a clipped contact lasts 0.1-0.5 tau at impact speeds 0.1-3).
 SEPARATION_WINDOW = 1.0
 _INITIAL_OVERLAP = 1e-12  # the pair starts touching: the contact is active at t = 0
+#: The slowest impact compared: at 1e-6 sqrt(g d) the paper's law reaches an overlap of
+#: 5e-9 d, 5000 times the starting overlap; far slower, the largest overlap nears that 1e-12 d
+#: (and the 1e-16 d resolution of positions near 1 d), and the comparison measures round-off.
+MIN_SPEED = 1e-6
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,10 @@ class CollisionResult:
 
 def _collision_arguments(where, speed, law, tangential_speed, spins):
     """The checked (speed, law, tangential_speed, spins) of a collision scene."""
-    speed = checks.positive(where, "speed", speed)
+    speed = checks.in_range(
+        where, "speed", speed, MIN_SPEED, math.inf, inclusive=(True, False),
+        note="slower impacts compare round-off, see verify.MIN_SPEED",
+    )  # fmt: skip
     if law is None:
         law = ContactLaw()
     elif not isinstance(law, ContactLaw):
@@ -183,8 +190,11 @@ def collision_ode(
         rhs, (0.0, SEPARATION_WINDOW), start, method="DOP853", rtol=rtol, atol=1e-15,
         events=[separated, deepest], max_step=2e-3,
     )  # fmt: skip
-    overlaps = [1.0 - math.hypot(y[0] - y[2], y[1] - y[3]) for y in solution.y_events[1]]
-    max_overlap = max(overlaps)
+    # the deepest point is an event; the samples and 0 (the start) bound it from below should
+    # the event be missed (a contact that never turns round within the window)
+    overlaps = [1.0 - math.hypot(y[0] - y[2], y[1] - y[3])
+                for y in (*solution.y_events[1], *solution.y.T)]  # fmt: skip
+    max_overlap = max(0.0, *overlaps)
     if len(solution.t_events[0]) == 0:
         y = solution.y[:, -1]
         return CollisionResult(0.0, None, max_overlap, y[5] - half[1], (y[8], y[9]))

@@ -156,6 +156,21 @@ def test_a_step_longer_than_a_contact_can_resolve_stops_the_run():
         flung.run(40)
 
 
+def test_the_slowest_collision_compared_agrees_and_a_slower_one_is_refused(capsys):
+    # issue 18: --speed 1e-300 gave "max() arg is an empty sequence" (no contact in floats)
+    from dem.cli import main
+
+    ours, ode = verify.collision(verify.MIN_SPEED), verify.collision_ode(verify.MIN_SPEED)
+    assert ours.max_overlap == pytest.approx(ode.max_overlap, rel=1e-3)
+    for speed in (1e-300, 0.5 * verify.MIN_SPEED):
+        for scene in (verify.collision, verify.collision_ode):
+            with pytest.raises(ValueError, match="speed must be finite and >= 1e-06"):
+                scene(speed)
+    assert main(["verify", "collision", "--speed", "1e-300"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dem: collision: speed must be") and err.count("\n") == 1
+
+
 def test_collision_too_fast_for_the_step_is_an_error_not_a_restitution():
     for speed in (3e4, 1e6):
         with pytest.raises(DEMError, match="in one step"):
