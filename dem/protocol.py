@@ -275,10 +275,8 @@ class SiloRun:
         clock = self._clock(FILL_BLOCK)
         below = hopper_bottom(self.scene) - 0.5
         started = time.perf_counter()
-        bar = tqdm(
-            total=round(fill.max_fill_time), unit="tau", desc="fill+settle",
-            disable=not self.show_progress, initial=round(simulation.state.time),
-        )  # fmt: skip
+        bar = _FillBar(int(np.count_nonzero(~simulation.state.fixed)), fill,
+                       self.show_progress)  # fmt: skip
         settled = False
         while not settled:
             simulation.run(clock.block)
@@ -292,8 +290,7 @@ class SiloRun:
             if in_hopper == 0 and progress.fill_time is None:
                 progress.fill_time = s.time
             settled = in_hopper == 0 and energy < fill.settle_energy
-            bar.update(round(s.time) - bar.n)
-            bar.set_postfix(above_mouth=in_hopper, energy=f"{energy:.2g}", refresh=False)
+            bar.update(s.time, in_hopper, energy)
             if not settled and s.time >= fill.max_fill_time:
                 bar.close()
                 progress.wall_time["fill"] += time.perf_counter() - started
@@ -476,6 +473,38 @@ class SiloRun:
         record.checkpoint, record.checkpoint_attrs = self._last_good
         record.attrs.update(status=status, message=message, **self.progress.summary())
         record.save(self.path)
+
+
+class _FillBar:
+    """The fill's progress toward the settle criterion, not toward the time bound
+    ``max_fill_time`` (an ETA in hours): first the grains below the hopper mouth, then the
+    kinetic energy per grain on its way down to ``settle_energy``, on a log scale from where
+    it stood when the last grain passed the mouth (it decays roughly exponentially)."""
+
+    def __init__(self, grains: int, fill, show: bool):
+        self.grains, self.fill = grains, fill
+        self.start: float | None = None  # the energy when settling began
+        self.bar = tqdm(total=grains, unit="grains", desc="fill: grains below the hopper mouth",
+                        disable=not show)  # fmt: skip
+
+    def update(self, t: float, in_hopper: int, energy: float) -> None:
+        bar, fill = self.bar, self.fill
+        if self.start is None and in_hopper == 0:
+            self.start = energy
+            bar.reset(total=100)
+            bar.unit, bar.desc = "%", f"settle: energy per grain down to {fill.settle_energy:g}"
+        if self.start is None:
+            bar.update(max(0, self.grains - in_hopper - bar.n))
+        else:
+            span = math.log(self.start / fill.settle_energy)
+            done = 1.0 if span <= 0 or energy <= 0 else math.log(self.start / energy) / span
+            bar.update(max(0, min(100, int(100 * done)) - bar.n))  # never backwards
+        bar.set_postfix_str(f"t={t:.1f} of at most {fill.max_fill_time:g} tau, "
+                            f"energy {energy:.2g}, above the mouth {in_hopper}",
+                            refresh=False)  # fmt: skip
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 class _Scanner:

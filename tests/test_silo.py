@@ -432,3 +432,23 @@ def test_a_missing_attribute_names_the_file(tiny_run, tmp_path, attribute, capsy
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{damaged}: damaged run file, missing" in err
     assert attribute in err
+
+
+def test_the_fill_bar_counts_toward_the_settle_criterion(capsys):
+    # issue 18: the bar counted to max_fill_time (600 tau), an ETA in hours
+    from dem.protocol import _FillBar
+
+    fill = PRESETS["quick-11d"].fill.__class__(settle_energy=1e-3, max_fill_time=600.0)
+    bar = _FillBar(200, fill, show=True)
+    bar.update(3.0, 50, 5.0)
+    assert (bar.bar.n, bar.bar.total, bar.bar.unit) == (150, 200, "grains")
+    bar.update(20.0, 0, 1e-1)  # the last grain passed the mouth: settling starts from 1e-1
+    assert (bar.bar.n, bar.bar.total, bar.bar.unit) == (0, 100, "%")
+    bar.update(25.0, 0, 1e-2)  # half-way to 1e-3 in log
+    assert bar.bar.n == 50
+    bar.update(26.0, 0, 3e-2)  # the energy went up again: the bar does not go back
+    assert bar.bar.n == 50
+    bar.update(30.0, 0, 9e-4)  # settled
+    assert bar.bar.n == 100
+    bar.close()
+    assert "settle: energy per grain down to 0.001" in capsys.readouterr().err
