@@ -6,6 +6,8 @@ file is read once (:func:`dem.runfile.read_run`), the runs are grouped by scene 
 
 from pathlib import Path
 
+from tqdm.auto import tqdm
+
 from .analysis.report import OutletData, write_report
 from .checks import InputError
 from .runfile import Run, read_run, stack_stages, tracks_from
@@ -44,11 +46,12 @@ def outlet_data(runs: list[Run], label: str, case: str | None) -> OutletData:
     )  # fmt: skip
 
 
-def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0,
-            title: str = "", paper_cases: dict[str, str] | None = None) -> dict:  # fmt: skip
+def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: str = "",
+            paper_cases: dict[str, str] | None = None, progress: bool = False) -> dict:  # fmt: skip
     """Figures, ``report.md`` and ``report.json`` in ``out`` from run files (any mix of
     scenes); returns the JSON. ``paper_cases``: scene key -> the paper's outlet, for scenes
-    that are not presets (default: :func:`paper_case`)."""
+    that are not presets (default: :func:`paper_case`). ``progress``: bars on stderr for the
+    reading and for each outlet's statistics (a minute or more an outlet)."""
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("analyze: give at least one run file")
@@ -60,7 +63,7 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0,
     groups: dict[str, list[Run]] = {}
     runs_of: dict[tuple[str, int], Path] = {}
     skipped = []
-    for path in paths:
+    for path in tqdm(paths, desc="reading run files", unit="file", disable=not progress):
         run = read_run(path)
         identity = (run.summary.scene.key(), run.summary.seed)
         if identity in runs_of:  # a copy under another name: the same run twice
@@ -86,4 +89,5 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0,
             label += f" ({scene.name})"
         case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
         outlets.append(outlet_data(runs, label, case))
-    return write_report(outlets, out, seed=seed, title=title, skipped=skipped)
+    return write_report(outlets, out, seed=seed, title=title, skipped=skipped,
+                        progress=progress)  # fmt: skip

@@ -8,7 +8,8 @@ dem run --resume FILE          continue an interrupted run, bit for bit
 dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
 dem analyze RUNFILES... [--out DIR]   Figs. 1-3 and report.md from run files
-dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--out DIR]
+dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--threads N]
+              [--out DIR]
 """
 
 import argparse
@@ -72,6 +73,36 @@ non_negative_int = _integer_at_least(0)
 positive_int = _integer_at_least(1)
 
 
+def _kernel_cache(law: ContactLaw, chunks: int) -> str:
+    """The state of numba's on-disk cache for this variant's step kernel: ``missing`` (the
+    first step compiles it, 1-2 minutes), ``older`` than :mod:`dem.integrator` (numba
+    compares a hash of the source: recompiled if the code changed, else reused) or
+    ``current``. Only the cache index's presence and age are looked at, never its contents;
+    a layout numba does not expose as today counts as ``missing``."""
+    from . import integrator
+
+    _, advance = integrator.kernels(law.frictional, law.clip_attractive, chunks)
+    try:
+        index = Path(advance._cache._cache_file._index_path)
+    except AttributeError:
+        return "missing"
+    if not index.is_file():
+        return "missing"
+    source = Path(integrator.__file__).stat().st_mtime
+    return "current" if index.stat().st_mtime >= source else "older"
+
+
+def _say_if_compiling(law: ContactLaw, chunks: int) -> None:
+    """One line on stderr before what may be a minute or two of silent compilation."""
+    state = _kernel_cache(law, chunks)
+    if state == "missing":
+        print("compiling the simulation kernels (a first run: about 1-2 min; cached on disk "
+              "after)...", file=sys.stderr, flush=True)  # fmt: skip
+    elif state == "older":
+        print("checking the cached simulation kernels against the code (recompiled if it "
+              "changed: about 1-2 min)...", file=sys.stderr, flush=True)  # fmt: skip
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors become :class:`BadInput` (one line, exit 2) instead of usage + exit."""
 
@@ -82,6 +113,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _collision(args) -> int:
     law = ContactLaw(clip_attractive=not args.no_clip)
+    _say_if_compiling(law, 1)
     result = verify.collision(args.speed, law, tangential_speed=args.tangential)
     if args.json:
         print(
@@ -110,7 +142,8 @@ def _collision(args) -> int:
 
 
 def _table(args) -> int:
-    rows = verify.verification_table()
+    _say_if_compiling(ContactLaw(), 1)
+    rows = verify.verification_table(progress=True)
     if args.json:
         print(json.dumps(rows))
         return 0
@@ -168,6 +201,8 @@ def _run(args) -> int:
     # thread a chunk, at most the cores, so a busy machine is not oversubscribed further
     cores = numba.config.NUMBA_NUM_THREADS
     numba.set_num_threads(max(1, min(args.threads or cores, cores, run.chunks)))
+    if not args.quiet:
+        _say_if_compiling(run.scene.law, run.chunks)
     try:
         status = run.execute()
     except (RunInterrupted, RunFailed) as error:
@@ -239,6 +274,7 @@ def _ensemble(args) -> int:
     from .scenes.silo import load_scene
 
     scenes = [load_scene(name) for name in args.scenes]
+    _say_if_compiling(scenes[0].law, scenes[0].integration.chunks)
     results = run_ensemble(
         scenes, args.runs, seed0=args.seed0, out=args.out, workers=args.workers,
         scheduler=args.scheduler, threads=args.threads, reuse_packing=args.reuse_packing,
@@ -255,16 +291,19 @@ def _ensemble(args) -> int:
 def _analyze(args) -> int:
     from .analyze import analyze
 
-    analyze(args.files, args.out, seed=args.seed)
+    analyze(args.files, args.out, seed=args.seed, progress=True)
     print(f"{Path(args.out) / 'report.md'}")
     return 0
 
 
 def _reproduce(args) -> int:
     from .reproduce import reproduce
+    from .scenes.silo import PRESETS
 
+    scene = PRESETS[f"{args.scale}-11d"]
+    _say_if_compiling(scene.law, scene.integration.chunks)
     report, failed = reproduce(scale=args.scale, runs=args.runs, workers=args.workers,
-                               scheduler=args.scheduler, out=args.out,
+                               scheduler=args.scheduler, threads=args.threads, out=args.out,
                                sensitivity=not args.no_sensitivity)  # fmt: skip
     if failed:
         print(f"dem: {failed} runs failed (listed in {report})", file=sys.stderr)
@@ -343,6 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
     where = reproduce.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local worker processes")
     where.add_argument("--scheduler", help="address of a running dask scheduler")
+    reproduce.add_argument("--threads", type=positive_int,
+                           help="numba threads per run (default: the cores over the workers; "
+                                "speed only)")  # fmt: skip
     reproduce.add_argument("--out", default="reproduction", help="output folder")
     reproduce.add_argument(
         "--no-sensitivity", action="store_true", help="skip the quick-scale sensitivity tables"
@@ -365,7 +407,15 @@ def main(argv: list[str] | None = None) -> int:
     except DEMError as error:
         _fail(str(error))
         return 1
+    except KeyboardInterrupt:  # a run saves its file and says so itself (RunInterrupted)
+        _fail("interrupted (Ctrl-C)")
+        return 130
     except Exception as error:  # a bug: show where, do not dress it up as bad input
+        from .protocol import _caused_by_ctrl_c
+
+        if _caused_by_ctrl_c(error):  # a library wrapped the KeyboardInterrupt
+            _fail("interrupted (Ctrl-C)")
+            return 130
         traceback.print_exc()
         _fail(f"unexpected {type(error).__name__} (the traceback above shows where)")
         return 1

@@ -40,10 +40,11 @@ def _paths(out: Path, scene: SiloScene, runs: int) -> list[Path]:
 
 def reproduce(
     *, scale: str = "quick", runs: int | None = None, workers: int | None = None,
-    scheduler: str | None = None, out: str | Path = "reproduction", sensitivity: bool = True,
-    progress: bool = True,
+    scheduler: str | None = None, threads: int | None = None, out: str | Path = "reproduction",
+    sensitivity: bool = True, progress: bool = True,
 ) -> tuple[Path, int]:  # fmt: skip
-    """Run, analyse and report; returns the path of ``report.md`` and how many runs failed."""
+    """Run, analyse and report; returns the path of ``report.md`` and how many runs failed.
+    ``threads``: numba threads per run (:func:`dem.ensemble.run_ensemble`)."""
     from .analyze import analyze
 
     if scale not in SCALES:
@@ -57,7 +58,7 @@ def reproduce(
     started = time.perf_counter()
     _say(progress, f"[1/3] {runs} runs of each outlet at {scale} scale -> {runs_dir}")
     results = run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
-                           reuse_packing=True, progress=progress)  # fmt: skip
+                           threads=threads, reuse_packing=True, progress=progress)  # fmt: skip
     ensemble_time = time.perf_counter() - started
     failed = [r for r in results if r.status in ("error", "failed")]
     # analyze reads each file once and lists the unfinished ones it leaves out
@@ -65,7 +66,8 @@ def reproduce(
     _say(progress, f"[2/3] analysis of {len(paths)} run files ({len(failed)} failed)")
     title = (f"Silo discharge reproduced at {scale} scale ({runs} runs per outlet)"
              + (" — QUICK SCALE: qualitative only" if scale == "quick" else ""))  # fmt: skip
-    analyze(paths, out, title=title, paper_cases={s.key(): case for case, s in cases.items()})
+    analyze(paths, out, title=title, paper_cases={s.key(): case for case, s in cases.items()},
+            progress=progress)  # fmt: skip
     report = out / "report.md"
     lines = ["", "## Run", "",
              f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
@@ -76,7 +78,7 @@ def reproduce(
     if sensitivity and scale == "quick":
         _say(progress, "[3/3] sensitivity at quick scale (11 d outlet)")
         write_sensitivity(out, runs_dir, cases["11 d"], min(runs, 2), workers, scheduler,
-                          progress)  # fmt: skip
+                          threads, progress)  # fmt: skip
         with report.open("a") as f:
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
@@ -84,12 +86,12 @@ def reproduce(
 
 
 def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,
-                      scheduler, progress: bool) -> None:  # fmt: skip
+                      scheduler, threads, progress: bool) -> None:  # fmt: skip
     """One small table per varied field: the 11 d outlet's key numbers for each value."""
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
     run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
-                 reuse_packing=True, progress=progress)  # fmt: skip
+                 threads=threads, reuse_packing=True, progress=progress)  # fmt: skip
     rng = np.random.default_rng(0)
     base_result = _statistics(_paths(runs_dir, base, runs), rng)
     lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",

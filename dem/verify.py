@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy import integrate
+from tqdm.auto import tqdm
 
 from . import checks
 from .checks import InputError, InputTypeError
@@ -509,51 +510,69 @@ def stability_map(stiffness_factors=(1.0, 10.0, 100.0)) -> list[StabilityRow]:
     return rows
 
 
-def verification_table() -> list[dict]:
-    """Every verification quantity with its independent reference (``dem verify table``)."""
+def verification_table(*, progress: bool = False) -> list[dict]:
+    """Every verification quantity with its independent reference (``dem verify table``);
+    ``progress``: a bar over the scenes on stderr (about a minute on one core in all)."""
     rows = []
+    scenes = ("collisions", "elastic box", "resting grain", "column", "inclines",
+              "stability map")  # fmt: skip
+    bar = tqdm(total=len(scenes), unit="scene", desc="verification", disable=not progress)
+
+    def next_scene(name):
+        bar.update(0 if name == scenes[0] else 1)
+        bar.set_postfix_str(name)
 
     def add(scene, engine, reference, note=""):
         difference = abs(engine - reference) / abs(reference) if reference else abs(engine)
         rows.append({"scene": scene, "engine": float(engine), "reference": float(reference),
                      "relative_difference": float(difference), "note": note})  # fmt: skip
 
-    for clip in (True, False):
-        law = ContactLaw(clip_attractive=clip)
-        for speed in (0.1, 1.0, 3.0):
-            ours, ode = collision(speed, law), collision_ode(speed, law)
-            tag = f"head-on V={speed:g} {'clipped' if clip else 'unclipped'}"
-            add(f"{tag}: restitution", ours.restitution, ode.restitution)
-            add(f"{tag}: max overlap", ours.max_overlap, ode.max_overlap)
-            if ours.contact_duration is not None and ode.contact_duration is not None:
-                add(f"{tag}: contact duration", ours.contact_duration, ode.contact_duration)
-    spin = {"tangential_speed": 0.5, "spins": (2.0, -1.0)}
-    ours, ode = collision(1.0, **spin), collision_ode(1.0, **spin)
-    add("oblique V=1, vt=0.5, spins (2,-1): restitution", ours.restitution, ode.restitution)
-    add("oblique: tangential impulse", ours.tangential_impulse, ode.tangential_impulse)
-    add("oblique: final spin 0", ours.final_spins[0], ode.final_spins[0])
-    add("oblique: final spin 1", ours.final_spins[1], ode.final_spins[1])
-    energy = elastic_energy()
-    for row in energy:
-        add(f"elastic box dt={row.dt:.3g}: max |dE|/E", row.max_relative_energy_error, 0.0)
-    order = math.log(energy[-1].max_relative_energy_error / energy[0].max_relative_energy_error)
-    order /= math.log(energy[-1].dt / energy[0].dt)
-    add("elastic box: order of the energy error in dt", order, 2.0)
-    resting = resting_grain()
-    add("resting grain: floor force / weight", -resting["floor_force"][1], resting["weight"])
-    stack = column()
-    add("column of 10: floor force / N m g", -stack["floor_force"][1], stack["weight"])
-    trapped = trapped_on_incline()
-    add("incline 15 deg, trapped: force along slope", trapped["incline_force"][0],
-        trapped["expected"][0])  # fmt: skip
-    add("incline 15 deg, trapped: force normal", trapped["incline_force"][1],
-        trapped["expected"][1])  # fmt: skip
-    rolling = rolling_on_incline()
-    add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
-        rolling["momentum_balance"], "vs m g cos + m dv_n / T")  # fmt: skip
-    add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
-        rolling["weight_normal"], "vs m g cos (hops)")  # fmt: skip
-    for row in stability_map():
-        add(f"largest stable dt, k_n = {row.k_n:.0e}", row.measured, row.estimate,
-            "vs min(spring, damping) estimate")  # fmt: skip
+    try:  # closed before a Ctrl-C's message, not redrawn after it at exit
+        next_scene("collisions")
+        for clip in (True, False):
+            law = ContactLaw(clip_attractive=clip)
+            for speed in (0.1, 1.0, 3.0):
+                ours, ode = collision(speed, law), collision_ode(speed, law)
+                tag = f"head-on V={speed:g} {'clipped' if clip else 'unclipped'}"
+                add(f"{tag}: restitution", ours.restitution, ode.restitution)
+                add(f"{tag}: max overlap", ours.max_overlap, ode.max_overlap)
+                if ours.contact_duration is not None and ode.contact_duration is not None:
+                    add(f"{tag}: contact duration", ours.contact_duration, ode.contact_duration)
+        spin = {"tangential_speed": 0.5, "spins": (2.0, -1.0)}
+        ours, ode = collision(1.0, **spin), collision_ode(1.0, **spin)
+        add("oblique V=1, vt=0.5, spins (2,-1): restitution", ours.restitution, ode.restitution)
+        add("oblique: tangential impulse", ours.tangential_impulse, ode.tangential_impulse)
+        add("oblique: final spin 0", ours.final_spins[0], ode.final_spins[0])
+        add("oblique: final spin 1", ours.final_spins[1], ode.final_spins[1])
+        next_scene("elastic box")
+        energy = elastic_energy()
+        for row in energy:
+            add(f"elastic box dt={row.dt:.3g}: max |dE|/E", row.max_relative_energy_error, 0.0)
+        order = math.log(energy[-1].max_relative_energy_error / energy[0].max_relative_energy_error)
+        order /= math.log(energy[-1].dt / energy[0].dt)
+        add("elastic box: order of the energy error in dt", order, 2.0)
+        next_scene("resting grain")
+        resting = resting_grain()
+        add("resting grain: floor force / weight", -resting["floor_force"][1], resting["weight"])
+        next_scene("column")
+        stack = column()
+        add("column of 10: floor force / N m g", -stack["floor_force"][1], stack["weight"])
+        next_scene("inclines")
+        trapped = trapped_on_incline()
+        add("incline 15 deg, trapped: force along slope", trapped["incline_force"][0],
+            trapped["expected"][0])  # fmt: skip
+        add("incline 15 deg, trapped: force normal", trapped["incline_force"][1],
+            trapped["expected"][1])  # fmt: skip
+        rolling = rolling_on_incline()
+        add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
+            rolling["momentum_balance"], "vs m g cos + m dv_n / T")  # fmt: skip
+        add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
+            rolling["weight_normal"], "vs m g cos (hops)")  # fmt: skip
+        next_scene("stability map")
+        for row in stability_map():
+            add(f"largest stable dt, k_n = {row.k_n:.0e}", row.measured, row.estimate,
+                "vs min(spring, damping) estimate")  # fmt: skip
+        bar.update(1)
+    finally:
+        bar.close()
     return rows

@@ -452,3 +452,22 @@ def test_the_fill_bar_counts_toward_the_settle_criterion(capsys):
     assert bar.bar.n == 100
     bar.close()
     assert "settle: energy per grain down to 0.001" in capsys.readouterr().err
+
+
+def test_analyze_says_what_it_is_doing_and_ctrl_c_is_one_line(tiny_run, tmp_path, capsys,
+                                                               monkeypatch):  # fmt: skip
+    # issue 18: dem analyze was silent for 73 s; stopped in the statistics (a minute an
+    # outlet at quick scale), it says which outlet it was on and exits 130
+    import dem.analysis.report
+    from dem.cli import main
+
+    def stopped(data, rng):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(dem.analysis.report, "outlet_statistics", stopped)
+    path, _ = tiny_run
+    assert main(["analyze", str(path), "--out", str(tmp_path / "a")]) == 130
+    err = capsys.readouterr().err
+    assert "reading run files" in err and "1/1" in err
+    assert "statistics (fits, bootstrap)" in err and "D = 4 d, 1 runs" in err
+    assert err.rstrip().splitlines()[-1] == "dem: interrupted (Ctrl-C)"

@@ -2,6 +2,7 @@
 in a 2-run dask LocalCluster ensemble (both outlets, one packing per seed)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -232,3 +233,39 @@ def test_the_docs_example_scene_loads_and_runs(tmp_path):
     assert summary.scene.silo.outlet_width == 6.0 and summary.scene.discharge.unclog
     with h5py.File(tmp_path / "r.h5") as f:
         assert "extends" not in f.attrs["scene"]
+
+
+# -- progress and Ctrl-C --------------------------------------------------------------------
+def test_ctrl_c_in_verify_is_one_line_and_exit_130():
+    import signal
+
+    code = (  # a shell's background jobs ignore SIGINT: restore Python's Ctrl-C handler
+        "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler);"
+        "from dem.cli import main; sys.exit(main(['verify', 'table']))"
+    )
+    process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    seen = ""
+    while "verification" not in seen:  # the bar is up: the scenes are running
+        seen += process.stderr.read(1) or pytest.fail(f"verify ended early: {seen}")
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    err = seen + err
+    assert process.returncode == 130, err[-2000:]
+    assert err.rstrip().splitlines()[-1].endswith("dem: interrupted (Ctrl-C)")
+    assert "Traceback" not in err and out == ""
+
+
+def test_a_cold_kernel_cache_is_announced_before_the_first_step(tmp_path, one_numba_thread):
+    # issue 18: the first ~1.5 min (compilation) were silent
+    from dem.cli import _kernel_cache
+    from dem.contact import ContactLaw
+    from dem.verify import collision
+
+    code = ("from dem.cli import _say_if_compiling; from dem.contact import ContactLaw;"
+            "_say_if_compiling(ContactLaw(), 1)")  # fmt: skip
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty")}  # a cache never written
+    cold = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert cold.returncode == 0 and cold.stderr.startswith("compiling the simulation kernels")
+    collision(1.0)  # compiles or loads the serial kernel: its cache index is on disk now
+    assert _kernel_cache(ContactLaw(), 1) in ("current", "older")

@@ -7,9 +7,11 @@ rows and the one :func:`verdict`), :mod:`.figures` (Figs. 1-3) and :mod:`.writer
 grouping them by scene is the caller's (``dem.analyze``).
 """
 
+import sys
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from ...checks import InputError
 from .figures import figure_msd, figure_pdfs, figure_pdfs_readings, figure_velocity
@@ -33,11 +35,12 @@ __all__ = [
 
 
 def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
-                 title: str = "", skipped=()) -> dict:  # fmt: skip
+                 title: str = "", skipped=(), progress: bool = False) -> dict:  # fmt: skip
     """Statistics, figures, ``report.md`` and ``report.json`` in ``out``; returns the JSON.
 
     ``outlets``: one :class:`OutletData` per scene (in the order of the table); ``seed``:
-    the bootstrap's and subsamples' generator; ``skipped``: names of inputs left out, listed.
+    the bootstrap's and subsamples' generator; ``skipped``: names of inputs left out, listed;
+    ``progress``: a bar over the outlets' statistics on stderr, then a line for the figures.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -45,7 +48,14 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
     if len(resolutions) > 1:
         raise InputError(f"report: the outlets mix sampling resolutions {sorted(resolutions)}")
     rng = np.random.default_rng(seed)
-    results = [outlet_statistics(o, rng=rng) for o in outlets]
+    bar = tqdm(outlets, desc="statistics (fits, bootstrap)", unit="outlet",
+               disable=not progress)  # fmt: skip
+    results = []
+    for o in bar:
+        bar.set_postfix_str(f"{o.label}, {len(o.summaries)} runs")
+        results.append(outlet_statistics(o, rng=rng))
+    if progress:
+        print(f"figures and report -> {out}", file=sys.stderr, flush=True)
     figures = []
     widths = [r.outlet for r in results]
     for r in results:
