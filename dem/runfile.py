@@ -202,6 +202,7 @@ class RunSummary:
     frames: int
     wall_time_phases: dict = field(repr=False)
     packing_reused: bool
+    packing_fill_wall_time: float | None  # s: the fill of a reused packing, where it was made
 
     @property
     def finished(self) -> bool:
@@ -230,6 +231,7 @@ class RunSummary:
             "clogged": self.clogged, "clogs": self.clogs, "unclogs": self.unclogs,
             "fill_time": self.fill_time, "settle_time": self.settle_time,
             "packing": self.packing, "packing_reused": self.packing_reused,
+            "packing_fill_wall_time": self.packing_fill_wall_time,
             "frames": self.frames, "wall_time": self.wall_time,
             "wall_time_phases": self.wall_time_phases,
         })  # fmt: skip
@@ -316,6 +318,7 @@ def _summary(f: h5py.File, path) -> RunSummary:
             frames=int(f["tracking/time"].size) if "tracking/time" in f else 0,
             wall_time_phases=json.loads(attrs["wall_time"]) if "wall_time" in attrs else {},
             packing_reused=bool(attrs.get("packing_reused", False)),
+            packing_fill_wall_time=number("packing_fill_wall_time"),
         )  # fmt: skip
     except KeyError as error:
         raise InputError(f"{path}: damaged run file, missing {error}") from None

@@ -70,3 +70,44 @@ def test_pvalue_text_at_the_floor_is_a_bound():
 
     assert pvalue_text(1 / 2001, 0.0005, 1 / 2001) == "< 0.0005 (beyond all 2000 null draws)"
     assert pvalue_text(0.0512, 0.0049, 1 / 2001) == "= 0.0512 +- 0.005"
+
+
+def test_a_shared_fill_is_split_among_the_runs_that_used_it():
+    # issue 18: "run wall time 859 s" for 3.8 d against 80 s for 11 d: the fills that both
+    # outlets took from one packing were charged to the outlet that made them
+    from types import SimpleNamespace
+
+    from dem.analysis.report.writers import wall_times
+    from dem.scenes.silo import PRESETS
+
+    def run(scene, seed, fill, discharge, reused=False, packing_fill=None):
+        return SimpleNamespace(scene=PRESETS[scene], seed=seed, chunks=1, packing_reused=reused,
+                               wall_time_phases={"fill": fill, "discharge": discharge},
+                               packing_fill_wall_time=packing_fill)  # fmt: skip
+
+    narrow = SimpleNamespace(runs=[run("quick-3.8d", 0, 100.0, 10.0),
+                                   run("quick-3.8d", 1, 120.0, 10.0)])  # fmt: skip
+    wide = SimpleNamespace(
+        runs=[
+            run("quick-11d", 0, 0.0, 5.0, True, 100.0),
+            run("quick-11d", 1, 0.0, 5.0, True, 120.0),
+            run("quick-11d", 2, 50.0, 5.0),
+        ]
+    )  # a fill of its own
+    a, b = wall_times([narrow, wide])
+    assert a == {"fill": 110.0, "discharge": 20.0, "runs_sharing_a_fill": 2}
+    assert b == {"fill": 110.0 + 50.0, "discharge": 15.0, "runs_sharing_a_fill": 2}
+    assert a["fill"] + b["fill"] == 100.0 + 120.0 + 50.0  # every fill made counted once
+    # analysed alone, the reusing outlet carries the whole of the fills it used
+    (alone,) = wall_times([wide])
+    assert alone == {"fill": 270.0, "discharge": 15.0, "runs_sharing_a_fill": 0}
+    # the header line says both parts and that fills were shared
+    from dem.analysis.report.writers import PRIMARY_READING, _outlet_line
+
+    for s in narrow.runs:
+        s.status, s.exits = "complete", 100
+    narrow.label, narrow.data = "D = 3.8 d", SimpleNamespace(scene_name="quick-3.8d")
+    narrow.readings = {PRIMARY_READING: SimpleNamespace(increments=7)}
+    line = _outlet_line(narrow, a)
+    assert line.startswith("- D = 3.8 d (quick-3.8d): 2 runs (2 complete), 200 exits, 7 window")
+    assert "run wall time 130 s (fill 110 s, discharge 20 s; 2 runs share their fill" in line

@@ -309,6 +309,12 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     second = SiloRun(scene, 3, tmp_path / "second.h5", chunks=1, packing=packing)
     assert second.execute() == "complete"
     assert second.record.attrs["packing_reused"]
+    # the fill's cost stays with the run that made it, and the reuser says what it took
+    from dem.runfile import read_summary
+
+    made, took = read_summary(tmp_path / "first.h5"), read_summary(tmp_path / "second.h5")
+    assert made.packing_fill_wall_time is None and took.wall_time_phases["fill"] == 0.0
+    assert took.packing_fill_wall_time == made.wall_time_phases["fill"] > 0
     ours, _ = _datasets(tmp_path / "second.h5")
     theirs, _ = _datasets(reference)
     for name in theirs:

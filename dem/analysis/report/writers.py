@@ -24,22 +24,54 @@ READING_TEXT = (
 )
 
 
-def _outlet_line(result) -> str:
+def wall_times(results) -> list[dict]:
+    """Each outlet's run wall time (s), ``fill`` and ``discharge`` apart. A settled packing
+    reused by other runs of the same fill and seed (``--reuse-packing``) is one fill: its
+    cost is split evenly among the runs of this report that used it (the one that made it
+    and those that reused it), so the outlets' fills add up to the fills made."""
+    users: dict[tuple, list] = {}
+    for r in results:
+        for s in r.runs:
+            users.setdefault((s.scene.fill_key(), s.seed, s.chunks), []).append(s)
+    charged: dict[int, tuple[float, bool]] = {}  # id(summary) -> (fill s, shared)
+    for members in users.values():
+        reusers = [s for s in members if s.packing_reused]
+        makers = [s for s in members if not s.packing_reused]
+        for s in makers[1:] if reusers else makers:  # fills of their own
+            charged[id(s)] = (s.wall_time_phases.get("fill", 0.0), False)
+        if reusers:
+            sharing = reusers + makers[:1]
+            cost = (makers[0].wall_time_phases.get("fill", 0.0) if makers
+                    else reusers[0].packing_fill_wall_time or 0.0)  # fmt: skip
+            for s in sharing:
+                charged[id(s)] = (cost / len(sharing), len(sharing) > 1)
+    return [
+        {"fill": sum(charged[id(s)][0] for s in r.runs),
+         "discharge": sum(s.wall_time_phases.get("discharge", 0.0) for s in r.runs),
+         "runs_sharing_a_fill": sum(charged[id(s)][1] for s in r.runs)}
+        for r in results
+    ]  # fmt: skip
+
+
+def _outlet_line(result, wall: dict) -> str:
     statuses = Counter(s.status for s in result.runs)
     counted = ", ".join(f"{n} {status}" for status, n in sorted(statuses.items()))
-    wall = sum(s.wall_time for s in result.runs)
+    shared = wall["runs_sharing_a_fill"]
+    note = (f"; {shared} runs share their fill with another scene's run of the same seed, its "
+            "cost split evenly among the runs here that used it" if shared else "")  # fmt: skip
     return (
         f"- {result.label} ({result.data.scene_name}): {len(result.runs)} runs ({counted}), "
         f"{sum(s.exits for s in result.runs)} exits, "
         f"{result.readings[PRIMARY_READING].increments} window increments, run wall time "
-        f"{wall:.0f} s (a fill shared with another outlet is counted where it was made)"
+        f"{wall['fill'] + wall['discharge']:.0f} s (fill {wall['fill']:.0f} s, discharge "
+        f"{wall['discharge']:.0f} s{note})"
     )
 
 
 def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
                    skipped=()) -> None:  # fmt: skip
     lines = [f"# {title or 'Silo discharge: the paper reproduced'}", ""]
-    lines += [_outlet_line(r) for r in results]
+    lines += [_outlet_line(r, w) for r, w in zip(results, wall_times(results), strict=True)]
     lines += [f"- not analysed: {name}" for name in skipped]
     lines += ["", "## Readings", "",
               f"Primary reading: **({PRIMARY_READING})**. {READING_TEXT}", "",
@@ -87,8 +119,9 @@ def write_json(path: Path, results, rows: list[Row], figures, title: str, skippe
         "scenes": [
             {"label": r.label, "scene": r.data.scene_name, "scene_key": r.data.scene_key,
              "paper_case": r.data.paper_case, "outlet_width": r.outlet, "runs": len(r.runs),
-             "statuses": dict(Counter(s.status for s in r.runs)), "notes": r.notes}
-            for r in results
+             "statuses": dict(Counter(s.status for s in r.runs)), "wall_time": wall,
+             "notes": r.notes}
+            for r, wall in zip(results, wall_times(results), strict=True)
         ],
         "rows": [row.as_dict() for row in rows],
         "figures": list(figures),
