@@ -264,6 +264,11 @@ def _info_lines(s) -> list[str]:
         f"window     {s.frames} frames",
         f"wall time  {s.wall_time:.0f} s ("
         + ", ".join(f"{k} {v:.0f} s" for k, v in s.wall_time_phases.items())
+        + (
+            f"; the reused packing's fill took {s.packing_fill_wall_time:.0f} s where it was made"
+            if s.packing_fill_wall_time is not None
+            else ""
+        )
         + ")",
     ]
     return lines
