@@ -63,7 +63,9 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: s
     groups: dict[str, list[Run]] = {}
     runs_of: dict[tuple[str, int], Path] = {}
     skipped = []
-    for path in tqdm(paths, desc="reading run files", unit="file", disable=not progress):
+    # shown after a second only: a bad first file's error stays the one line on stderr
+    reading = tqdm(paths, desc="reading run files", unit="file", delay=1.0, disable=not progress)
+    for path in reading:
         run = read_run(path)
         identity = (run.summary.scene.key(), run.summary.seed)
         if identity in runs_of:  # a copy under another name: the same run twice

@@ -60,7 +60,7 @@ def test_a_commented_preset_loads_back_as_the_preset_with_the_loaders_ranges(nam
     # the loader enforces (checked at both ends against the loader itself)
     text = PRESETS[name].to_toml(commented=True)
     assert SiloScene.from_toml(text) == PRESETS[name]
-    noted = re.findall(r"^(\w+) = (\S+) +# (?:[^,\n]*, )?(true or false|[\[(]\S+, \S+[\])])$",
+    noted = re.findall(r"^(\w+) = (\S+) +# (?:.*, )?(true or false|[\[(]\S+, \S+[\])])$",
                        text, flags=re.M)  # fmt: skip
     sections = {key: section for section, cls in SECTIONS.items() for key in
                 (f.name for f in fields(cls))}  # fmt: skip
@@ -83,7 +83,7 @@ def test_a_commented_preset_loads_back_as_the_preset_with_the_loaders_ranges(nam
         assert loads(low) == (allowed[0] == "["), key
         assert not loads(below), key
         if math.isfinite(high):
-            assert loads(high) and allowed[-1] == "]", key
+            assert loads(high) == (allowed[-1] == "]"), key
             assert not loads(high + 1 if integer else high * (1 + 1e-9)), key
 
 
@@ -474,6 +474,5 @@ def test_analyze_says_what_it_is_doing_and_ctrl_c_is_one_line(tiny_run, tmp_path
     path, _ = tiny_run
     assert main(["analyze", str(path), "--out", str(tmp_path / "a")]) == 130
     err = capsys.readouterr().err
-    assert "reading run files" in err and "1/1" in err
     assert "statistics (fits, bootstrap)" in err and "D = 4 d, 1 runs" in err
     assert err.rstrip().splitlines()[-1] == "dem: interrupted (Ctrl-C)"
