@@ -9,10 +9,12 @@ grouping them by scene is the caller's (``dem.analyze``).
 
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from ...checks import InputError
 from .figures import figure_msd, figure_pdfs, figure_pdfs_readings, figure_velocity
@@ -36,11 +38,12 @@ __all__ = [
 
 
 def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
-                 title: str = "", skipped=()) -> dict:  # fmt: skip
+                 title: str = "", skipped=(), progress: bool = False) -> dict:  # fmt: skip
     """Statistics, figures, ``report.md`` and ``report.json`` in ``out``; returns the JSON.
 
     ``outlets``: one :class:`OutletData` per scene (in the order of the table); ``seed``:
-    the bootstrap's and subsamples' generator; ``skipped``: names of inputs left out, listed.
+    the bootstrap's and subsamples' generator; ``skipped``: names of inputs left out, listed;
+    ``progress``: a bar over the outlets' statistics on stderr, then a line for the figures.
     The files are written into a temporary folder inside ``out`` and moved into place at the
     end: a report that fails midway leaves no partial files.
     """
@@ -54,7 +57,14 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
     if len(resolutions) > 1:
         raise InputError(f"report: the outlets mix sampling resolutions {sorted(resolutions)}")
     rng = np.random.default_rng(seed)
-    results = [outlet_statistics(o, rng=rng) for o in outlets]
+    bar = tqdm(outlets, desc="statistics (fits, bootstrap)", unit="outlet",
+               disable=not progress)  # fmt: skip
+    results = []
+    for o in bar:
+        bar.set_postfix_str(f"{o.label}, {o.run_count} runs")
+        results.append(outlet_statistics(o, rng=rng))
+    if progress:
+        print(f"figures and report -> {out}", file=sys.stderr, flush=True)
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
