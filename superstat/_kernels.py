@@ -16,6 +16,11 @@ upper tail is never ``1 - cdf``:
 * heavy: ``P(Y < -y) = I_w(nu/2, 1/2) / 2`` with ``w = 1/(1 + z)``, or equivalently
   ``(1 - I_v(1/2, nu/2)) / 2`` with ``v = z/(1 + z)``;
 * compact: ``P(Y < -y) = (1 - I_z(1/2, m + 1)) / 2 = I_(1 - z)(m + 1, 1/2) / 2``.
+
+Where nu = 1, 2, 3 (q = 2, 5/3 and the paper's 3/2) the Student-t cdf and quantile are
+elementary, and these closed forms replace scipy's stdtr and stdtrit. The density itself is
+not a numba kernel: numpy's SIMD log1p and exp beat scalar libm calls in a loop
+(docs/performance.md), so :mod:`superstat.qgaussian` evaluates it with numpy.
 """
 
 import math
@@ -39,6 +44,16 @@ from ._special import (
 HEAVY, NORMAL, COMPACT = 1, 0, -1
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _SQRT_HALF = math.sqrt(0.5)
+_SQRT2 = math.sqrt(2.0)
+_SQRT3 = math.sqrt(3.0)
+# nu/2 of the Student t laws with elementary cdf and quantile: nu = 1 (q = 2), 2 (q = 5/3),
+# 3 (q = 3/2). A shape within this many ulps of one of them is taken as it: 5/3 in float64
+# gives nu/2 = 1 - 1.1e-16, a difference in nu far below what the float q itself carries.
+_CLOSED_SHAPES = (0.5, 1.0, 1.5)
+_SNAP_ULPS = 4.0
+# Below this phi the t3 quantile is the series inversion of phi - sin(phi) (error phi^6/25200).
+_SERIES_PHI = 1e-3
+_INVERSE_ODD_FACTORIALS = tuple(1.0 / math.factorial(2 * n + 3) for n in range(9))
 # Beyond this |y| the square would lose range; ln(1 + z) is ln z to all digits long before.
 _HUGE = 1e100
 # Below this w = 1/(1 + z) the O(w) correction to the far-tail leading term is under 1e-17.
@@ -70,6 +85,9 @@ def constants(q: float) -> tuple[int, float, float, float, float, float, float]:
         # nu/2 = p - 1/2, formed without cancelling near q = 3 (3 - q is exact there).
         shape = (3.0 - q) / (2.0 * (q - 1.0))
         # Z = sqrt(2 pi p) Gamma(p - 1/2) / Gamma(p), the Student-t normalisation
+        for closed in _CLOSED_SHAPES:
+            if abs(shape - closed) <= _SNAP_ULPS * 2.2e-16 * closed:
+                shape = closed
         log_z = _LOG_SQRT_2PI + log_gamma_ratio(p, -0.5, shape)
         switch = 0.5 * betainc(shape, 0.5, 0.5)
         log_coef = 0.5 * math.log(math.pi * shape) - log_gamma_ratio(shape, 0.5, shape + 0.5)
@@ -100,6 +118,46 @@ def _log_eq(y: float, regime: int, k: float, exponent: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def _phi_minus_sin(phi: float) -> float:
+    """phi - sin(phi) for 0 <= phi <= pi, to full relative precision (Taylor series below 1)."""
+    if phi >= 1.0:
+        return phi - math.sin(phi)
+    # phi^3 sum_n (-phi^2)^n / (2n + 3)!: nine terms reach 1/19! < 1e-17.
+    square = phi * phi
+    total = 0.0
+    for n in range(8, -1, -1):
+        total = _INVERSE_ODD_FACTORIALS[n] - square * total
+    return phi * square * total
+
+
+@njit(cache=True)
+def _t3_upper_quantile(tail: float) -> float:
+    """The t > 0 with P(T3 < -t) = tail, 0 < tail < 1/2, for Student's t with 3 dof.
+
+    The tail is ``(phi - sin phi)/(2 pi)`` with ``phi = 2 atan(sqrt3/t)``: Kepler's equation
+    at eccentricity 1. Its root starts from the series inversion
+    ``phi = c + c^3/60 + c^5/1400`` (``c`` the cube root of ``12 pi tail``), which is the
+    answer for small c, and is polished by Halley steps (phi - sin phi is convex on [0, pi]).
+    """
+    target = 2.0 * math.pi * tail
+    c = (6.0 * target) ** (1.0 / 3.0)
+    c -= (c - 6.0 * target / (c * c)) / 3.0  # pow's rounded 1/3 costs ln(x) eps: one Newton step
+    square = c * c
+    phi = c * (1.0 + square / 60.0 + square * square / 1400.0)
+    if c >= _SERIES_PHI:
+        phi = min(phi, math.pi)
+        for _ in range(8):
+            residual = _phi_minus_sin(phi) - target
+            half_sin = math.sin(0.5 * phi)
+            slope = 2.0 * half_sin * half_sin  # 1 - cos(phi), without cancelling
+            step = residual / (slope - 0.5 * residual * math.sin(phi) / slope)
+            phi -= step
+            if abs(step) <= 4e-16 * phi:
+                break
+    return _SQRT3 / math.tan(0.5 * phi)
+
+
+@njit(cache=True, inline="always")
 def _lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) -> float:
     """P(Y < -|y|) for the standard q-Gaussian."""
     ay = abs(y)
@@ -109,8 +167,14 @@ def _lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) 
         if ay > _HUGE:  # w < 1e-200: the leading term of the series is exact in float64
             return 0.5 * math.exp(-shape * (math.log(k) + 2.0 * math.log(ay)) - log_coef)
         t = ay * math.sqrt(2.0 * k * shape)  # the Student-t variate, t^2 / nu = z
-        if shape == 0.5:  # Cauchy, where scipy's stdtr loses digits near the centre
+        # Closed forms, exact and several times faster than scipy's stdtr:
+        if shape == 0.5:  # nu = 1, Cauchy (where stdtr also loses digits near the centre)
             return math.atan2(1.0, t) / math.pi
+        if shape == 1.0:  # nu = 2: 1/2 - t/(2r) = 1/(r (r + t)), r = sqrt(2 + t^2)
+            r = math.hypot(_SQRT2, t)
+            return (1.0 / r) / (r + t)
+        if shape == 1.5:  # nu = 3: (phi - sin phi)/(2 pi), phi = 2 atan(sqrt3/t)
+            return _phi_minus_sin(2.0 * math.atan2(_SQRT3, t)) / (2.0 * math.pi)
         return stdtr(2.0 * shape, -t)
     z = k * ay * ay
     if z >= 1.0:
@@ -182,8 +246,12 @@ def _tail_quantile(
         return -ndtri(tail)
     if regime == HEAVY:
         t_per_y = math.sqrt(2.0 * k * shape)
-        if shape == 0.5:  # Cauchy: closed form
+        if shape == 0.5:  # nu = 1, Cauchy
             return 1.0 / (math.tan(math.pi * tail) * t_per_y)
+        if shape == 1.0:  # nu = 2: t = (1 - 2 tail)/sqrt(2 tail (1 - tail))
+            return (1.0 - 2.0 * tail) / math.sqrt(2.0 * tail * (1.0 - tail)) / t_per_y
+        if shape == 1.5:  # nu = 3
+            return _t3_upper_quantile(tail) / t_per_y
         # scipy's stdtrit is fast, and exact in the bulk, but wrong (even +inf, or huge and
         # finite) in far tails: there its answer is checked against stdtr and, if off, the
         # incomplete-beta inverse is polished by Newton steps on ln P(Y < -y).
@@ -215,28 +283,6 @@ def _tail_quantile(
     else:
         z = 1.0 - betaincinv(shape, 0.5, 2.0 * tail)
     return math.sqrt(z / k)
-
-
-@njit(cache=True, parallel=True)
-def logpdf(x, q, loc, scale):
-    regime, k, exponent, log_z, _, _, _ = constants(q)
-    offset = log_z + math.log(scale)
-    flat = x.ravel()
-    out = np.empty(flat.size)
-    for i in prange(flat.size):
-        out[i] = _log_eq((flat[i] - loc) / scale, regime, k, exponent) - offset
-    return out.reshape(x.shape)
-
-
-@njit(cache=True, parallel=True)
-def pdf(x, q, loc, scale):
-    regime, k, exponent, log_z, _, _, _ = constants(q)
-    offset = log_z + math.log(scale)
-    flat = x.ravel()
-    out = np.empty(flat.size)
-    for i in prange(flat.size):
-        out[i] = math.exp(_log_eq((flat[i] - loc) / scale, regime, k, exponent) - offset)
-    return out.reshape(x.shape)
 
 
 @njit(cache=True, parallel=True)

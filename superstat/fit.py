@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 from scipy import optimize, stats
 
-from . import _cache, _checks
+from . import _cache, _checks, _kernels
 from ._checks import InputError
 from .qgaussian import qgaussian
 
@@ -56,45 +56,204 @@ class QGaussianFit:
         return qgaussian(self.q, loc=self.loc, scale=self.scale)
 
 
-# Half-width of the search for a single nuisance parameter (log scale or q).
-_BRACKET = 3.0
-# Stands in for ln L = -inf (outside a q < 1 support, or q out of range): Nelder-Mead needs
-# finite differences between its vertices.
-_WALL = -1e300
+# Box of the standardised fit: ln(scale / spread of the data) and loc in data spreads.
+_LOG_SCALE_BOUND = 30.0
+# Below this |(q - 1) u| the q-derivatives of ln e_q use their Taylor series (see _terms).
+_SERIES_BELOW = 1e-2
+# Beyond this |y| (standardised), y^2 would lose range: ln(1 + (q - 1) y^2/2) in logarithms.
+_HUGE_Y = 1e150
+# Step of the central differences of ln Z_q in q (a scalar function, exact to ~1e-16).
+_Q_STEP = 1e-4
+# Damped Newton: the largest number of steps, and the Newton decrement where it stops.
+_NEWTON_STEPS = 200
+_NEWTON_DECREMENT = 1e-14
+# Series coefficients of d/de and d2/de2 of h = -ln(1 + e u)/e, over u^2 and u^3 (a = e u).
+_SERIES_1 = tuple((-1.0) ** j * (j - 1) / j for j in range(2, 12))
+_SERIES_2 = tuple((-1.0) ** j * (j - 1) * (j - 2) / j for j in range(3, 13))
 
 
-def _log_likelihood(sample, q, log_scale, loc):
-    if not (Q_MIN <= q <= Q_MAX and abs(log_scale) < 700):
-        return _WALL
-    total = float(np.sum(qgaussian.logpdf(sample, q, loc, math.exp(log_scale))))
-    return total if math.isfinite(total) else _WALL
+@njit(cache=True)
+def _terms(x, epsilon, log_scale, loc, free_loc):
+    """Sum over the data of h = ln e_q(-y^2/2), y = (x - loc)/scale, with its gradient and
+    Hessian in (q, ln scale, loc); -inf if a point lies outside a q < 1 support.
+
+    With u = y^2/2, a = (q - 1) u: ``h = -ln(1 + a)/(q - 1)``, ``dh/du = -1/(1 + a)``,
+    ``d2h/du2 = (q - 1)/(1 + a)^2``, ``d2h/dq du = u/(1 + a)^2`` and
+    ``dh/dq = (ln(1 + a) - a/(1 + a))/(q - 1)^2``,
+    ``d2h/dq2 = (-2 ln(1 + a) + 2a/(1 + a) + a^2/(1 + a)^2)/(q - 1)^3``, which cancel for
+    small a: there their Taylor series in a (over u^2 and u^3; q = 1 included).
+    """
+    inverse_scale = math.exp(-log_scale)
+    # scalar accumulators (kept in registers): value, gradient g_*, Hessian h_**
+    total = g_q = g_s = g_m = h_qq = h_qs = h_qm = h_ss = h_sm = h_mm = 0.0
+    for value in x:
+        y = (value - loc) * inverse_scale
+        if abs(y) > _HUGE_Y and epsilon > 0.0:
+            # 1 + a = a to all digits: ln(1 + a) = ln a, a/(1 + a) = 1
+            log_a = math.log(0.5 * epsilon) + 2.0 * math.log(abs(y))
+            total -= log_a / epsilon
+            g_q += (log_a - 1.0) / (epsilon * epsilon)
+            g_s += 2.0 / epsilon
+            h_qq += (3.0 - 2.0 * log_a) / epsilon**3
+            h_qs -= 2.0 / (epsilon * epsilon)
+            continue
+        u = 0.5 * y * y
+        a = epsilon * u
+        w = 1.0 + a
+        if w <= 0.0:
+            return -math.inf, np.zeros(3), np.zeros((3, 3))
+        inverse_w = 1.0 / w
+        if abs(a) < _SERIES_BELOW:
+            h = -u if a == 0.0 else -u * (math.log1p(a) / a)
+            first, second, power = 0.0, 0.0, 1.0
+            for j in range(10):
+                first += _SERIES_1[j] * power
+                second += _SERIES_2[j] * power
+                power *= a
+            d_q = u * u * first
+            d_qq = u * u * u * second
+        else:
+            # u^2/a^2 = 1/(q - 1)^2: no overflow of u^3 for far points
+            log_w = math.log1p(a)
+            inverse_epsilon = 1.0 / epsilon
+            h = -log_w * inverse_epsilon
+            ratio = a * inverse_w
+            d_q = (log_w - ratio) * inverse_epsilon * inverse_epsilon
+            d_qq = (-2.0 * log_w + 2.0 * ratio + ratio * ratio) * inverse_epsilon**3
+        # dh/du = -1/w, d2h/du2 = (q - 1)/w^2, d2h/dq du = u/w^2; du/ds = -2u, d2u/ds2 = 4u
+        d_uu = epsilon * inverse_w * inverse_w
+        d_qu = u * inverse_w * inverse_w
+        u_s = -2.0 * u
+        total += h
+        g_q += d_q
+        g_s -= inverse_w * u_s
+        h_qq += d_qq
+        h_qs += d_qu * u_s
+        h_ss += d_uu * u_s * u_s - 4.0 * inverse_w * u
+        if free_loc:
+            u_m = -y * inverse_scale  # du/dloc; d2u/dloc2 = 1/scale^2, d2u/ds dloc = -2 u_m
+            g_m -= inverse_w * u_m
+            h_qm += d_qu * u_m
+            h_sm += d_uu * u_s * u_m + 2.0 * inverse_w * u_m
+            h_mm += d_uu * u_m * u_m - inverse_w * inverse_scale * inverse_scale
+    gradient = np.array([g_q, g_s, g_m])
+    hessian = np.array([[h_qq, h_qs, h_qm], [h_qs, h_ss, h_sm], [h_qm, h_sm, h_mm]])
+    return total, gradient, hessian
 
 
-def _maximise(objective, start):
-    """Maximise over one (bounded Brent) or more (Nelder-Mead) parameters."""
-    if len(start) == 1:
-        result = optimize.minimize_scalar(
-            lambda x: -objective([x]),
-            bounds=(start[0] - _BRACKET, start[0] + _BRACKET),
-            method="bounded",
-            options={"xatol": 1e-9},
-        )
-        return np.array([result.x]), -result.fun
-    result = optimize.minimize(
-        lambda theta: -objective(theta),
-        start,
-        method="Nelder-Mead",
-        options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 20_000, "maxfev": 40_000},
-    )
-    return result.x, -result.fun
+class _Likelihood:
+    """ln L of standardised data in theta = (q, ln scale, loc), with gradient and Hessian.
+
+    ``ln L = sum_i ln e_q(-y_i^2/2) - n ln Z_q - n ln scale``: the data sum analytically
+    (``_terms``), ``ln Z_q`` (one scalar function of q) by central differences.
+    """
+
+    def __init__(self, sample: np.ndarray, free_loc: bool):
+        self.sample, self.free_loc, self.n = sample, free_loc, sample.size
+        # loc 0 (the centre) is inside, also where loc is held there
+        self.lower = np.array([Q_MIN, -_LOG_SCALE_BOUND, min(float(sample.min()), 0.0)])
+        self.upper = np.array([Q_MAX, _LOG_SCALE_BOUND, max(float(sample.max()), 0.0)])
+
+    def __call__(self, theta):
+        q, log_scale, loc = theta
+        total, gradient, hessian = _terms(self.sample, q - 1.0, log_scale, loc, self.free_loc)
+        if total == -math.inf:
+            return total, gradient, hessian
+        h = min(_Q_STEP, 0.5 * (3.0 - q))
+        middle = _kernels.log_normalisation(q)
+        above = _kernels.log_normalisation(q + h)
+        below = _kernels.log_normalisation(q - h)
+        total -= self.n * (middle + log_scale)
+        gradient[0] -= self.n * (above - below) / (2.0 * h)
+        gradient[1] -= self.n
+        hessian[0, 0] -= self.n * (above - 2.0 * middle + below) / (h * h)
+        return total, gradient, hessian
+
+    def feasible(self, theta):
+        """theta with the scale raised, if a q < 1 support must cover every point."""
+        q, log_scale, loc = theta
+        if q >= 1.0:
+            return theta
+        reach = float(np.max(np.abs(self.sample - loc))) * math.sqrt(0.5 * (1.0 - q))
+        needed = math.log(reach) + 1e-3 if reach > 0.0 else -_LOG_SCALE_BOUND
+        return np.array([q, max(log_scale, needed), loc])
+
+    def maximise(self, theta, free):
+        """Damped (Levenberg-Marquardt) Newton ascent over the components ``free`` of theta,
+        inside the box; returns (theta, ln L, Hessian, components resting on a bound)."""
+        theta = np.clip(self.feasible(np.asarray(theta, dtype=float)), self.lower, self.upper)
+        value, gradient, hessian = self(theta)
+        if value == -math.inf:
+            raise InputError("fit_qgaussian: no start of the search inside the support")
+        damping = 0.0
+        on_bound = np.zeros(3, dtype=bool)
+        for _ in range(_NEWTON_STEPS):
+            # a bound holds a component whose gradient pushes it out of the box
+            on_bound = ((theta <= self.lower) & (gradient < 0)) | (
+                (theta >= self.upper) & (gradient > 0)
+            )
+            moving = free & ~on_bound
+            if not moving.any():
+                break
+            g = gradient[moving]
+            curvature = -hessian[np.ix_(moving, moving)]
+            step = None
+            while step is None:
+                try:
+                    shifted = curvature + damping * np.diag(np.abs(np.diag(curvature)) + 1.0)
+                    factor = np.linalg.cholesky(shifted)
+                    step = np.linalg.solve(factor.T, np.linalg.solve(factor, g))
+                    if not np.all(np.isfinite(step)):
+                        raise np.linalg.LinAlgError
+                except np.linalg.LinAlgError:
+                    damping = max(10.0 * damping, 1e-3)
+            decrement = float(g @ step)
+            trial = theta.copy()
+            trial[moving] += step
+            trial = np.clip(trial, self.lower, self.upper)
+            trial_value, trial_gradient, trial_hessian = self(trial)
+            if trial_value >= value - 1e-12 * abs(value):
+                converged = decrement <= _NEWTON_DECREMENT * max(1.0, abs(value))
+                theta, value, gradient, hessian = trial, trial_value, trial_gradient, trial_hessian
+                damping = 0.0 if damping <= 1e-3 else 0.1 * damping
+                if converged or np.all(np.abs(step) < 1e-13):
+                    break
+            else:
+                damping = max(10.0 * damping, 1e-3)
+                if damping > 1e12:
+                    break
+        return theta, value, hessian, on_bound & free
+
+
+def _crossing(drop, at: float, step: float, limit: float) -> float:
+    """The first x from ``at`` towards ``limit`` where ``drop`` (< 0 at ``at``) turns > 0,
+    by brentq in a bracket grown from ``step``; ``limit`` if it never does."""
+    inner, outer = at, at + step
+    while (limit - outer) * math.copysign(1.0, step) > 0 and drop(outer) < 0:
+        inner, outer = outer, outer + step
+        step *= 2.0
+    if (limit - outer) * math.copysign(1.0, step) <= 0:
+        outer = limit
+        if drop(limit) < 0:
+            return limit
+    return optimize.brentq(drop, inner, outer, xtol=1e-7, rtol=1e-10)
 
 
 def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) -> QGaussianFit:
     """Maximum-likelihood q, scale (and loc, when ``loc=None``) of a q-Gaussian.
 
+    The fit is scale-free: it runs on ``(values - centre)/spread`` (centre: ``loc`` or the
+    median, spread: the interquartile range over 1.349, or the standard deviation) and its
+    scale, loc and log-likelihood are mapped back, so ``values * c`` gives the same q for
+    every c > 0 down to the float range. The maximum is found by damped Newton steps on the
+    analytic score and Hessian in (q, ln scale, loc) inside the box q in [Q_MIN, Q_MAX];
+    an estimate on a bound of that box (the likelihood still growing at its edge, as for
+    values concentrated on a few points or more uniform than q = Q_MIN) is refused.
+
     Intervals are profile-likelihood intervals: the parameter values where twice the drop of
     the profiled log-likelihood reaches the chi-squared(1) quantile of ``confidence``
-    (Wilks). They are asymptotic; tests check their coverage at n = 2000.
+    (Wilks), found by brentq; a bound that reaches the box edge is returned as that edge.
+    They are asymptotic; tests measure their coverage (docs/performance.md).
     """
     sample = _sample(values, "fit_qgaussian")
     loc = None if loc is None else _checks.finite("fit_qgaussian", "loc", loc)
@@ -104,66 +263,72 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
         raise InputError("fit_qgaussian: values has zero spread (all values equal)")
     free_loc = loc is None
     centre = float(np.median(sample)) if free_loc else float(loc)
-    spread = float(stats.iqr(sample)) / 1.349 or float(np.std(sample)) or 1.0
+    # spread from the centred values: values * 1e305 or * 1e-305 stay in range
+    centred = sample - centre
+    spread = float(stats.iqr(centred)) / 1.349 or float(np.std(centred)) or float(np.ptp(sample))
+    standard = centred / spread
+    likelihood = _Likelihood(standard, free_loc)
+    free = np.array([True, True, free_loc])
 
-    def full(theta):
-        return _log_likelihood(sample, theta[0], theta[1], theta[2] if free_loc else centre)
-
-    starts = [[q0, math.log(spread * (0.6 if q0 > 1 else 1.0))] for q0 in (1.0, 1.5)]
-    best = None
-    for start in starts:
-        theta, value = _maximise(full, start + ([centre] if free_loc else []))
-        if best is None or value > best[1]:
-            best = (theta, value)
-    theta, log_l = best
-    q_hat, log_scale_hat = float(theta[0]), float(theta[1])
-    loc_hat = float(theta[2]) if free_loc else centre
+    start_q, start_loc, start_scale = qgaussian._fitstart(standard)
+    start_q = min(max(start_q, Q_MIN), Q_MAX)
+    start = np.array([start_q, math.log(start_scale), start_loc if free_loc else 0.0])
+    theta, log_l, hessian, on_bound = likelihood.maximise(start, free)
+    if on_bound.any():
+        if on_bound[0] and theta[0] <= Q_MIN:
+            why = f"more uniform than the q = {Q_MIN:g} q-Gaussian (compact, flat-topped)"
+        else:
+            why = "concentrated on a few points (q -> 3 and scale -> 0 make ln L unbounded)"
+        names = " and ".join(np.array(["q", "scale", "loc"])[on_bound])
+        raise InputError(
+            f"fit_qgaussian: the maximum-likelihood {names} lies on the bound of the search "
+            f"(q in [{Q_MIN:g}, {Q_MAX:g}], scale within e^{_LOG_SCALE_BOUND:g} of the values' "
+            f"spread), where the likelihood still grows: the values are {why}; no q-Gaussian "
+            "fits them"
+        )
     threshold = 0.5 * stats.chi2.ppf(confidence, 1)
+    # Wald standard errors: the first brackets of the profile bounds
+    covariance = np.linalg.inv(-hessian[np.ix_(free, free)])
+    errors = np.sqrt(np.maximum(np.diag(covariance), 1e-30))
 
-    def profile_q(q_value):
-        def nuisance(rest):
-            return _log_likelihood(sample, q_value, rest[0], rest[1] if free_loc else centre)
+    def profile(index):
+        """ln L maximised over the other components with component ``index`` held."""
+        others = free.copy()
+        others[index] = False
+        # the nuisance optimum moves linearly with the held value, to first order
+        slope = np.zeros(3)
+        block = -hessian[np.ix_(others, others)]
+        slope[others] = np.linalg.solve(block, hessian[others, index])
 
-        start = [log_scale_hat] + ([loc_hat] if free_loc else [])
-        return _maximise(nuisance, start)[1]
+        def drop(value):
+            guess = theta + slope * (value - theta[index])
+            guess[index] = value
+            return log_l - likelihood.maximise(guess, others)[1] - threshold
 
-    def profile_scale(log_scale):
-        def nuisance(rest):
-            return _log_likelihood(sample, rest[0], log_scale, rest[1] if free_loc else centre)
+        return drop
 
-        start = [q_hat] + ([loc_hat] if free_loc else [])
-        return _maximise(nuisance, start)[1]
-
-    def crossing(profile, at, step, limit):
-        """First point from ``at`` towards ``limit`` where the profile drops by threshold."""
-        drop = lambda x: log_l - profile(x) - threshold  # noqa: E731
-        inner, outer = at, at + step
-        while drop(outer) < 0:
-            inner, outer = outer, outer + step
-            step *= 2
-            if (limit - outer) * np.sign(step) <= 0:
-                return limit if drop(limit) < 0 else optimize.brentq(drop, inner, limit)
-        return optimize.brentq(drop, inner, outer, xtol=1e-6)
-
-    width = 2.0 / math.sqrt(sample.size)
-    q_interval = (
-        crossing(profile_q, q_hat, -width, Q_MIN),
-        crossing(profile_q, q_hat, width, Q_MAX),
-    )
-    log_scale_interval = (
-        crossing(profile_scale, log_scale_hat, -width, log_scale_hat - 20),
-        crossing(profile_scale, log_scale_hat, width, log_scale_hat + 20),
-    )
+    intervals = []
+    for index, (low, high) in enumerate(((Q_MIN, Q_MAX), (theta[1] - 20.0, theta[1] + 20.0))):
+        drop = profile(index)
+        step = 1.5 * math.sqrt(2.0 * threshold) * errors[index]  # ~1.5 Wald half-widths
+        intervals.append(
+            (
+                _crossing(drop, theta[index], -step, low),
+                _crossing(drop, theta[index], step, high),
+            )
+        )
+    (q_low, q_high), (log_scale_low, log_scale_high) = intervals
+    log_l -= sample.size * math.log(spread)
     parameters = 3 if free_loc else 2
     return QGaussianFit(
-        q=q_hat,
-        scale=math.exp(log_scale_hat),
-        loc=loc_hat,
-        q_interval=q_interval,
-        scale_interval=(math.exp(log_scale_interval[0]), math.exp(log_scale_interval[1])),
+        q=float(theta[0]),
+        scale=spread * math.exp(theta[1]),
+        loc=centre + spread * float(theta[2]),
+        q_interval=(float(q_low), float(q_high)),
+        scale_interval=(spread * math.exp(log_scale_low), spread * math.exp(log_scale_high)),
         confidence=confidence,
-        log_likelihood=log_l,
-        aic=2 * parameters - 2 * log_l,
+        log_likelihood=float(log_l),
+        aic=2 * parameters - 2 * float(log_l),
         n=sample.size,
     )
 

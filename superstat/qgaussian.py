@@ -9,8 +9,10 @@ support ``|x| <= sqrt(2/(1 - q))`` and ``1 < q < 3`` is a rescaled Student t wit
 """
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from numbers import Real
 
+import numba
 import numpy as np
 from scipy import optimize, stats
 
@@ -21,6 +23,8 @@ from ._checks import InputError, InputTypeError
 _RVS_CHUNK = 1 << 20
 # ln of the largest float: exp of more overflows.
 _LOG_FLOAT_MAX = math.log(np.finfo(float).max)
+# Points per block of the density: its temporaries stay in the core's cache.
+_DENSITY_BLOCK = 1 << 15
 
 
 def _valid_q(q):
@@ -42,6 +46,67 @@ def _q_log(u, q):
     return np.where(one_minus_q == 0.0, log_u, scaled)
 
 
+def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponentiate):
+    """ln f (or f) of ``(x - loc)/scale`` into ``out``, by numpy's vectorised ufuncs.
+
+    The same formulas as the kernels' ``_log_eq``: ``-p log1p(z)`` (heavy), ``-y^2/2``
+    (normal), ``m log1p(-z)`` (compact, -inf outside the support), ``z = k y^2``.
+    """
+    y = (x - loc) / scale
+    with np.errstate(over="ignore"):
+        np.multiply(y, y, out=out)
+    if regime == _kernels.NORMAL:
+        out *= -0.5
+    elif regime == _kernels.HEAVY:
+        out *= k
+        np.log1p(out, out=out)
+        out *= -exponent
+        # y^2 overflows beyond |y| ~ 1e154, where ln(1 + z) is ln k + 2 ln|y| to all digits
+        if np.fmin.reduce(out, initial=0.0) == -math.inf:
+            huge = np.abs(y) > _kernels._HUGE
+            out[huge] = -exponent * (math.log(k) + 2.0 * np.log(np.abs(y[huge])))
+    else:
+        out *= k
+        np.minimum(out, 1.0, out=out)  # z >= 1: outside the support, ln(0) = -inf
+        np.negative(out, out=out)
+        with np.errstate(divide="ignore"):
+            np.log1p(out, out=out)
+        out *= exponent
+    out -= offset
+    if exponentiate:
+        np.exp(out, out=out)
+
+
+def _log_density(x: np.ndarray, q: float, loc: float, scale: float, exponentiate: bool):
+    """ln f or f of a float64 array, in cache-sized blocks, on numba's thread count."""
+    regime, k, exponent, log_z, _, _, _ = _kernels.constants(q)
+    constants = (regime, k, exponent, log_z + math.log(scale), loc, scale, exponentiate)
+    flat = x.ravel()
+    out = np.empty(flat.size)
+    starts = range(0, flat.size, _DENSITY_BLOCK)
+
+    def block(start):
+        stop = start + _DENSITY_BLOCK
+        _log_density_block(flat[start:stop], out[start:stop], *constants)
+
+    threads = min(numba.get_num_threads(), len(starts))
+    if threads > 1:  # numpy's ufuncs release the GIL
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(block, starts))
+    else:
+        for start in starts:
+            block(start)
+    return out.reshape(x.shape)
+
+
+def _density_kernel(exponentiate: bool):
+    return lambda x, q, loc, scale: _log_density(x, q, loc, scale, exponentiate)
+
+
+_pdf = _density_kernel(True)
+_logpdf = _density_kernel(False)
+
+
 class qgaussian_gen(stats.rv_continuous):
     r"""A q-Gaussian (Tsallis) continuous random variable.
 
@@ -60,11 +125,13 @@ class qgaussian_gen(stats.rv_continuous):
     undefined for ``q >= 2``, where the mean is undefined too.
 
     All methods are closed forms: Student-t / Beta incomplete-beta functions for the cdf,
-    sf and quantiles, each tail computed from its own small argument; the generalised
+    sf and quantiles, each tail computed from its own small argument, and elementary
+    functions where nu = (3 - q)/(q - 1) is 1, 2 or 3 (q = 2, 5/3, 3/2); the generalised
     Box-Muller transform of Thistleton, Marsh, Nelson & Tsallis (2007) for sampling.
 
     Calls with a scalar ``q``, ``loc`` and ``scale`` and an ndarray ``x`` go straight to
-    parallel numba kernels; anything else uses scipy's generic broadcasting.
+    parallel numba kernels (the density: numpy's vectorised ufuncs, in blocks on numba's
+    thread count); anything else uses scipy's generic broadcasting.
 
     %(after_notes)s
 
@@ -96,10 +163,10 @@ class qgaussian_gen(stats.rv_continuous):
         return out
 
     def _pdf(self, x, q):
-        return self._per_q(_kernels.pdf, x, q)
+        return self._per_q(_pdf, x, q)
 
     def _logpdf(self, x, q):
-        return self._per_q(_kernels.logpdf, x, q)
+        return self._per_q(_logpdf, x, q)
 
     def _cdf(self, x, q):
         return self._per_q(_kernels.cdf, x, q, False)
@@ -236,10 +303,10 @@ class qgaussian_gen(stats.rv_continuous):
         return out[0] if np.ndim(x) == 0 else out
 
     def pdf(self, x, *args, **kwds):
-        return self._evaluate("pdf", _kernels.pdf, (), x, args, kwds)
+        return self._evaluate("pdf", _pdf, (), x, args, kwds)
 
     def logpdf(self, x, *args, **kwds):
-        return self._evaluate("logpdf", _kernels.logpdf, (), x, args, kwds)
+        return self._evaluate("logpdf", _logpdf, (), x, args, kwds)
 
     def cdf(self, x, *args, **kwds):
         return self._evaluate("cdf", _kernels.cdf, (False,), x, args, kwds)
