@@ -164,10 +164,8 @@ def _lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) 
     if regime == NORMAL:
         return 0.5 * math.erfc(ay * _SQRT_HALF)
     if regime == HEAVY:
-        if ay > _HUGE:  # w < 1e-200: the leading term of the series is exact in float64
-            return 0.5 * math.exp(-shape * (math.log(k) + 2.0 * math.log(ay)) - log_coef)
         t = ay * math.sqrt(2.0 * k * shape)  # the Student-t variate, t^2 / nu = z
-        # Closed forms, exact and several times faster than scipy's stdtr:
+        # Closed forms, exact (in both far tails too) and several times faster than stdtr:
         if shape == 0.5:  # nu = 1, Cauchy (where stdtr also loses digits near the centre)
             return math.atan2(1.0, t) / math.pi
         if shape == 1.0:  # nu = 2: 1/2 - t/(2r) = 1/(r (r + t)), r = sqrt(2 + t^2)
@@ -175,6 +173,8 @@ def _lower_tail(y: float, regime: int, k: float, shape: float, log_coef: float) 
             return (1.0 / r) / (r + t)
         if shape == 1.5:  # nu = 3: (phi - sin phi)/(2 pi), phi = 2 atan(sqrt3/t)
             return _phi_minus_sin(2.0 * math.atan2(_SQRT3, t)) / (2.0 * math.pi)
+        if ay > _HUGE:  # w < 1e-200: the leading term of the series is exact in float64
+            return 0.5 * math.exp(-shape * (math.log(k) + 2.0 * math.log(ay)) - log_coef)
         return stdtr(2.0 * shape, -t)
     z = k * ay * ay
     if z >= 1.0:

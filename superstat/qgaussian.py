@@ -25,6 +25,8 @@ _RVS_CHUNK = 1 << 20
 _LOG_FLOAT_MAX = math.log(np.finfo(float).max)
 # Points per block of the density: its temporaries stay in the core's cache.
 _DENSITY_BLOCK = 1 << 15
+# p = 1/(q - 1) whose density is evaluated as a rational function (_log_density_block).
+_RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
 
 
 def _valid_q(q):
@@ -50,21 +52,33 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
     """ln f (or f) of ``(x - loc)/scale`` into ``out``, by numpy's vectorised ufuncs.
 
     The same formulas as the kernels' ``_log_eq``: ``-p log1p(z)`` (heavy), ``-y^2/2``
-    (normal), ``m log1p(-z)`` (compact, -inf outside the support), ``z = k y^2``.
+    (normal), ``m log1p(-z)`` (compact, -inf outside the support), ``z = k y^2``; the
+    density of a heavy q with p = 1/(q - 1) in 1..4 (q = 2, 3/2, 4/3, 5/4) is the rational
+    ``(1/Z) / (1 + z)^p``, exact to p ulps, without a logarithm and an exponential.
     """
-    y = (x - loc) / scale
+    np.subtract(x, loc, out=out)
+    out /= scale
     with np.errstate(over="ignore"):
-        np.multiply(y, y, out=out)
+        np.multiply(out, out, out=out)
     if regime == _kernels.NORMAL:
         out *= -0.5
     elif regime == _kernels.HEAVY:
         out *= k
+        if exponentiate and exponent in _RATIONAL_POWERS:
+            out += 1.0
+            power = out.copy() if exponent > 1.0 else out
+            with np.errstate(over="ignore"):  # (1 + z)^p = inf: a density below 1e-308
+                for _ in range(int(exponent) - 1):
+                    out *= power
+            np.divide(math.exp(-offset), out, out=out)
+            return
         np.log1p(out, out=out)
         out *= -exponent
         # y^2 overflows beyond |y| ~ 1e154, where ln(1 + z) is ln k + 2 ln|y| to all digits
         if np.fmin.reduce(out, initial=0.0) == -math.inf:
-            huge = np.abs(y) > _kernels._HUGE
-            out[huge] = -exponent * (math.log(k) + 2.0 * np.log(np.abs(y[huge])))
+            y = np.abs((x - loc) / scale)
+            huge = y > _kernels._HUGE
+            out[huge] = -exponent * (math.log(k) + 2.0 * np.log(y[huge]))
     else:
         out *= k
         np.minimum(out, 1.0, out=out)  # z >= 1: outside the support, ln(0) = -inf

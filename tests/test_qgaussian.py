@@ -435,3 +435,72 @@ def test_scipy_fit_from_the_quantile_start_does_not_run_away(q):
     # a maximum of the likelihood is at least as likely as the truth (a run-away is not)
     assert qgaussian.nnlf(fitted, sample) <= qgaussian.nnlf((q, 1.0, 2.0), sample)
     assert fitted[2] == pytest.approx(2.0, rel=0.2)
+
+
+# nu = 3, 2, 1 (q = 3/2, 5/3, 2): the cdf and quantile are elementary (closed forms in the
+# kernels). q = 5/3 in float64 is nu = 2 - 4e-16, which the kernels take as nu = 2: the
+# answers are those of the exact q = 5/3, the q that rounds to the float given, so the
+# references are computed at the exact q (at the float q they differ by up to
+# 4e-16 ln(t), the far tail's own condition in q).
+CLOSED_FORM_Q = [1.5, 5 / 3, 2.0]
+EXACT_Q = {1.5: mp.mpf(3) / 2, 5 / 3: mp.mpf(5) / 3, 2.0: mp.mpf(2)}
+
+
+@pytest.mark.parametrize("q", CLOSED_FORM_Q)
+def test_closed_form_cdf_and_sf_against_mpmath(q):
+    x = np.concatenate([[0.0, 1e-12, 1e-3], np.geomspace(0.01, 1e150, 60)])
+    lower, upper = qgaussian.cdf(-x, q), qgaussian.sf(x, q)
+    np.testing.assert_array_equal(lower, upper)  # one tail, both directions
+    for xi, value, near in zip(x, lower, qgaussian.cdf(x, q), strict=True):
+        reference = mpref.lower_tail(xi, EXACT_Q[q])
+        if reference > 1e-300:
+            assert _relative(value, reference) <= 2e-15, (q, xi, value)
+        assert _relative(near, 1 - reference) <= 2 * EPS, (q, xi)  # one rounding of 1 - P
+
+
+@pytest.mark.parametrize("q", CLOSED_FORM_Q)
+def test_closed_form_quantile_against_mpmath(q):
+    # both formulations of the nu = 3 root: the series inversion (tail < 3e-11) and the
+    # Halley steps, up to the centre
+    tail = np.concatenate(
+        [np.geomspace(1e-300, 0.4, 200), 0.5 - np.geomspace(1e-1, 1e-15, 15), [0.5]]
+    )
+    y = -qgaussian.ppf(tail, q)
+    assert y[-1] == 0.0
+    # the tail's relative condition in y, y f(y)/P (at most nu), turns y's rounding into P's
+    condition = y[:-1] * qgaussian.pdf(y[:-1], q) / tail[:-1]
+    for t, yi, c in zip(tail[:-1], y[:-1], condition, strict=True):
+        reference = mpref.lower_tail(yi, EXACT_Q[q])  # the exact tail at our quantile
+        assert _relative(reference, t) <= 4 * EPS * (1.0 + c), (q, t, yi)
+    np.testing.assert_array_equal(qgaussian.isf(tail, q), y)
+
+
+@pytest.mark.parametrize("q", [2.0, 1.5, 1.25])
+def test_rational_density_against_mpmath(q):
+    # p = 1/(q - 1) = 1, 2, 4 exactly: the density is evaluated without a logarithm, so
+    # p + 1 roundings bound its error, also where ln f ~ -1e3 (exp would cost 1e3 ulps)
+    x = np.array([0.0, 1e-8, 0.3, 1.0, 7.0, 1e3, 1e20, 1e60, 1e150, 1e160, 1e300])
+    for xi, value in zip(x, qgaussian.pdf(x, q, loc=0.0, scale=1.0), strict=True):
+        reference = mp.exp(mpref.logpdf(xi, q))
+        if reference > 1e-300:
+            assert _relative(value, reference) <= 4 * (1 / (q - 1) + 1) * EPS, (q, xi)
+        else:
+            assert value <= 1e-300
+
+
+def test_density_does_not_depend_on_the_thread_count():
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba was started with one thread")
+    x = qgaussian.rvs(1.3, size=300_000, random_state=np.random.default_rng(4))
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+        numba.set_num_threads(2)
+        double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+    finally:
+        numba.set_num_threads(threads)
+    for one, two in zip(single, double, strict=True):
+        np.testing.assert_array_equal(one, two)
