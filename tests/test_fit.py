@@ -1,11 +1,14 @@
 """Fits: recovery of known q with calibrated intervals, Eq. 3.1 test, model comparison."""
 
+import math
+
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import optimize, stats
 
-from superstat import qgaussian
+from superstat import InputError, qgaussian
 from superstat.fit import (
+    _Likelihood,
     compare_to_equation_3_1,
     compare_with_gaussian,
     fit_qgaussian,
@@ -35,6 +38,114 @@ def test_profile_intervals_have_their_stated_coverage(one_numba_thread):
         fit = fit_qgaussian(sample, confidence=0.9)
         covered += fit.q_interval[0] < 1.5 < fit.q_interval[1]
     assert 47 <= covered <= 59
+
+
+@pytest.mark.parametrize("q", [-2.0, 0.5, 1.0, 1.0 + 1e-9, 1.02, 1.5, 2.5])
+def test_score_and_hessian_against_differences_of_the_logpdf(q):
+    # The analytic derivatives against central differences of sum(qgaussian.logpdf), the
+    # distribution's own (numpy) density: an independent implementation of ln L.
+    rng = np.random.default_rng(3)
+    x = qgaussian.rvs(q, loc=0.1, scale=0.8, size=400, random_state=rng)
+    x[0] = 1e160 if q >= 1.5 else x[0]  # a point beyond the range of y^2
+    likelihood = _Likelihood(x, free_loc=True)
+    theta = np.array([q, math.log(0.8) + (0.05 if q < 1 else 0.0), 0.1])
+
+    def log_l(t):
+        return float(np.sum(qgaussian.logpdf(x, t[0], t[2], math.exp(t[1]))))
+
+    value, gradient, hessian = likelihood(theta)
+    assert value == pytest.approx(log_l(theta), rel=1e-12)
+    steps = np.array([1e-5, 1e-5, 1e-6])
+    numeric_gradient, numeric_hessian = np.empty(3), np.empty((3, 3))
+    for i in range(3):
+        e_i = np.eye(3)[i] * steps[i]
+        numeric_gradient[i] = (log_l(theta + e_i) - log_l(theta - e_i)) / (2 * steps[i])
+        for j in range(3):
+            e_j = np.eye(3)[j] * steps[j]
+            numeric_hessian[i, j] = (
+                log_l(theta + e_i + e_j)
+                - log_l(theta + e_i - e_j)
+                - log_l(theta - e_i + e_j)
+                + log_l(theta - e_i - e_j)
+            ) / (4 * steps[i] * steps[j])
+    scale = np.abs(hessian).max()
+    np.testing.assert_allclose(gradient, numeric_gradient, rtol=1e-5, atol=1e-6 * scale)
+    np.testing.assert_allclose(hessian, numeric_hessian, rtol=1e-4, atol=1e-4 * scale)
+
+
+def test_estimate_and_bounds_match_a_generic_optimiser():
+    # scipy's Nelder-Mead on sum(logpdf) finds the same maximum, and at each bound of the q
+    # interval the profile (bounded Brent over ln scale) has dropped by chi2(1, 0.95)/2.
+    sample = qgaussian.rvs(1.5, scale=0.5, size=600, random_state=np.random.default_rng(21))
+    fit = fit_qgaussian(sample)
+
+    def negative(theta):
+        if not -10 < theta[0] < 2.95:
+            return math.inf
+        return -float(np.sum(qgaussian.logpdf(sample, theta[0], 0.0, math.exp(theta[1]))))
+
+    generic = optimize.minimize(
+        negative, [1.2, math.log(0.7)], method="Nelder-Mead", options={"xatol": 1e-10}
+    )
+    assert fit.log_likelihood >= -generic.fun - 1e-9
+    assert fit.q == pytest.approx(generic.x[0], abs=1e-4)
+    assert fit.scale == pytest.approx(math.exp(generic.x[1]), rel=1e-4)
+    for bound in fit.q_interval:
+        profile = optimize.minimize_scalar(
+            lambda s, q=bound: negative([q, s]), bounds=(-3.0, 2.0), method="bounded",
+            options={"xatol": 1e-10},
+        )  # fmt: skip
+        drop = 2 * (fit.log_likelihood + profile.fun)
+        assert drop == pytest.approx(stats.chi2.ppf(0.95, 1), abs=1e-5)
+
+
+@pytest.mark.parametrize("loc", [0.0, None])
+def test_the_fit_is_scale_free(loc):
+    # issue 18: Eq. 3.1 samples x 1e305 gave q = 2.22, x 1e-305 gave q = -0.51 (true 1.5)
+    sample = qgaussian.rvs(1.5, scale=0.5, size=2000, random_state=np.random.default_rng(1))
+    plain = fit_qgaussian(sample, loc=loc)
+    assert plain.q_interval[0] < 1.5 < plain.q_interval[1]
+    for factor in (1e305, 1e-305):
+        scaled = fit_qgaussian(sample * factor, loc=loc)
+        assert scaled.q == pytest.approx(plain.q, rel=1e-9)
+        assert scaled.q_interval == pytest.approx(plain.q_interval, rel=1e-9)
+        assert scaled.scale / factor == pytest.approx(plain.scale, rel=1e-9)
+        assert scaled.loc / factor == pytest.approx(plain.loc, rel=1e-9, abs=1e-12)
+        assert [b / factor for b in scaled.scale_interval] == pytest.approx(
+            plain.scale_interval, rel=1e-9
+        )
+        # ln L of x c is ln L of x minus n ln c
+        expected = plain.log_likelihood - sample.size * math.log(factor)
+        assert scaled.log_likelihood == pytest.approx(expected, rel=1e-12)
+
+
+def test_estimates_on_the_search_box_are_refused():
+    # issue 18: nine zeros and a one gave q = 2.95 (the box edge), scale 9.9e-305
+    with pytest.raises(InputError, match=r"bound of the search.*few points"):
+        fit_qgaussian([0.0] * 9 + [1.0])
+    # flatter than any q-Gaussian of q >= -10: the likelihood grows towards q = -inf
+    uniform = np.random.default_rng(2).uniform(-1.0, 1.0, 3000)
+    with pytest.raises(InputError, match=r"q lies on the bound.*more uniform"):
+        fit_qgaussian(uniform)
+
+
+@pytest.mark.slow
+def test_95_percent_profile_intervals_cover_at_least_93_percent(one_numba_thread):
+    # 400 exact Eq. 3.1 samples of n = 2000 (about 30 s; benchmarks/fit_speed.py measures
+    # n = 1e3-1e4). A coverage of 93 % gives fewer than 358 covers with probability < 0.005,
+    # one of 95 % more than 390 with probability 0.005: outside [358, 390] the intervals
+    # under-cover (below 93 %) or over-cover (too wide). [358, 390] from scipy.stats.binom.
+    samples = 400
+    low, high = stats.binom.ppf(0.005, samples, 0.93), stats.binom.isf(0.005, samples, 0.95)
+    rng = np.random.default_rng(2027)
+    covered_q = covered_scale = 0
+    for _ in range(samples):
+        sample = qgaussian.rvs(1.5, scale=0.5, size=2000, random_state=rng)
+        fit = fit_qgaussian(sample)
+        covered_q += fit.q_interval[0] < 1.5 < fit.q_interval[1]
+        covered_scale += fit.scale_interval[0] < 0.5 < fit.scale_interval[1]
+    assert low <= covered_q <= high
+    assert low <= covered_scale <= high
 
 
 def test_free_location():

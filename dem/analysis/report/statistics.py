@@ -2,10 +2,10 @@
 summaries), one :class:`OutletResult` out. Nothing here opens a file.
 
 Sample sizes: the parameter-free test against Eq. 3.1 uses a seeded random subsample of at
-most ``SUBSAMPLE`` increments per component, the maximum-likelihood q (with profile-likelihood
-intervals, hundreds of likelihood evaluations) at most ``FIT_SUBSAMPLE`` of those. Increments
-of one grain and of neighbouring grains are correlated, so every p-value here treats
-correlated increments as independent: read it as a distance, not as an exact probability.
+most ``SUBSAMPLE`` increments per component; the maximum-likelihood q (with profile-likelihood
+intervals) is fitted on every increment. Increments of one grain and of neighbouring grains
+are correlated, so every p-value and interval here treats correlated increments as
+independent: read them as distances, not as exact probabilities.
 """
 
 import math
@@ -33,7 +33,6 @@ from .. import (
 )
 
 SUBSAMPLE = 20_000  # increments per component for the Eq. 3.1 test
-FIT_SUBSAMPLE = 5_000  # ... and for the q-Gaussian likelihood fit (profile intervals)
 LOCAL_DRIFT_WIDTH = 1.0  # d: kernel of reading (d), the other grains' mean in the same frame
 MIN_DENSITY = 0.2  # mass per d^2 below which a coarse-grained cell counts as empty
 EARLY = 0.25  # "early in the discharge": the first quarter of each run's duration
@@ -164,8 +163,7 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         pdfs.append(displacement_pdf(values))
         sample = _subsample(values, rng, SUBSAMPLE)
         test = compare_to_equation_3_1(sample, seed=0)  # the shared, calibrated null
-        fitted = _subsample(sample, rng, FIT_SUBSAMPLE)
-        comparison = compare_with_gaussian(fitted / np.std(fitted), loc=0.0)
+        comparison = compare_with_gaussian(values, loc=0.0)  # every increment
         values_of["pvalue"].append(test.pvalue)
         values_of["pvalue_error"].append(test.pvalue_error)
         values_of["pvalue_floor"].append(test.pvalue_floor)

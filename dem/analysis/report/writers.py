@@ -6,7 +6,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..._json import json_ready
-from .statistics import FIT_SUBSAMPLE, LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
+from .statistics import LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
 from .table import Row
 
 READING_TEXT = (
@@ -61,7 +61,7 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
     lines += ["", "## Notes", "", *notes,
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
               "increments; increments are correlated, so read them as distances. q: "
-              f"maximum likelihood on at most {FIT_SUBSAMPLE} of them, 95 % profile intervals.",
+              "maximum likelihood on every increment, 95 % profile intervals.",
               f"- MSD: drift removed per frame (reading {PRIMARY_READING}), on two clocks. "
               "Fig. 3 and the time-clock rows: against the time lag, as the paper plots it "
               "(pairs of samples binned by their time difference). The distance clock "
