@@ -135,10 +135,26 @@ def _t3_upper_quantile(tail: float) -> float:
     """The t > 0 with P(T3 < -t) = tail, 0 < tail < 1/2, for Student's t with 3 dof.
 
     The tail is ``(phi - sin phi)/(2 pi)`` with ``phi = 2 atan(sqrt3/t)``: Kepler's equation
-    at eccentricity 1. Its root starts from the series inversion
+    at eccentricity 1. In the tail its root starts from the series inversion
     ``phi = c + c^3/60 + c^5/1400`` (``c`` the cube root of ``12 pi tail``), which is the
     answer for small c, and is polished by Halley steps (phi - sin phi is convex on [0, pi]).
+    Towards the centre (tail > 1/4) it is solved for ``psi = pi - phi`` instead,
+    ``psi + sin psi = 2 pi (1/2 - tail)`` (1/2 - tail exact there), and ``t = sqrt3 tan(psi/2)``
+    keeps its relative precision as t -> 0.
     """
+    if tail > 0.25:
+        target = 2.0 * math.pi * (0.5 - tail)
+        half = 0.5 * target
+        psi = half * (1.0 + half * half / 12.0)  # psi + sin psi = 2 psi - psi^3/6 + ...
+        for _ in range(8):
+            residual = psi + math.sin(psi) - target
+            half_cos = math.cos(0.5 * psi)
+            slope = 2.0 * half_cos * half_cos  # 1 + cos(psi)
+            step = residual / (slope + 0.5 * residual * math.sin(psi) / slope)
+            psi -= step
+            if abs(step) <= 4e-16 * psi:
+                break
+        return _SQRT3 * math.tan(0.5 * psi)
     target = 2.0 * math.pi * tail
     c = (6.0 * target) ** (1.0 / 3.0)
     c -= (c - 6.0 * target / (c * c)) / 3.0  # pow's rounded 1/3 costs ln(x) eps: one Newton step
