@@ -262,7 +262,9 @@ def _tail_quantile(
         return -ndtri(tail)
     if regime == HEAVY:
         t_per_y = math.sqrt(2.0 * k * shape)
-        if shape == 0.5:  # nu = 1, Cauchy
+        if shape == 0.5:  # nu = 1, Cauchy: cot(pi tail), from 1/2 - tail (exact) near the centre
+            if tail > 0.25:
+                return math.tan(math.pi * (0.5 - tail)) / t_per_y
             return 1.0 / (math.tan(math.pi * tail) * t_per_y)
         if shape == 1.0:  # nu = 2: t = (1 - 2 tail)/sqrt(2 tail (1 - tail))
             return (1.0 - 2.0 * tail) / math.sqrt(2.0 * tail * (1.0 - tail)) / t_per_y

@@ -473,6 +473,13 @@ def test_closed_form_quantile_against_mpmath(q):
         reference = mpref.lower_tail(yi, EXACT_Q[q])  # the exact tail at our quantile
         assert _relative(reference, t) <= 4 * EPS * (1.0 + c), (q, t, yi)
     np.testing.assert_array_equal(qgaussian.isf(tail, q), y)
+    # near the centre the quantile keeps its own relative precision, y ~ (p - 1/2)/f(0)
+    for p in 0.5 + np.geomspace(1e-15, 0.2, 15):
+        yi = qgaussian.ppf(p, q)
+        relative_y = (mpref.cdf(yi, EXACT_Q[q]) - mp.mpf(p)) / (
+            mp.exp(mpref.logpdf(yi, EXACT_Q[q])) * yi
+        )
+        assert abs(relative_y) <= 4 * EPS, (q, p, yi)
 
 
 @pytest.mark.parametrize("q", [2.0, 1.5, 1.25])
