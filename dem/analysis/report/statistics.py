@@ -163,15 +163,20 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         pdfs.append(displacement_pdf(values))
         sample = _subsample(values, rng, SUBSAMPLE)
         test = compare_to_equation_3_1(sample, seed=0)  # the shared, calibrated null
-        comparison = compare_with_gaussian(values, loc=0.0)  # every increment
+        try:
+            comparison = compare_with_gaussian(values, loc=0.0)  # every increment
+            fit = comparison.qgaussian_fit
+            q, q_interval, delta_aic = fit.q, list(fit.q_interval), comparison.delta_aic
+        except InputError:  # no q-Gaussian fits (an estimate on the search's bound): a nan row
+            q, q_interval, delta_aic = math.nan, [math.nan, math.nan], math.nan
         values_of["pvalue"].append(test.pvalue)
         values_of["pvalue_error"].append(test.pvalue_error)
         values_of["pvalue_floor"].append(test.pvalue_floor)
         values_of["statistic"].append(test.statistic)
         values_of["sample_size"].append(int(sample.size))
-        values_of["q"].append(comparison.qgaussian_fit.q)
-        values_of["q_interval"].append(list(comparison.qgaussian_fit.q_interval))
-        values_of["delta_aic"].append(comparison.delta_aic)
+        values_of["q"].append(q)
+        values_of["q_interval"].append(q_interval)
+        values_of["delta_aic"].append(delta_aic)
     return ReadingResult(name, int(reading.displacement.shape[0]), stds, pdf=pdfs, **values_of)
 
 
