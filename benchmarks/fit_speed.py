@@ -1,6 +1,7 @@
 """Time fit_qgaussian (MLE and 95 % profile intervals) and measure the intervals' coverage.
 
     python benchmarks/fit_speed.py [--n N] [--repeat R] [--samples S] [--coverage-n M ...]
+                                   [--cpu-time]
 
 Part 1, time: exact Eq. 3.1 samples (q = 3/2, scale 1/2) of ``--n`` values (default 1e5,
 the increments of one outlet's analysis), fitted with loc held at 0 and with loc free;
@@ -8,6 +9,8 @@ best of R, against the budget of 3 s (issue 16: "fits on all the data") and agai
 generic ``qgaussian.fit`` (Nelder-Mead on the same likelihood, estimates only, no interval).
 Part 2, coverage: the fraction of S exact samples of each size M whose 95 % intervals
 contain the true q and scale, with its binomial 95 % range. Thread count: numba's.
+``--cpu-time``: the process's CPU time instead of the wall clock (on a shared machine, what
+the fit itself costs; see benchmarks/qgaussian_speed.py).
 """
 
 import argparse
@@ -26,13 +29,13 @@ from superstat.fit import fit_qgaussian
 BUDGET_S = 3.0
 
 
-def best_time(function, repeat):
+def best_time(function, repeat, clock):
     function()
     best = math.inf
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         function()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, clock() - start)
     return best
 
 
@@ -51,16 +54,19 @@ def main():
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--samples", type=int, default=300)
     parser.add_argument("--coverage-n", type=int, nargs="*", default=[1000, 10_000])
+    parser.add_argument("--cpu-time", action="store_true", help="CPU time, not wall clock")
     args = parser.parse_args()
+    clock = time.process_time if args.cpu_time else time.perf_counter
     print(
         f"# numba threads = {numba.get_num_threads()}, {os.cpu_count()} cpus, "
-        f"{platform.processor() or platform.machine()}, load average {os.getloadavg()[0]:.1f}"
+        f"{platform.processor() or platform.machine()}, load average {os.getloadavg()[0]:.1f}, "
+        f"{'CPU time' if args.cpu_time else 'wall clock'}"
     )
     rng = np.random.default_rng(16)
     sample = qgaussian.rvs(1.5, scale=0.5, size=args.n, random_state=rng)
-    fixed = best_time(lambda: fit_qgaussian(sample), args.repeat)
-    free = best_time(lambda: fit_qgaussian(sample, loc=None), args.repeat)
-    generic = best_time(lambda: qgaussian.fit(sample, floc=0.0), 1)
+    fixed = best_time(lambda: fit_qgaussian(sample), args.repeat, clock)
+    free = best_time(lambda: fit_qgaussian(sample, loc=None), args.repeat, clock)
+    generic = best_time(lambda: qgaussian.fit(sample, floc=0.0), 1, clock)
     fit = fit_qgaussian(sample)
     print(f"# n = {args.n}: q = {fit.q:.4f} {fit.q_interval}, best of {args.repeat}")
     print(f"{'fit':32s} {'time [s]':>9s} {'budget/time':>12s} {'scipy fit/time':>15s}")

@@ -1,6 +1,6 @@
 """Time superstat.qgaussian against scipy.special one-liners and numba-stats, on 1e6 points.
 
-    python benchmarks/qgaussian_speed.py [--points N] [--q Q ...] [--repeat R]
+    python benchmarks/qgaussian_speed.py [--points N] [--q Q ...] [--repeat R] [--cpu-time]
 
 For each q, one row per method: the best-of-R wall time of superstat, of the plainest
 numpy/scipy.special expression of the same function, and of numba-stats' qgaussian, and the
@@ -13,6 +13,10 @@ and its inverse ``betaincinv``; for q = 1 ``ndtr`` and ``ndtri``. numba-stats (q
 has no sf: its ``1 - cdf`` stands in, which is what its users write. The column "agree"
 is the largest relative difference between superstat and the one-liner (a check that the
 anchor computes the same function). Thread count: numba's (``NUMBA_NUM_THREADS``).
+``--cpu-time`` times the process's CPU time instead of the wall clock: on a machine shared
+with other jobs, a call longer than the scheduler's slice waits for the others however often
+it is repeated, so one-thread comparisons there are made on CPU time (with several threads
+CPU time adds them up: use the wall clock).
 """
 
 import argparse
@@ -96,16 +100,16 @@ def ours(q, x, probabilities):
     }
 
 
-def best_times(functions, repeat):
+def best_times(functions, repeat, clock):
     """Best-of-``repeat`` time of each function, timed in turn within each repeat."""
     for function in functions:
         function()  # compile / warm caches
     best = [math.inf] * len(functions)
     for _ in range(repeat):
         for i, function in enumerate(functions):
-            start = time.perf_counter()
+            start = clock()
             function()
-            best[i] = min(best[i], time.perf_counter() - start)
+            best[i] = min(best[i], clock() - start)
     return best
 
 
@@ -114,11 +118,14 @@ def main():
     parser.add_argument("--points", type=int, default=1_000_000)
     parser.add_argument("--q", type=float, nargs="+", default=[1.5])
     parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--cpu-time", action="store_true", help="CPU time, not wall clock")
     args = parser.parse_args()
+    clock = time.process_time if args.cpu_time else time.perf_counter
     print(
         f"# {args.points:.0e} points, numba threads = {numba.get_num_threads()}, "
         f"{os.cpu_count()} cpus, {platform.processor() or platform.machine()}, "
-        f"load average {os.getloadavg()[0]:.1f}, best of {args.repeat}"
+        f"load average {os.getloadavg()[0]:.1f}, best of {args.repeat}, "
+        f"{'CPU time' if args.cpu_time else 'wall clock'}"
     )
     print(
         f"{'q':>5s} {'method':7s} {'superstat':>10s} {'scipy':>8s} {'numba-stats':>12s} "
@@ -131,7 +138,7 @@ def main():
         anchors, others = one_liners(q, x, probabilities), peers(q, x, probabilities)
         for name, function in ours(q, x, probabilities).items():
             functions = [function, anchors[name]] + ([others[name]] if others else [])
-            times = best_times(functions, args.repeat)
+            times = best_times(functions, args.repeat, clock)
             ours_value, anchor_value = function(), anchors[name]()
             with np.errstate(divide="ignore", invalid="ignore"):
                 difference = np.abs(ours_value - anchor_value) / np.abs(ours_value)

@@ -253,7 +253,7 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
     Intervals are profile-likelihood intervals: the parameter values where twice the drop of
     the profiled log-likelihood reaches the chi-squared(1) quantile of ``confidence``
     (Wilks), found by brentq; a bound that reaches the box edge is returned as that edge.
-    They are asymptotic; tests measure their coverage (docs/performance.md).
+    They are asymptotic; their measured coverage is in docs/superstat.md.
     """
     sample = _sample(values, "fit_qgaussian")
     loc = None if loc is None else _checks.finite("fit_qgaussian", "loc", loc)
