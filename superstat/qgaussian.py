@@ -25,7 +25,7 @@ _RVS_CHUNK = 1 << 20
 _LOG_FLOAT_MAX = math.log(np.finfo(float).max)
 # Points per block of the density: its temporaries stay in the core's cache.
 _DENSITY_BLOCK = 1 << 15
-# p = 1/(q - 1) whose density is evaluated as a rational function (_log_density_block).
+# p = 1/(q - 1) or m = 1/(1 - q) whose density needs no log and exp (_log_density_block).
 _RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
 
 
@@ -48,6 +48,17 @@ def _q_log(u, q):
     return np.where(one_minus_q == 0.0, log_u, scaled)
 
 
+def _integer_power(values: np.ndarray, power: int) -> None:
+    """values**power in place, by multiplications (power 1..4)."""
+    base = values.copy() if power == 3 else values
+    if power >= 2:
+        np.multiply(values, values, out=values)
+    if power == 3:
+        values *= base
+    elif power == 4:
+        np.multiply(values, values, out=values)
+
+
 def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponentiate):
     """ln f (or f) of ``(x - loc)/scale`` into ``out``, by numpy's vectorised ufuncs.
 
@@ -56,20 +67,21 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
     density of a heavy q with p = 1/(q - 1) in 1..4 (q = 2, 3/2, 4/3, 5/4) is the rational
     ``(1/Z) / (1 + z)^p``, exact to p ulps, without a logarithm and an exponential.
     """
-    np.subtract(x, loc, out=out)
-    out /= scale
+    if loc == 0.0 and scale == 1.0:  # the standard law (scipy's generic path): two passes less
+        y = x
+    else:
+        y = np.subtract(x, loc, out=out)
+        y /= scale
     with np.errstate(over="ignore"):
-        np.multiply(out, out, out=out)
+        np.multiply(y, y, out=out)
     if regime == _kernels.NORMAL:
         out *= -0.5
     elif regime == _kernels.HEAVY:
         out *= k
         if exponentiate and exponent in _RATIONAL_POWERS:
             out += 1.0
-            power = out.copy() if exponent > 1.0 else out
             with np.errstate(over="ignore"):  # (1 + z)^p = inf: a density below 1e-308
-                for _ in range(int(exponent) - 1):
-                    out *= power
+                _integer_power(out, int(exponent))
             np.divide(math.exp(-offset), out, out=out)
             return
         np.log1p(out, out=out)
@@ -81,6 +93,12 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
             out[huge] = -exponent * (math.log(k) + 2.0 * np.log(y[huge]))
     else:
         out *= k
+        if exponentiate and exponent in _RATIONAL_POWERS:  # m = 1/(1 - q) = 1..4
+            np.subtract(1.0, out, out=out)
+            np.maximum(out, 0.0, out=out)  # outside the support
+            _integer_power(out, int(exponent))
+            out *= math.exp(-offset)
+            return
         np.minimum(out, 1.0, out=out)  # z >= 1: outside the support, ln(0) = -inf
         np.negative(out, out=out)
         with np.errstate(divide="ignore"):
