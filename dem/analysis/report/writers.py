@@ -6,7 +6,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..._json import json_ready
-from .statistics import FIT_SUBSAMPLE, LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
+from .statistics import LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
 from .table import Row
 
 READING_TEXT = (
@@ -149,7 +149,7 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
     lines += ["", "## Notes", "", *notes,
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
               "increments; increments are correlated, so read them as distances. q: "
-              f"maximum likelihood on at most {FIT_SUBSAMPLE} of them, 95 % profile intervals.",
+              "maximum likelihood on every increment, 95 % profile intervals.",
               _msd_note(results), ""]  # fmt: skip
     path.write_text("\n".join(lines))
 
