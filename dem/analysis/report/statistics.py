@@ -2,10 +2,12 @@
 summaries), one :class:`OutletResult` out. Nothing here opens a file.
 
 Sample sizes: the parameter-free test against Eq. 3.1 uses a seeded random subsample of at
-most ``SUBSAMPLE`` increments per component; the maximum-likelihood q (with profile-likelihood
-intervals) is fitted on every increment. Increments of one grain and of neighbouring grains
-are correlated, so every p-value and interval here treats correlated increments as
-independent: read them as distances, not as exact probabilities.
+most ``SUBSAMPLE`` increments per component; the maximum-likelihood q is fitted on every
+increment. Increments of one grain and of neighbouring grains are correlated: q's interval
+is therefore the delete-one-run jackknife (runs are independent; with fewer than
+``JACKKNIFE_RUNS`` runs the profile-likelihood interval, which treats increments as
+independent, and says so), and the p-values treat correlated increments as independent:
+read them as distances, not as exact probabilities.
 """
 
 import math
@@ -16,7 +18,7 @@ import numpy as np
 from scipy import stats
 
 from superstat import InputError, superstatistics_from_series
-from superstat.fit import compare_to_equation_3_1, compare_with_gaussian
+from superstat.fit import compare_to_equation_3_1, compare_with_gaussian, fit_qgaussian
 
 from .. import (
     Tracks,
@@ -42,6 +44,7 @@ EARLY = 0.25  # "early in the discharge": the first quarter of each run's durati
 LATE_FALL = (1.0, 2.0)
 LATE_TRACKS = 20  # tracks that must span a lag for the late fit to use it
 CONFIDENCE = 0.95
+JACKKNIFE_RUNS = 3  # runs needed for the q interval over runs (else the profile interval)
 
 #: the drift readings: (a) is the paper's words read literally, (b) the primary reading
 READINGS = {
@@ -107,7 +110,9 @@ class ReadingResult:
     statistic: list  # KS distances to Eq. 3.1
     sample_size: list  # increments in the Eq. 3.1 test
     q: list
-    q_interval: list
+    q_interval: list  # 95 %: jackknife over runs (>= 3 runs), else the profile interval
+    q_interval_method: str  # "jackknife over N runs" or "profile likelihood"
+    q_profile_interval: list  # the profile-likelihood interval (increments independent)
     delta_aic: list  # Gaussian AIC - q-Gaussian AIC (> 0 favours the q-Gaussian)
     pdf: list = field(repr=False)  # DisplacementPDF of x, z
 
@@ -171,9 +176,13 @@ def _subsample(values: np.ndarray, rng: np.random.Generator, size: int) -> np.nd
 def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
     """The x and z statistics of one drift reading (a ``DriftReading``)."""
     keys = ("pvalue", "pvalue_error", "pvalue_floor", "statistic", "sample_size", "q",
-            "q_interval", "delta_aic")  # fmt: skip
+            "q_interval", "q_profile_interval", "delta_aic")  # fmt: skip
     values_of = {key: [] for key in keys}
     pdfs, stds = [], []
+    run = reading.tracks.run[increments(reading.tracks).track[reading.keep]]
+    runs = np.unique(run)
+    method = (f"jackknife over {runs.size} runs" if runs.size >= JACKKNIFE_RUNS
+              else "profile likelihood")  # fmt: skip
     for component in range(2):
         values = reading.standardised[:, component]
         stds.append(float(np.std(reading.displacement[:, component], ddof=1)))
@@ -183,9 +192,13 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         try:
             comparison = compare_with_gaussian(values, loc=0.0)  # every increment
             fit = comparison.qgaussian_fit
-            q, q_interval, delta_aic = fit.q, list(fit.q_interval), comparison.delta_aic
+            q, profile, delta_aic = fit.q, list(fit.q_interval), comparison.delta_aic
         except InputError:  # no q-Gaussian fits (an estimate on the search's bound): a nan row
-            q, q_interval, delta_aic = math.nan, [math.nan, math.nan], math.nan
+            q, profile, delta_aic = math.nan, [math.nan, math.nan], math.nan
+        q_interval = profile
+        if runs.size >= JACKKNIFE_RUNS and math.isfinite(q):
+            q_interval = _jackknife_q(values, run, runs, q)
+        values_of["q_profile_interval"].append(profile)
         values_of["pvalue"].append(test.pvalue)
         values_of["pvalue_error"].append(test.pvalue_error)
         values_of["pvalue_floor"].append(test.pvalue_floor)
@@ -194,7 +207,26 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         values_of["q"].append(q)
         values_of["q_interval"].append(q_interval)
         values_of["delta_aic"].append(delta_aic)
-    return ReadingResult(name, int(reading.displacement.shape[0]), stds, pdf=pdfs, **values_of)
+    return ReadingResult(name, int(reading.displacement.shape[0]), stds, pdf=pdfs,
+                         q_interval_method=method, **values_of)  # fmt: skip
+
+
+def _jackknife_q(values: np.ndarray, run: np.ndarray, runs: np.ndarray, q: float) -> list:
+    """The delete-one-run jackknife interval of the pooled q: q +- t_{R-1} times the
+    jackknife standard error. The runs are the independent units; the profile interval
+    treats every increment as one and is many times too narrow (docs/fidelity.md: fresh
+    seeds move q by 0.1-0.2 where the profile interval is +-0.006 wide)."""
+    left_out = []
+    for label in runs:
+        try:
+            left_out.append(fit_qgaussian(values[run != label], loc=0.0).q)
+        except InputError:  # the other runs' increments fit no q-Gaussian
+            return [math.nan, math.nan]
+    left_out = np.asarray(left_out)
+    count = left_out.size
+    error = math.sqrt((count - 1) / count * float(np.sum((left_out - left_out.mean()) ** 2)))
+    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, count - 1)) * error
+    return [q - half, q + half]
 
 
 def mean_over_runs(values: Sequence[float], confidence: float = CONFIDENCE) -> MeanOverRuns:

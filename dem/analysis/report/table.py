@@ -234,7 +234,10 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                 rows.append(compared(
                     D, f"q of {axis} PDF, reading {key}", PAPER_Q, q, interval,
                     paper_text="1.5 (Eq. 3.1)",
-                    text=f"{_fmt_interval(q, interval)}; Eq. 3.1 p {p_text}", pvalue=p,
+                    text=f"{_fmt_interval(q, interval)} ({reading.q_interval_method}; "
+                         f"profile [{reading.q_profile_interval[component][0]:.3f}, "
+                         f"{reading.q_profile_interval[component][1]:.3f}]);"
+                         f" Eq. 3.1 p {p_text}", pvalue=p,
                     n=reading.sample_size[component],
                 ))  # fmt: skip
         rows += _msd_rows(r)

@@ -149,7 +149,10 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
     lines += ["", "## Notes", "", *notes,
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
               "increments; increments are correlated, so read them as distances. q: "
-              "maximum likelihood on every increment, 95 % profile intervals.",
+              "maximum likelihood on every increment, 95 % intervals by the delete-one-run "
+              "jackknife (the profile-likelihood interval, which treats increments as "
+              "independent, is many times narrower: it is given beside it, and used only "
+              "with fewer than 3 runs).",
               _msd_note(results), ""]  # fmt: skip
     path.write_text("\n".join(lines))
 
