@@ -40,7 +40,9 @@ def outlet_data(runs: list[Run], label: str, case: str | None) -> OutletData:
         scene_key=scene.key(), paper_case=case, summaries=[r.summary for r in runs],
         tracks=tracks_from([r.tracking for r in runs]), resolution=scene.measure.resolution,
         observables=[r.observables for r in runs], stages=stages,
-        window=runs[0].tracking.window,
+        window=runs[0].tracking.window, exit_times=[r.exit_times for r in runs],
+        settled=next((r.settled for r in runs if r.settled is not None), None),
+        silo_width=scene.silo.silo_width,
     )  # fmt: skip
 
 

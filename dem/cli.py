@@ -9,6 +9,8 @@ dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
 dem analyze RUNFILES... [--out DIR]   Figs. 1-3 and report.md from run files
 dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--out DIR]
+dem export RUNFILE --format xyz|gsd --out FILE [--every N]   snapshots for OVITO, ASE, HOOMD
+dem render RUNFILE --out FILE.png|.gif|.mp4 [--colour speed|vz|id|contacts] [--every N]
 """
 
 import argparse
@@ -338,6 +340,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-sensitivity", action="store_true", help="skip the quick-scale sensitivity tables"
     )
     reproduce.set_defaults(handler=_reproduce)
+    from . import export, render  # their subcommands are theirs: parser, handler, help
+
+    export.add_parser(commands)
+    render.add_parser(commands)
     return parser
 
 

@@ -34,6 +34,13 @@ FILL_BLOCK = 0.5  # tau between fill/settle checks
 WINDOW_CHECK_STEPS = 4  # steps between window/exit scans (5e-4 tau at the paper's dt)
 FLOOR_LEVEL = -0.5  # a grain has left when its centre is below the floor disks' centres
 REMOVAL_HEIGHT = -5.0
+#: the snapshot series (``snapshots/NAME``): row shape and dtype; frame f is rows
+#: ``offset[f]:offset[f+1]`` of the per-disk ones
+SNAPSHOT_SERIES = {
+    "time": ((), np.float64), "top_drop": ((), np.float64), "id": ((), np.int32),
+    "position": ((2,), np.float32), "velocity": ((2,), np.float32), "spin": ((), np.float32),
+    "diameter": ((), np.float32), "fixed": ((), np.bool_), "contacts": ((), np.int8),
+}  # fmt: skip
 
 
 class RunInterrupted(RuntimeError):
@@ -53,7 +60,9 @@ class Progress:
     ``top0`` (d): the top's height at the opening; ``window`` (x0, x1, z0, z1) in d;
     ``stage``: velocity-field stages written; ``frames``: window frames written;
     ``last_exit`` (tau); ``unclogs``; ``wall_time`` (s) per phase; ``rng``: the generator's
-    state; ``lengths``: every series' length at the checkpoint.
+    state; ``lengths``: every series' length at the checkpoint; ``snapshot_next``: the time
+    (tau) from which the next snapshot is due (None: no snapshots, as in a file whose
+    discharge began before snapshots were recorded).
     """
 
     phase: str = "fill"
@@ -70,6 +79,7 @@ class Progress:
     wall_time: dict[str, float] = field(default_factory=lambda: {"fill": 0.0, "discharge": 0.0})
     rng: dict | None = None
     lengths: dict[str, int] = field(default_factory=dict)
+    snapshot_next: float | None = None
 
     def to_json(self) -> dict:
         """A JSON-ready copy (nothing shared with this object)."""
@@ -351,8 +361,12 @@ class SiloRun:
         ):  # fmt: skip
             record.declare(name, tail, dtype)
         record.append("tracking/offset", np.zeros(1, dtype=np.int64))
+        for name, (tail, dtype) in SNAPSHOT_SERIES.items():
+            record.declare(f"snapshots/{name}", tail, dtype)
+        record.append("snapshots/offset", np.zeros(1, dtype=np.int64))
         grains = int(opened.ids.max()) + 1
         progress.phase, progress.top0, progress.window = "discharge", top, window
+        progress.snapshot_next = opened.time
         self.scanner = _Scanner(scene, record, progress, np.zeros(grains, dtype=np.bool_),
                                 np.full(grains, np.nan))  # fmt: skip
         self.simulation = simulation
@@ -437,6 +451,10 @@ class SiloRun:
         }  # fmt: skip
         for name, value in row.items():
             record.append(f"observables/{name}", [value])
+        if progress.snapshot_next is not None and s.time >= progress.snapshot_next - 0.5 * (
+            scene.integration.dt
+        ):
+            self._snapshot(contacts, drop)
         stages, target = scene.measure.stages, scene.discharge.target_drop
         levels = target * np.arange(1, stages + 1) / stages
         while progress.stage < stages and drop >= levels[progress.stage]:
@@ -451,6 +469,24 @@ class SiloRun:
             record.append("velocity_field/stage_drop", [levels[progress.stage]])
             progress.stage += 1
         return drop, energy
+
+    def _snapshot(self, contacts: np.ndarray, drop: float) -> None:
+        """Every disk now, in float32 (``snapshots/``, CSR like the window frames: grains
+        leave, so frames differ in length); the next one is due ``snapshot_interval`` on."""
+        s, record, progress = self.simulation.state, self.record, self.progress
+        columns = {
+            "id": s.ids, "position": s.positions, "velocity": s.velocities, "spin": s.spins,
+            "diameter": s.diameters, "fixed": s.fixed, "contacts": contacts,
+        }  # fmt: skip
+        for name, values in columns.items():
+            record.append(f"snapshots/{name}", values.astype(SNAPSHOT_SERIES[name][1]))
+        record.append("snapshots/time", [s.time])
+        record.append("snapshots/top_drop", [drop])
+        total = int(record.series["snapshots/offset"][-1][-1]) + s.n
+        record.append("snapshots/offset", np.array([total], dtype=np.int64))
+        interval = self.scene.measure.snapshot_interval
+        while progress.snapshot_next <= s.time + 0.5 * self.scene.integration.dt:
+            progress.snapshot_next += interval
 
     # -- files ----------------------------------------------------------------------------
     def _flush(self, status: str = "running") -> None:
@@ -542,12 +578,14 @@ def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> No
                 f"{path}: damaged run file: series {name} has {have.get(name, 0)} rows, its "
                 f"checkpoint recorded {length}; not resumed"
             )
-    if "tracking/offset" in lengths:
-        offsets = record.column("tracking/offset")[: lengths["tracking/offset"]]
-        if offsets.size and offsets[-1] != lengths.get("tracking/id", 0):
+    for group in ("tracking", "snapshots"):
+        if f"{group}/offset" not in lengths:
+            continue
+        offsets = record.column(f"{group}/offset")[: lengths[f"{group}/offset"]]
+        if offsets.size and offsets[-1] != lengths.get(f"{group}/id", 0):
             raise checks.InputError(
-                f"{path}: damaged run file: tracking/offset ends at {offsets[-1]}, the "
-                f"checkpoint recorded {lengths.get('tracking/id', 0)} tracking ids; not resumed"
+                f"{path}: damaged run file: {group}/offset ends at {offsets[-1]}, the "
+                f"checkpoint recorded {lengths.get(f'{group}/id', 0)} {group} ids; not resumed"
             )
 
 

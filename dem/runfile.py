@@ -92,9 +92,9 @@ class RunRecord:
                 f.attrs[key] = _attr(value)
             for name, parts in self.series.items():
                 data = np.concatenate(parts) if len(parts) > 1 else parts[0]
-                f.create_dataset(name, data=data, maxshape=(None, *data.shape[1:]), chunks=True)
+                create_dataset(f, name, data, growing=True)
             for name, data in self.arrays.items():
-                f.create_dataset(name, data=data)
+                create_dataset(f, name, data)
             for group, attrs in self.group_attrs.items():
                 g = f.require_group(group)
                 for key, value in attrs.items():
@@ -102,7 +102,7 @@ class RunRecord:
             if self.checkpoint is not None:
                 g = f.create_group("checkpoint")
                 for name, data in self.checkpoint.items():
-                    g.create_dataset(name, data=data)
+                    create_dataset(g, name, data)
                 g.attrs["state"] = json.dumps(self.checkpoint_attrs)
             f.flush()
             os.fsync(f.id.get_vfd_handle())
@@ -133,6 +133,23 @@ class RunRecord:
                 record.checkpoint = {name: g[name][()] for name in g}
                 record.checkpoint_attrs = json.loads(g.attrs["state"])
         return record
+
+
+#: series stored compressed (they are most of a file: every disk every snapshot)
+COMPRESSED = ("snapshots/",)
+
+
+def create_dataset(group: h5py.Group, name: str, data: np.ndarray, *,
+                   growing: bool = False) -> h5py.Dataset:  # fmt: skip
+    """The one place where run-file datasets are made: ``growing`` ones (series) are chunked
+    and resizable along their first axis; the snapshot series are gzip-compressed with the
+    shuffle filter (float32 positions compress by about a third, ids and flags to little)."""
+    options = {}
+    if growing:
+        options.update(maxshape=(None, *data.shape[1:]), chunks=True)
+    if name.startswith(COMPRESSED):
+        options.update(compression="gzip", compression_opts=4, shuffle=True)
+    return group.create_dataset(name, data=data, **options)
 
 
 def open_run(path: str | os.PathLike) -> h5py.File:
@@ -269,6 +286,8 @@ class Run:
     stages: VelocityStages | None  # one run: R = 1
     observables: dict = field(repr=False)  # name -> (observations,) array
     exit_times: np.ndarray = field(repr=False)
+    # the first snapshot (the packing at the opening): position, diameter, fixed; or None
+    settled: dict | None = field(default=None, repr=False)
 
 
 def read_summary(path: str | os.PathLike) -> RunSummary:
@@ -288,7 +307,12 @@ def read_run(path: str | os.PathLike) -> Run:
             if "observables" in f else {}
         )  # fmt: skip
         exit_times = f["exits/time"][()] if "exits/time" in f else np.empty(0)
-    return Run(summary, tracking, stages, observables, exit_times)
+        settled = None
+        if "snapshots/time" in f and f["snapshots/time"].size:
+            rows = slice(*(int(v) for v in f["snapshots/offset"][:2]))
+            settled = {name: f["snapshots"][name][rows] for name in ("position", "diameter")}
+            settled["fixed"] = f["snapshots/fixed"][rows].astype(bool)
+    return Run(summary, tracking, stages, observables, exit_times, settled)
 
 
 def _summary(f: h5py.File, path) -> RunSummary:
@@ -343,6 +367,67 @@ def _stages(f: h5py.File) -> VelocityStages:
         group["density"][()][None], group["momentum"][()][None],
         float(group.attrs["kernel_width"]),
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Snapshots:
+    """The full-state snapshots of a discharge (``snapshots/``), CSR like :class:`Tracking`:
+    frame f holds rows ``offset[f]:offset[f+1]`` of the per-disk arrays (float32 for
+    ``position`` (N, 2) d, ``velocity`` (N, 2) sqrt(g d), ``spin`` (N,) 1/tau, ``diameter``
+    (N,) d; ``fixed`` (N,) bool, ``id`` (N,) int32, ``contacts`` (N,) int8). ``time`` (F,)
+    tau, ``top_drop`` (F,) d; ``window`` (x0, x1, z0, z1) d; ``scene`` the run's."""
+
+    path: str
+    scene: SiloScene
+    time: np.ndarray
+    top_drop: np.ndarray
+    offset: np.ndarray
+    id: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    spin: np.ndarray
+    diameter: np.ndarray
+    fixed: np.ndarray
+    contacts: np.ndarray
+    window: tuple
+
+    @property
+    def frames(self) -> int:
+        return int(self.time.size)
+
+    def frame(self, k: int) -> slice:
+        """The rows of frame ``k`` in the per-disk arrays."""
+        return slice(int(self.offset[k]), int(self.offset[k + 1]))
+
+
+#: the per-disk snapshot datasets (the rest: time, top_drop, offset)
+SNAPSHOT_COLUMNS = ("id", "position", "velocity", "spin", "diameter", "fixed", "contacts")
+
+
+def read_snapshots(path: str | os.PathLike) -> Snapshots:
+    """The snapshots of one run file; :class:`InputError` for a file without any (written
+    before snapshots were recorded, or stopped before the discharge)."""
+    with open_run(path) as f:
+        if "snapshots/time" not in f or f["snapshots/time"].size == 0:
+            raise InputError(
+                f"{path}: the run file holds no snapshots (it was written before the library "
+                "recorded them, or stopped before the discharge): rerun the scene to get "
+                "frames to export or render"
+            )
+        scene = SiloScene.from_toml(str(f.attrs["scene"]), source=f"{path} (scene)")
+        group = f["snapshots"]
+        columns = {name: group[name][()] for name in SNAPSHOT_COLUMNS}
+        columns["fixed"] = columns["fixed"].astype(bool)
+        window = tuple(float(v) for v in f["tracking"].attrs.get("window", ()))
+        snapshots = Snapshots(
+            str(path), scene, group["time"][()], group["top_drop"][()],
+            group["offset"][()].astype(np.int64), window=window, **columns,
+        )  # fmt: skip
+    offset, rows = snapshots.offset, snapshots.id.size
+    if (offset.shape != (snapshots.frames + 1,) or offset[-1] != rows
+            or any(v.shape[0] != rows for v in columns.values())):  # fmt: skip
+        raise InputError(f"{path}: /snapshots offsets do not match the per-disk arrays")
+    return snapshots
 
 
 # -- several runs -------------------------------------------------------------------------------

@@ -8,6 +8,22 @@ from scipy.spatial import cKDTree
 from ..state import State
 
 
+def local_psi6(positions: np.ndarray, cutoff: float = 1.2) -> np.ndarray:
+    """Each disk's bond order psi_6 = mean over its neighbours (centres within ``cutoff``,
+    d) of exp(6 i theta), theta the bond's angle; 0 for a disk without neighbours. |psi_6| is
+    1 in a perfect triangular lattice."""
+    p = np.asarray(positions, dtype=float)
+    pairs = cKDTree(p).query_pairs(cutoff, output_type="ndarray")
+    angles = np.arctan2(*(p[pairs[:, 1]] - p[pairs[:, 0]]).T[::-1])
+    bond = np.exp(6j * angles)
+    total = np.zeros(len(p), dtype=complex)
+    count = np.zeros(len(p))
+    np.add.at(total, pairs[:, 0], bond)
+    np.add.at(total, pairs[:, 1], bond)  # the reversed bond: angle + pi, same psi_6
+    np.add.at(count, pairs.ravel(), 1)
+    return np.where(count > 0, total / np.maximum(count, 1), 0)
+
+
 def packing_report(state: State, silo_width: float) -> dict:
     """Packing fraction, fill height, bond order psi_6 and contacts of a settled silo.
 
@@ -27,16 +43,7 @@ def packing_report(state: State, silo_width: float) -> dict:
     bulk = (x > 2) & (x < silo_width - 2) & (z > 2) & (z < fill_height - 5)
     area = (silo_width - 4) * (fill_height - 7)
     phi = float(np.count_nonzero(bulk) * math.pi / 4 / area)
-    tree = cKDTree(p)
-    pairs = tree.query_pairs(1.2, output_type="ndarray")
-    angles = np.arctan2(*(p[pairs[:, 1]] - p[pairs[:, 0]]).T[::-1])
-    bond = np.exp(6j * angles)
-    total = np.zeros(len(p), dtype=complex)
-    count = np.zeros(len(p))
-    np.add.at(total, pairs[:, 0], bond)
-    np.add.at(total, pairs[:, 1], bond)  # the reversed bond: angle + pi, same psi_6
-    np.add.at(count, pairs.ravel(), 1)
-    psi6 = np.where(count > 0, total / np.maximum(count, 1), 0)
+    psi6 = local_psi6(p)
     touching = cKDTree(state.positions).query_ball_point(p, 1.0, return_length=True) - 1
     return {
         "packing_fraction": phi, "fill_height": fill_height,

@@ -161,7 +161,11 @@ class Measure(_Section):
     with a Gaussian kernel of ``kernel_width`` (d); the tracking window of ``window_size`` x
     ``window_size`` (d) on the axis, centred at ``window_height`` of the fill height, sampled
     each time its grains have fallen ``resolution`` (d) on average; neighbours within a
-    surface gap of ``neighbour_gap`` (d); observables every ``observe_interval`` tau."""
+    surface gap of ``neighbour_gap`` (d); observables every ``observe_interval`` tau; a
+    snapshot of every disk (position, velocity, spin, diameter, fixed flag, id, contacts) every
+    ``snapshot_interval`` tau of the discharge, at the first observation at or after each
+    multiple (so at least ``observe_interval``; the default keeps a paper-scale run file near
+    30 MB, ``docs/visualise.md``)."""
 
     stages: int = _number(8, 1, 1000)
     kernel_width: float = _number(0.75, 0.05, 10.0)
@@ -171,6 +175,7 @@ class Measure(_Section):
     resolution: float = _number(0.01, 1e-4, 1.0)
     neighbour_gap: float = _number(0.1, 0.0, 1.0)
     observe_interval: float = _number(0.05, 0.0, 100.0, low_inclusive=False)
+    snapshot_interval: float = _number(0.25, 0.0, 1e5, low_inclusive=False)
 
 
 #: the TOML section of each part of a scene
@@ -231,6 +236,13 @@ class SiloScene:
             value = getattr(getattr(self, section), key)
             if value > width:
                 raise InputError(f"scene: {key} = {value:g} must be <= silo_width = {width:g}")
+        measure = self.measure
+        if measure.snapshot_interval < measure.observe_interval:
+            raise InputError(
+                f"scene: [measure] snapshot_interval = {measure.snapshot_interval:g} must be >= "
+                f"observe_interval = {measure.observe_interval:g} (snapshots are taken at "
+                "observations)"
+            )
         require_stable_dt("scene", self.law, self.integration.dt, 1.0,
                           self.integration.overlap_limit)  # fmt: skip
 

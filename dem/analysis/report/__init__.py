@@ -12,7 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from ...checks import InputError
-from .figures import figure_msd, figure_pdfs, figure_pdfs_readings, figure_velocity
+from .figures import (
+    figure_beverloo,
+    figure_discharge,
+    figure_msd,
+    figure_packing,
+    figure_pdfs,
+    figure_pdfs_readings,
+    figure_velocity,
+)
 from .statistics import OutletData, OutletResult, mean_over_runs, outlet_statistics
 from .table import PAPER, Row, beverloo_rows, table_rows, theory_rows, verdict
 from .writers import write_json, write_markdown
@@ -62,6 +70,11 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
     figure_msd(results, out / "fig3s_msd_distance.png", resolution, clock="distance")
     figures += ["fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png",
                 "fig3s_msd_distance.png"]  # fmt: skip
+    for name, draw in (("fig4_discharge.png", figure_discharge),
+                       ("fig5_beverloo.png", figure_beverloo),
+                       ("packing_psi6.png", figure_packing)):  # fmt: skip
+        if draw(results, out / name):
+            figures.append(name)
     rows = table_rows(results)
     write_markdown(out / "report.md", results, rows, figures, title, skipped)
     return write_json(out / "report.json", results, rows, figures, title, skipped)

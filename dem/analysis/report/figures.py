@@ -1,6 +1,7 @@
 """The report's figures, drawn from :class:`OutletResult` objects (matplotlib, Agg)."""
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -174,3 +175,239 @@ def figure_msd(results: list[OutletResult], path: Path, resolution: float,
 def _paper_slope(result: OutletResult, axis: str) -> float | None:
     case = result.data.paper_case
     return None if case is None else PAPER[case][f"alpha_{axis}"]
+
+
+# -- disks at true size: the report's packing figure and ``dem render`` --------------------
+def disk_axes(plt, width: float, top: float, window=None, *, bottom: float = -1.5,
+              inches: float = 4.5):  # fmt: skip
+    """A figure for a silo ``width`` d wide shown from ``bottom`` to ``top`` (d) at equal
+    scale, the tracking ``window`` (x0, x1, z0, z1) outlined; returns (fig, ax, colour-bar
+    axes)."""
+    from matplotlib.patches import Rectangle
+
+    height = inches * (top - bottom) / (width + 3.0)
+    fig, (ax, bar) = plt.subplots(1, 2, figsize=(inches + 1.0, height + 0.8),
+                                  gridspec_kw={"width_ratios": [24, 1]})  # fmt: skip
+    ax.set_xlim(-1.5, width + 1.5)
+    ax.set_ylim(bottom, top)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (d)", fontsize=7)
+    ax.set_ylabel("z (d)", fontsize=7)
+    ax.tick_params(labelsize=6)
+    if window:
+        x0, x1, z0, z1 = window
+        ax.add_patch(Rectangle((x0, z0), x1 - x0, z1 - z0, fill=False, ec="r", lw=0.8,
+                               zorder=3, label="tracking window"))  # fmt: skip
+    fig.subplots_adjust(left=0.12, right=0.88, bottom=0.08, top=0.93, wspace=0.08)
+    return fig, ax, bar
+
+
+def draw_disks(ax, positions, diameters, fixed, values, cmap, norm) -> None:
+    """Disks at their true size (an ``EllipseCollection`` in data units): fixed ones grey,
+    the others coloured by ``values`` through ``cmap`` and ``norm``."""
+    from matplotlib.collections import EllipseCollection
+
+    fixed = np.asarray(fixed, dtype=bool)
+    for part, style in ((fixed, {"facecolors": "0.6"}), (~fixed, {"cmap": cmap, "norm": norm})):
+        collection = EllipseCollection(
+            diameters[part], diameters[part], np.zeros(np.count_nonzero(part)), units="xy",
+            offsets=positions[part], offset_transform=ax.transData, linewidths=0, **style,
+        )  # fmt: skip
+        if "cmap" in style:
+            collection.set_array(np.asarray(values)[part])
+        ax.add_collection(collection)
+
+
+def figure_packing(results: list[OutletResult], path: Path) -> bool:
+    """The settled packing of each outlet's first run (its first snapshot, at the opening),
+    grains coloured by their local bond order |psi_6| (1: a triangular lattice); False (and
+    no file) if no run has snapshots."""
+    from matplotlib.colors import Normalize
+
+    from ...measure.structure import local_psi6
+
+    drawn = [r for r in results if r.data.settled is not None]
+    if not drawn:
+        return False
+    plt = _plots()
+    panels = []
+    for r in drawn:
+        settled = r.data.settled
+        mobile = ~settled["fixed"]
+        psi6 = np.zeros(settled["fixed"].size)
+        psi6[mobile] = np.abs(local_psi6(settled["position"][mobile]))
+        panels.append((r, settled, psi6))
+    width = max(r.data.silo_width for r in drawn)
+    top = max(float(s["position"][~s["fixed"], 1].max()) + 2.0 for _, s, _ in panels)
+    fig, axes = plt.subplots(1, len(drawn), figsize=(4.0 * len(drawn) + 1.0,
+                             4.0 * (top + 1.5) / (width + 3.0) + 1.0), squeeze=False)  # fmt: skip
+    norm = Normalize(0.0, 1.0)
+    for ax, (r, settled, psi6) in zip(axes[0], panels, strict=True):
+        draw_disks(ax, settled["position"], settled["diameter"], settled["fixed"], psi6,
+                   "viridis", norm)  # fmt: skip
+        ax.set_xlim(-1.5, width + 1.5)
+        ax.set_ylim(-1.5, top)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (d)", fontsize=7)
+        ax.set_ylabel("z (d)", fontsize=7)
+        ax.tick_params(labelsize=6)
+        bulk = psi6[~settled["fixed"]]
+        ax.set_title(f"{r.label}: settled packing, mean |psi6| {np.mean(bulk):.2f}", fontsize=8)
+    from matplotlib.cm import ScalarMappable
+
+    fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=axes, shrink=0.7,
+                 label="local |psi6| (bond order)")  # fmt: skip
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+# -- the discharge over time ------------------------------------------------------------------
+def ensemble_series(series: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean, standard deviation and count over runs of series sampled on one clock (the
+    observations every ``observe_interval`` from the opening: sample k is at the same time in
+    every run), padded with NaN where a run has ended."""
+    length = max(len(s) for s in series)
+    stack = np.full((len(series), length), np.nan)
+    for row, s in zip(stack, series, strict=True):
+        row[: len(s)] = s
+    count = np.sum(np.isfinite(stack), axis=0)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a column without data: NaN
+        return np.nanmean(stack, axis=0), np.nanstd(stack, axis=0), count
+
+
+def _discharge_curves(result: OutletResult) -> dict[str, tuple]:
+    """Per panel: (time, mean, std) over the runs, where at least half of them still run."""
+    observables = result.data.observables
+    if not observables or any("time" not in o or o["time"].size == 0 for o in observables):
+        return {}
+    clocks = [o["time"] - o["time"][0] for o in observables]
+    longest = max(clocks, key=len)
+    exits = [
+        np.searchsorted(np.sort(e - o["time"][0]), c, side="right").astype(float)
+        for e, o, c in zip(result.data.exit_times, observables, clocks, strict=True)
+    ]
+    curves = {}
+    for name, per_run in (
+        ("exits", exits), ("kinetic_energy", [o["kinetic_energy"] for o in observables]),
+        ("top_drop", [o["top_drop"] for o in observables]),
+        ("contacts_bulk", [o["contacts_bulk"] for o in observables]),
+    ):  # fmt: skip
+        mean, std, count = ensemble_series(per_run)
+        kept = count >= max(1, len(per_run) / 2)
+        curves[name] = (longest[kept], mean[kept], std[kept])
+    return curves
+
+
+def figure_discharge(results: list[OutletResult], path: Path) -> bool:
+    """The discharge against time since the opening, each outlet's ensemble mean with a
+    band of one standard deviation over its runs (drawn while at least half of them still
+    run): (a) cumulative exits with the flow rate of the table (slope W, the mean over runs
+    of the least-squares slope over each run's second half of exits), (b) kinetic energy per
+    grain, (c) the top's drop, (d) coordination (contacts per bulk grain). False (and no
+    file) if no outlet has exit times."""
+    if not any(result.data.exit_times for result in results):
+        return False
+    plt = _plots()
+    fig, axes = plt.subplots(2, 2, figsize=(8.0, 6.0))
+    panels = (
+        ("exits", "(a) cumulative exits", "exits (grains)"),
+        ("kinetic_energy", "(b) kinetic energy", "E_kin per grain (m g d)"),
+        ("top_drop", "(c) drop of the top", "top drop (d)"),
+        ("contacts_bulk", "(d) coordination", "contacts per bulk grain"),
+    )  # fmt: skip
+    for index, result in enumerate(results):
+        colour = f"C{index}"
+        curves = _discharge_curves(result)
+        if not curves:
+            continue
+        runs = len(result.data.observables)
+        for ax, (name, title, unit) in zip(axes.flat, panels, strict=True):
+            t, mean, std = curves[name]
+            ax.plot(t, mean, color=colour, lw=1, label=f"{result.label} ({runs} runs)")
+            ax.fill_between(t, mean - std, mean + std, color=colour, alpha=0.25, lw=0)
+            ax.set_title(title, fontsize=8)
+            ax.set_xlabel("t since the opening (tau)", fontsize=7)
+            ax.set_ylabel(unit, fontsize=7)
+            ax.tick_params(labelsize=6)
+        rates = [s.flow_rate for s in result.runs if s.flow_rate is not None]
+        t, mean, _ = curves["exits"]
+        late = mean >= 0.5 * mean[-1]
+        if rates and np.count_nonzero(late) >= 2:
+            rate = float(np.mean(rates))
+            # the slope is the table's W; the intercept the mean curve's over its second half
+            intercept = float(np.mean(mean[late] - rate * t[late]))
+            ends = t[late][[0, -1]]
+            axes[0, 0].plot(ends, intercept + rate * ends, "k--", lw=0.8,
+                            label=f"W = {rate:.2f} grains/tau")  # fmt: skip
+    axes[0, 1].set_yscale("log")
+    for ax in axes.flat:
+        ax.legend(fontsize=6)
+    fig.suptitle("The discharge over time: ensemble mean +- 1 std over runs", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def beverloo_points(results: list[OutletResult]) -> list[tuple]:
+    """(result, D, mean W, std W, rho) of each outlet with flow rates; rho = the number
+    density of the settled packing, packing fraction / (pi/4)."""
+    points = []
+    for r in results:
+        rates = [s.flow_rate for s in r.runs if s.flow_rate is not None]
+        if rates:
+            points.append((r, r.outlet, float(np.mean(rates)), float(np.std(rates)),
+                           r.packing_fraction / (math.pi / 4)))  # fmt: skip
+    return points
+
+
+def figure_beverloo(results: list[OutletResult], path: Path) -> bool:
+    """W(D) of the outlets run against the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2)
+    solved through two outlets (the paper's two where both were run, else the narrowest and
+    the widest); any other outlet is an out-of-sample point, labelled with its difference from
+    the curve at its own rho. False (and no file) with fewer than two outlets."""
+    from .table import beverloo_constants
+
+    points = beverloo_points(results)
+    if len(points) < 2:
+        return False
+    paper = [p for p in points if p[0].data.paper_case is not None]
+    basis = paper if len(paper) == 2 else [min(points, key=lambda p: p[1]),
+                                           max(points, key=lambda p: p[1])]  # fmt: skip
+    solved = beverloo_constants(*[(d, w, rho) for _, d, w, _, rho in basis])
+    plt = _plots()
+    fig, ax = plt.subplots(figsize=(4.6, 3.6))
+    for p in points:
+        r, d, w, spread, rho = p
+        used = any(p is b for b in basis)
+        label = f"{r.label}: {w:.2f} +- {spread:.2f}"
+        if solved is not None and not used:
+            k, c = solved
+            predicted = c * rho * (d - k) ** 1.5 if d > k else math.nan
+            label += f" (out of sample: {100 * (w / predicted - 1):+.1f} % from the curve)"
+        ax.errorbar([d], [w], [spread], fmt="o" if used else "s", ms=4, capsize=2,
+                    mfc=None if used else "none", label=label)  # fmt: skip
+    if solved is not None:
+        k, c = solved
+        rho = float(np.mean([b[4] for b in basis]))
+        widths = np.linspace(k + 1e-3, max(p[1] for p in points) * 1.1, 200)
+        ax.plot(
+            widths,
+            c * rho * (widths - k) ** 1.5,
+            "k-",
+            lw=0.8,
+            label=f"2D Beverloo through {len(basis)} outlets: k = {k:.2f} d, C = {c:.2f}",
+        )
+    ax.set_xlabel("outlet width D (d)", fontsize=8)
+    ax.set_ylabel("flow rate W (grains/tau)", fontsize=8)
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=5.5)
+    ax.set_title("Flow rate against outlet width (mean +- std over runs)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True

@@ -63,7 +63,8 @@ class OutletData:
     one dict of arrays per run (``time``, ``neighbours_window``, ``contacts_window``).
     ``stages``: the velocity-field stages stacked over the runs that reached every stage
     (None if none did). ``paper_case``: the paper's outlet this scene reproduces ("3.8 d",
-    "11 d") or None.
+    "11 d") or None. ``exit_times``: each run's exit times; ``settled``: the settled packing
+    of the first run with snapshots (arrays ``position``, ``diameter``, ``fixed``) or None.
     """
 
     label: str  # e.g. "D = 3.8 d"
@@ -77,6 +78,9 @@ class OutletData:
     observables: Sequence[dict]
     stages: object = None
     window: tuple | None = None  # the tracking window (x0, x1, z0, z1), d
+    exit_times: Sequence[np.ndarray] = ()  # per run, tau (the simulation's clock)
+    settled: dict | None = None  # a run's first snapshot: position, diameter, fixed
+    silo_width: float = math.nan  # d
 
 
 @dataclass

@@ -283,11 +283,22 @@ def beverloo_rows(results: list[OutletResult]) -> list[Row]:
                             n=len(rates)))  # fmt: skip
             points.append((r.outlet, mean, r.packing_fraction / (math.pi / 4)))
     if len(points) == 2:
-        (d1, w1, rho1), (d2, w2, rho2) = sorted(points)
-        ratio = (w1 / rho1 / (w2 / rho2)) ** (2 / 3)  # (D1 - k)/(D2 - k)
-        k = (d1 - ratio * d2) / (1 - ratio)
-        if k < d1:
-            c = w2 / (rho2 * (d2 - k) ** 1.5)
+        solved = beverloo_constants(*points)
+        if solved is not None:
+            k, c = solved
             rows.append(Row("", "Beverloo (2 outlets: solved, not fitted)", "k ~ 1-2, C ~ 1",
                             f"k = {k:.2f}, C = {c:.2f}", "-"))  # fmt: skip
     return rows
+
+
+def beverloo_constants(first: tuple, second: tuple) -> tuple[float, float] | None:
+    """k (d) and C of the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2) through two
+    outlets' (D, W, rho) exactly (two equations, two unknowns); None if no k < both D fits."""
+    (d1, w1, rho1), (d2, w2, rho2) = sorted([first, second])
+    ratio = (w1 / rho1 / (w2 / rho2)) ** (2 / 3)  # (D1 - k)/(D2 - k)
+    if ratio == 1:
+        return None
+    k = (d1 - ratio * d2) / (1 - ratio)
+    if not k < d1:
+        return None
+    return k, w2 / (rho2 * (d2 - k) ** 1.5)
