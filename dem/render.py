@@ -90,10 +90,11 @@ def writer_for(out: Path) -> str:
 
 def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = "speed",
            every: int = 1, frame: int | None = None, progress: bool = False,
-           max_frames: int | None = None) -> Rendered:  # fmt: skip
+           max_frames: int | None = None, dpi: int = DPI) -> Rendered:  # fmt: skip
     """Draw the snapshots of ``runfile`` into ``out`` (.png: one frame, ``frame``, default
     the middle one; .gif/.mp4: every ``every``-th snapshot, at most ``max_frames`` of them
-    evenly spaced when given). ``progress``: a bar over the frames."""
+    evenly spaced when given); ``dpi`` sets the size in pixels. ``progress``: a bar over the
+    frames."""
     out = Path(out)
     writer = writer_for(out)
     if colour not in COLOURS:
@@ -133,7 +134,7 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
     with atomic_output(out, "render") as partial:
         if writer == "png":
             draw(frames[0])
-            fig.savefig(partial, dpi=DPI)
+            fig.savefig(partial, dpi=dpi)
         else:
             from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 
@@ -141,7 +142,7 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
             bar = tqdm(total=len(frames), unit="frame", desc=f"render ({writer})",
                        disable=not progress)  # fmt: skip
             movie = FFMpegWriter(fps=FPS) if writer == "ffmpeg" else PillowWriter(fps=FPS)
-            animation.save(partial, writer=movie, dpi=DPI,
+            animation.save(partial, writer=movie, dpi=dpi,
                            progress_callback=lambda i, n: bar.update(1))  # fmt: skip
             bar.close()
     plt.close(fig)

@@ -16,6 +16,10 @@ from .ensemble import run_ensemble, run_path
 from .scenes.silo import PRESETS, SiloScene
 
 SCALES = {"quick": 10, "paper": 20}  # default runs per outlet
+# the report's animations: a few MB at most (a quick-scale frame of 1500 grains at 60 dpi
+# is about 70 kB of GIF)
+ANIMATION_FRAMES = 40
+ANIMATION_DPI = 60
 
 
 def sensitivity_variants(base: SiloScene) -> dict[str, list[SiloScene]]:
@@ -71,6 +75,7 @@ def reproduce(
              f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
     lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
+    lines += write_animations(out, {case: _paths(runs_dir, s, runs) for case, s in cases.items()})
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")
     if sensitivity and scale == "quick":
@@ -81,6 +86,35 @@ def reproduce(
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
     return report, len(failed)
+
+
+def write_animations(out: Path, paths: dict[str, list[Path]]) -> list[str]:
+    """One short GIF per outlet (its first finished run with snapshots, at most
+    ``ANIMATION_FRAMES`` frames) in ``out``; the report's lines for them."""
+    from .render import render
+    from .runfile import read_summary
+
+    lines = ["", "## Animations", ""]
+    for case, candidates in paths.items():
+        path = next((p for p in candidates if p.is_file() and read_summary(p).finished
+                     and _has_snapshots(p)), None)  # fmt: skip
+        name = f"discharge_D{case.split()[0]}.gif"
+        if path is None:
+            lines.append(f"- D = {case}: no finished run with snapshots to animate")
+            continue
+        result = render(path, out / name, max_frames=ANIMATION_FRAMES, dpi=ANIMATION_DPI)
+        lines += [f"![D = {case}]({name})", "",
+                  f"D = {case}, {path.name}: {result.frames} frames, speed colour, "
+                  f"{result.size / 1e6:.1f} MB, rendered in {result.seconds:.0f} s "
+                  "(`dem render RUNFILE --out FILE.gif|.mp4` for any run)", ""]  # fmt: skip
+    return lines
+
+
+def _has_snapshots(path: Path) -> bool:
+    from .runfile import open_run
+
+    with open_run(path) as f:
+        return "snapshots/time" in f and f["snapshots/time"].size > 0
 
 
 def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,

@@ -336,7 +336,7 @@ def test_analyze_counts_each_run_once(tiny_run, tmp_path):
         analyze([path, copy], tmp_path / "b")
 
 
-@pytest.mark.parametrize("series", ["tracking/id", "fill/kinetic_energy"])
+@pytest.mark.parametrize("series", ["tracking/id", "fill/kinetic_energy", "snapshots/id"])
 def test_resume_refuses_a_damaged_file(tmp_path, series):
     path = tmp_path / "stopped.h5"
     _start_and_stop_in_the_discharge(path, signal.SIGINT)

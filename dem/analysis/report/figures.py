@@ -252,12 +252,13 @@ def figure_packing(results: list[OutletResult], path: Path) -> bool:
         ax.set_ylabel("z (d)", fontsize=7)
         ax.tick_params(labelsize=6)
         bulk = psi6[~settled["fixed"]]
-        ax.set_title(f"{r.label}: settled packing, mean |psi6| {np.mean(bulk):.2f}", fontsize=8)
+        ax.set_title(f"{r.label}: settled packing, |psi6| {np.mean(bulk):.2f} (all grains)",
+                     fontsize=8)  # fmt: skip
     from matplotlib.cm import ScalarMappable
 
     fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=axes, shrink=0.7,
                  label="local |psi6| (bond order)")  # fmt: skip
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return True
 
