@@ -233,8 +233,9 @@ def test_render_mp4_through_ffmpeg(tiny_run, tmp_path, capsys):
         (["--out", "OUT/a.mp4", "NO_FFMPEG"], ".mp4 needs ffmpeg, which is not on PATH"),
     ],
 )
-def test_render_bad_input_is_one_line_and_leaves_nothing(tiny_run, tmp_path, capsys,
-                                                         monkeypatch, arguments, words):  # fmt: skip
+def test_render_bad_input_is_one_line_and_leaves_nothing(
+    tiny_run, tmp_path, capsys, monkeypatch, arguments, words
+):
     if "NO_FFMPEG" in arguments:
         arguments.remove("NO_FFMPEG")
         monkeypatch.setattr(shutil, "which", lambda name: None)
