@@ -75,7 +75,7 @@ def reproduce(
              f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
     lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
-    lines += write_animations(out, {case: _paths(runs_dir, s, runs) for case, s in cases.items()})
+    lines += write_animations(out, {s.silo.outlet_width: _paths(runs_dir, s, runs) for s in scenes})
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")
     if sensitivity and scale == "quick":
@@ -88,17 +88,18 @@ def reproduce(
     return report, len(failed)
 
 
-def write_animations(out: Path, paths: dict[str, list[Path]]) -> list[str]:
+def write_animations(out: Path, paths: dict[float, list[Path]]) -> list[str]:
     """One short GIF per outlet (its first finished run with snapshots, at most
-    ``ANIMATION_FRAMES`` frames) in ``out``; the report's lines for them."""
+    ``ANIMATION_FRAMES`` frames) in ``out``, ``paths`` by outlet width; the report's lines
+    for them."""
     from .render import render
     from .runfile import read_summary
 
     lines = ["", "## Animations", ""]
-    for case, candidates in paths.items():
+    for width, candidates in paths.items():
         path = next((p for p in candidates if p.is_file() and read_summary(p).finished
                      and _has_snapshots(p)), None)  # fmt: skip
-        name = f"discharge_D{case.split()[0]}.gif"
+        name, case = f"discharge_D{width:g}.gif", f"{width:g} d"
         if path is None:
             lines.append(f"- D = {case}: no finished run with snapshots to animate")
             continue

@@ -45,9 +45,18 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     assert failed == 0
     text = report.read_text()
     assert "| quantity | paper | ours | verdict |" in text
-    for name in ("fig1_velocity_D4.png", "fig1_velocity_D6.png", "fig2_pdfs.png", "fig3_msd.png"):
+    for name in ("fig1_velocity_D4.png", "fig1_velocity_D6.png", "fig2_pdfs.png", "fig3_msd.png",
+                 "fig4_discharge.png", "fig5_beverloo.png", "packing_psi6.png"):  # fmt: skip
         assert (out / name).stat().st_size > 10_000, name
         assert f"]({name})" in text
+    from PIL import Image
+
+    # one short animation per outlet, linked from the report, at most a few MB
+    for case in ("4", "6"):
+        name = f"discharge_D{case}.gif"
+        assert f"]({name})" in text and (out / name).stat().st_size < 5e6
+        with Image.open(out / name) as gif:
+            assert 2 <= gif.n_frames <= reproduce_module.ANIMATION_FRAMES
     summary = json.loads((out / "report.json").read_text())
     assert summary["outlets"] == [4.0, 6.0]
     quantities = [(row["outlet"], row["quantity"]) for row in summary["rows"]]

@@ -164,8 +164,8 @@ class Measure(_Section):
     surface gap of ``neighbour_gap`` (d); observables every ``observe_interval`` tau; a
     snapshot of every disk (position, velocity, spin, diameter, fixed flag, id, contacts) every
     ``snapshot_interval`` tau of the discharge, at the first observation at or after each
-    multiple (so at least ``observe_interval``; the default keeps a paper-scale run file near
-    30 MB, ``docs/visualise.md``)."""
+    multiple (so at least ``observe_interval``; ~17 bytes a disk a snapshot: the default keeps
+    a paper-scale run file under 50 MB for discharges up to ~135 tau, ``docs/silo.md``)."""
 
     stages: int = _number(8, 1, 1000)
     kernel_width: float = _number(0.75, 0.05, 10.0)
