@@ -29,14 +29,20 @@ def _frames(snapshots: Snapshots, every: int) -> range:
     return range(0, snapshots.frames, every)
 
 
+def require_folder(out: str | os.PathLike, what: str) -> Path:
+    """``out`` as a Path; :class:`InputError` if its folder does not exist."""
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise InputError(f"{what}: the folder of --out {str(out)!r} does not exist")
+    return out
+
+
 @contextmanager
 def atomic_output(out: str | os.PathLike, what: str) -> Iterator[Path]:
     """A temporary path beside ``out`` (same suffix, so writers that go by the name pick the
     right format); renamed onto ``out`` when the block succeeds, removed when it fails.
     :class:`InputError` if ``out``'s folder does not exist."""
-    out = Path(out)
-    if not out.parent.is_dir():
-        raise InputError(f"{what}: the folder of --out {str(out)!r} does not exist")
+    out = require_folder(out, what)
     partial = out.with_name(f".{out.stem}.partial{out.suffix}")
     try:
         yield partial
@@ -144,6 +150,7 @@ def export(runfile: str | os.PathLike, out: str | os.PathLike, fmt: str, every: 
         raise InputError(f"export: format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt == "gsd":
         _gsd()  # the missing extra is named before any work
+    require_folder(out, "export")
     snapshots = read_snapshots(runfile)
     _frames(snapshots, every)
     with atomic_output(out, "export") as partial:

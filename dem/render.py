@@ -17,7 +17,7 @@ from tqdm.auto import tqdm
 
 from .analysis.report.figures import disk_axes, draw_disks
 from .checks import InputError
-from .export import atomic_output
+from .export import atomic_output, require_folder
 from .runfile import Snapshots, read_snapshots
 
 #: --colour: the label of the colour bar (with units) and the colour map
@@ -95,7 +95,7 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
     the middle one; .gif/.mp4: every ``every``-th snapshot, at most ``max_frames`` of them
     evenly spaced when given); ``dpi`` sets the size in pixels. ``progress``: a bar over the
     frames."""
-    out = Path(out)
+    out = require_folder(out, "render")
     writer = writer_for(out)
     if colour not in COLOURS:
         raise InputError(f"render: colour must be one of {', '.join(COLOURS)}, got {colour!r}")
