@@ -168,6 +168,17 @@ def test_export_bad_input_is_one_line_and_leaves_nothing(tiny_run, tmp_path, cap
     assert _listing(tmp_path) == []
 
 
+def test_gsd_without_the_package_names_the_extra(tiny_run, tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "gsd", None)  # import gsd.hoomd now fails
+    monkeypatch.setitem(sys.modules, "gsd.hoomd", None)
+    assert main(["export", str(tiny_run), "--format", "gsd", "--out", str(tmp_path / "a.gsd")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and 'pip install ".[frames]"' in err
+    assert _listing(tmp_path) == []
+
+
 def test_a_failing_export_leaves_no_partial_file(tiny_run, tmp_path, monkeypatch):
     def half_then_fail(snapshots, path, every):
         Path(path).write_text("1\n")
