@@ -30,10 +30,13 @@ def _frames(snapshots: Snapshots, every: int) -> range:
 
 
 def require_folder(out: str | os.PathLike, what: str) -> Path:
-    """``out`` as a Path; :class:`InputError` if its folder does not exist."""
+    """``out`` as a Path; :class:`InputError` if its folder does not exist or it is a
+    folder itself."""
     out = Path(out)
     if not out.parent.is_dir():
         raise InputError(f"{what}: the folder of --out {str(out)!r} does not exist")
+    if out.is_dir():
+        raise InputError(f"{what}: --out {str(out)!r} is a folder, not a file")
     return out
 
 

@@ -265,11 +265,11 @@ def test_local_psi6_of_lattices():
     square = np.column_stack([columns.ravel(), rows.ravel()]).astype(float)
     interior = (rows.ravel() > 0) & (rows.ravel() < 11) & (columns.ravel() > 0) & (
         columns.ravel() < 11)  # fmt: skip
-    np.testing.assert_allclose(np.abs(local_psi6(triangular))[interior], 1.0,
+    np.testing.assert_allclose(np.abs(local_psi6(triangular, np.ones(144)))[interior], 1.0,
                                atol=1e-12)  # fmt: skip
     # four bonds at right angles: exp(6i * k pi/2) = (+1, -1, +1, -1) averages to zero
-    np.testing.assert_allclose(np.abs(local_psi6(square))[interior], 0.0, atol=1e-12)
-    assert local_psi6(np.array([[0.0, 0.0], [5.0, 5.0]])).tolist() == [0, 0]
+    np.testing.assert_allclose(np.abs(local_psi6(square, np.ones(144)))[interior], 0.0, atol=1e-12)
+    assert local_psi6(np.array([[0.0, 0.0], [5.0, 5.0]]), np.ones(2)).tolist() == [0, 0]
 
 
 def test_ensemble_series_pads_ended_runs():

@@ -235,7 +235,7 @@ def figure_packing(results: list[OutletResult], path: Path) -> bool:
         settled = r.data.settled
         mobile = ~settled["fixed"]
         psi6 = np.zeros(settled["fixed"].size)
-        psi6[mobile] = np.abs(local_psi6(settled["position"][mobile]))
+        psi6[mobile] = np.abs(local_psi6(settled["position"][mobile], settled["diameter"][mobile]))
         panels.append((r, settled, psi6))
     width = max(r.data.silo_width for r in drawn)
     top = max(float(s["position"][~s["fixed"], 1].max()) + 2.0 for _, s, _ in panels)

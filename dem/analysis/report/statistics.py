@@ -276,7 +276,9 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         velocity=velocity, notes=notes, msd_time=msd_time, msd_fit_time=fits_time["time"],
         msd_fit_time_late=fits_time["time_late"], frame_interval=interval,
     )  # fmt: skip
-    packings = [s.packing for s in data.summaries]
+    # a measure the run could not make (None: an empty bulk) is NaN in the mean
+    packings = [{k: math.nan if v is None else v for k, v in s.packing.items()}
+                for s in data.summaries]  # fmt: skip
     result.packing_fraction = float(
         np.mean([p.get("packing_fraction", math.nan) for p in packings])
     )
@@ -298,7 +300,7 @@ def _frame_interval(tracks: Tracks) -> float:
 
 def _bulk_fraction(stages, height: float, stage: int) -> float:
     """Packing fraction of the bulk at one stage, from the coarse-grained density (area
-    fraction = mass density x pi/4 for unit disks of mass 1), runs averaged."""
+    fraction = mass density x pi/4, since a disk of diameter a has mass a^2), runs averaged."""
     width = float(stages.x[-1] + stages.x[0])
     x, z = np.meshgrid(stages.x, stages.z)
     bulk = (x > 3) & (x < width - 3) & (z > 3) & (z < height - 6)
