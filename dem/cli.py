@@ -2,13 +2,17 @@
 
 dem verify collision --speed V [--no-clip] [--tangential VT] [--json]
 dem verify table [--json]      every verification scene against its reference
-dem presets                    the silo presets
+dem presets [--toml NAME]      the silo presets; the full TOML of one (units, ranges)
 dem run PRESET|SCENE.toml [--seed N] [--out FILE] [--threads N]   one silo run
 dem run --resume FILE          continue an interrupted run, bit for bit
 dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
-dem analyze RUNFILES... [--out DIR]   Figs. 1-3 and report.md from run files
-dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--out DIR]
+dem analyze RUNFILES... [--out DIR] [--json]   Figs. 1-3 and report.md from run files
+dem analyze-tracks FILE... --diameter D [--fps F | --time COL] [--up +1|-1] [--out DIR] [--json]
+                               the same report from CSV/Parquet tracks in trackpy's layout
+dem tracks RUNFILE --csv|--parquet --out FILE   a run's window tracks in trackpy's layout
+dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--threads N]
+              [--out DIR]
 dem fidelity [--scale quick|paper] [--factor NAME]... [--runs N] [--out DIR]   what moves the
                                exponents and tails (docs/fidelity.md)
 dem export RUNFILE --format xyz|gsd --out FILE [--every N]   snapshots for OVITO, ASE, HOOMD
@@ -76,6 +80,36 @@ non_negative_int = _integer_at_least(0)
 positive_int = _integer_at_least(1)
 
 
+def _kernel_cache(law: ContactLaw, chunks: int) -> str:
+    """The state of numba's on-disk cache for this variant's step kernel: ``missing`` (the
+    first step compiles it, 1-2 minutes), ``older`` than :mod:`dem.integrator` (numba
+    compares a hash of the source: recompiled if the code changed, else reused) or
+    ``current``. Only the cache index's presence and age are looked at, never its contents;
+    a layout numba does not expose as today counts as ``missing``."""
+    from . import integrator
+
+    _, advance = integrator.kernels(law.frictional, law.clip_attractive, chunks)
+    try:
+        index = Path(advance._cache._cache_file._index_path)
+    except AttributeError:
+        return "missing"
+    if not index.is_file():
+        return "missing"
+    source = Path(integrator.__file__).stat().st_mtime
+    return "current" if index.stat().st_mtime >= source else "older"
+
+
+def _say_if_compiling(law: ContactLaw, chunks: int) -> None:
+    """One line on stderr before what may be a minute or two of silent compilation."""
+    state = _kernel_cache(law, chunks)
+    if state == "missing":
+        print("compiling the simulation kernels (a first run: about 1-2 min; cached on disk "
+              "after)...", file=sys.stderr, flush=True)  # fmt: skip
+    elif state == "older":
+        print("checking the cached simulation kernels against the code (recompiled if it "
+              "changed: about 1-2 min)...", file=sys.stderr, flush=True)  # fmt: skip
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors become :class:`BadInput` (one line, exit 2) instead of usage + exit."""
 
@@ -86,6 +120,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _collision(args) -> int:
     law = ContactLaw(clip_attractive=not args.no_clip)
+    _say_if_compiling(law, 1)
     result = verify.collision(args.speed, law, tangential_speed=args.tangential)
     if args.json:
         print(
@@ -114,7 +149,8 @@ def _collision(args) -> int:
 
 
 def _table(args) -> int:
-    rows = verify.verification_table()
+    _say_if_compiling(ContactLaw(), 1)
+    rows = verify.verification_table(progress=True)
     if args.json:
         print(json.dumps(rows))
         return 0
@@ -132,6 +168,11 @@ def _table(args) -> int:
 def _presets(args) -> int:
     from .scenes.silo import PRESETS
 
+    if args.toml is not None:
+        if args.toml not in PRESETS:
+            raise BadInput(f"presets: no preset {args.toml!r}; presets: {', '.join(PRESETS)}")
+        print(PRESETS[args.toml].to_toml(commented=True), end="")
+        return 0
     for name, scene in PRESETS.items():
         print(f"{name:12s} {scene.description}")
     return 0
@@ -167,6 +208,8 @@ def _run(args) -> int:
     # thread a chunk, at most the cores, so a busy machine is not oversubscribed further
     cores = numba.config.NUMBA_NUM_THREADS
     numba.set_num_threads(max(1, min(args.threads or cores, cores, run.chunks)))
+    if not args.quiet:
+        _say_if_compiling(run.scene.law, run.chunks)
     try:
         status = run.execute()
     except (RunInterrupted, RunFailed) as error:
@@ -228,6 +271,11 @@ def _info_lines(s) -> list[str]:
         f"window     {s.frames} frames",
         f"wall time  {s.wall_time:.0f} s ("
         + ", ".join(f"{k} {v:.0f} s" for k, v in s.wall_time_phases.items())
+        + (
+            f"; the reused packing's fill took {s.packing_fill_wall_time:.0f} s where it was made"
+            if s.packing_fill_wall_time is not None
+            else ""
+        )
         + ")",
     ]
     return lines
@@ -238,6 +286,7 @@ def _ensemble(args) -> int:
     from .scenes.silo import load_scene
 
     scenes = [load_scene(name) for name in args.scenes]
+    _say_if_compiling(scenes[0].law, scenes[0].integration.chunks)
     results = run_ensemble(
         scenes, args.runs, seed0=args.seed0, out=args.out, workers=args.workers,
         scheduler=args.scheduler, threads=args.threads, reuse_packing=args.reuse_packing,
@@ -254,16 +303,90 @@ def _ensemble(args) -> int:
 def _analyze(args) -> int:
     from .analyze import analyze
 
-    analyze(args.files, args.out, seed=args.seed)
-    print(f"{Path(args.out) / 'report.md'}")
+    summary = analyze(args.files, args.out, seed=args.seed, progress=True)
+    _print_report(summary, args)
     return 0
+
+
+def _print_report(summary: dict, args) -> None:
+    """report.json on stdout with ``--json`` (for jq), else the report's path."""
+    if args.json:
+        print(json.dumps(summary, indent=1, allow_nan=False))
+    else:
+        print(f"{Path(args.out) / 'report.md'}")
+
+
+# -- tables of tracks: dem analyze-tracks, dem tracks -----------------------------------------
+def _analyze_tracks(args) -> int:
+    from .track_tables import analyze_tracks
+
+    summary = analyze_tracks(
+        args.files, args.out, diameter=args.diameter, fps=args.fps, time=args.time, x=args.x,
+        y=args.y, frame=args.frame, particle=args.particle, up=args.up, seed=args.seed,
+    )  # fmt: skip
+    _print_report(summary, args)
+    return 0
+
+
+def _tracks(args) -> int:
+    from .track_tables import export_tracks
+
+    print(export_tracks(args.file, args.out, "csv" if args.csv else "parquet"))
+    return 0
+
+
+def _up(text: str) -> int:
+    """argparse type of --up: +1 or -1."""
+    if text.strip() not in ("+1", "1", "-1"):
+        raise argparse.ArgumentTypeError(f"expected +1 (y points up) or -1 (down), got {text!r}")
+    return -1 if text.strip() == "-1" else 1
+
+
+def _add_track_commands(commands) -> None:
+    """The subcommands for tables of tracks (trackpy's layout)."""
+    analyze = commands.add_parser(
+        "analyze-tracks", help="the report of dem analyze from CSV/Parquet tables of tracks"
+    )
+    analyze.add_argument("files", nargs="+", help="CSV or Parquet files, one run each")
+    analyze.add_argument("--diameter", type=positive_float, required=True, metavar="D",
+                         help="the grain diameter in the table's length unit (e.g. pixels): "
+                              "lengths are divided by it")  # fmt: skip
+    clock = analyze.add_mutually_exclusive_group()
+    clock.add_argument(
+        "--fps", type=positive_float, metavar="F", help="frames per second (t = frame/fps)"
+    )
+    clock.add_argument("--time", metavar="COL", help="a column of each detection's time")
+    for name in ("x", "y", "frame", "particle"):
+        analyze.add_argument(f"--{name}", default=name, metavar="COL",
+                             help=f"the {name} column (default {name})")  # fmt: skip
+    analyze.add_argument(
+        "--up",
+        type=_up,
+        default=1,
+        metavar="+1|-1",
+        help="+1 if y points up, -1 if down (image rows; default +1)",
+    )
+    analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
+    analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.add_argument("--json", action="store_true", help="print report.json to stdout")
+    analyze.set_defaults(handler=_analyze_tracks)
+    tracks = commands.add_parser("tracks", help="a run file's window tracks as a table")
+    tracks.add_argument("file", help="a run file")
+    kind = tracks.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--csv", action="store_true", help="write CSV")
+    kind.add_argument("--parquet", action="store_true", help="write Parquet (pyarrow)")
+    tracks.add_argument("--out", required=True, help="the file to write (its folder must exist)")
+    tracks.set_defaults(handler=_tracks)
 
 
 def _reproduce(args) -> int:
     from .reproduce import reproduce
+    from .scenes.silo import PRESETS
 
+    scene = PRESETS[f"{args.scale}-11d"]
+    _say_if_compiling(scene.law, scene.integration.chunks)
     report, failed = reproduce(scale=args.scale, runs=args.runs, workers=args.workers,
-                               scheduler=args.scheduler, out=args.out,
+                               scheduler=args.scheduler, threads=args.threads, out=args.out,
                                sensitivity=not args.no_sensitivity)  # fmt: skip
     if failed:
         print(f"dem: {failed} runs failed (listed in {report})", file=sys.stderr)
@@ -287,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenes = verify_parser.add_subparsers(dest="scene", required=True)
     collision = scenes.add_parser("collision", help="two-disk head-on collision vs an ODE")
     collision.add_argument(
-        "--speed", type=positive_float, required=True, help="impact speed, sqrt(g d)"
+        "--speed", type=positive_float, required=True, help="impact speed, sqrt(g d) (>= 1e-6)"
     )
     collision.add_argument("--tangential", type=finite_float, default=0.0, help="tangential speed")
     collision.add_argument("--no-clip", action="store_true", help="keep attractive F_n")
@@ -298,6 +421,11 @@ def build_parser() -> argparse.ArgumentParser:
     table.set_defaults(handler=_table)
 
     presets = commands.add_parser("presets", help="the silo presets")
+    presets.add_argument(
+        "--toml", metavar="NAME",
+        help='the full TOML of preset NAME, with units and allowed ranges (a scene of your own: '
+             'extends = "NAME" and only the keys it changes; docs/silo.md)',
+    )  # fmt: skip
     presets.set_defaults(handler=_presets)
     run = commands.add_parser("run", help="one silo run (fill, settle, discharge) to a run file")
     run.add_argument("scene", nargs="?", help="a preset (dem presets) or a scene TOML file")
@@ -334,7 +462,9 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("files", nargs="+", help="run files (any mix of outlets)")
     analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
     analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.add_argument("--json", action="store_true", help="print report.json to stdout")
     analyze.set_defaults(handler=_analyze)
+    _add_track_commands(commands)
     reproduce = commands.add_parser("reproduce", help="the paper end to end: runs, report")
     reproduce.add_argument(
         "--scale",
@@ -346,6 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
     where = reproduce.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local worker processes")
     where.add_argument("--scheduler", help="address of a running dask scheduler")
+    reproduce.add_argument("--threads", type=positive_int,
+                           help="numba threads per run (default: the cores over the workers; "
+                                "speed only)")  # fmt: skip
     reproduce.add_argument("--out", default="reproduction", help="output folder")
     reproduce.add_argument(
         "--no-sensitivity", action="store_true", help="skip the quick-scale sensitivity tables"
@@ -387,7 +520,15 @@ def main(argv: list[str] | None = None) -> int:
     except DEMError as error:
         _fail(str(error))
         return 1
+    except KeyboardInterrupt:  # a run saves its file and says so itself (RunInterrupted)
+        _fail("interrupted (Ctrl-C)")
+        return 130
     except Exception as error:  # a bug: show where, do not dress it up as bad input
+        from .protocol import _caused_by_ctrl_c
+
+        if _caused_by_ctrl_c(error):  # a library wrapped the KeyboardInterrupt
+            _fail("interrupted (Ctrl-C)")
+            return 130
         traceback.print_exc()
         _fail(f"unexpected {type(error).__name__} (the traceback above shows where)")
         return 1

@@ -266,6 +266,7 @@ class RunSummary:
     frames: int
     wall_time_phases: dict = field(repr=False)
     packing_reused: bool
+    packing_fill_wall_time: float | None  # s: the fill of a reused packing, where it was made
 
     @property
     def finished(self) -> bool:
@@ -294,6 +295,7 @@ class RunSummary:
             "clogged": self.clogged, "clogs": self.clogs, "unclogs": self.unclogs,
             "fill_time": self.fill_time, "settle_time": self.settle_time,
             "packing": self.packing, "packing_reused": self.packing_reused,
+            "packing_fill_wall_time": self.packing_fill_wall_time,
             "frames": self.frames, "wall_time": self.wall_time,
             "wall_time_phases": self.wall_time_phases,
         })  # fmt: skip
@@ -392,6 +394,7 @@ def _summary(f: h5py.File, path) -> RunSummary:
         packing=_packing(f, path) if "packing" in f else {}, frames=rows("tracking/time"),
         wall_time_phases=attribute("wall_time", _seconds, {}),
         packing_reused=attribute("packing_reused", _flag, False),
+        packing_fill_wall_time=attribute("packing_fill_wall_time", _number, None),
     )  # fmt: skip
 
 

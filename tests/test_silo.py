@@ -1,11 +1,14 @@
 """The silo protocol: scene files, the exact outlet, run files, resume bit for bit, the CLI."""
 
 import json
+import math
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import fields
 from pathlib import Path
 
 import h5py
@@ -14,7 +17,15 @@ import pytest
 
 from dem.protocol import SiloRun
 from dem.runfile import RunRecord, open_run
-from dem.scenes.silo import PRESETS, SiloScene, load_scene, outlet_floor, outlet_gap, silo_walls
+from dem.scenes.silo import (
+    PRESETS,
+    SECTIONS,
+    SiloScene,
+    load_scene,
+    outlet_floor,
+    outlet_gap,
+    silo_walls,
+)  # fmt: skip
 from dem.state import State, disks
 
 TINY = Path(__file__).parent / "data" / "tiny_silo.toml"
@@ -41,6 +52,65 @@ def test_scene_toml_round_trip_and_presets():
     assert (
         PRESETS["paper-3.8d"].silo.outlet_width == 3.8 and PRESETS["paper-11d"].silo.grains == 5000
     )
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_a_commented_preset_loads_back_as_the_preset_with_the_loaders_ranges(name):
+    # what dem presets --toml prints: the same scene, and each comment's range is the one
+    # the loader enforces (checked at both ends against the loader itself)
+    text = PRESETS[name].to_toml(commented=True)
+    assert SiloScene.from_toml(text) == PRESETS[name]
+    noted = re.findall(r"^(\w+) = (\S+) +# (?:.*, )?(true or false|[\[(]\S+, \S+[\])])$",
+                       text, flags=re.M)  # fmt: skip
+    sections = {key: section for section, cls in SECTIONS.items() for key in
+                (f.name for f in fields(cls))}  # fmt: skip
+    assert sorted(key for key, _, _ in noted) == sorted(sections)
+    for key, _, allowed in noted:
+        if allowed == "true or false":
+            continue
+        integer = isinstance(PRESETS[name].value(key), int)
+        low, high = (float(v) for v in allowed[1:-1].split(", "))
+
+        def loads(value, key=key, integer=integer):
+            literal = str(int(value)) if integer else repr(float(value))
+            try:
+                SiloScene.from_toml(f'extends = "{name}"\n[{sections[key]}]\n{key} = {literal}')
+            except ValueError as error:
+                return "outside the allowed range" not in str(error)  # another rule refused it
+            return True
+
+        below = low - 1 if integer else (low - max(abs(low), 1.0) * 1e-9)
+        assert loads(low) == (allowed[0] == "["), key
+        assert not loads(below), key
+        if math.isfinite(high):
+            assert loads(high) == (allowed[-1] == "]"), key
+            assert not loads(high + 1 if integer else high * (1 + 1e-9)), key
+
+
+def test_a_scene_file_extends_a_preset_and_states_only_what_it_changes():
+    scene = SiloScene.from_toml('extends = "quick-11d"\n[silo]\noutlet_width = 6.0\n'
+                                '[discharge]\nunclog = true\n')  # fmt: skip
+    base = PRESETS["quick-11d"]
+    assert scene == base.replace(name="custom", description="", outlet_width=6.0, unclog=True)
+    assert scene.silo.grains == 1500 and scene.fill.hopper_mouth == 20.0  # from the preset
+    # the full scene is what a run file records: no extends in it
+    assert "extends" not in scene.to_toml() and SiloScene.from_toml(scene.to_toml()) == scene
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ('extends = "quick-6d"', "extends = 'quick-6d' is not a preset; allowed: paper-11d, "
+         "paper-3.8d, quick-11d, quick-3.8d"),
+        ("extends = 3", "extends = 3 is not a preset"),
+        ('[scene]\nextends = "quick-11d"', "extends goes at the top of the file"),
+        ('extends = "quick-11d"\n[silo]\noutlet_width = 29.0', "must be < silo_width - 2 = 28"),
+    ],
+)  # fmt: skip
+def test_bad_extends_is_a_clear_error(text, words):
+    with pytest.raises(ValueError, match=None) as caught:
+        SiloScene.from_toml(text, source="my.toml")
+    assert words in str(caught.value) and str(caught.value).startswith(("my.toml", "scene:"))
 
 
 @pytest.mark.parametrize(
@@ -239,6 +309,12 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     second = SiloRun(scene, 3, tmp_path / "second.h5", chunks=1, packing=packing)
     assert second.execute() == "complete"
     assert second.record.attrs["packing_reused"]
+    # the fill's cost stays with the run that made it, and the reuser says what it took
+    from dem.runfile import read_summary
+
+    made, took = read_summary(tmp_path / "first.h5"), read_summary(tmp_path / "second.h5")
+    assert made.packing_fill_wall_time is None and took.wall_time_phases["fill"] == 0.0
+    assert took.packing_fill_wall_time == made.wall_time_phases["fill"] > 0
     ours, _ = _datasets(tmp_path / "second.h5")
     theirs, _ = _datasets(reference)
     for name in theirs:
@@ -362,3 +438,41 @@ def test_a_missing_attribute_names_the_file(tiny_run, tmp_path, attribute, capsy
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{damaged}: damaged run file, missing" in err
     assert attribute in err
+
+
+def test_the_fill_bar_counts_toward_the_settle_criterion(capsys):
+    # issue 18: the bar counted to max_fill_time (600 tau), an ETA in hours
+    from dem.protocol import _FillBar
+
+    fill = PRESETS["quick-11d"].fill.__class__(settle_energy=1e-3, max_fill_time=600.0)
+    bar = _FillBar(200, fill, show=True)
+    bar.update(3.0, 50, 5.0)
+    assert (bar.bar.n, bar.bar.total, bar.bar.unit) == (150, 200, "grains")
+    bar.update(20.0, 0, 1e-1)  # the last grain passed the mouth: settling starts from 1e-1
+    assert (bar.bar.n, bar.bar.total, bar.bar.unit) == (0, 100, "%")
+    bar.update(25.0, 0, 1e-2)  # half-way to 1e-3 in log
+    assert bar.bar.n == 50
+    bar.update(26.0, 0, 3e-2)  # the energy went up again: the bar does not go back
+    assert bar.bar.n == 50
+    bar.update(30.0, 0, 9e-4)  # settled
+    assert bar.bar.n == 100
+    bar.close()
+    assert "settle: energy per grain down to 0.001" in capsys.readouterr().err
+
+
+def test_analyze_says_what_it_is_doing_and_ctrl_c_is_one_line(tiny_run, tmp_path, capsys,
+                                                               monkeypatch):  # fmt: skip
+    # issue 18: dem analyze was silent for 73 s; stopped in the statistics (a minute an
+    # outlet at quick scale), it says which outlet it was on and exits 130
+    import dem.analysis.report
+    from dem.cli import main
+
+    def stopped(data, rng):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(dem.analysis.report, "outlet_statistics", stopped)
+    path, _ = tiny_run
+    assert main(["analyze", str(path), "--out", str(tmp_path / "a")]) == 130
+    err = capsys.readouterr().err
+    assert "statistics (fits, bootstrap)" in err and "D = 4 d, 1 runs" in err
+    assert err.rstrip().splitlines()[-1] == "dem: interrupted (Ctrl-C)"

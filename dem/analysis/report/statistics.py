@@ -2,10 +2,10 @@
 summaries), one :class:`OutletResult` out. Nothing here opens a file.
 
 Sample sizes: the parameter-free test against Eq. 3.1 uses a seeded random subsample of at
-most ``SUBSAMPLE`` increments per component, the maximum-likelihood q (with profile-likelihood
-intervals, hundreds of likelihood evaluations) at most ``FIT_SUBSAMPLE`` of those. Increments
-of one grain and of neighbouring grains are correlated, so every p-value here treats
-correlated increments as independent: read it as a distance, not as an exact probability.
+most ``SUBSAMPLE`` increments per component; the maximum-likelihood q (with profile-likelihood
+intervals) is fitted on every increment. Increments of one grain and of neighbouring grains
+are correlated, so every p-value and interval here treats correlated increments as
+independent: read them as distances, not as exact probabilities.
 """
 
 import math
@@ -33,7 +33,6 @@ from .. import (
 )
 
 SUBSAMPLE = 20_000  # increments per component for the Eq. 3.1 test
-FIT_SUBSAMPLE = 5_000  # ... and for the q-Gaussian likelihood fit (profile intervals)
 LOCAL_DRIFT_WIDTH = 1.0  # d: kernel of reading (d), the other grains' mean in the same frame
 MIN_DENSITY = 0.2  # mass per d^2 below which a coarse-grained cell counts as empty
 EARLY = 0.25  # "early in the discharge": the first quarter of each run's duration
@@ -56,31 +55,48 @@ PRIMARY_READING = "b"
 
 @dataclass(frozen=True)
 class OutletData:
-    """The inputs of one outlet (one scene): its runs' arrays, read by the caller.
+    """The inputs of one outlet (one scene, or one set of tracks): its runs' arrays, read by
+    the caller.
 
-    ``summaries``: one per run, with ``status``, ``clogged``, ``exits``, ``flow_rate``,
-    ``wall_time``, ``packing`` (dict: packing_fraction, fill_height, ...). ``observables``:
-    one dict of arrays per run (``time``, ``neighbours_window``, ``contacts_window``).
-    ``stages``: the velocity-field stages stacked over the runs that reached every stage
-    (None if none did). ``paper_case``: the paper's outlet this scene reproduces ("3.8 d",
-    "11 d") or None. ``exit_times``: each run's exit times; ``settled``: the settled packing
-    of the first run with snapshots (arrays ``position``, ``diameter``, ``fixed``) or None.
+    ``summaries``: one per silo run, with ``status``, ``clogged``, ``exits``, ``flow_rate``,
+    ``wall_time``, ``packing`` (dict: packing_fraction, fill_height, ...); None for tracks
+    that come without a silo run (a table of tracks: then no row that needs the silo is
+    made). ``observables``: one dict of arrays per run (``time``, ``neighbours_window``,
+    ``contacts_window``). ``stages``: the velocity-field stages stacked over the runs that
+    reached every stage (None if none did, or there is no silo). ``paper_case``: the
+    paper's outlet this scene reproduces ("3.8 d", "11 d") or None. ``resolution``: d of
+    mean fall between frames (our frames: a distance clock); None for frames taken at a
+    fixed rate (a camera's), whose frame lag is a time. ``time_unit``: the unit of
+    ``tracks.time``; None where the tracks have no clock but the frame (no time-clock MSD).
+    ``source``: for tracks from a table, where they came from and how they were converted
+    (JSON-ready; report.json's ``tracks``). ``exit_times``: each run's exit times;
+    ``settled``: the settled packing of the first run with snapshots (arrays ``position``,
+    ``diameter``, ``fixed``) or None.
     """
 
     label: str  # e.g. "D = 3.8 d"
-    outlet_width: float  # d, the scene's
-    scene_name: str
-    scene_key: str
+    outlet_width: float | None  # d, the scene's (None: not a silo run)
+    scene_name: str | None
+    scene_key: str | None
     paper_case: str | None
-    summaries: Sequence
+    summaries: Sequence | None
     tracks: Tracks
-    resolution: float  # d of mean fall between frames
-    observables: Sequence[dict]
+    resolution: float | None  # d of mean fall between frames
+    observables: Sequence[dict] = ()
     stages: object = None
     window: tuple | None = None  # the tracking window (x0, x1, z0, z1), d
+    time_unit: str | None = "tau"
+    source: dict | None = None
     exit_times: Sequence[np.ndarray] = ()  # per run, tau (the simulation's clock)
     settled: dict | None = None  # a run's first snapshot: position, diameter, fixed
     silo_width: float = math.nan  # d
+
+    @property
+    def run_count(self) -> int:
+        """The independent runs (silo runs, or the tracks' runs: files of a table)."""
+        if self.summaries is not None:
+            return len(self.summaries)
+        return int(np.unique(self.tracks.run).size)
 
 
 @dataclass
@@ -143,6 +159,7 @@ class OutletResult:
 
     @property
     def runs(self):
+        """The silo runs' summaries (None for tracks without a silo)."""
         return self.data.summaries
 
     @property
@@ -168,16 +185,20 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         pdfs.append(displacement_pdf(values))
         sample = _subsample(values, rng, SUBSAMPLE)
         test = compare_to_equation_3_1(sample, seed=0)  # the shared, calibrated null
-        fitted = _subsample(sample, rng, FIT_SUBSAMPLE)
-        comparison = compare_with_gaussian(fitted / np.std(fitted), loc=0.0)
+        try:
+            comparison = compare_with_gaussian(values, loc=0.0)  # every increment
+            fit = comparison.qgaussian_fit
+            q, q_interval, delta_aic = fit.q, list(fit.q_interval), comparison.delta_aic
+        except InputError:  # no q-Gaussian fits (an estimate on the search's bound): a nan row
+            q, q_interval, delta_aic = math.nan, [math.nan, math.nan], math.nan
         values_of["pvalue"].append(test.pvalue)
         values_of["pvalue_error"].append(test.pvalue_error)
         values_of["pvalue_floor"].append(test.pvalue_floor)
         values_of["statistic"].append(test.statistic)
         values_of["sample_size"].append(int(sample.size))
-        values_of["q"].append(comparison.qgaussian_fit.q)
-        values_of["q_interval"].append(list(comparison.qgaussian_fit.q_interval))
-        values_of["delta_aic"].append(comparison.delta_aic)
+        values_of["q"].append(q)
+        values_of["q_interval"].append(q_interval)
+        values_of["delta_aic"].append(delta_aic)
     return ReadingResult(name, int(reading.displacement.shape[0]), stds, pdf=pdfs, **values_of)
 
 
@@ -202,6 +223,13 @@ def _early_mean(observables: dict, name: str) -> float:
     return float(np.nanmean(values[early])) if np.any(early) else math.nan
 
 
+def _mean_observable(observables: Sequence[dict], name: str) -> MeanOverRuns | None:
+    """The early mean of an observable over runs, None where the runs record none."""
+    if not observables:
+        return None
+    return mean_over_runs([_early_mean(o, name) for o in observables])
+
+
 def _fit(tracks, notes: list, label: str, **options):
     """An MSD exponent fit, or None with the reason in ``notes`` (tracks too short...)."""
     try:
@@ -214,41 +242,65 @@ def _fit(tracks, notes: list, label: str, **options):
 def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletResult:
     """Every statistic of one outlet's runs (the figures and the table are drawn from it)."""
     tracks, notes = data.tracks, []
-    drifts = {key: (local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None
-                    else function(tracks)) for key, (_, function) in READINGS.items()}  # fmt: skip
-    readings = {key: _reading(READINGS[key][0], drifts[key], rng) for key in READINGS}
+    drifts, readings = {}, {}
+    for key, (name, function) in READINGS.items():
+        # a secondary reading may have too little data (sparse tracers: no other grain within
+        # the local kernel); the report goes on without it, saying why
+        try:
+            drift = (local_drift(tracks, width=LOCAL_DRIFT_WIDTH) if function is None
+                     else function(tracks))  # fmt: skip
+            readings[key] = _reading(name, drift, rng)
+        except InputError as error:
+            if key == PRIMARY_READING:
+                raise
+            notes.append(f"reading ({key}) not made: {error}")
+            continue
+        drifts[key] = drift
     corrected = drifts[PRIMARY_READING].corrected_tracks()
     msd = mean_squared_displacement(corrected)
-    local = drifts["d"].corrected_tracks()
     msd_fit = _fit(corrected, notes, "reading b, default lags", rng=rng, resamples=1000)
-    msd_fit_local = _fit(local, notes, "reading d, default lags", rng=rng, resamples=1000)
+    msd_fit_local = None
+    if "d" in drifts:
+        msd_fit_local = _fit(drifts["d"].corrected_tracks(), notes, "reading d, default lags",
+                             rng=rng, resamples=1000)  # fmt: skip
     # the longest lag that LATE_TRACKS tracks span: beyond it the MSD rests on a few grains
     lengths = np.sort(corrected.spans)[::-1]
     spanned = int(lengths[min(LATE_TRACKS, lengths.size) - 1]) - 1
-    late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
-    late = (late[0], min(late[1], spanned))
-    if late[1] > late[0] + 10:
-        msd_fit_late = _fit(corrected, notes, "late range", lag_range=late, rng=rng,
-                            resamples=1000)  # fmt: skip
-    else:
-        msd_fit_late = None
+    if data.resolution is None:
+        late, msd_fit_late = None, None
         notes.append(
-            f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: only "
-            f"{spanned} frames of {data.resolution:g} d are spanned by {LATE_TRACKS} tracks"
+            f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: the frames "
+            "come at a fixed rate, not at a fixed fall (no distance clock)"
         )
+    else:
+        late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
+        late = (late[0], min(late[1], spanned))
+        if late[1] > late[0] + 10:
+            msd_fit_late = _fit(corrected, notes, "late range", lag_range=late, rng=rng,
+                                resamples=1000)  # fmt: skip
+        else:
+            msd_fit_late = None
+            notes.append(
+                f"MSD fit over {LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen not made: only "
+                f"{spanned} frames of {data.resolution:g} d are spanned by {LATE_TRACKS} "
+                "tracks"
+            )
     # The paper's clock: the MSD against time, fitted over the same stretches of lag as the
     # frame clock (frame lags times the median frame interval)
     interval = _frame_interval(corrected)
-    edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
-    msd_time = mean_squared_displacement(corrected, lag_edges=edges)
-    stretches = {"time": default_fit_range(corrected), "time_late": late}
-    fits_time = {}
-    for key, (low, high) in stretches.items():
-        fits_time[key] = None
-        if key == "time_late" and msd_fit_late is None:
-            continue
-        fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng, resamples=1000,
-                              time_range=(low * interval, high * interval))  # fmt: skip
+    fits_time, msd_time = {"time": None, "time_late": None}, None
+    if data.time_unit is None:
+        notes.append("MSD against time not computed: the tracks' only clock is the frame")
+    else:
+        edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
+        msd_time = mean_squared_displacement(corrected, lag_edges=edges)
+        stretches = {"time": default_fit_range(corrected)}
+        if msd_fit_late is not None:
+            stretches["time_late"] = late
+        for key, (low, high) in stretches.items():
+            fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng,
+                                  resamples=1000,
+                                  time_range=(low * interval, high * interval))  # fmt: skip
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
     primary = drifts[PRIMARY_READING]
     track = increments(tracks).track[primary.keep]
@@ -269,13 +321,13 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     result = OutletResult(
         data, readings, msd, msd_fit, superstatistics, msd_fit_local=msd_fit_local,
         msd_fit_late=msd_fit_late,
-        neighbours_early=mean_over_runs(
-            [_early_mean(o, "neighbours_window") for o in data.observables]),
-        contacts_early=mean_over_runs(
-            [_early_mean(o, "contacts_window") for o in data.observables]),
+        neighbours_early=_mean_observable(data.observables, "neighbours_window"),
+        contacts_early=_mean_observable(data.observables, "contacts_window"),
         velocity=velocity, notes=notes, msd_time=msd_time, msd_fit_time=fits_time["time"],
         msd_fit_time_late=fits_time["time_late"], frame_interval=interval,
     )  # fmt: skip
+    if data.summaries is None:  # tracks without a silo: no packing to describe
+        return result
     # a measure the run could not make (None: an empty bulk) is NaN in the mean
     packings = [{k: math.nan if v is None else v for k, v in s.packing.items()}
                 for s in data.summaries]  # fmt: skip
