@@ -15,6 +15,8 @@ dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRES
               [--out DIR]
 dem fidelity [--scale quick|paper] [--factor NAME]... [--runs N] [--out DIR]   what moves the
                                exponents and tails (docs/fidelity.md)
+dem export RUNFILE --format xyz|gsd --out FILE [--every N]   snapshots for OVITO, ASE, HOOMD
+dem render RUNFILE --out FILE.png|.gif|.mp4 [--colour speed|vz|id|contacts] [--every N]
 """
 
 import argparse
@@ -497,6 +499,10 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", help="address of a running dask scheduler")
     study.add_argument("--out", default="fidelity", help="output folder (default fidelity)")
     study.set_defaults(handler=_fidelity)
+    from . import export, render  # their subcommands are theirs: parser, handler, help
+
+    export.add_parser(commands)
+    render.add_parser(commands)
     return parser
 
 

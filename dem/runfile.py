@@ -58,15 +58,26 @@ DISCHARGE_DATASETS = (
 )  # fmt: skip
 
 
+#: datasets stored compressed (by name prefix)
+COMPRESSED = ("snapshots/",)
+
+
 def create_dataset(group: h5py.Group, name: str, data: np.ndarray, *,
                    appendable: bool = False) -> h5py.Dataset:  # fmt: skip
     """Dataset ``name`` of ``group`` holding ``data`` (one or more dimensions), chunked, with
     the Fletcher-32 checksum of each chunk (HDF5 checks it on every read). ``appendable``:
-    unlimited along the first axis (a series that grows from flush to flush)."""
+    unlimited along the first axis (a series that grows from flush to flush). The snapshot
+    series (:data:`COMPRESSED`) are gzip-compressed too."""
     data = np.asarray(data)
     maxshape = (None, *data.shape[1:]) if appendable else data.shape
+    # the snapshots are most of a file (every disk every snapshot_interval): gzip with the
+    # shuffle filter, ~17 bytes a disk a snapshot
+    compression = (
+        {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+        if name.startswith(COMPRESSED) else {}
+    )  # fmt: skip
     return group.create_dataset(name, data=data, maxshape=maxshape, chunks=True,
-                                fletcher32=True)  # fmt: skip
+                                fletcher32=True, **compression)  # fmt: skip
 
 
 def check_writable(where: str, name: str, path: str | os.PathLike) -> None:
@@ -324,6 +335,8 @@ class Run:
     stages: VelocityStages | None  # one run: R = 1
     observables: dict = field(repr=False)  # name -> (observations,) array
     exit_times: np.ndarray = field(repr=False)
+    # the first snapshot (the packing at the opening): position, diameter, fixed; or None
+    settled: dict | None = field(default=None, repr=False)
 
 
 def read_summary(path: str | os.PathLike) -> RunSummary:
@@ -343,7 +356,13 @@ def read_run(path: str | os.PathLike) -> Run:
         names = dict.fromkeys((*OBSERVABLES, *present)) if opened else present
         observables = {name: _read(f, f"observables/{name}", path) for name in names}
         exit_times = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)
-    return Run(summary, tracking, stages, observables, exit_times)
+        settled = None
+        if "snapshots/time" in f and f["snapshots/time"].size:
+            rows = slice(*(int(v) for v in _read(f, "snapshots/offset", path)[:2]))
+            settled = {name: _dataset(f, f"snapshots/{name}", path)[rows]
+                       for name in ("position", "diameter", "fixed")}  # fmt: skip
+            settled["fixed"] = settled["fixed"].astype(bool)
+    return Run(summary, tracking, stages, observables, exit_times, settled)
 
 
 def _summary(f: h5py.File, path) -> RunSummary:
@@ -415,6 +434,67 @@ def _stages(f: h5py.File, path) -> VelocityStages:
         read("density")[None], read("momentum")[None],
         _attribute(group, "kernel_width", path, _number),
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Snapshots:
+    """The full-state snapshots of a discharge (``snapshots/``), CSR like :class:`Tracking`:
+    frame f holds rows ``offset[f]:offset[f+1]`` of the per-disk arrays (float32 for
+    ``position`` (N, 2) d, ``velocity`` (N, 2) sqrt(g d), ``spin`` (N,) 1/tau, ``diameter``
+    (N,) d; ``fixed`` (N,) bool, ``id`` (N,) int32, ``contacts`` (N,) int8). ``time`` (F,)
+    tau, ``top_drop`` (F,) d; ``window`` (x0, x1, z0, z1) d; ``scene`` the run's."""
+
+    path: str
+    scene: SiloScene
+    time: np.ndarray
+    top_drop: np.ndarray
+    offset: np.ndarray
+    id: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    spin: np.ndarray
+    diameter: np.ndarray
+    fixed: np.ndarray
+    contacts: np.ndarray
+    window: tuple
+
+    @property
+    def frames(self) -> int:
+        return int(self.time.size)
+
+    def frame(self, k: int) -> slice:
+        """The rows of frame ``k`` in the per-disk arrays."""
+        return slice(int(self.offset[k]), int(self.offset[k + 1]))
+
+
+#: the per-disk snapshot datasets (the rest: time, top_drop, offset)
+SNAPSHOT_COLUMNS = ("id", "position", "velocity", "spin", "diameter", "fixed", "contacts")
+
+
+def read_snapshots(path: str | os.PathLike) -> Snapshots:
+    """The snapshots of one run file; :class:`InputError` for a file without any (written
+    before snapshots were recorded, or stopped before the discharge)."""
+    with open_run(path) as f:
+        if "snapshots/time" not in f or f["snapshots/time"].size == 0:
+            raise InputError(
+                f"{path}: the run file holds no snapshots (it was written before the library "
+                "recorded them, or stopped before the discharge): rerun the scene to get "
+                "frames to export or render"
+            )
+        scene = SiloScene.from_toml(str(f.attrs["scene"]), source=f"{path} (scene)")
+        columns = {name: _read(f, f"snapshots/{name}", path) for name in SNAPSHOT_COLUMNS}
+        columns["fixed"] = columns["fixed"].astype(bool)
+        window = tuple(float(v) for v in f["tracking"].attrs.get("window", ()))
+        snapshots = Snapshots(
+            str(path), scene, _read(f, "snapshots/time", path),
+            _read(f, "snapshots/top_drop", path),
+            _read(f, "snapshots/offset", path).astype(np.int64), window=window, **columns,
+        )  # fmt: skip
+    offset, rows = snapshots.offset, snapshots.id.size
+    if (offset.shape != (snapshots.frames + 1,) or offset[-1] != rows
+            or any(v.shape[0] != rows for v in columns.values())):  # fmt: skip
+        raise InputError(f"{path}: /snapshots offsets do not match the per-disk arrays")
+    return snapshots
 
 
 def _check_opened(f: h5py.File, path, what: str) -> None:

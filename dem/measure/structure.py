@@ -8,6 +8,22 @@ from scipy.spatial import cKDTree
 from ..state import State
 
 
+def local_psi6(positions: np.ndarray, diameters: np.ndarray, gap: float = 0.2) -> np.ndarray:
+    """Each disk's bond order psi_6 = mean over its neighbours (surface gap below ``gap``, d)
+    of exp(6 i theta), theta the bond's angle; 0 for a disk without neighbours. |psi_6| is 1
+    in a perfect triangular lattice."""
+    p = np.asarray(positions, dtype=float)
+    bonds = _pairs_within(p, np.asarray(diameters, dtype=float), gap)
+    angles = np.arctan2(*(p[bonds[:, 1]] - p[bonds[:, 0]]).T[::-1])
+    bond = np.exp(6j * angles)
+    total = np.zeros(len(p), dtype=complex)
+    count = np.zeros(len(p))
+    np.add.at(total, bonds[:, 0], bond)
+    np.add.at(total, bonds[:, 1], bond)  # the reversed bond: angle + pi, same psi_6
+    np.add.at(count, bonds.ravel(), 1)
+    return np.where(count > 0, total / np.maximum(count, 1), 0)
+
+
 def packing_report(state: State, silo_width: float) -> dict:
     """Packing fraction, fill height, bond order psi_6 and contacts of a settled silo.
 
@@ -38,15 +54,7 @@ def packing_report(state: State, silo_width: float) -> dict:
                         f"{fill_height - 5:.3g}] d (fill height {fill_height:.3g} d)"}  # fmt: skip
     area = (silo_width - 4) * (fill_height - 7)
     phi = float(np.sum(diameters[bulk] ** 2) * math.pi / 4 / area)
-    bonds = _pairs_within(p, diameters, 0.2)
-    angles = np.arctan2(*(p[bonds[:, 1]] - p[bonds[:, 0]]).T[::-1])
-    bond = np.exp(6j * angles)
-    total = np.zeros(len(p), dtype=complex)
-    count = np.zeros(len(p))
-    np.add.at(total, bonds[:, 0], bond)
-    np.add.at(total, bonds[:, 1], bond)  # the reversed bond: angle + pi, same psi_6
-    np.add.at(count, bonds.ravel(), 1)
-    psi6 = np.where(count > 0, total / np.maximum(count, 1), 0)
+    psi6 = local_psi6(p, diameters)
     touching = np.zeros(state.n)
     np.add.at(touching, _pairs_within(state.positions, state.diameters, 0.0).ravel(), 1)
     return {

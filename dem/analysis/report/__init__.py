@@ -17,7 +17,15 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ...checks import InputError
-from .figures import figure_msd, figure_pdfs, figure_pdfs_readings, figure_velocity
+from .figures import (
+    figure_beverloo,
+    figure_discharge,
+    figure_msd,
+    figure_packing,
+    figure_pdfs,
+    figure_pdfs_readings,
+    figure_velocity,
+)
 from .statistics import OutletData, OutletResult, mean_over_runs, outlet_statistics
 from .table import PAPER, Row, beverloo_rows, table_rows, theory_rows, verdict
 from .writers import write_json, write_markdown
@@ -105,4 +113,9 @@ def _figures(results, out: Path, resolution: float | None) -> list[str]:
     clock = "frame" if resolution is None else "distance"
     figure_msd(results, out / f"fig3s_msd_{clock}.png", resolution, clock=clock)
     figures.append(f"fig3s_msd_{clock}.png")
+    for name, draw in (("fig4_discharge.png", figure_discharge),
+                       ("fig5_beverloo.png", figure_beverloo),
+                       ("packing_psi6.png", figure_packing)):  # fmt: skip
+        if draw(results, out / name):
+            figures.append(name)
     return figures

@@ -72,7 +72,9 @@ class OutletData:
     fixed rate (a camera's), whose frame lag is a time. ``time_unit``: the unit of
     ``tracks.time``; None where the tracks have no clock but the frame (no time-clock MSD).
     ``source``: for tracks from a table, where they came from and how they were converted
-    (JSON-ready; report.json's ``tracks``).
+    (JSON-ready; report.json's ``tracks``). ``exit_times``: each run's exit times;
+    ``settled``: the settled packing of the first run with snapshots (arrays ``position``,
+    ``diameter``, ``fixed``) or None.
     """
 
     label: str  # e.g. "D = 3.8 d"
@@ -88,6 +90,9 @@ class OutletData:
     window: tuple | None = None  # the tracking window (x0, x1, z0, z1), d
     time_unit: str | None = "tau"
     source: dict | None = None
+    exit_times: Sequence[np.ndarray] = ()  # per run, tau (the simulation's clock)
+    settled: dict | None = None  # a run's first snapshot: position, diameter, fixed
+    silo_width: float = math.nan  # d
 
     @property
     def run_count(self) -> int:
