@@ -387,9 +387,9 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
         lines += _table(group, [*PACKING, "wall"])
         if factor == "seed only":
             lines += [
-                "The same q pooled over the runs' increments (at most 5000 per component, as "
-                "the report) with its profile-likelihood interval, which treats increments as "
-                "independent:", "",
+                "The same q pooled over every increment of the runs with its "
+                "profile-likelihood interval, which treats increments as independent (the "
+                "report gives q pooled so, with a jackknife interval over runs):", "",
             ]  # fmt: skip
             lines += _table(group, [f"{q}_pooled" for q in EXPONENTS if q.startswith("q_")])
         lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", "",
