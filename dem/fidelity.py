@@ -378,6 +378,9 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
         *[f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed], "",
     ]  # fmt: skip
     lines += _clock_table(clocks)
+    if clocks:
+        _clock_figure(clocks, out / "fidelity_clock_and_lag_range.png")
+        lines += ["![clock and lag range](fidelity_clock_and_lag_range.png)", ""]
     for factor, group in by_factor.items():
         slug = factor.replace(" ", "_")
         figure = out / f"fidelity_{slug}.png"
@@ -474,5 +477,41 @@ def _figure(group: list[LevelResult], factor: str, path: Path) -> None:
         ax.set_title(NUMBERS[name][0], fontsize=10)
         ax.set_xlabel(factor)
     axes[0].legend(title="outlet (dashed: paper)", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _clock_figure(clocks: dict, path: Path) -> None:
+    """alpha_x and alpha_z against the stretch fitted, on both clocks, both outlets."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stretches = list(next(iter(clocks.values())))
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4), constrained_layout=True, sharey=True)
+    for c, (ax, axis) in enumerate(zip(axes, "xz", strict=True)):
+        for k, (outlet, fits) in enumerate(clocks.items()):
+            colour = f"C{k}"
+            for j, (clock, marker) in enumerate((("distance", "o"), ("time", "s"))):
+                x = np.arange(len(stretches)) + 0.2 * (2 * k + j) - 0.3
+                value, low, high = (np.full(len(stretches), math.nan) for _ in range(3))
+                for i, stretch in enumerate(stretches):
+                    fit = fits[stretch][j]
+                    if fit is not None:
+                        value[i] = fit.exponent[c]
+                        low[i], high[i] = fit.interval[c]
+                error = np.vstack([value - low, high - value])
+                ax.errorbar(x, value, yerr=np.where(np.isfinite(error), error, 0), fmt=marker,
+                            color=colour, mfc="white" if clock == "time" else colour,
+                            capsize=3, label=f"{outlet}, {clock} clock")  # fmt: skip
+            paper = _paper(outlet, f"alpha_{axis}")
+            if math.isfinite(paper):
+                ax.axhline(paper, color=colour, ls="--", lw=1)
+        ax.set_xticks(range(len(stretches)), stretches, fontsize=8)
+        ax.set_title(f"alpha_{axis}", fontsize=10)
+        ax.set_xlabel("lags fitted")
+    axes[0].set_ylabel("MSD exponent")
+    axes[0].legend(fontsize=7, title="dashed: paper", title_fontsize=7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
