@@ -467,10 +467,16 @@ def compare_to_equation_3_1(
     sample = _sample(values, "compare_to_equation_3_1")
     draws = _positive_int(draws, "draws", "compare_to_equation_3_1")
     seed = _non_negative_int(seed, "seed", "compare_to_equation_3_1")
-    mean, std = float(np.mean(sample)), float(np.std(sample, ddof=1))
+    # the test is scale-free: work in units of a power of two near the largest |value|
+    # (exact), so that values * 1e300 or * 1e-300 neither overflow nor underflow
+    exponent = math.frexp(float(np.max(np.abs(sample))))[1]
+    unit = math.ldexp(1.0, exponent)
+    scaled = sample / unit
+    mean, std = float(np.mean(scaled)), float(np.std(scaled, ddof=1))
     if std == 0.0:
-        raise ValueError("compare_to_equation_3_1: values has zero spread (all values equal)")
-    statistic = float(_rescaled_ks_statistics(sample[np.newaxis, :])[0])
+        raise InputError("compare_to_equation_3_1: values has zero spread (all values equal)")
+    statistic = float(_rescaled_ks_statistics(scaled[np.newaxis, :])[0])
+    mean, std = mean * unit, std * unit
     null = _null_statistics(sample.size, draws, seed)
     exceed = null.size - np.searchsorted(null, statistic, side="left")
     pvalue = (1.0 + exceed) / (draws + 1.0)

@@ -152,3 +152,17 @@ def test_default_cache_folder_follows_the_platform(monkeypatch, tmp_path):
         assert _cache.cache_directory() == tmp_path / "superstat"
     monkeypatch.setenv(_cache.ENVIRONMENT_VARIABLE, str(tmp_path / "x"))
     assert _cache.cache_directory() == tmp_path / "x"
+
+
+@pytest.mark.parametrize("factor", [1e300, 1e-300, 3.0e-310])
+def test_the_test_is_scale_free_to_the_float_range(factor):
+    """compare_to_equation_3_1 rescales by the sample's own mean and std: a sample times any
+    factor gives the same statistic and p-value, its mean and std times the factor."""
+    sample = qgaussian.rvs(1.5, scale=0.5, size=400, random_state=np.random.default_rng(4))
+    plain = compare_to_equation_3_1(sample, draws=200)
+    scaled = compare_to_equation_3_1(sample * factor, draws=200)
+    assert scaled.statistic == pytest.approx(plain.statistic, rel=1e-9)
+    assert scaled.pvalue == plain.pvalue
+    assert scaled.std == pytest.approx(plain.std * factor, rel=1e-9)
+    tolerance = 1e-9 * plain.std * factor
+    assert scaled.mean == pytest.approx(plain.mean * factor, rel=1e-9, abs=tolerance)
