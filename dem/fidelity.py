@@ -147,6 +147,7 @@ def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
         for c, axis in enumerate("xz"):
             numbers[f"q_{axis}_{reading}"] = _mean(per_run[:, c])
             numbers[f"q_{axis}_{reading}_pooled"] = Estimate(r.q[c], *r.q_interval[c])
+            numbers[f"q_{axis}_{reading}_profile"] = Estimate(r.q[c], *r.q_profile_interval[c])
     stds = []
     for run in runs:  # the spread of the per-frame std over runs gives its interval
         reading = frame_drift(tracks_from([run.tracking]))
@@ -390,11 +391,13 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
         lines += _table(group, [*PACKING, "wall"])
         if factor == "seed only":
             lines += [
-                "The same q pooled over every increment of the runs with its "
-                "profile-likelihood interval, which treats increments as independent (the "
-                "report gives q pooled so, with a jackknife interval over runs):", "",
+                "The same q pooled over every increment of the runs, as the report gives it: "
+                "with its interval by the delete-one-run jackknife, and with the "
+                "profile-likelihood interval, which treats increments as independent:", "",
             ]  # fmt: skip
-            lines += _table(group, [f"{q}_pooled" for q in EXPONENTS if q.startswith("q_")])
+            pooled = [q for q in EXPONENTS if q.startswith("q_")]
+            lines += _table(group, [f"{q}_pooled" for q in pooled])
+            lines += _table(group, [f"{q}_profile" for q in pooled])
         lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", "",
                   f"Closest approach to the paper's exponents (time clock): "
                   f"{toward_paper(group):+.3f} in mean |alpha - paper|.", ""]  # fmt: skip
@@ -426,9 +429,9 @@ def _clock_table(clocks: dict) -> list[str]:
 def _table(group: list[LevelResult], columns: list[str]) -> list[str]:
     heads = []
     for c in columns:
-        name = NUMBERS.get(c.removesuffix("_pooled"), (c,))[0]
-        if c.endswith("_pooled"):
-            name += " pooled"
+        name = NUMBERS.get(c.removesuffix("_pooled").removesuffix("_profile"), (c,))[0]
+        if c.endswith(("_pooled", "_profile")):
+            name += " pooled, jackknife" if c.endswith("_pooled") else " pooled, profile"
         heads.append({"runs": "runs (finished)", "wall": "s/run after fill | s/fill"}.get(c, name))
     lines = ["| level | outlet | " + " | ".join(heads) + " |",
              "|---|---|" + "---|" * sum(h.count("|") + 1 for h in heads)]  # fmt: skip
@@ -442,7 +445,8 @@ def _table(group: list[LevelResult], columns: list[str]) -> list[str]:
                              + ("shared" if math.isnan(row.wall_time[1])
                                 else f"{row.wall_time[1]:.0f}"))  # fmt: skip
             else:
-                digits = NUMBERS.get(c.removesuffix("_pooled"), ("", 3))[1]
+                digits = NUMBERS.get(c.removesuffix("_pooled").removesuffix("_profile"),
+                                     ("", 3))[1]  # fmt: skip
                 cells.append(row.numbers.get(c, Estimate(math.nan)).text(digits))
         lines.append(f"| {row.level} | {row.outlet} | " + " | ".join(cells) + " |")
     return [*lines, ""]

@@ -429,7 +429,7 @@ FIELD_UNITS = {
     "max_duration": "tau", "checkpoint_interval": "tau",
     "stages": "stages", "kernel_width": "d", "grid_spacing": "d", "window_size": "d",
     "window_height": "fraction of the fill height", "resolution": "d", "neighbour_gap": "d",
-    "observe_interval": "tau",
+    "observe_interval": "tau", "snapshot_interval": "tau, the whole state saved this often",
 }  # fmt: skip
 
 
