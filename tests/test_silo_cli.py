@@ -92,6 +92,7 @@ def test_info_of_something_that_is_not_a_run_file(tmp_path):
     assert completed.returncode == 2 and "not a silo run file" in completed.stderr
 
 
+@pytest.mark.slow  # two quick-scale runs of each outlet on a dask cluster: over a minute idle
 def test_quick_presets_end_to_end_in_a_two_run_ensemble(tmp_path):
     out = tmp_path / "runs"
     args = ["ensemble", "quick-3.8d", "quick-11d", "--runs", "2", "--workers", "2",
