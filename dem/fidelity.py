@@ -132,7 +132,7 @@ def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
     """The study's numbers of one outlet's finished runs, and the clock/lag fits (for the
     analysis-only factor)."""
     from .analysis.drift import frame_drift, global_drift
-    from .analysis.report.statistics import _fit, outlet_statistics
+    from .analysis.report.statistics import _early_mean, _fit, outlet_statistics
     from .analyze import outlet_data
     from .runfile import tracks_from
 
@@ -153,8 +153,6 @@ def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
         reading = frame_drift(tracks_from([run.tracking]))
         stds.append(float(np.std(reading.displacement[:, 1], ddof=1)))
     numbers["std_z"] = _mean(stds)
-    from .analysis.report.statistics import _early_mean
-
     numbers["neighbours"] = _mean([_early_mean(o, "neighbours_window") for o in data.observables])
     packings = [r.summary.packing for r in runs]
     for key, name in (("phi", "packing_fraction"), ("psi6_local", "psi6_local"),
