@@ -1,20 +1,21 @@
 """The ``dem`` command line: a thin layer over functions a user can also call.
 
-dem verify collision --speed V [--no-clip] [--tangential VT] [--json]
-dem verify table [--json]      every verification scene against its reference
+dem verify collision --speed V [--no-clip] [--tangential VT] [--json] [--threads N]
+dem verify table [--json] [--threads N]   every verification scene against its reference
 dem presets [--toml NAME]      the silo presets; the full TOML of one (units, ranges)
 dem run PRESET|SCENE.toml [--seed N] [--out FILE] [--threads N]   one silo run
 dem run --resume FILE          continue an interrupted run, bit for bit
 dem info FILE [--json]         summary of a run file
-dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--out DIR]
+dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--threads N]
+             [--out DIR]
 dem analyze RUNFILES... [--out DIR] [--json]   Figs. 1-3 and report.md from run files
 dem analyze-tracks FILE... --diameter D [--fps F | --time COL] [--up +1|-1] [--out DIR] [--json]
                                the same report from CSV/Parquet tracks in trackpy's layout
 dem tracks RUNFILE --csv|--parquet --out FILE   a run's window tracks in trackpy's layout
 dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--threads N]
               [--out DIR]
-dem fidelity [--scale quick|paper] [--factor NAME]... [--runs N] [--out DIR]   what moves the
-                               exponents and tails (docs/fidelity.md)
+dem fidelity [--scale quick|paper] [--factor NAME]... [--runs N] [--threads N] [--out DIR]
+                               what moves the exponents and tails (docs/fidelity.md)
 dem export RUNFILE --format xyz|gsd --out FILE [--every N]   snapshots for OVITO, ASE, HOOMD
 dem render RUNFILE --out FILE.png|.gif|.mp4 [--colour speed|vz|id|contacts] [--every N]
 """
@@ -79,6 +80,27 @@ def _integer_at_least(low: int):
 non_negative_int = _integer_at_least(0)
 positive_int = _integer_at_least(1)
 
+THREADS_HELP = (
+    "numba threads (speed only, never the result: the scene's [integration] chunks fix the "
+    "trajectory; at most one a chunk and the cores; default {default})"
+)
+
+
+def _add_threads(parser, default: str) -> None:
+    """The one ``--threads`` of every command that simulates: same type, same help."""
+    parser.add_argument("--threads", type=positive_int, metavar="N",
+                        help=THREADS_HELP.format(default=default))  # fmt: skip
+
+
+def _use_threads(requested: int | None, chunks: int) -> None:
+    """numba's thread count for a simulation of ``chunks`` chunks: ``requested`` (default
+    one a chunk), at most the chunks (more would wait) and the cores numba was started with,
+    so a busy machine is not oversubscribed further."""
+    import numba
+
+    cores = numba.config.NUMBA_NUM_THREADS
+    numba.set_num_threads(max(1, min(requested or chunks, cores, chunks)))
+
 
 def _kernel_cache(law: ContactLaw, chunks: int) -> str:
     """The state of numba's on-disk cache for this variant's step kernel: ``missing`` (the
@@ -120,6 +142,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _collision(args) -> int:
     law = ContactLaw(clip_attractive=not args.no_clip)
+    _use_threads(args.threads, 1)  # the verification scenes are serial: one chunk each
     _say_if_compiling(law, 1)
     result = verify.collision(args.speed, law, tangential_speed=args.tangential)
     if args.json:
@@ -149,6 +172,7 @@ def _collision(args) -> int:
 
 
 def _table(args) -> int:
+    _use_threads(args.threads, 1)  # the verification scenes are serial: one chunk each
     _say_if_compiling(ContactLaw(), 1)
     rows = verify.verification_table(progress=True)
     if args.json:
@@ -179,8 +203,6 @@ def _presets(args) -> int:
 
 
 def _run(args) -> int:
-    import numba
-
     from .ensemble import run_path
     from .protocol import RunFailed, RunInterrupted, SiloRun
     from .scenes.silo import load_scene
@@ -204,10 +226,7 @@ def _run(args) -> int:
             raise BadInput(f"run: cannot make the folder of --out {out}: {error}") from None
         run = SiloRun(scene, seed, out, packing=args.packing,
                       progress=not args.quiet)  # fmt: skip
-    # threads change the speed, never the trajectory (the chunks fix it): by default one
-    # thread a chunk, at most the cores, so a busy machine is not oversubscribed further
-    cores = numba.config.NUMBA_NUM_THREADS
-    numba.set_num_threads(max(1, min(args.threads or cores, cores, run.chunks)))
+    _use_threads(args.threads, run.chunks)
     if not args.quiet:
         _say_if_compiling(run.scene.law, run.chunks)
     try:
@@ -397,7 +416,8 @@ def _fidelity(args) -> int:
     from .fidelity import fidelity
 
     report = fidelity(scale=args.scale, runs=args.runs, workers=args.workers,
-                      scheduler=args.scheduler, out=args.out, only=args.factor)  # fmt: skip
+                      scheduler=args.scheduler, threads=args.threads, out=args.out,
+                      only=args.factor)  # fmt: skip
     print(report)
     return 0
 
@@ -415,9 +435,11 @@ def build_parser() -> argparse.ArgumentParser:
     collision.add_argument("--tangential", type=finite_float, default=0.0, help="tangential speed")
     collision.add_argument("--no-clip", action="store_true", help="keep attractive F_n")
     collision.add_argument("--json", action="store_true", help="one JSON object")
+    _add_threads(collision, "1: the verification scenes are one chunk each")
     collision.set_defaults(handler=_collision)
     table = scenes.add_parser("table", help="all verification scenes and their references")
     table.add_argument("--json", action="store_true")
+    _add_threads(table, "1: the verification scenes are one chunk each")
     table.set_defaults(handler=_table)
 
     presets = commands.add_parser("presets", help="the silo presets")
@@ -431,9 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scene", nargs="?", help="a preset (dem presets) or a scene TOML file")
     run.add_argument("--seed", type=non_negative_int, help="random seed (default 0)")
     run.add_argument("--out", help="run file (default runs/SCENE/seed_NNNN.h5)")
-    run.add_argument("--threads", type=positive_int,
-                     help="numba threads (speed only; at most the scene's [integration] chunks, "
-                          "which fix the trajectory)")  # fmt: skip
+    _add_threads(run, "one a chunk")
     run.add_argument("--packing", help="settled packing file: used if present, else written")
     run.add_argument("--resume", metavar="FILE", help="continue the run in FILE")
     run.add_argument("--overwrite", action="store_true", help="replace an existing --out")
@@ -451,7 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
     where = ensemble.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local worker processes")
     where.add_argument("--scheduler", help="address of a running dask scheduler")
-    ensemble.add_argument("--threads", type=positive_int, help="numba threads per run")
+    _add_threads(ensemble, "per run: the cores over the workers, 1 with --scheduler")
     ensemble.add_argument("--out", default="runs", help="output folder (default runs)")
     ensemble.add_argument(
         "--reuse-packing", action="store_true",
@@ -476,9 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
     where = reproduce.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local worker processes")
     where.add_argument("--scheduler", help="address of a running dask scheduler")
-    reproduce.add_argument("--threads", type=positive_int,
-                           help="numba threads per run (default: the cores over the workers; "
-                                "speed only)")  # fmt: skip
+    _add_threads(reproduce, "per run: the cores over the workers, 1 with --scheduler")
     reproduce.add_argument("--out", default="reproduction", help="output folder")
     reproduce.add_argument(
         "--no-sensitivity", action="store_true", help="skip the quick-scale sensitivity tables"
@@ -497,6 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
     where = study.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, help="local worker processes")
     where.add_argument("--scheduler", help="address of a running dask scheduler")
+    _add_threads(study, "per run: the cores over the workers, 1 with --scheduler")
     study.add_argument("--out", default="fidelity", help="output folder (default fidelity)")
     study.set_defaults(handler=_fidelity)
     from . import export, render  # their subcommands are theirs: parser, handler, help

@@ -217,24 +217,25 @@ def _wall_times(runs: list) -> tuple[float, float]:
 
 def fidelity(
     *, scale: str = "quick", runs: int | None = None, workers: int | None = None,
-    scheduler: str | None = None, out: str | Path = "fidelity", only: list[str] | None = None,
-    progress: bool = True,
+    scheduler: str | None = None, threads: int | None = None, out: str | Path = "fidelity",
+    only: list[str] | None = None, progress: bool = True,
 ) -> Path:  # fmt: skip
     """Run every factor's levels (reusing finished runs), analyse them and write
     ``fidelity.md`` with one figure per factor into ``out``; returns the markdown's path.
-    ``only``: the factors to study (names of :data:`FACTOR_NAMES`; default all)."""
+    ``only``: the factors to study (names of :data:`FACTOR_NAMES`; default all);
+    ``threads``: numba threads per run (:func:`dem.ensemble.run_ensemble`)."""
     if scale not in SCALES:
         raise InputError(f"fidelity: scale must be one of {', '.join(SCALES)}, got {scale!r}")
     runs = SCALES[scale] if runs is None else integer("fidelity", "runs", runs, 2)
     bases = {case.replace("d", " d"): PRESETS[f"{scale}-{case}"] for case in CASES}
     return study(bases, runs, out, scale=scale, only=only, workers=workers,
-                 scheduler=scheduler, progress=progress)  # fmt: skip
+                 scheduler=scheduler, threads=threads, progress=progress)  # fmt: skip
 
 
 def study(
     bases: dict[str, SiloScene], runs: int, out: str | Path, *, scale: str,
     only: list[str] | None = None, workers: int | None = None, scheduler: str | None = None,
-    progress: bool = True,
+    threads: int | None = None, progress: bool = True,
 ) -> Path:  # fmt: skip
     """The study of :func:`fidelity` on any scenes: ``bases`` maps an outlet's label
     ("3.8 d", "11 d": the paper's, for its reference lines) to the scene the levels change."""
@@ -264,11 +265,11 @@ def study(
                     target.append(scene)
     _say(progress, f"[1/3] {len(scenes)} scenes x {runs} seeds at {scale} scale -> {runs_dir}")
     results = run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
-                           reuse_packing=True, progress=progress)  # fmt: skip
+                           threads=threads, reuse_packing=True, progress=progress)  # fmt: skip
     if fresh:
         _say(progress, f"[2/3] the noise row: {len(fresh)} scenes x {runs} fresh seeds")
         results += run_ensemble(fresh, runs, seed0=runs, out=runs_dir, workers=workers,
-                                scheduler=scheduler, reuse_packing=True,
+                                scheduler=scheduler, threads=threads, reuse_packing=True,
                                 progress=progress)  # fmt: skip
     ensemble_time = time.perf_counter() - started
     failed = [r for r in results if r.status in ("error", "failed")]

@@ -270,3 +270,62 @@ def test_a_cold_kernel_cache_is_announced_before_the_first_step(tmp_path, one_nu
     assert cold.returncode == 0 and cold.stderr.startswith("compiling the simulation kernels")
     collision(1.0)  # compiles or loads the serial kernel: its cache index is on disk now
     assert _kernel_cache(ContactLaw(), 1) in ("current", "older")
+
+
+# -- --threads: every command that simulates ------------------------------------------------
+_SIMULATING = (["verify", "collision"], ["verify", "table"], ["run"], ["ensemble"],
+               ["reproduce"], ["fidelity"])  # fmt: skip
+
+
+@pytest.mark.parametrize("command", _SIMULATING, ids=" ".join)
+def test_every_simulating_command_shows_the_same_threads_flag(command):
+    from dem.cli import THREADS_HELP
+
+    completed = _dem(*command, "--help")
+    assert completed.returncode == 0, completed.stderr
+    usage = " ".join(completed.stdout.split())  # argparse wraps the help
+    assert "--threads N" in usage
+    assert " ".join(THREADS_HELP.split("{default}")[0].split()) in usage
+    assert main([*command, "--threads", "0"]) == 2
+
+
+_PROBE = """
+import sys, numba
+import dem.verify, dem.protocol
+from dem.cli import main
+
+def probe(*args, **kwargs):
+    raise SystemExit(f"threads={numba.get_num_threads()}")
+
+dem.verify.collision = probe
+dem.verify.verification_table = probe
+dem.protocol.SiloRun.execute = probe
+main(sys.argv[1:])
+"""
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["verify", "collision", "--speed", "1"], 1),
+        (["verify", "collision", "--speed", "1", "--threads", "2"], 1),
+        (["verify", "table", "--threads", "2"], 1),
+        (["run", "SCENE2"], 2),
+        (["run", "SCENE2", "--threads", "1"], 1),
+        (["run", "SCENE2", "--threads", "5"], 2),
+        (["run", TINY, "--threads", "2"], 1),
+    ],
+)
+def test_threads_sets_numba_threads_to_at_most_one_a_chunk(args, expected, tmp_path):
+    # numba started with 2 threads: the flag (default one a chunk) is what the simulation sees
+    scene = tmp_path / "tiny2.toml"
+    scene.write_text(Path(TINY).read_text().replace("[measure]", "[integration]\nchunks = 2\n\n"
+                                                    "[measure]"))  # fmt: skip
+    args = [str(scene) if a == "SCENE2" else a for a in args]
+    if args[0] == "run":
+        args += ["--out", str(tmp_path / "r.h5"), "--quiet"]
+    completed = subprocess.run(
+        [sys.executable, "-c", _PROBE, *args], capture_output=True, text=True, cwd=tmp_path,
+        env={**os.environ, "NUMBA_NUM_THREADS": "2"},
+    )  # fmt: skip
+    assert completed.stderr.strip().splitlines()[-1] == f"threads={expected}", completed.stderr
