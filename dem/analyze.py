@@ -9,7 +9,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from .analysis.report import OutletData, write_report
-from .checks import InputError, output_folder
+from .checks import InputError, integer, output_folder
 from .runfile import Run, read_run, stack_stages, tracks_from
 from .scenes.silo import PRESETS, SiloScene
 
@@ -57,6 +57,7 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: s
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("analyze: give at least one run file")
+    seed = integer("analyze", "seed", seed, 0)
     out = output_folder("analyze", "out", out)  # before minutes of reading and fitting
     seen: dict = {}
     for path in paths:

@@ -23,6 +23,7 @@ dem render RUNFILE --out FILE.png|.gif|.mp4 [--colour speed|vz|id|contacts] [--e
 import argparse
 import json
 import math
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -533,7 +534,13 @@ def main(argv: list[str] | None = None) -> int:
     exit status is 1."""
     try:
         args = build_parser().parse_args(argv)
-        return args.handler(args)
+        status = args.handler(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return status
+    except BrokenPipeError:  # the reader went away (dem info FILE | head): nothing to report
+        # stdout's buffer would fail again at exit: point the descriptor at devnull
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a command the broken pipe had killed
     except InputError as error:
         return _fail(str(error))
     except DEMError as error:

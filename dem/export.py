@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import InputError
+from .checks import InputError, integer
 from .runfile import Snapshots, read_snapshots
 
 FORMATS = ("xyz", "gsd")
@@ -24,9 +24,7 @@ GSD_TYPES = ["grain", "fixed"]
 
 
 def _frames(snapshots: Snapshots, every: int) -> range:
-    if not (isinstance(every, int) and every >= 1):
-        raise InputError(f"export: every must be an integer >= 1, got {every!r}")
-    return range(0, snapshots.frames, every)
+    return range(0, snapshots.frames, integer("export", "every", every, 1))
 
 
 def require_folder(out: str | os.PathLike, what: str) -> Path:

@@ -297,35 +297,36 @@ class SiloRun:
         bar = _FillBar(int(np.count_nonzero(~simulation.state.fixed)), fill,
                        self.show_progress)  # fmt: skip
         settled = False
-        while not settled:
-            simulation.run(clock.block)
-            s = simulation.state
-            mobile = ~s.fixed
-            in_hopper = int(np.count_nonzero(s.positions[mobile, 1] > below))
-            energy = s.kinetic_energy() / np.count_nonzero(mobile)
-            self.record.append("fill/time", [s.time])
-            self.record.append("fill/kinetic_energy", [energy])
-            self.record.append("fill/grains_above_mouth", [in_hopper])
-            if in_hopper == 0 and progress.fill_time is None:
-                progress.fill_time = s.time
-            settled = in_hopper == 0 and energy < fill.settle_energy
-            bar.update(s.time, in_hopper, energy)
-            if not settled and s.time >= fill.max_fill_time:
-                bar.close()
-                progress.wall_time["fill"] += time.perf_counter() - started
-                self._finish(
-                    "failed",
-                    f"not settled after max_fill_time = {fill.max_fill_time:g} tau "
-                    f"({in_hopper} grains above the mouth, energy {energy:.3g} per grain)",
-                )
-                return
-            if settled or (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
-                progress.wall_time["fill"] += time.perf_counter() - started
-                started = time.perf_counter()
-                if settled:
-                    progress.phase, progress.settle_time = "open", s.time
-                self._flush()
-        bar.close()
+        try:  # closed before a Ctrl-C's message, not redrawn after it at exit
+            while not settled:
+                simulation.run(clock.block)
+                s = simulation.state
+                mobile = ~s.fixed
+                in_hopper = int(np.count_nonzero(s.positions[mobile, 1] > below))
+                energy = s.kinetic_energy() / np.count_nonzero(mobile)
+                self.record.append("fill/time", [s.time])
+                self.record.append("fill/kinetic_energy", [energy])
+                self.record.append("fill/grains_above_mouth", [in_hopper])
+                if in_hopper == 0 and progress.fill_time is None:
+                    progress.fill_time = s.time
+                settled = in_hopper == 0 and energy < fill.settle_energy
+                bar.update(s.time, in_hopper, energy)
+                if not settled and s.time >= fill.max_fill_time:
+                    progress.wall_time["fill"] += time.perf_counter() - started
+                    self._finish(
+                        "failed",
+                        f"not settled after max_fill_time = {fill.max_fill_time:g} tau "
+                        f"({in_hopper} grains above the mouth, energy {energy:.3g} per grain)",
+                    )
+                    return
+                if settled or (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+                    progress.wall_time["fill"] += time.perf_counter() - started
+                    started = time.perf_counter()
+                    if settled:
+                        progress.phase, progress.settle_time = "open", s.time
+                    self._flush()
+        finally:
+            bar.close()
         self._settled = self.record.checkpoint
         if self.packing is not None and not self.packing.is_file():
             self.record.save(self.packing)
@@ -393,33 +394,35 @@ class SiloRun:
                    disable=not self.show_progress)  # fmt: skip
         writers = (Writer(WINDOW_CHECK_STEPS, self.scanner),)
         status = None
-        while status is None:
-            simulation.run(clock.block, writers=writers)
-            t = simulation.state.time
-            drop, energy = self._observe()
-            bar.update(int(100 * min(max(drop, 0.0), d.target_drop) / d.target_drop) - bar.n)
-            bar.set_postfix(t=f"{t:.1f}", exits=len(self.record.column("exits/id")),
-                            refresh=False)  # fmt: skip
-            if drop >= d.target_drop:
-                progress.drop_time = t
-                status = "complete"
-            elif t - progress.last_exit >= d.clog_time and energy < d.clog_energy:
-                unclog = d.unclog and progress.unclogs < d.max_unclogs
-                self.record.append("clogs/time", [t])
-                self.record.append("clogs/unclogged", [int(unclog)])
-                if unclog:
-                    self._blow_the_arch()
-                else:
-                    status = "clogged"
-            elif t >= d.max_duration:
-                status = "timeout"
-            if status or (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
-                progress.wall_time["discharge"] += time.perf_counter() - started
-                started = time.perf_counter()
-                if status:
-                    progress.phase, progress.duration = "done", t
-                self._flush(status or "running")
-        bar.close()
+        try:  # closed before a Ctrl-C's message, not redrawn after it at exit
+            while status is None:
+                simulation.run(clock.block, writers=writers)
+                t = simulation.state.time
+                drop, energy = self._observe()
+                bar.update(int(100 * min(max(drop, 0.0), d.target_drop) / d.target_drop) - bar.n)
+                bar.set_postfix(t=f"{t:.1f}", exits=len(self.record.column("exits/id")),
+                                refresh=False)  # fmt: skip
+                if drop >= d.target_drop:
+                    progress.drop_time = t
+                    status = "complete"
+                elif t - progress.last_exit >= d.clog_time and energy < d.clog_energy:
+                    unclog = d.unclog and progress.unclogs < d.max_unclogs
+                    self.record.append("clogs/time", [t])
+                    self.record.append("clogs/unclogged", [int(unclog)])
+                    if unclog:
+                        self._blow_the_arch()
+                    else:
+                        status = "clogged"
+                elif t >= d.max_duration:
+                    status = "timeout"
+                if status or (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+                    progress.wall_time["discharge"] += time.perf_counter() - started
+                    started = time.perf_counter()
+                    if status:
+                        progress.phase, progress.duration = "done", t
+                    self._flush(status or "running")
+        finally:
+            bar.close()
 
     def _blow_the_arch(self) -> None:
         """Unclogging (opt-in), like the air blow of experiments: each grain within D + 1 of

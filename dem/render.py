@@ -10,13 +10,14 @@ import os
 import shutil
 import time
 from dataclasses import dataclass
+from numbers import Integral
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from .analysis.report.figures import disk_axes, draw_disks
-from .checks import InputError
+from .checks import InputError, integer
 from .export import atomic_output, require_folder
 from .runfile import Snapshots, read_snapshots
 
@@ -99,14 +100,13 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
     writer = writer_for(out)
     if colour not in COLOURS:
         raise InputError(f"render: colour must be one of {', '.join(COLOURS)}, got {colour!r}")
-    if not (isinstance(every, int) and every >= 1):
-        raise InputError(f"render: every must be an integer >= 1, got {every!r}")
+    every = integer("render", "every", every, 1)  # numpy integers too
     snapshots = read_snapshots(runfile)
     if writer == "png":
         k = snapshots.frames // 2 if frame is None else frame
-        if not (isinstance(k, int) and 0 <= k < snapshots.frames):
+        if isinstance(k, bool) or not isinstance(k, Integral) or not 0 <= k < snapshots.frames:
             raise InputError(f"render: frame must be in [0, {snapshots.frames - 1}], got {k!r}")
-        frames = range(k, k + 1)
+        frames = range(int(k), int(k) + 1)
     else:
         frames = range(0, snapshots.frames, every)
         if max_frames is not None and len(frames) > max_frames:

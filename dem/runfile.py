@@ -41,7 +41,10 @@ FORMAT = "silo-superstat run"
 FORMAT_VERSION = 1
 #: the statuses of a run that ended by the protocol's own rule (its data is complete)
 FINISHED = ("complete", "clogged", "timeout")
-#: the phases after the opening: the discharge's datasets exist from then on
+#: every status a writer can leave (docs/data-format.md)
+STATUSES = ("running", "interrupted", "failed", *FINISHED)
+#: every phase, in order; the discharge's datasets exist from the opening on (OPENED)
+PHASES = ("fill", "open", "discharge", "done")
 OPENED = ("discharge", "done")
 #: the series under /observables, one row per observation
 OBSERVABLES = (
@@ -359,7 +362,7 @@ def read_run(path: str | os.PathLike) -> Run:
         settled = None
         if "snapshots/time" in f and f["snapshots/time"].size:
             rows = slice(*(int(v) for v in _read(f, "snapshots/offset", path)[:2]))
-            settled = {name: _dataset(f, f"snapshots/{name}", path)[rows]
+            settled = {name: _read(f, f"snapshots/{name}", path, rows)
                        for name in ("position", "diameter", "fixed")}  # fmt: skip
             settled["fixed"] = settled["fixed"].astype(bool)
     return Run(summary, tracking, stages, observables, exit_times, settled)
@@ -370,7 +373,7 @@ def _summary(f: h5py.File, path) -> RunSummary:
         return _attribute(f, key, path, convert, default)
 
     scene = SiloScene.from_toml(attribute("scene", _text), source=f"{path} (scene)")
-    phase = attribute("phase", _text, "")
+    phase = attribute("phase", _one_of(PHASES), "")
     opened = phase in OPENED
     if opened:  # a deleted dataset is damage, not an empty series (names only: cheap)
         for name in DISCHARGE_DATASETS:
@@ -381,7 +384,7 @@ def _summary(f: h5py.File, path) -> RunSummary:
 
     exits = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)
     return RunSummary(
-        path=str(path), status=attribute("status", _text), phase=phase,
+        path=str(path), status=attribute("status", _one_of(STATUSES)), phase=phase,
         message=attribute("message", _text, ""), scene=scene, seed=attribute("seed", _integer),
         library_version=attribute("library_version", _text),
         chunks=attribute("chunks", _integer), outlet_gap=attribute("outlet_gap", _number, None),
@@ -481,10 +484,10 @@ def read_snapshots(path: str | os.PathLike) -> Snapshots:
                 "recorded them, or stopped before the discharge): rerun the scene to get "
                 "frames to export or render"
             )
-        scene = SiloScene.from_toml(str(f.attrs["scene"]), source=f"{path} (scene)")
+        scene = SiloScene.from_toml(_attribute(f, "scene", path, _text), source=f"{path} (scene)")
         columns = {name: _read(f, f"snapshots/{name}", path) for name in SNAPSHOT_COLUMNS}
         columns["fixed"] = columns["fixed"].astype(bool)
-        window = tuple(float(v) for v in f["tracking"].attrs.get("window", ()))
+        window = tuple(float(v) for v in _dataset(f, "tracking", path).attrs.get("window", ()))
         snapshots = Snapshots(
             str(path), scene, _read(f, "snapshots/time", path),
             _read(f, "snapshots/top_drop", path),
@@ -517,12 +520,12 @@ def _dataset(f: h5py.Group, name: str, path):
     return f[name]
 
 
-def _read(f: h5py.Group, name: str, path) -> np.ndarray:
-    """The data of dataset ``name``, every chunk's checksum verified by HDF5: a missing or
-    unreadable dataset is an InputError naming the file and the dataset."""
+def _read(f: h5py.Group, name: str, path, rows=()) -> np.ndarray:
+    """The data of dataset ``name`` (``rows`` of it), every chunk's checksum verified by HDF5:
+    a missing or unreadable dataset is an InputError naming the file and the dataset."""
     dataset = _dataset(f, name, path)
     try:
-        return dataset[()]
+        return dataset[rows]
     except OSError as error:  # HDF5 refuses a chunk whose Fletcher-32 checksum fails
         where = dataset.name.lstrip("/")
         check = "fails its checksum" if dataset.fletcher32 else "cannot be read"
@@ -553,6 +556,17 @@ def _text(value) -> str:
     if not isinstance(value, str):
         raise ValueError("text")
     return value
+
+
+def _one_of(allowed: tuple[str, ...]):
+    """A converter for :func:`_attribute`: one of the ``allowed`` words."""
+
+    def convert(value) -> str:
+        if value not in allowed:
+            raise ValueError("one of " + ", ".join(allowed))
+        return value
+
+    return convert
 
 
 def _integer(value) -> int:
@@ -606,8 +620,11 @@ def _seconds(value) -> dict[str, float]:
 RunFiles = str | os.PathLike | Sequence[str | os.PathLike]
 
 
-def _paths(paths: RunFiles) -> list:
-    return [paths] if isinstance(paths, str | os.PathLike) else list(paths)
+def _paths(paths: RunFiles, where: str) -> list:
+    paths = [paths] if isinstance(paths, str | os.PathLike) else list(paths)
+    if not paths:
+        raise InputError(f"{where}: paths must name at least one run file, got none")
+    return paths
 
 
 def tracks_from(trackings: Sequence[Tracking]) -> Tracks:
@@ -649,7 +666,7 @@ def read_tracks(paths: RunFiles) -> Tracks:
     """Tracks of every grain in the window, from one run file or several (one run each);
     ``run`` is the file's index in ``paths``."""
     trackings = []
-    for path in _paths(paths):
+    for path in _paths(paths, "read_tracks"):
         with open_run(path) as f:
             _check_opened(f, path, "tracks")
             trackings.append(_tracking(f, path))
@@ -677,7 +694,7 @@ def stack_stages(stages: Sequence[VelocityStages], names: Sequence[str]) -> Velo
 
 def read_velocity_stages(paths: RunFiles) -> VelocityStages:
     """Velocity-field stages of one or several runs (same grid, stages and kernel)."""
-    paths = _paths(paths)
+    paths = _paths(paths, "read_velocity_stages")
     stages = []
     for path in paths:
         with open_run(path) as f:

@@ -127,6 +127,8 @@ class SuperstatisticsEstimate:
 def _as_series(series) -> list[np.ndarray]:
     if isinstance(series, np.ndarray) and series.ndim == 1:
         pieces = [series]
+    elif isinstance(series, Sequence) and series and all(np.ndim(v) == 0 for v in series):
+        pieces = [series]  # a plain list of numbers is one series, as its array would be
     elif isinstance(series, np.ndarray) or not isinstance(series, Sequence):
         raise InputError(
             "superstatistics_from_series: series must be a 1-D array or a sequence of them"
@@ -385,7 +387,8 @@ def superstatistics_from_series(
 ) -> SuperstatisticsEstimate:
     """Beck's superstatistics of one series or several independent ones (module docstring).
 
-    ``series``: a 1-D array, or a sequence of 1-D arrays (e.g. the increments of each track).
+    ``series``: a 1-D array (or a list of numbers), or a sequence of 1-D arrays (e.g. the
+    increments of each track).
     ``window``: T in samples; by default where the mean local kurtosis crosses 3.
     ``surrogates``: constant-beta Gaussian series of the fluctuation test (p-value floor
     1/(surrogates + 1)); ``resamples``: block-bootstrap resamples of every interval; ``seed``

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from ._checks import InputError, InputTypeError
+
 u = sp.Symbol("u", real=True)
 beta = sp.Symbol("beta", positive=True)
 b, c = sp.symbols("b c", positive=True)
@@ -51,7 +53,18 @@ def equation_4_5() -> sp.Expr:
 
 
 def variance(density: sp.Expr) -> sp.Expr:
-    """int u^2 p(u) du over the real line."""
+    """int u^2 p(u) du over the real line; ``density`` is an expression in this module's
+    ``u`` (a constant or another symbol would integrate to a meaningless oo)."""
+    if not isinstance(density, sp.Expr):
+        raise InputTypeError(
+            f"variance: density must be a sympy expression in superstat.symbolic.u, got "
+            f"{type(density).__name__} {density!r}"
+        )
+    if u not in density.free_symbols:
+        raise InputError(
+            f"variance: density must depend on superstat.symbolic.u (the real symbol 'u'), "
+            f"got {density} with symbols {sorted(map(str, density.free_symbols))}"
+        )
     return sp.simplify(sp.integrate(u**2 * density, (u, -sp.oo, sp.oo)))
 
 

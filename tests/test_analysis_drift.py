@@ -156,3 +156,14 @@ def test_frames_and_runs_label_the_increments():
     )
     np.testing.assert_array_equal(tracks.frame, [0, 1, 2, 5, 6])
     np.testing.assert_array_equal(tracks.time, [0, 2, 4, 10, 12])
+
+
+def test_local_drift_takes_a_numpy_width_as_its_float():
+    # the reproducer: width=np.float32(50) was "must be finite and > 0, got 50.0"
+    rng = np.random.default_rng(25)
+    tracks = brownian_tracks_with_drift(np.full(60, 10), np.zeros((9, 2)), 0.01, rng)
+    tracks = [t + s for t, s in zip(tracks, rng.uniform(0, 10, (60, 2)), strict=True)]
+    ours, reference = local_drift(tracks, width=np.float32(2.5)), local_drift(tracks, width=2.5)
+    np.testing.assert_array_equal(ours.displacement, reference.displacement)
+    with pytest.raises(ValueError, match="local_drift: width must be finite and > 0, got nan"):
+        local_drift(tracks, width=np.float64("nan"))

@@ -309,3 +309,22 @@ def test_beverloo_figure_marks_an_out_of_sample_outlet(tmp_path):
     assert figure_beverloo(outlets, tmp_path / "w.png")
     assert (tmp_path / "w.png").stat().st_size > 10_000
     assert not figure_beverloo(outlets[:1], tmp_path / "one.png")
+
+
+# -- numpy integers are integers -----------------------------------------------------------------
+def test_numpy_integers_export_and_render_as_python_ones(tiny_run, tmp_path):
+    from dem.export import export
+    from dem.render import render
+
+    # the reference: the same call with Python ints writes the same bytes
+    assert export(tiny_run, tmp_path / "a.xyz", "xyz", every=np.int64(3)) == export(
+        tiny_run, tmp_path / "b.xyz", "xyz", every=3
+    )
+    assert (tmp_path / "a.xyz").read_bytes() == (tmp_path / "b.xyz").read_bytes()
+    render(tiny_run, tmp_path / "a.png", frame=np.int64(0))
+    render(tiny_run, tmp_path / "b.png", frame=0)
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    with pytest.raises(InputError, match="render: every must be an integer >= 1, got 0"):
+        render(tiny_run, tmp_path / "c.gif", every=np.int64(0))
+    with pytest.raises(InputError, match=r"export: every must be an integer >= 1, got float 2\.0"):
+        export(tiny_run, tmp_path / "c.xyz", "xyz", every=2.0)

@@ -18,8 +18,10 @@ from dem.runfile import (
     OBSERVABLES,
     RunRecord,
     read_run,
+    read_snapshots,
     read_summary,
     read_tracks,
+    read_velocity_stages,
 )
 from dem.scenes.silo import load_scene
 
@@ -93,6 +95,59 @@ def test_flipped_bytes_in_a_dataset_are_an_error_naming_file_and_dataset(runs, t
     _flip_in_data(damaged, name)
     with pytest.raises(ValueError, match=f"{damaged}: damaged run file: dataset {name} fails"):
         read_run(damaged)
+
+
+def test_flipped_bytes_in_a_snapshot_are_an_error_naming_file_and_dataset(runs, tmp_path):
+    # read_run reads the first snapshot's rows (the settled disks), read_snapshots all of them:
+    # both through the checksum check, not a raw OSError from h5py
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    _flip_in_data(damaged, "snapshots/position")
+    message = f"{damaged}: damaged run file: dataset snapshots/position fails its checksum"
+    with pytest.raises(ValueError, match=message):
+        read_run(damaged)
+    with pytest.raises(ValueError, match=message):
+        read_snapshots(damaged)
+
+
+def test_a_snapshot_file_without_its_scene_names_the_attribute(runs, tmp_path):
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    with h5py.File(damaged, "a") as f:
+        del f.attrs["scene"]
+    with pytest.raises(ValueError, match=f"{damaged}: damaged run file, missing attribute 'scene'"):
+        read_snapshots(damaged)
+
+
+# the statuses and phases docs/data-format.md lists: every one reads, anything else is damage
+@pytest.mark.parametrize(
+    "status", ["running", "complete", "clogged", "timeout", "failed", "interrupted"]
+)
+def test_every_documented_status_reads(runs, tmp_path, status):
+    _, finished = runs
+    path = _copy(finished, tmp_path)
+    with h5py.File(path, "a") as f:
+        f.attrs["status"] = status
+    assert read_summary(path).status == status
+
+
+@pytest.mark.parametrize(("attribute", "value"), [("status", "bogus"), ("phase", "later")])
+def test_a_status_or_phase_no_writer_leaves_is_damage(runs, tmp_path, attribute, value, capsys):
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    with h5py.File(damaged, "a") as f:
+        f.attrs[attribute] = value
+    assert main(["info", str(damaged)]) == 2
+    err = _one_line_error(capsys)
+    expected = f"{damaged}: damaged run file: attribute {attribute!r} = {value!r}, expected one of"
+    assert expected in err
+
+
+def test_no_run_files_is_an_error_naming_the_argument():
+    with pytest.raises(ValueError, match="read_tracks: paths must name at least one run file"):
+        read_tracks([])
+    with pytest.raises(ValueError, match="read_velocity_stages: paths must name at least one"):
+        read_velocity_stages([])
 
 
 def test_the_same_flip_without_checksums_goes_unnoticed(tmp_path):
@@ -362,6 +417,21 @@ def test_analyze_out_that_is_a_file(runs, tmp_path, capsys, monkeypatch):
     if Path("/proc/self").is_dir():  # Linux: a folder no one can write into, not even root
         assert main(["analyze", str(finished), "--out", "/proc/report"]) == 2
         assert "out = '/proc/report' cannot be an output folder" in _one_line_error(capsys)
+
+
+@pytest.mark.parametrize(
+    ("seed", "words"),
+    [(-1, "analyze: seed must be an integer >= 0, got -1"),
+     (1.5, r"analyze: seed must be an integer >= 0, got float 1\.5")],
+)  # fmt: skip
+def test_analyze_seed_is_checked_before_any_file_is_read(runs, tmp_path, seed, words, monkeypatch):
+    # it was numpy's "expected non-negative integer" after every file was read and fitted
+    import dem.analyze
+
+    _, finished = runs
+    monkeypatch.setattr(dem.analyze, "read_run", _never)
+    with pytest.raises(ValueError, match=words):
+        dem.analyze.analyze([finished], tmp_path / "out", seed=seed)
 
 
 def _never(*args, **kwargs):

@@ -329,3 +329,32 @@ def test_threads_sets_numba_threads_to_at_most_one_a_chunk(args, expected, tmp_p
         env={**os.environ, "NUMBA_NUM_THREADS": "2"},
     )  # fmt: skip
     assert completed.stderr.strip().splitlines()[-1] == f"threads={expected}", completed.stderr
+
+
+def test_a_reader_that_goes_away_is_not_a_traceback():
+    # dem presets | head: the pipe closes before dem writes; the shell's convention is 141
+    process = subprocess.Popen([sys.executable, "-m", "dem.cli", "presets"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    process.stdout.close()
+    stderr = process.stderr.read().decode()
+    assert process.wait() == 141 and stderr == "", stderr
+
+
+@pytest.mark.parametrize("phase", ["fill", "discharge"])
+def test_ctrl_c_message_is_the_last_line_not_a_redrawn_bar(phase, tmp_path, capsys, monkeypatch):
+    from dem.protocol import SiloRun, _FillBar
+
+    target, name = (_FillBar, "update") if phase == "fill" else (SiloRun, "_observe")
+    original, calls = getattr(target, name), []
+
+    def ctrl_c(self, *args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return original(self, *args)
+
+    monkeypatch.setattr(target, name, ctrl_c)
+    out = tmp_path / "r.h5"
+    assert main(["run", TINY, "--out", str(out), "--threads", "1"]) == 1
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert lines[-1] == f"dem: {out}: interrupted; resume with dem run --resume", lines[-3:]

@@ -293,3 +293,12 @@ def test_c_interval_covers_the_true_c():
         result = superstatistics_from_series(u, seed=i)
         covered += result.c_interval[0] < 1.5 < result.c_interval[1]
     assert covered >= 32
+
+
+def test_a_list_of_numbers_is_one_series():
+    # not a sequence of one-sample series ("series 0 must be 1-D ..., got shape ()")
+    u, _ = gamma_precision_series(4000, 100, 1.5, 2.0, np.random.default_rng(31))
+    kwargs = dict(window=100, surrogates=19, resamples=100)
+    ours = superstatistics_from_series(list(u), **kwargs)
+    reference = superstatistics_from_series(np.asarray(u), **kwargs)
+    assert ours.c == reference.c and ours.c_interval == reference.c_interval

@@ -49,3 +49,18 @@ def test_msd_law_and_its_inverse():
     assert sp.simplify(law.msd_exponent - 2 / (3 - symbolic.q)) == 0
     assert law.q_of_alpha.subs(symbolic.alpha, sp.Rational(4, 3)) == sp.Rational(3, 2)
     assert law.q_of_alpha.subs(symbolic.alpha, sp.Rational(3, 2)) == sp.Rational(5, 3)
+
+
+@pytest.mark.parametrize(
+    ("density", "words"),
+    [
+        ("x", "density must be a sympy expression in superstat.symbolic.u, got str"),
+        (1.5, "density must be a sympy expression in superstat.symbolic.u, got float"),
+        # a constant is no density: its "variance" integrated to oo, silently
+        (sp.Integer(2), "density must depend on superstat.symbolic.u"),
+        (sp.exp(-sp.Symbol("x") ** 2), "density must depend on superstat.symbolic.u"),
+    ],
+)
+def test_variance_of_something_that_is_no_density_in_u_is_refused(density, words):
+    with pytest.raises(ValueError, match=words):
+        symbolic.variance(density)

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 from scipy.interpolate import RegularGridInterpolator
 
-from dem.checks import InputError
+from dem.checks import InputError, positive
 from dem.measure.velocity_field import CUT_IN_WIDTHS
 
 from .tracks import Increments, Tracks, as_tracks, increments, tracks_from_increments
@@ -259,11 +259,10 @@ def local_drift(
             )
         keep = np.ones(drift.shape[0], dtype=bool)
     else:
-        if not (isinstance(width, int | float) and math.isfinite(width) and width > 0):
-            raise InputError(f"local_drift: width must be finite and > 0, got {width}")
+        width = positive("local_drift", "width", width)  # numpy scalars too
         order = np.argsort(steps.frame, kind="stable")
         sums, weights = _leave_one_out_means(
-            order, steps.frame, steps.midpoint, steps.displacement, float(width)
+            order, steps.frame, steps.midpoint, steps.displacement, width
         )
         keep = weights > 0
         drift = sums[keep] / weights[keep, None]
