@@ -363,6 +363,14 @@ class qgaussian_gen(stats.rv_continuous):
         probability, args = _probability_and_shape("isf", args, kwds)
         return self._evaluate("isf", _kernels.ppf, (True,), probability, args, kwds)
 
+    def rvs(self, *args, **kwds):
+        # scipy's own check says "all elements of broadcast shape must be non-negative"
+        size = kwds.get("size")
+        if size is not None:
+            for n in size if isinstance(size, tuple | list) else (size,):
+                _checks.integer("qgaussian.rvs", "size", n, 0)
+        return super().rvs(*args, **kwds)
+
     def freeze(self, *args, **kwds):
         for name, value in zip(("q", "loc", "scale"), args, strict=False):
             _checks.real_values("qgaussian", name, value)

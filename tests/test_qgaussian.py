@@ -511,3 +511,16 @@ def test_density_does_not_depend_on_the_thread_count():
         numba.set_num_threads(threads)
     for one, two in zip(single, double, strict=True):
         np.testing.assert_array_equal(one, two)
+
+
+@pytest.mark.parametrize("size", [-1, (2, -1), 2.5])
+def test_rvs_refuses_a_size_that_is_no_shape_naming_it(size):
+    with pytest.raises(ValueError, match=r"qgaussian\.rvs: size must be an integer >= 0"):
+        qgaussian(1.5).rvs(size=size, random_state=np.random.default_rng(0))
+
+
+def test_rvs_takes_numpy_integer_sizes_as_python_ones():
+    draws = [qgaussian.rvs(1.5, size=s, random_state=np.random.default_rng(4))
+             for s in (np.int64(5), 5, (np.int32(5),))]  # fmt: skip
+    np.testing.assert_array_equal(draws[0], draws[1])
+    np.testing.assert_array_equal(draws[0], draws[2])

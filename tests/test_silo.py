@@ -133,6 +133,13 @@ def test_bad_scene_files_name_the_field(text, words):
     assert words in str(caught.value)
 
 
+def test_a_scene_file_with_a_byte_order_mark_reads_as_without(tmp_path):
+    # "not valid TOML: Invalid statement (at line 1, column 1)" for a mark no editor shows
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + TINY.read_bytes())
+    assert load_scene(str(path)) == load_scene(str(TINY))
+
+
 def test_missing_scene_file_is_a_clear_error():
     with pytest.raises(ValueError, match="neither a preset"):
         load_scene("no/such/scene.toml")

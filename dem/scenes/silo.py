@@ -506,7 +506,8 @@ def load_scene(name_or_path: str) -> SiloScene:
             f"scene: {name_or_path!r} is neither a preset ({', '.join(PRESETS)}) nor a file"
         )
     try:
-        text = path.read_text(encoding="utf-8")
+        # utf-8-sig: a byte-order mark (Windows editors write one) is not TOML's, and unseen
+        text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as error:
         raise InputError(f"scene: {path} is not a UTF-8 TOML text file ({error})") from None
     return SiloScene.from_toml(text, source=str(path))
