@@ -58,7 +58,7 @@ def test_msd_law_and_its_inverse():
         (1.5, "density must be a sympy expression in superstat.symbolic.u, got float"),
         # a constant is no density: its "variance" integrated to oo, silently
         (sp.Integer(2), "density must depend on superstat.symbolic.u"),
-        (sp.exp(-sp.Symbol("x") ** 2), "density must depend on superstat.symbolic.u"),
+        (sp.exp(-(sp.Symbol("x") ** 2)), "density must depend on superstat.symbolic.u"),
     ],
 )
 def test_variance_of_something_that_is_no_density_in_u_is_refused(density, words):
