@@ -11,12 +11,6 @@ Each name is imported on first use, so ``import dem`` alone loads neither numba 
 """
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("silo-superstat")
-except PackageNotFoundError:  # running from a source tree that was not installed
-    __version__ = "0+unknown"
 
 # Each public name and the module that defines it: the one place to change when a name moves.
 _EXPORTS = {
@@ -37,7 +31,20 @@ _EXPORTS = {
 __all__ = list(_EXPORTS)
 
 
+def _version() -> str:
+    # looked up on first use: importlib.metadata costs a Ctrl-C-able moment at every start
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("silo-superstat")
+    except PackageNotFoundError:  # running from a source tree that was not installed
+        return "0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'dem' has no attribute {name!r}")

@@ -358,3 +358,20 @@ def test_ctrl_c_message_is_the_last_line_not_a_redrawn_bar(phase, tmp_path, caps
     assert main(["run", TINY, "--out", str(out), "--threads", "1"]) == 1
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert lines[-1] == f"dem: {out}: interrupted; resume with dem run --resume", lines[-3:]
+
+
+def test_ctrl_c_while_the_command_loads_is_one_line_and_130(monkeypatch, capsys):
+    # `dem` (the console script, dem.__main__:main) spends seconds importing scipy and numba
+    # before dem.cli.main runs; a Ctrl-C then was a 40-line import traceback and death by
+    # SIGINT. The Ctrl-C is injected where it lands: in the import of dem.cli.
+    import dem.__main__
+
+    class CtrlC:
+        def find_spec(self, name, path=None, target=None):
+            if name == "dem.cli":
+                raise KeyboardInterrupt
+
+    monkeypatch.delitem(sys.modules, "dem.cli")
+    monkeypatch.setattr(sys, "meta_path", [CtrlC(), *sys.meta_path])
+    assert dem.__main__.main(["presets"]) == 130
+    assert capsys.readouterr().err == "dem: interrupted (Ctrl-C)\n"
