@@ -5,7 +5,8 @@
 Builds a settled packing like the paper's silo (grains on a lattice in a box 50 d wide with
 walls and floor of fixed disks, settled for 2 tau), opens an 11 d outlet, warms up for
 1000 steps of discharge and then times ``--steps`` steps. Prints particle-steps per second
-(mobile grains only, summed over the timed steps) and ns per particle-step.
+(mobile grains only, summed over the timed steps) and ns per particle-step, by the wall
+clock and by the process's CPU time (the figure to quote for one thread on a shared machine).
 """
 
 import argparse
@@ -29,10 +30,12 @@ def main():
     parser.add_argument("--skin", type=float, default=0.15, help="Verlet skin [d]")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    if args.threads:
-        numba.set_num_threads(args.threads)
+    # dem first: it sets OpenMP's wait policy, which set_num_threads (starting OpenMP) reads
     from dem.contact import ContactLaw
     from dem.scenes.silo import open_outlet, settled_silo
+
+    if args.threads:
+        numba.set_num_threads(args.threads)
 
     law = ContactLaw(mu=0.0) if args.frictionless else ContactLaw()
     settled = settled_silo(args.particles, settle_time=args.settle, law=law)
@@ -41,12 +44,12 @@ def main():
     simulation.run(1000)  # warm-up, and the outlet flow gets going
     mobile_before = int(np.sum(~simulation.state.fixed))
     counts = []
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     chunk = 100
     for _ in range(args.steps // chunk):
         simulation.run(chunk)
         counts.append(int(np.sum(~simulation.state.fixed)))
-    elapsed = time.perf_counter() - start
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     particle_steps = chunk * float(np.sum(counts))
     state = simulation.state
     contacts = 0
@@ -61,6 +64,7 @@ def main():
     result = {
         "particle_steps_per_s": particle_steps / elapsed,
         "ns_per_particle_step": 1e9 * elapsed / particle_steps,
+        "particle_steps_per_cpu_s": particle_steps / cpu,
         "particles": mobile_before,
         "particles_at_end": counts[-1],
         "fixed": int(np.sum(simulation.state.fixed)),
@@ -69,6 +73,7 @@ def main():
         "chunks": simulation.chunks,
         "frictional": simulation.law.frictional,
         "seconds": elapsed,
+        "cpu_seconds": cpu,
         "rebuilds": simulation.rebuilds,
         "skin": simulation.skin,
         "pairs_in_list": int(simulation._start[-1]),

@@ -8,9 +8,17 @@ the integration can be trusted. The paper's silo: a :class:`SiloScene`, run by
 summary only; :func:`open_run`: the raw HDF5 file; docs/dem.md, docs/silo.md).
 
 Each name is imported on first use, so ``import dem`` alone loads neither numba nor h5py.
+
+Shared cores: ``import dem`` sets ``OMP_WAIT_POLICY=passive`` unless the environment already
+sets it. A step of the chunked kernel has two parallel regions; by default numba's OpenMP
+threads spin between them, and when another process holds a core the spinning thread burns
+the time slices its partner waits for (docs/performance.md). The wait policy changes no
+result. OpenMP reads it once, when it starts (the process's first parallel numba call or
+``numba.set_num_threads``): import :mod:`dem` before that.
 """
 
 import importlib
+import os
 from importlib.metadata import PackageNotFoundError, version
 
 try:
@@ -35,6 +43,8 @@ _EXPORTS = {
 }
 
 __all__ = list(_EXPORTS)
+
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 
 def __getattr__(name: str):

@@ -20,7 +20,13 @@ Threads: with ``chunks > 1`` the half list is cut into that many particle ranges
 about equal numbers of pairs; each chunk accumulates into its own force buffer, and the
 buffers are summed in chunk order inside the (parallel) velocity update. The summation order
 depends on ``chunks`` only, never on how many threads run them: the same configuration gives
-bitwise the same trajectory on 1 or 16 threads. ``chunks = 1`` is the serial kernel.
+bitwise the same trajectory on 1 or 16 threads. ``chunks = 1`` is the serial kernel. A chunk
+touches only its window of the buffer (its own range and the partners its pairs reach, a
+few cell rows beyond it in a cell-sorted list): only the window is cleared and summed, not
+all ``chunks`` full-length buffers.
+
+Shared cores: the package sets OpenMP's passive wait policy on import (see :mod:`dem`); it
+changes no result.
 """
 
 import math
@@ -42,6 +48,21 @@ def balanced_chunks(start: np.ndarray, chunks: int) -> np.ndarray:
     bounds = np.searchsorted(start, targets).astype(np.int64)
     bounds[0], bounds[-1] = 0, len(start) - 1
     return np.maximum.accumulate(bounds)
+
+
+@njit(cache=True)
+def chunk_windows(start, partners, bounds):
+    """``windows[c] = (low, high)``: the particles chunk c's pairs write to (its own range
+    ``bounds[c]:bounds[c + 1]`` and every partner of its rows)."""
+    chunks = bounds.shape[0] - 1
+    windows = np.empty((chunks, 2), dtype=np.int64)
+    for c in range(chunks):
+        low, high = bounds[c], bounds[c + 1]
+        for m in range(start[bounds[c]], start[bounds[c + 1]]):
+            low = min(low, partners[m])
+            high = max(high, partners[m] + 1)
+        windows[c, 0], windows[c, 1] = low, high
+    return windows
 
 
 @njit(cache=True)
@@ -136,14 +157,15 @@ def _compute_forces(positions, velocities, spins, diameters, start, partners, la
 
 @njit(cache=True, parallel=True, fastmath=_FASTMATH)
 def _compute_forces_chunked(positions, velocities, spins, diameters, start, partners, law,
-                            bounds, force_buffers, torque_buffers, limit, problems,
+                            bounds, windows, force_buffers, torque_buffers, limit, problems,
                             frictional, clip_attractive, chunks):  # fmt: skip
     """Each chunk of particles into its own buffer; ``problems[c] = (i, j, overlap)``."""
     for c in prange(chunks):
         forces, torques = force_buffers[c], torque_buffers[c]
-        forces[:] = 0.0
+        low, high = windows[c, 0], windows[c, 1]
+        forces[low:high] = 0.0
         if frictional:
-            torques[:] = 0.0
+            torques[low:high] = 0.0
         problems[c, 0] = -1.0
         for i in range(bounds[c], bounds[c + 1]):
             j, overlap = _pair_row(i, positions, velocities, spins, diameters, start,
@@ -278,7 +300,8 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     def advance_chunked(positions, velocities, spins, forces, torques, predicted,
                         predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
                         mobile, start, partners, law, gravity, dt, skin, limit, step_limit,
-                        max_steps, pending, bounds, force_buffers, torque_buffers):  # fmt: skip
+                        max_steps, pending, bounds, force_buffers, torque_buffers,
+                        windows):  # fmt: skip
         """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges; the
         buffer sum, the closing kick and the next drift share one parallel pass."""
         n = positions.shape[0]
@@ -315,9 +338,9 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 return steps, NEEDS_REBUILD, -1, -1, 0.0
         while True:
             _compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
-                                    partners, law, bounds, force_buffers, torque_buffers,
-                                    limit, problems, frictional, clip_attractive,
-                                    chunks)  # fmt: skip
+                                    partners, law, bounds, windows, force_buffers,
+                                    torque_buffers, limit, problems, frictional,
+                                    clip_attractive, chunks)  # fmt: skip
             for c in range(chunks):
                 if problems[c, 0] >= 0:
                     return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
@@ -332,10 +355,11 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                     fy = 0.0
                     tq = 0.0
                     for b in range(chunks):  # fixed order: independent of the thread count
-                        fx += force_buffers[b, i, 0]
-                        fy += force_buffers[b, i, 1]
-                        if frictional:
-                            tq += torque_buffers[b, i]
+                        if windows[b, 0] <= i < windows[b, 1]:  # outside, the sum adds 0
+                            fx += force_buffers[b, i, 0]
+                            fy += force_buffers[b, i, 1]
+                            if frictional:
+                                tq += torque_buffers[b, i]
                     forces[i, 0], forces[i, 1] = fx, fy
                     if frictional:
                         torques[i] = tq

@@ -37,12 +37,32 @@ class CellGrid(NamedTuple):
     cell_size: float
 
 
-def cell_grid(positions: np.ndarray, cell_size: float) -> CellGrid:
-    """The cell grid of ``positions`` and its hash tile (a table of <= 4 n + 16 buckets)."""
-    n = positions.shape[0]
+@njit(cache=True)
+def _kept_bounds(positions, keep):
+    """(count, low, high) of the kept positions: one pass (numpy's ``min(axis=0)`` of an
+    (n, 2) array measured 80 us for 1800 disks, most of a rebuild's cost)."""
+    count = 0
+    low = np.full(2, np.inf)
+    high = np.full(2, -np.inf)
+    for i in range(positions.shape[0]):
+        if keep[i]:
+            count += 1
+            for axis in range(2):
+                x = positions[i, axis]
+                # written so that a NaN propagates (as in numpy) and the span check refuses it
+                low[axis] = low[axis] if x >= low[axis] else x
+                high[axis] = high[axis] if x <= high[axis] else x
+    return count, low, high
+
+
+def cell_grid(positions: np.ndarray, cell_size: float, keep: np.ndarray | None = None) -> CellGrid:
+    """The cell grid of ``positions`` (those where ``keep``, if given) and its hash tile (a
+    table of <= 4 n + 16 buckets)."""
+    if keep is None:
+        keep = np.ones(positions.shape[0], dtype=np.bool_)
+    n, low, high = _kept_bounds(positions, keep)
     if n == 0:
         return CellGrid(0.0, 0.0, 1, 1, 1, 1, cell_size)
-    low, high = positions.min(axis=0), positions.max(axis=0)
     spans = (high - low) / cell_size
     if not np.all(spans < _MOST_CELLS_PER_AXIS):
         raise ValueError(
@@ -97,7 +117,7 @@ def _cell_sort_order(positions, keep, x_low, y_low, cell_size, tile_columns, til
 
 def cell_sort_order(positions: np.ndarray, keep: np.ndarray, cell_size: float) -> np.ndarray:
     """Indices of the kept disks, sorted by bucket (a counting sort; row-major cells)."""
-    grid = cell_grid(positions[keep], cell_size)
+    grid = cell_grid(positions, cell_size, keep)
     return _cell_sort_order(positions, keep, grid.x_low, grid.y_low, cell_size,
                             grid.tile_columns, grid.tile_rows)  # fmt: skip
 

@@ -177,10 +177,11 @@ class Simulation:
             "forces",
             "torques",
         ):
-            setattr(s, name, np.ascontiguousarray(getattr(s, name)[order]))
+            # np.take, not fancy indexing: 8x faster on the (n, 2) arrays (19 vs 2.4 us)
+            setattr(s, name, np.take(getattr(s, name), order, axis=0))
         if hasattr(self, "_predicted"):
-            self._predicted = np.ascontiguousarray(self._predicted[order])
-            self._predicted_spins = np.ascontiguousarray(self._predicted_spins[order])
+            self._predicted = np.take(self._predicted, order, axis=0)
+            self._predicted_spins = np.take(self._predicted_spins, order)
         else:
             self._predicted = s.velocities.copy()
             self._predicted_spins = s.spins.copy()
@@ -196,6 +197,7 @@ class Simulation:
         self._step_limit = step * float(np.min(s.diameters)) if s.n else math.inf
         if self.chunks > 1:
             self._bounds = integrator.balanced_chunks(self._start, self.chunks)
+            self._windows = integrator.chunk_windows(self._start, self._partners, self._bounds)
             self._force_buffers = np.zeros((self.chunks, s.n, 2))
             self._torque_buffers = np.zeros((self.chunks, s.n))
         self.rebuilds += 1
@@ -272,7 +274,8 @@ class Simulation:
                 target - self.steps, self._pending,
             )  # fmt: skip
             if self.chunks > 1:
-                arguments += (self._bounds, self._force_buffers, self._torque_buffers)
+                arguments += (self._bounds, self._force_buffers, self._torque_buffers,
+                              self._windows)  # fmt: skip
             completed, status, i, j, overlap = self._advance(*arguments)
             self._pending = False
             self.steps += completed

@@ -342,3 +342,66 @@ def test_cli_collision_json():
     )  # fmt: skip
     result = json.loads(glued.stdout)
     assert result["restitution"] == 0 and result["contact_duration"] is None
+
+
+def test_each_chunk_writes_only_inside_its_window():
+    """The chunked force loop clears and sums only each chunk's window: every force a
+    chunk's pairs produce must lie inside it (reference: the serial loop on that chunk's
+    rows alone, into a full-length zeroed buffer) and equal the serial loop's bits there."""
+    from dem import integrator
+
+    simulation = open_outlet(settled_silo(300, width=20.0, settle_time=1.0), 20.0, 6.0,
+                             chunks=3)  # fmt: skip
+    simulation.run(200)
+    s = simulation.state
+    start, partners = simulation._start, simulation._partners
+    bounds, windows = simulation._bounds, simulation._windows
+    law, limit = simulation._law, simulation.overlap_limit
+    buffers = np.full((3, s.n, 2), np.nan)
+    torque_buffers = np.full((3, s.n), np.nan)
+    problems = np.zeros((3, 3))
+    integrator._compute_forces_chunked(s.positions, s.velocities, s.spins, s.diameters, start,
+                                       partners, law, bounds, windows, buffers, torque_buffers,
+                                       limit, problems, True, True, 3)  # fmt: skip
+    assert np.all(problems[:, 0] < 0)
+    assert np.all(windows[:2, 1] > bounds[1:3])  # pairs cross the chunk boundaries
+    for c in range(3):
+        rows_of_c = np.clip(start, start[bounds[c]], start[bounds[c + 1]])
+        forces, torques = np.zeros((s.n, 2)), np.zeros(s.n)
+        integrator._compute_forces(s.positions, s.velocities, s.spins, s.diameters, rows_of_c,
+                                   partners, law, forces, torques, limit, True, True)  # fmt: skip
+        low, high = windows[c]
+        inside = np.zeros(s.n, dtype=bool)
+        inside[low:high] = True
+        assert np.any(forces[bounds[c] : bounds[c + 1]] != 0)  # the chunk has contacts
+        assert np.all(forces[~inside] == 0) and np.all(torques[~inside] == 0)
+        np.testing.assert_array_equal(buffers[c, low:high], forces[low:high])
+        np.testing.assert_array_equal(torque_buffers[c, low:high], torques[low:high])
+
+
+def test_cell_grid_of_the_kept_disks_and_a_nan_refused():
+    from dem.neighbours import cell_grid
+
+    rng = np.random.default_rng(3)
+    positions = rng.uniform(-5, 40, size=(200, 2))
+    keep = rng.random(200) < 0.7
+    low, high = positions[keep].min(axis=0), positions[keep].max(axis=0)
+    grid = cell_grid(positions, 1.15, keep)
+    assert (grid.x_low, grid.y_low) == (low[0], low[1])
+    assert (grid.columns, grid.rows) == tuple(int(v) + 1 for v in (high - low) / 1.15)
+    positions[5] = np.nan
+    with pytest.raises(ValueError, match="no neighbour search resolves"):
+        cell_grid(positions, 1.15)
+
+
+@pytest.mark.parametrize("preset", [None, "active"])
+def test_import_sets_a_passive_openmp_wait_unless_the_user_chose(preset):
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if preset:
+        env["OMP_WAIT_POLICY"] = preset
+    code = "import os, dem; print(os.environ['OMP_WAIT_POLICY'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout  # fmt: skip
+    assert out.strip() == (preset or "passive")
