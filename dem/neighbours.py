@@ -49,9 +49,10 @@ def _kept_bounds(positions, keep):
             count += 1
             for axis in range(2):
                 x = positions[i, axis]
-                # written so that a NaN propagates (as in numpy) and the span check refuses it
-                low[axis] = low[axis] if x >= low[axis] else x
-                high[axis] = high[axis] if x <= high[axis] else x
+                if math.isnan(x):  # as numpy's min would: a NaN span, which is refused
+                    return count, np.full(2, np.nan), np.full(2, np.nan)
+                low[axis] = min(low[axis], x)
+                high[axis] = max(high[axis], x)
     return count, low, high
 
 
@@ -152,11 +153,22 @@ def _build_half_list(positions, diameters, fixed, skin, x_low, y_low, cell_size,
         cursor = counts[:-1].copy()
         for i in range(n):
             xi, yi, ai, fixed_i = positions[i, 0], positions[i, 1], diameters[i], fixed[i]
+            # the stencil's buckets from i's by a wrap of +-1, not a modulo per cell (the two
+            # integer divisions of each were most of the build's time)
+            tile_col = bucket_of[i] % tile_columns
+            tile_row = bucket_of[i] // tile_columns
             for k in range(5):
                 c_col, c_row = cell_column[i] + offsets_x[k], cell_row[i] + offsets_y[k]
                 if c_col < 0 or c_col >= columns or c_row >= rows:
                     continue
-                b = _bucket(c_col, c_row, tile_columns, tile_rows)
+                b_col, b_row = tile_col + offsets_x[k], tile_row + offsets_y[k]
+                if b_col == tile_columns:
+                    b_col = 0
+                elif b_col < 0:
+                    b_col = tile_columns - 1
+                if b_row == tile_rows:
+                    b_row = 0
+                b = b_row * tile_columns + b_col
                 for m in range(bucket_start[b], bucket_start[b + 1]):
                     j = members[m]
                     if cell_column[j] != c_col or cell_row[j] != c_row:
