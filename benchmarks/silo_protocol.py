@@ -1,19 +1,67 @@
-"""Wall time of each phase of the silo protocol (fill and settle, discharge) at paper scale.
+"""Wall time of each phase of the silo protocol (fill and settle, discharge), and the
+discharge's throughput against the engine benchmark's, measured in one run.
 
     python benchmarks/silo_protocol.py [--threads N] [--seed S] [--out DIR] [--quick]
+                                       [--no-engine]
 
 Runs ``paper-11d`` and ``paper-3.8d`` for one seed, both outlets from one settled packing
 (as ``dem ensemble --reuse-packing`` does), and prints for each run the simulated times
-(fill, settle, discharge) beside the wall times of its phases, plus the throughput of each
-phase in mobile particle-steps per second (compilation included: one process, as a worker).
-``--quick`` does the same with the quick presets.
+(fill, settle, discharge) beside the wall times of its phases and their throughput in
+mobile particle-steps per second. ``--quick`` does the same with the quick presets.
+
+First, a 200-grain scene runs the whole protocol once in the same process, timed apart: it
+loads (or, in a fresh checkout, compiles) every kernel the protocol uses, so the phase
+times measure the simulation, not numba. Last (unless ``--no-engine``), the engine benchmark
+``dem_throughput.py`` runs at the same thread and chunk count in a subprocess, and the
+protocol's discharge throughput is printed as a fraction of it (issue: within 10 %).
 """
 
 import argparse
 import json
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
+
+WARM_UP_SCENE = """
+[scene]
+name = "warm-up"
+[silo]
+grains = 200
+silo_width = 12.0
+outlet_width = 4.0
+[fill]
+hopper_mouth = 8.0
+settle_energy = 1e-3
+[discharge]
+target_drop = 0.5
+[measure]
+window_size = 6.0
+"""
+
+
+def warm_up(chunks: int) -> float:
+    """Seconds for the whole protocol of a 200-grain scene (kernels loaded or compiled)."""
+    from dem.protocol import SiloRun
+    from dem.scenes.silo import SiloScene
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as folder:
+        SiloRun(SiloScene.from_toml(WARM_UP_SCENE), 0, Path(folder) / "warm.h5",
+                chunks=chunks).execute()  # fmt: skip
+    return time.perf_counter() - start
+
+
+def engine(threads: int) -> dict:
+    """The engine benchmark at ``threads`` threads and as many chunks, in its own process."""
+    script = Path(__file__).with_name("dem_throughput.py")
+    out = subprocess.run(
+        [sys.executable, str(script), "--threads", str(threads), "--chunks", str(threads),
+         "--json"], capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main():
@@ -22,6 +70,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("runs/benchmark"))
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--no-engine", action="store_true", help="skip the engine benchmark")
     args = parser.parse_args()
     import numba
 
@@ -30,6 +79,7 @@ def main():
     from dem.runfile import read_summary
     from dem.scenes.silo import PRESETS
 
+    warm = warm_up(args.threads)
     scale = "quick" if args.quick else "paper"
     args.out.mkdir(parents=True, exist_ok=True)
     packing = args.out / f"{scale}_packing_seed_{args.seed}_chunks_{args.threads}.h5"
@@ -44,28 +94,39 @@ def main():
         total = time.perf_counter() - start
         s = read_summary(path).as_dict()
         steps = 1.0 / scene.integration.dt
+        fill_wall = s["wall_time_phases"]["fill"]
         rows.append({
             "scene": scene.name, "status": s["status"], "fill_tau": s["fill_time"],
             "settle_tau": s["settle_time"], "discharge_tau": s["duration"],
-            "fill_wall_s": s["wall_time_phases"]["fill"],
-            "discharge_wall_s": s["wall_time_phases"]["discharge"], "process_wall_s": total,
-            "fill_particle_steps_per_s": scene.silo.grains * s["settle_time"] * steps
-            / max(s["wall_time_phases"]["fill"], 1e-9),
+            "fill_wall_s": fill_wall, "discharge_wall_s": s["wall_time_phases"]["discharge"],
+            "process_wall_s": total,
+            "fill_particle_steps_per_s": scene.silo.grains * s["settle_time"] * steps / fill_wall
+            if fill_wall > 0 else None,
             "discharge_particle_steps_per_s": s["mobile_grains"] * s["duration"] * steps
             / max(s["wall_time_phases"]["discharge"], 1e-9),
             "exits": s["exits"], "flow_rate": s["flow_rate"], "drop_time": s["drop_time"],
             "packing": s["packing"],
         })  # fmt: skip
+    reference = None if args.no_engine else engine(args.threads)
     machine = {"threads": args.threads, "cpus": numba.config.NUMBA_NUM_THREADS,
                "machine": platform.machine(), "python": platform.python_version()}  # fmt: skip
-    print(json.dumps({"machine": machine, "runs": rows}, indent=1))
+    print(json.dumps({"machine": machine, "warm_up_s": warm, "runs": rows, "engine": reference},
+                     indent=1))  # fmt: skip
+    print(f"warm-up (200 grains, every kernel loaded or compiled): {warm:.1f} s")
     print(f"{'scene':12s} {'fill+settle tau':>15s} {'wall s':>8s} {'discharge tau':>14s} "
           f"{'wall s':>8s} {'Mps/s fill':>10s} {'Mps/s dis.':>10s}")  # fmt: skip
     for r in rows:
+        fill_rate = r["fill_particle_steps_per_s"]
         print(f"{r['scene']:12s} {r['settle_tau'] or 0:15.1f} {r['fill_wall_s']:8.1f} "
               f"{r['discharge_tau'] or 0:14.2f} {r['discharge_wall_s']:8.1f} "
-              f"{r['fill_particle_steps_per_s'] / 1e6:10.2f} "
+              f"{'shared' if fill_rate is None else f'{fill_rate / 1e6:.2f}':>10s} "
               f"{r['discharge_particle_steps_per_s'] / 1e6:10.2f}")  # fmt: skip
+    if reference:
+        rate = reference["particle_steps_per_s"]
+        print(f"engine benchmark ({args.threads} thread(s), {reference['chunks']} chunk(s)): "
+              f"{rate / 1e6:.2f} M particle-steps/s; protocol discharge / engine: "
+              + ", ".join(f"{r['scene']} {r['discharge_particle_steps_per_s'] / rate:.2f}"
+                          for r in rows))  # fmt: skip
 
 
 if __name__ == "__main__":

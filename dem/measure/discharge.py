@@ -47,17 +47,69 @@ def in_window(positions: np.ndarray, fixed: np.ndarray, window: np.ndarray) -> n
 
 def contact_counts(positions: np.ndarray, diameters: np.ndarray, gap: float):
     """Per disk: contacts (overlap > 0) and neighbours (surface gap below ``gap``), over
-    every pair (a KD-tree: the Verlet list guarantees only the overlapping pairs)."""
-    from scipy.spatial import cKDTree
+    every pair (its own cell search: the Verlet list guarantees only the overlapping pairs)."""
+    if positions.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return _contact_counts(positions, diameters, float(gap), float(diameters.max()) + gap)
 
-    pairs = cKDTree(positions).query_pairs(float(diameters.max()) + gap, output_type="ndarray")
-    i, j = pairs[:, 0], pairs[:, 1]
-    distance = np.linalg.norm(positions[i] - positions[j], axis=1)
+
+@njit(cache=True, inline="always")
+def _count_pair(i, j, positions, diameters, gap, contacts, neighbours):
+    dx = positions[i, 0] - positions[j, 0]
+    dy = positions[i, 1] - positions[j, 1]
+    distance = np.sqrt(dx * dx + dy * dy)
     contact = 0.5 * (diameters[i] + diameters[j])
+    if distance < contact + gap:
+        neighbours[i] += 1
+        neighbours[j] += 1
+        if distance < contact:
+            contacts[i] += 1
+            contacts[j] += 1
+
+
+@njit(cache=True)
+def _contact_counts(positions, diameters, gap, cell):
+    # Disks sorted by the key of their cell (cells of side ``cell`` >= any pair's reach, so
+    # every pair within reach is in one cell or two adjacent ones): each cell is a run of the
+    # sorted keys, and the runs of its neighbour cells are found by pointers that only move
+    # forward. No table of cells, so any span costs the same.
     n = positions.shape[0]
-    touching, near = distance < contact, distance < contact + gap
-    contacts = np.bincount(i[touching], minlength=n) + np.bincount(j[touching], minlength=n)
-    neighbours = np.bincount(i[near], minlength=n) + np.bincount(j[near], minlength=n)
+    x_low, z_low = positions[:, 0].min(), positions[:, 1].min()
+    column = np.empty(n, dtype=np.int64)
+    row = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        column[i] = int((positions[i, 0] - x_low) / cell)
+        row[i] = int((positions[i, 1] - z_low) / cell)
+    columns = column.max() + 3  # a key's column +-1 never wraps into another row
+    key = row * columns + column + 1
+    order = np.argsort(key, kind="mergesort")
+    keys = key[order]
+    contacts = np.zeros(n, dtype=np.int64)
+    neighbours = np.zeros(n, dtype=np.int64)
+    # half stencil: the own cell (each pair once), the right one, the three above
+    offsets = np.array([1, columns - 1, columns, columns + 1])
+    low = np.zeros(4, dtype=np.int64)
+    high = np.zeros(4, dtype=np.int64)
+    first = 0
+    while first < n:
+        last = first
+        while last < n and keys[last] == keys[first]:
+            last += 1
+        for s in range(4):
+            target = keys[first] + offsets[s]
+            while low[s] < n and keys[low[s]] < target:
+                low[s] += 1
+            high[s] = low[s]
+            while high[s] < n and keys[high[s]] == target:
+                high[s] += 1
+        for a in range(first, last):
+            i = order[a]
+            for b in range(a + 1, last):
+                _count_pair(i, order[b], positions, diameters, gap, contacts, neighbours)
+            for s in range(4):
+                for b in range(low[s], high[s]):
+                    _count_pair(i, order[b], positions, diameters, gap, contacts, neighbours)
+        first = last
     return contacts, neighbours
 
 
