@@ -14,7 +14,7 @@ from scipy import optimize, stats
 
 from . import _cache, _checks, _kernels
 from ._checks import InputError
-from .qgaussian import qgaussian
+from .qgaussian import _FITSTART_Q_RANGE, qgaussian
 
 # The MLE searches q in [Q_MIN, Q_MAX]; beyond 2.95 the likelihood is flat to rounding.
 Q_MIN, Q_MAX = -10.0, 2.95
@@ -225,9 +225,11 @@ class _Likelihood:
         return theta, value, hessian, on_bound & free
 
 
-def _crossing(drop, at: float, step: float, limit: float) -> float:
+def _crossing(drop, at: float, step: float, limit: float, name: str) -> float:
     """The first x from ``at`` towards ``limit`` where ``drop`` (< 0 at ``at``) turns > 0,
-    by brentq in a bracket grown from ``step``; ``limit`` if it never does."""
+    by brentq in a bracket grown from ``step``; ``limit`` if it never does. An InputError
+    naming the parameter ``name`` if ``drop`` is not below 0 where it must be (a profile
+    maximum the search could not return to) or is NaN."""
     inner, outer = at, at + step
     while (limit - outer) * math.copysign(1.0, step) > 0 and drop(outer) < 0:
         inner, outer = outer, outer + step
@@ -236,10 +238,19 @@ def _crossing(drop, at: float, step: float, limit: float) -> float:
         outer = limit
         if drop(limit) < 0:
             return limit
-    return optimize.brentq(drop, inner, outer, xtol=1e-7, rtol=1e-10)
+    try:
+        return optimize.brentq(drop, inner, outer, xtol=1e-7, rtol=1e-10)
+    except ValueError:  # no sign change in the bracket
+        raise InputError(
+            f"fit_qgaussian: the profile likelihood of {name} does not fall below its "
+            "maximum on either side of the estimate (a maximum the search could not return "
+            "to): no interval; the values are far from any q-Gaussian"
+        ) from None
 
 
-def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) -> QGaussianFit:
+def fit_qgaussian(
+    values, *, loc: float | None = 0.0, confidence: float = 0.95, intervals: bool = True
+) -> QGaussianFit:
     """Maximum-likelihood q, scale (and loc, when ``loc=None``) of a q-Gaussian.
 
     The fit is scale-free: it runs on ``(values - centre)/spread`` (centre: ``loc`` or the
@@ -253,11 +264,14 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
     Intervals are profile-likelihood intervals: the parameter values where twice the drop of
     the profiled log-likelihood reaches the chi-squared(1) quantile of ``confidence``
     (Wilks), found by brentq; a bound that reaches the box edge is returned as that edge.
-    They are asymptotic; their measured coverage is in docs/superstat.md.
+    They are asymptotic; their measured coverage is in docs/superstat.md. With
+    ``intervals=False`` only the estimates are computed (the profile searches are most of the
+    cost: a jackknife or bootstrap of q needs the estimates alone) and both intervals are NaN.
     """
     sample = _sample(values, "fit_qgaussian")
     loc = None if loc is None else _checks.finite("fit_qgaussian", "loc", loc)
     confidence = _checks.in_range("fit_qgaussian", "confidence", confidence, 0.0, 1.0)
+    intervals = _checks.flag("fit_qgaussian", "intervals", intervals)
     if np.ptp(sample) == 0.0:
         # every value equal: the likelihood grows without bound as scale -> 0
         raise InputError("fit_qgaussian: values has zero spread (all values equal)")
@@ -271,9 +285,16 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
     free = np.array([True, True, free_loc])
 
     start_q, start_loc, start_scale = qgaussian._fitstart(standard)
-    start_q = min(max(start_q, Q_MIN), Q_MAX)
-    start = np.array([start_q, math.log(start_scale), start_loc if free_loc else 0.0])
-    theta, log_l, hessian, on_bound = likelihood.maximise(start, free)
+    starts = [np.array([min(max(start_q, Q_MIN), Q_MAX), math.log(start_scale),
+                        start_loc if free_loc else 0.0])]  # fmt: skip
+    if not _FITSTART_Q_RANGE[0] < start_q < _FITSTART_Q_RANGE[1]:
+        # no q-Gaussian has the sample's quantile ratio (a bimodal body, say): that start can
+        # lie far from the maximum (q = -6.7 where the maximum is at 1.2: ln L lower by 4e4),
+        # so the Gaussian is a second start and the higher maximum is kept
+        starts.append(np.array([1.0, 0.0, 0.0]))
+    theta, log_l, hessian, on_bound = max(
+        (likelihood.maximise(start, free) for start in starts), key=lambda found: found[1]
+    )
     if on_bound.any():
         if on_bound[0] and theta[0] <= Q_MIN:
             why = f"more uniform than the q = {Q_MIN:g} q-Gaussian (compact, flat-topped)"
@@ -286,6 +307,9 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
             f"spread), where the likelihood still grows: the values are {why}; no q-Gaussian "
             "fits them"
         )
+    if not intervals:
+        return _fit_result(theta, log_l, spread, centre, sample.size, free_loc, confidence,
+                           (math.nan, math.nan), (math.nan, math.nan))  # fmt: skip
     threshold = 0.5 * stats.chi2.ppf(confidence, 1)
     # Wald standard errors: the first brackets of the profile bounds
     covariance = np.linalg.inv(-hessian[np.ix_(free, free)])
@@ -307,29 +331,37 @@ def fit_qgaussian(values, *, loc: float | None = 0.0, confidence: float = 0.95) 
 
         return drop
 
-    intervals = []
+    bounds = []
     for index, (low, high) in enumerate(((Q_MIN, Q_MAX), (theta[1] - 20.0, theta[1] + 20.0))):
         drop = profile(index)
         step = 1.5 * math.sqrt(2.0 * threshold) * errors[index]  # ~1.5 Wald half-widths
-        intervals.append(
+        name = ("q", "scale")[index]
+        bounds.append(
             (
-                _crossing(drop, theta[index], -step, low),
-                _crossing(drop, theta[index], step, high),
+                _crossing(drop, theta[index], -step, low, name),
+                _crossing(drop, theta[index], step, high, name),
             )
         )
-    (q_low, q_high), (log_scale_low, log_scale_high) = intervals
-    log_l -= sample.size * math.log(spread)
+    (q_low, q_high), (log_scale_low, log_scale_high) = bounds
+    return _fit_result(theta, log_l, spread, centre, sample.size, free_loc, confidence,
+                       (q_low, q_high), (log_scale_low, log_scale_high))  # fmt: skip
+
+
+def _fit_result(theta, log_l, spread, centre, n, free_loc, confidence, q_bounds,
+                log_scale_bounds) -> QGaussianFit:  # fmt: skip
+    """The fit of the standardised values ``(x - centre)/spread`` mapped back to x."""
+    log_l -= n * math.log(spread)
     parameters = 3 if free_loc else 2
     return QGaussianFit(
         q=float(theta[0]),
         scale=spread * math.exp(theta[1]),
         loc=centre + spread * float(theta[2]),
-        q_interval=(float(q_low), float(q_high)),
-        scale_interval=(spread * math.exp(log_scale_low), spread * math.exp(log_scale_high)),
+        q_interval=(float(q_bounds[0]), float(q_bounds[1])),
+        scale_interval=tuple(spread * math.exp(b) for b in log_scale_bounds),
         confidence=confidence,
         log_likelihood=float(log_l),
         aic=2 * parameters - 2 * float(log_l),
-        n=sample.size,
+        n=n,
     )
 
 

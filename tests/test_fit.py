@@ -8,6 +8,7 @@ from scipy import optimize, stats
 
 from superstat import InputError, qgaussian
 from superstat.fit import (
+    _crossing,
     _Likelihood,
     compare_to_equation_3_1,
     compare_with_gaussian,
@@ -117,6 +118,44 @@ def test_the_fit_is_scale_free(loc):
         # ln L of x c is ln L of x minus n ln c
         expected = plain.log_likelihood - sample.size * math.log(factor)
         assert scaled.log_likelihood == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("loc", [0.0, None])
+def test_estimates_alone_are_the_full_fits_estimates(loc):
+    sample = qgaussian.rvs(1.5, scale=0.5, size=3000, random_state=np.random.default_rng(4))
+    full = fit_qgaussian(sample, loc=loc)
+    alone = fit_qgaussian(sample, loc=loc, intervals=False)
+    for name in ("q", "scale", "loc", "log_likelihood", "aic", "n", "confidence"):
+        assert getattr(alone, name) == getattr(full, name)  # the same maximum, bit for bit
+    assert all(map(math.isnan, alone.q_interval + alone.scale_interval))
+    with pytest.raises(InputError, match="intervals"):
+        fit_qgaussian(sample, intervals="no")
+
+
+def test_a_sample_no_q_gaussian_shapes_is_fitted_at_its_maximum():
+    # a bimodal body (two Gaussian humps at +-0.9) with 3 % Student-t tails: its quantile
+    # ratio is below every q-Gaussian's, the quantile start sits at q = -10, and the search
+    # from there once stopped at q = -6.7 (ln L lower by 4.5e4) and the profile crashed
+    rng = np.random.default_rng(2)
+    body = rng.choice([-0.9, 0.9], 20000) + rng.normal(0.0, 0.2, 20000)
+    sample = np.where(rng.random(20000) < 0.03, 1.5 * rng.standard_t(3, 20000), body)
+    fit = fit_qgaussian(sample)
+
+    def minus_log_l(theta):
+        return -np.sum(qgaussian.logpdf(sample, theta[0], scale=math.exp(theta[1])))
+
+    generic = optimize.minimize(minus_log_l, [1.0, 0.0], method="Nelder-Mead",
+                                options={"xatol": 1e-8, "fatol": 1e-8})  # fmt: skip
+    assert fit.q == pytest.approx(generic.x[0], abs=1e-4)
+    assert fit.log_likelihood >= -generic.fun - 1e-6
+    assert fit.q_interval[0] < fit.q < fit.q_interval[1]
+
+
+def test_a_profile_that_never_drops_is_a_clear_error():
+    with pytest.raises(InputError, match="profile likelihood of q"):
+        _crossing(lambda value: 1.0, 0.0, 0.1, 1.0, "q")
+    with pytest.raises(InputError, match="profile likelihood of scale"):
+        _crossing(lambda value: math.nan, 0.0, 0.1, 1.0, "scale")
 
 
 def test_estimates_on_the_search_box_are_refused():

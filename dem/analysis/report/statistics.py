@@ -224,7 +224,7 @@ def _jackknife_q(values: np.ndarray, run: np.ndarray, runs: np.ndarray, q: float
     left_out = []
     for label in runs:
         try:
-            left_out.append(fit_qgaussian(values[run != label], loc=0.0).q)
+            left_out.append(fit_qgaussian(values[run != label], loc=0.0, intervals=False).q)
         except InputError:  # the other runs' increments fit no q-Gaussian
             return [math.nan, math.nan]
     left_out = np.asarray(left_out)
