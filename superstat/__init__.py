@@ -3,7 +3,16 @@
 ``from superstat import qgaussian`` gives the q-Gaussian (Tsallis) distribution as a
 scipy.stats distribution; see docs/superstat.md for the conventions and equations, and
 docs/model.md for the paper's Section 4 that they come from.
+
+Shared cores: importing superstat sets ``OMP_WAIT_POLICY=passive`` unless the environment
+sets it: numba's OpenMP threads then sleep between parallel regions instead of spinning, so a
+fit on two threads stays about as fast as on one when another process holds a core (spinning,
+it ran 20x slower: docs/performance.md). The policy changes no result.
 """
+
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 from . import maps, mixtures
 from ._checks import InputError

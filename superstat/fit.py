@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy import optimize, stats
 
 from . import _cache, _checks, _kernels
@@ -67,15 +67,18 @@ _Q_STEP = 1e-4
 # Damped Newton: the largest number of steps, and the Newton decrement where it stops.
 _NEWTON_STEPS = 200
 _NEWTON_DECREMENT = 1e-14
+# Points per block of the likelihood's parallel sums (fixed: see _terms).
+_TERMS_BLOCK = 8192
 # Series coefficients of d/de and d2/de2 of h = -ln(1 + e u)/e, over u^2 and u^3 (a = e u).
 _SERIES_1 = tuple((-1.0) ** j * (j - 1) / j for j in range(2, 12))
 _SERIES_2 = tuple((-1.0) ** j * (j - 1) * (j - 2) / j for j in range(3, 13))
 
 
 @njit(cache=True)
-def _terms(x, epsilon, log_scale, loc, free_loc):
-    """Sum over the data of h = ln e_q(-y^2/2), y = (x - loc)/scale, with its gradient and
-    Hessian in (q, ln scale, loc); -inf if a point lies outside a q < 1 support.
+def _block_terms(x, epsilon, log_scale, loc, free_loc, out):
+    """Into ``out``: the sum over ``x`` of h = ln e_q(-y^2/2), y = (x - loc)/scale, with
+    its gradient and Hessian in (q, ln scale, loc) (value, g_q, g_s, g_m, h_qq, h_qs, h_qm,
+    h_ss, h_sm, h_mm); False if a point lies outside a q < 1 support.
 
     With u = y^2/2, a = (q - 1) u: ``h = -ln(1 + a)/(q - 1)``, ``dh/du = -1/(1 + a)``,
     ``d2h/du2 = (q - 1)/(1 + a)^2``, ``d2h/dq du = u/(1 + a)^2`` and
@@ -101,7 +104,7 @@ def _terms(x, epsilon, log_scale, loc, free_loc):
         a = epsilon * u
         w = 1.0 + a
         if w <= 0.0:
-            return -math.inf, np.zeros(3), np.zeros((3, 3))
+            return False
         inverse_w = 1.0 / w
         if abs(a) < _SERIES_BELOW:
             h = -u if a == 0.0 else -u * (math.log1p(a) / a)
@@ -136,9 +139,31 @@ def _terms(x, epsilon, log_scale, loc, free_loc):
             h_qm += d_qu * u_m
             h_sm += d_uu * u_s * u_m + 2.0 * inverse_w * u_m
             h_mm += d_uu * u_m * u_m - inverse_w * inverse_scale * inverse_scale
-    gradient = np.array([g_q, g_s, g_m])
-    hessian = np.array([[h_qq, h_qs, h_qm], [h_qs, h_ss, h_sm], [h_qm, h_sm, h_mm]])
-    return total, gradient, hessian
+    out[0], out[1], out[2], out[3], out[4] = total, g_q, g_s, g_m, h_qq
+    out[5], out[6], out[7], out[8], out[9] = h_qs, h_qm, h_ss, h_sm, h_mm
+    return True
+
+
+@njit(cache=True, parallel=True)
+def _terms(x, epsilon, log_scale, loc, free_loc):
+    """:func:`_block_terms` of the data (value, gradient, Hessian; -inf outside a q < 1
+    support), summed over blocks of ``_TERMS_BLOCK`` points in parallel and then in block
+    order: the blocks are fixed, so the sums do not depend on the thread count."""
+    blocks = max(1, (x.size + _TERMS_BLOCK - 1) // _TERMS_BLOCK)
+    sums = np.zeros((blocks, 10))
+    inside = np.ones(blocks, dtype=np.bool_)
+    for b in prange(blocks):
+        stop = min(x.size, (b + 1) * _TERMS_BLOCK)
+        inside[b] = _block_terms(x[b * _TERMS_BLOCK : stop], epsilon, log_scale, loc,
+                                 free_loc, sums[b])  # fmt: skip
+    if not inside.all():
+        return -math.inf, np.zeros(3), np.zeros((3, 3))
+    s = np.zeros(10)
+    for b in range(blocks):
+        s += sums[b]
+    gradient = np.array([s[1], s[2], s[3]])
+    hessian = np.array([[s[4], s[5], s[6]], [s[5], s[7], s[8]], [s[6], s[8], s[9]]])
+    return s[0], gradient, hessian
 
 
 class _Likelihood:
