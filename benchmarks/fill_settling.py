@@ -67,8 +67,9 @@ def main():
     args = parser.parse_args()
     import numba
 
-    numba.set_num_threads(1)
     from dem.scenes.silo import PRESETS
+
+    numba.set_num_threads(1)
 
     scene = PRESETS[args.scene]
     reference = min(args.thresholds)

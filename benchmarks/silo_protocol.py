@@ -74,10 +74,12 @@ def main():
     args = parser.parse_args()
     import numba
 
-    numba.set_num_threads(args.threads)
+    # dem first: it sets OpenMP's passive wait policy, read when the threads start
     from dem.protocol import SiloRun
     from dem.runfile import read_summary
     from dem.scenes.silo import PRESETS
+
+    numba.set_num_threads(args.threads)
 
     warm = warm_up(args.threads)
     scale = "quick" if args.quick else "paper"
