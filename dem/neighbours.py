@@ -37,12 +37,33 @@ class CellGrid(NamedTuple):
     cell_size: float
 
 
-def cell_grid(positions: np.ndarray, cell_size: float) -> CellGrid:
-    """The cell grid of ``positions`` and its hash tile (a table of <= 4 n + 16 buckets)."""
-    n = positions.shape[0]
+@njit(cache=True)
+def _kept_bounds(positions, keep):
+    """(count, low, high) of the kept positions: one pass (numpy's ``min(axis=0)`` of an
+    (n, 2) array measured 80 us for 1800 disks, most of a rebuild's cost)."""
+    count = 0
+    low = np.full(2, np.inf)
+    high = np.full(2, -np.inf)
+    for i in range(positions.shape[0]):
+        if keep[i]:
+            count += 1
+            for axis in range(2):
+                x = positions[i, axis]
+                if math.isnan(x):  # as numpy's min would: a NaN span, which is refused
+                    return count, np.full(2, np.nan), np.full(2, np.nan)
+                low[axis] = min(low[axis], x)
+                high[axis] = max(high[axis], x)
+    return count, low, high
+
+
+def cell_grid(positions: np.ndarray, cell_size: float, keep: np.ndarray | None = None) -> CellGrid:
+    """The cell grid of ``positions`` (those where ``keep``, if given) and its hash tile (a
+    table of <= 4 n + 16 buckets)."""
+    if keep is None:
+        keep = np.ones(positions.shape[0], dtype=np.bool_)
+    n, low, high = _kept_bounds(positions, keep)
     if n == 0:
         return CellGrid(0.0, 0.0, 1, 1, 1, 1, cell_size)
-    low, high = positions.min(axis=0), positions.max(axis=0)
     spans = (high - low) / cell_size
     if not np.all(spans < _MOST_CELLS_PER_AXIS):
         raise ValueError(
@@ -97,7 +118,7 @@ def _cell_sort_order(positions, keep, x_low, y_low, cell_size, tile_columns, til
 
 def cell_sort_order(positions: np.ndarray, keep: np.ndarray, cell_size: float) -> np.ndarray:
     """Indices of the kept disks, sorted by bucket (a counting sort; row-major cells)."""
-    grid = cell_grid(positions[keep], cell_size)
+    grid = cell_grid(positions, cell_size, keep)
     return _cell_sort_order(positions, keep, grid.x_low, grid.y_low, cell_size,
                             grid.tile_columns, grid.tile_rows)  # fmt: skip
 
@@ -132,11 +153,22 @@ def _build_half_list(positions, diameters, fixed, skin, x_low, y_low, cell_size,
         cursor = counts[:-1].copy()
         for i in range(n):
             xi, yi, ai, fixed_i = positions[i, 0], positions[i, 1], diameters[i], fixed[i]
+            # the stencil's buckets from i's by a wrap of +-1, not a modulo per cell (the two
+            # integer divisions of each were most of the build's time)
+            tile_col = bucket_of[i] % tile_columns
+            tile_row = bucket_of[i] // tile_columns
             for k in range(5):
                 c_col, c_row = cell_column[i] + offsets_x[k], cell_row[i] + offsets_y[k]
                 if c_col < 0 or c_col >= columns or c_row >= rows:
                     continue
-                b = _bucket(c_col, c_row, tile_columns, tile_rows)
+                b_col, b_row = tile_col + offsets_x[k], tile_row + offsets_y[k]
+                if b_col == tile_columns:
+                    b_col = 0
+                elif b_col < 0:
+                    b_col = tile_columns - 1
+                if b_row == tile_rows:
+                    b_row = 0
+                b = b_row * tile_columns + b_col
                 for m in range(bucket_start[b], bucket_start[b + 1]):
                     j = members[m]
                     if cell_column[j] != c_col or cell_row[j] != c_row:
