@@ -14,6 +14,9 @@ loads (or, in a fresh checkout, compiles) every kernel the protocol uses, so the
 times measure the simulation, not numba. Last (unless ``--no-engine``), the engine benchmark
 ``dem_throughput.py`` runs at the same thread and chunk count in a subprocess, and the
 protocol's discharge throughput is printed as a fraction of it (issue: within 10 %).
+"bare": the same number of steps of the same opened packing with no writer, observation or
+checkpoint, the engine alone on the protocol's scene; "overhead": how much longer the
+protocol's discharge took than that.
 """
 
 import argparse
@@ -52,6 +55,20 @@ def warm_up(chunks: int) -> float:
         SiloRun(SiloScene.from_toml(WARM_UP_SCENE), 0, Path(folder) / "warm.h5",
                 chunks=chunks).execute()  # fmt: skip
     return time.perf_counter() - start
+
+
+def bare_discharge(scene, seed: int, packing: Path, steps: int, chunks: int) -> float:
+    """Seconds for ``steps`` steps of the opened packing with no writer, no observation and
+    no checkpoint: the engine alone on the protocol's own scene."""
+    from dem.protocol import SiloRun
+
+    with tempfile.TemporaryDirectory() as folder:
+        run = SiloRun(scene, seed, Path(folder) / "bare.h5", chunks=chunks, packing=packing)
+        run.fill()  # takes the settled packing
+        run.open()
+        start = time.perf_counter()
+        run.simulation.run(steps)
+        return time.perf_counter() - start
 
 
 def engine(threads: int) -> dict:
@@ -109,6 +126,9 @@ def main():
             "exits": s["exits"], "flow_rate": s["flow_rate"], "drop_time": s["drop_time"],
             "packing": s["packing"],
         })  # fmt: skip
+        steps = round(s["duration"] / scene.integration.dt)
+        rows[-1]["bare_discharge_wall_s"] = bare_discharge(scene, args.seed, packing, steps,
+                                                           args.threads)  # fmt: skip
     reference = None if args.no_engine else engine(args.threads)
     machine = {"threads": args.threads, "cpus": numba.config.NUMBA_NUM_THREADS,
                "machine": platform.machine(), "python": platform.python_version()}  # fmt: skip
@@ -116,13 +136,16 @@ def main():
                      indent=1))  # fmt: skip
     print(f"warm-up (200 grains, every kernel loaded or compiled): {warm:.1f} s")
     print(f"{'scene':12s} {'fill+settle tau':>15s} {'wall s':>8s} {'discharge tau':>14s} "
-          f"{'wall s':>8s} {'Mps/s fill':>10s} {'Mps/s dis.':>10s}")  # fmt: skip
+          f"{'wall s':>8s} {'Mps/s fill':>10s} {'Mps/s dis.':>10s} {'bare s':>7s} "
+          f"{'overhead':>8s}")  # fmt: skip
     for r in rows:
         fill_rate = r["fill_particle_steps_per_s"]
         print(f"{r['scene']:12s} {r['settle_tau'] or 0:15.1f} {r['fill_wall_s']:8.1f} "
               f"{r['discharge_tau'] or 0:14.2f} {r['discharge_wall_s']:8.1f} "
               f"{'shared' if fill_rate is None else f'{fill_rate / 1e6:.2f}':>10s} "
-              f"{r['discharge_particle_steps_per_s'] / 1e6:10.2f}")  # fmt: skip
+              f"{r['discharge_particle_steps_per_s'] / 1e6:10.2f} "
+              f"{r['bare_discharge_wall_s']:7.1f} "
+              f"{r['discharge_wall_s'] / r['bare_discharge_wall_s'] - 1:8.1%}")  # fmt: skip
     if reference:
         rate = reference["particle_steps_per_s"]
         print(f"engine benchmark ({args.threads} thread(s), {reference['chunks']} chunk(s)): "
