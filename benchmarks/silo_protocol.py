@@ -59,15 +59,21 @@ def warm_up(chunks: int) -> float:
 
 def bare_discharge(scene, seed: int, packing: Path, steps: int, chunks: int) -> float:
     """Seconds for ``steps`` steps of the opened packing with no writer, no observation and
-    no checkpoint: the engine alone on the protocol's own scene."""
+    no file: the engine alone on the protocol's own scene. The list is re-sorted where the
+    protocol checkpoints, so the trajectory is the protocol's bit for bit (a diverged 3.8 d
+    trajectory may clog, and a resting pile costs less)."""
     from dem.protocol import SiloRun
 
     with tempfile.TemporaryDirectory() as folder:
         run = SiloRun(scene, seed, Path(folder) / "bare.h5", chunks=chunks, packing=packing)
         run.fill()  # takes the settled packing
         run.open()
+        simulation, clock = run.simulation, run._clock(scene.measure.observe_interval)
         start = time.perf_counter()
-        run.simulation.run(steps)
+        while simulation.steps < steps:
+            simulation.run(min(clock.block, steps - simulation.steps))
+            if (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+                simulation.checkpoint()
         return time.perf_counter() - start
 
 
