@@ -314,7 +314,7 @@ def fit_qgaussian(
                         start_loc if free_loc else 0.0])]  # fmt: skip
     if not _FITSTART_Q_RANGE[0] < start_q < _FITSTART_Q_RANGE[1]:
         # no q-Gaussian has the sample's quantile ratio (a bimodal body, say): that start can
-        # lie far from the maximum (q = -6.7 where the maximum is at 1.2: ln L lower by 4e4),
+        # lie far from the maximum (q = -6.7 where it is at 1.06: ln L lower by 4.5e4),
         # so the Gaussian is a second start and the higher maximum is kept
         starts.append(np.array([1.0, 0.0, 0.0]))
     theta, log_l, hessian, on_bound = max(
