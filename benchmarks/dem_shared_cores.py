@@ -7,7 +7,8 @@ Default mode: the 5000-grain discharging silo of ``dem_throughput.py``, three co
 in one process, timed in turn each repeat (wall clock): the serial kernel (chunks 1, 1 thread),
 2 chunks on 2 threads and 2 chunks on 1 thread. ``--busy-core N`` starts a busy loop pinned to
 core N (``taskset``) for the duration, the competing load of issue 16. Prints the OpenMP wait
-policy in force (``import dem`` sets passive unless the environment sets it), the load average
+policy in force (chosen from the load when superstat is imported, unless the environment
+sets it), the load average
 and ns per mobile particle-step.
 
 ``--fill``: a hopper fill of the scene, 40000 steps (5 tau) to get the grains falling, then

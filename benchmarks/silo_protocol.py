@@ -97,7 +97,7 @@ def main():
     args = parser.parse_args()
     import numba
 
-    # dem first: it sets OpenMP's passive wait policy, read when the threads start
+    # dem first: it chooses OpenMP's wait policy, read when the threads start
     from dem.protocol import SiloRun
     from dem.runfile import read_summary
     from dem.scenes.silo import PRESETS

@@ -9,16 +9,12 @@ summary only; :func:`open_run`: the raw HDF5 file; docs/dem.md, docs/silo.md).
 
 Each name is imported on first use, so ``import dem`` alone loads neither numba nor h5py.
 
-Shared cores: ``import dem`` sets ``OMP_WAIT_POLICY=passive`` unless the environment already
-sets it. A step of the chunked kernel has two parallel regions; by default numba's OpenMP
-threads spin between them, and when another process holds a core the spinning thread burns
-the time slices its partner waits for (docs/performance.md). The wait policy changes no
-result. OpenMP reads it once, when it starts (the process's first parallel numba call or
-``numba.set_num_threads``): import :mod:`dem` before that.
+Shared cores: OpenMP's wait policy (spinning or sleeping between the chunked step's two
+parallel regions) is chosen from the machine's load when :mod:`superstat` is imported, which
+every dem module does first (superstat's docstring, docs/performance.md).
 """
 
 import importlib
-import os
 
 # Each public name and the module that defines it: the one place to change when a name moves.
 _EXPORTS = {
@@ -37,8 +33,6 @@ _EXPORTS = {
 }
 
 __all__ = list(_EXPORTS)
-
-os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 
 def _version() -> str:

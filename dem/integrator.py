@@ -25,8 +25,8 @@ touches only its window of the buffer (its own range and the partners its pairs 
 few cell rows beyond it in a cell-sorted list): only the window is cleared and summed, not
 all ``chunks`` full-length buffers.
 
-Shared cores: the package sets OpenMP's passive wait policy on import (see :mod:`dem`); it
-changes no result.
+Shared cores: OpenMP's wait policy is chosen from the machine's load when superstat is
+imported (see :mod:`superstat`); it changes no result.
 """
 
 import math

@@ -4,17 +4,17 @@
 scipy.stats distribution; see docs/superstat.md for the conventions and equations, and
 docs/model.md for the paper's Section 4 that they come from.
 
-Shared cores: importing superstat sets ``OMP_WAIT_POLICY=passive`` unless the environment
-sets it: numba's OpenMP threads then sleep between parallel regions instead of spinning, so a
-fit on two threads stays about as fast as on one when another process holds a core (spinning,
-it ran 20x slower: docs/performance.md). The policy changes no result.
+Shared cores: numba's OpenMP threads spin between parallel regions by default; when another
+process holds a core, the spinning thread burns the time slices its partner waits for (a fit
+on two threads ran 20x slower than on one, the DEM's two-chunk step 10-50x: docs/performance.md).
+Sleeping instead (``OMP_WAIT_POLICY=passive``) avoids that, but on idle cores it makes the
+DEM's short parallel regions 3x slower. So on import, unless the environment sets the policy,
+superstat sets it to passive when the 1-minute load average leaves less than one core idle,
+and otherwise leaves OpenMP's default. OpenMP reads it once, at the process's first parallel
+call; every dem module imports superstat first. The policy changes no result.
 """
 
-import os
-
-os.environ.setdefault("OMP_WAIT_POLICY", "passive")
-
-from . import maps, mixtures
+from . import _openmp, maps, mixtures  # noqa: F401 (_openmp: the wait policy, on import)
 from ._checks import InputError
 from .fit import (
     compare_to_equation_3_1,

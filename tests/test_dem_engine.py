@@ -394,14 +394,20 @@ def test_cell_grid_of_the_kept_disks_and_a_nan_refused():
         cell_grid(positions, 1.15)
 
 
-@pytest.mark.parametrize("preset", [None, "active"])
-def test_import_sets_a_passive_openmp_wait_unless_the_user_chose(preset):
+@pytest.mark.parametrize(
+    ("preset", "busy", "expected"),
+    [(None, True, "passive"), (None, False, "default"), ("active", True, "active")],
+)
+def test_the_openmp_wait_follows_the_load_unless_the_user_chose(preset, busy, expected):
+    # the load average is faked before the import: no idle core (busy) or all idle
     import os
 
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     if preset:
         env["OMP_WAIT_POLICY"] = preset
-    code = "import os, dem; print(os.environ['OMP_WAIT_POLICY'])"
+    load = (os.cpu_count() or 1) + 0.5 if busy else 0.0
+    code = (f"import os; os.getloadavg = lambda: ({load}, {load}, {load}); import dem.checks; "
+            "print(os.environ.get('OMP_WAIT_POLICY', 'default'))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout  # fmt: skip
-    assert out.strip() == (preset or "passive")
+    assert out.strip() == expected
