@@ -53,7 +53,7 @@ def settle(scene, seed: int, thresholds: list[float]) -> dict[float, dict]:
                                      **{k: report[k] for k in MEASURES}}  # fmt: skip
         if s.time >= scene.fill.max_fill_time:
             raise RuntimeError(f"seed {seed}: not settled to {pending} in max_fill_time")
-        if (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+        if clock.checkpoint_due(simulation.steps):
             simulation.checkpoint()  # the protocol re-sorts here: same trajectory
     return found
 

@@ -72,7 +72,7 @@ def bare_discharge(scene, seed: int, packing: Path, steps: int, chunks: int) -> 
         start = time.perf_counter()
         while simulation.steps < steps:
             simulation.run(min(clock.block, steps - simulation.steps))
-            if (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+            if clock.checkpoint_due(simulation.steps):
                 simulation.checkpoint()
         return time.perf_counter() - start
 

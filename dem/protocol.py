@@ -112,6 +112,10 @@ class _Clock:
     block: int
     checkpoint_blocks: int
 
+    def checkpoint_due(self, steps: int) -> bool:
+        """Whether a run at ``steps`` (a block boundary) checkpoints now."""
+        return (steps // self.block) % self.checkpoint_blocks == 0
+
 
 class SiloRun:
     """One run of the protocol, written to ``path`` (see ``docs/data-format.md``).
@@ -319,7 +323,7 @@ class SiloRun:
                         f"({in_hopper} grains above the mouth, energy {energy:.3g} per grain)",
                     )
                     return
-                if settled or (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+                if settled or clock.checkpoint_due(simulation.steps):
                     progress.wall_time["fill"] += time.perf_counter() - started
                     started = time.perf_counter()
                     if settled:
@@ -415,7 +419,7 @@ class SiloRun:
                         status = "clogged"
                 elif t >= d.max_duration:
                     status = "timeout"
-                if status or (simulation.steps // clock.block) % clock.checkpoint_blocks == 0:
+                if status or clock.checkpoint_due(simulation.steps):
                     progress.wall_time["discharge"] += time.perf_counter() - started
                     started = time.perf_counter()
                     if status:

@@ -25,3 +25,16 @@ def one_numba_thread():
     numba.set_num_threads(1)
     yield
     numba.set_num_threads(threads)
+
+
+@pytest.fixture
+def numba_threads():
+    """numba's ``set_num_threads`` for a test comparing thread counts (the count is restored
+    after); the test is skipped where numba was started with one thread."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba was started with one thread")
+    threads = numba.get_num_threads()
+    yield numba.set_num_threads
+    numba.set_num_threads(threads)

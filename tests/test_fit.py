@@ -132,20 +132,12 @@ def test_estimates_alone_are_the_full_fits_estimates(loc):
         fit_qgaussian(sample, intervals="no")
 
 
-def test_the_fit_does_not_depend_on_the_thread_count():
-    import numba
-
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("numba was started with one thread")
+def test_the_fit_does_not_depend_on_the_thread_count(numba_threads):
     sample = qgaussian.rvs(1.5, size=50_000, random_state=np.random.default_rng(8))
-    threads = numba.get_num_threads()
-    try:
-        fits = []
-        for count in (1, 2):
-            numba.set_num_threads(count)
-            fits.append(fit_qgaussian(sample, loc=None))
-    finally:
-        numba.set_num_threads(threads)
+    fits = []
+    for count in (1, 2):
+        numba_threads(count)
+        fits.append(fit_qgaussian(sample, loc=None))
     assert fits[0] == fits[1]  # every field, bit for bit: the blocks are fixed
 
 

@@ -495,20 +495,12 @@ def test_rational_density_against_mpmath(q):
             assert value <= 1e-300
 
 
-def test_density_does_not_depend_on_the_thread_count():
-    import numba
-
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("numba was started with one thread")
+def test_density_does_not_depend_on_the_thread_count(numba_threads):
     x = qgaussian.rvs(1.3, size=300_000, random_state=np.random.default_rng(4))
-    threads = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        single = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
-        numba.set_num_threads(2)
-        double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
-    finally:
-        numba.set_num_threads(threads)
+    numba_threads(1)
+    single = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+    numba_threads(2)
+    double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
     for one, two in zip(single, double, strict=True):
         np.testing.assert_array_equal(one, two)
 
