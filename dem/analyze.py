@@ -49,11 +49,13 @@ def outlet_data(runs: list[Run], label: str, case: str | None) -> OutletData:
 
 
 def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: str = "",
-            paper_cases: dict[str, str] | None = None, progress: bool = False) -> dict:  # fmt: skip
+            paper_cases: dict[str, str] | None = None, progress: bool = False,
+            workers: int | None = None) -> dict:  # fmt: skip
     """Figures, ``report.md`` and ``report.json`` in ``out`` from run files (any mix of
     scenes); returns the JSON. ``paper_cases``: scene key -> the paper's outlet, for scenes
     that are not presets (default: :func:`paper_case`). ``progress``: bars on stderr for the
-    reading and for each outlet's statistics (a minute or more an outlet)."""
+    reading and for each outlet's statistics (a minute or more an outlet). ``workers``:
+    processes for the outlets' statistics (default: the cores, at most one per outlet)."""
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("analyze: give at least one run file")
@@ -96,4 +98,4 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: s
         case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
         outlets.append(outlet_data(runs, label, case))
     return write_report(outlets, out, seed=seed, title=title, skipped=skipped,
-                        progress=progress)  # fmt: skip
+                        progress=progress, workers=workers)  # fmt: skip

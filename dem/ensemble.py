@@ -9,6 +9,9 @@ from scratch and then reported, never dropped.
 With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble that
 has the same fill (all fill fields equal, e.g. ``paper-3.8d`` and ``paper-11d``): the fill,
 most of the cost, is done once per seed and fill. Runs of one outlet stay independent of each other.
+
+Tasks start longest first (:func:`task_cost`): a long task started last would leave the other
+workers idle while it finishes.
 """
 
 import os
@@ -38,6 +41,23 @@ def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
     key holds the scene's chunk count, on which the trajectory depends)."""
     name = f"{scene.fill_key()}_seed_{seed:04d}_chunks_{scene.integration.chunks}.h5"
     return Path(out) / "packings" / name
+
+
+#: a fill's cost in discharges of the same scene, only to order the tasks (quick scale: a fill
+#: 12-17 s of one core, a discharge 2-9 s; paper scale: 104 s, 17-69 s)
+FILL_COST = 3.0
+
+
+def task_cost(scenes: list[SiloScene], seed: int, out: Path, reuse: bool) -> float:
+    """The work of one task (:func:`_one_seed`) in grain-steps per unit of simulated time,
+    roughly: grains / dt for each run still to do, and :data:`FILL_COST` such runs for a fill
+    that no packing on disk spares. It orders the tasks only; the runs do not depend on it."""
+    pending = [s for s in scenes if not run_path(out, s, seed).is_file()]
+    runs = float(len(pending))
+    for fill in {s.fill_key(): s for s in pending}.values():  # one fill per fill key
+        if not (reuse and packing_path(out, fill, seed).is_file()):
+            runs += FILL_COST
+    return runs * max(s.silo.grains / s.integration.dt for s in scenes)
 
 
 def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse: bool):
@@ -152,11 +172,14 @@ def run_ensemble(
         groups.setdefault(key, []).append(scene)
     try:
         tasks = [(seed, group) for seed in range(seed0, seed0 + runs) for group in groups.values()]
+        costs = [int(task_cost(group, seed, out, reuse_packing)) for seed, group in tasks]
+        # longest first (dask runs higher priorities first); ties keep the seed order
+        order = sorted(range(len(tasks)), key=lambda k: -costs[k])
+        tasks = [tasks[k] for k in order]
+        shared = (str(out), threads, reuse_packing)
         futures = [
-            client.submit(
-                _one_seed, group, seed, str(out), threads, reuse_packing, pure=False, retries=1
-            )
-            for seed, group in tasks
+            client.submit(_one_seed, group, seed, *shared, pure=False, retries=1, priority=cost)
+            for cost, (seed, group) in zip(sorted(costs, reverse=True), tasks, strict=True)
         ]
         results = []
         bar = tqdm(total=len(futures), unit="task", desc="ensemble", disable=not progress)

@@ -6,7 +6,10 @@ by both outlets), ``report.md`` with its figures, ``sensitivity.md``. A second c
 every finished run file, so an interrupted reproduction continues where it stopped.
 """
 
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +51,9 @@ def reproduce(
     sensitivity: bool = True, progress: bool = True,
 ) -> tuple[Path, int]:  # fmt: skip
     """Run, analyse and report; returns the path of ``report.md`` and how many runs failed.
-    ``threads``: numba threads per run (:func:`dem.ensemble.run_ensemble`)."""
+    ``threads``: numba threads per run (:func:`dem.ensemble.run_ensemble`); ``workers``
+    also bounds the processes of the analysis (the statistics, one outlet a process, and the
+    animations beside them)."""
     from .analyze import analyze
 
     if scale not in SCALES:
@@ -71,14 +76,25 @@ def reproduce(
     _say(progress, f"[2/3] analysis of {len(paths)} run files ({len(failed)} failed)")
     title = (f"Silo discharge reproduced at {scale} scale ({runs} runs per outlet)"
              + (" — QUICK SCALE: qualitative only" if scale == "quick" else ""))  # fmt: skip
-    analyze(paths, out, title=title, paper_cases={s.key(): case for case, s in cases.items()},
-            progress=progress)  # fmt: skip
+    animated = {s.silo.outlet_width: _paths(runs_dir, s, runs) for s in scenes}
+    if (workers or os.cpu_count() or 1) > 1:
+        # the animations need only the run files: drawn in a process of their own while the
+        # statistics are computed
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            animations = pool.submit(write_animations, out, animated)
+            analyze(paths, out, title=title, paper_cases=_paper_cases(cases),
+                    progress=progress, workers=workers)  # fmt: skip
+            animation_lines = animations.result()
+    else:
+        analyze(paths, out, title=title, paper_cases=_paper_cases(cases), progress=progress,
+                workers=workers)  # fmt: skip
+        animation_lines = write_animations(out, animated)
     report = out / "report.md"
     lines = ["", "## Run", "",
              f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
     lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
-    lines += write_animations(out, {s.silo.outlet_width: _paths(runs_dir, s, runs) for s in scenes})
+    lines += animation_lines
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")
     if sensitivity and scale == "quick":
@@ -89,6 +105,10 @@ def reproduce(
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
     return report, len(failed)
+
+
+def _paper_cases(cases: dict[str, SiloScene]) -> dict[str, str]:
+    return {scene.key(): case for case, scene in cases.items()}
 
 
 def write_animations(out: Path, paths: dict[float, list[Path]]) -> list[str]:
@@ -123,13 +143,21 @@ def _has_snapshots(path: Path) -> bool:
 
 def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,
                       scheduler, threads, progress: bool) -> None:  # fmt: skip
-    """One small table per varied field: the 11 d outlet's key numbers for each value."""
+    """One small table per varied field: the 11 d outlet's key numbers for each value. The
+    statistics of the preset and of each variant draw from streams of one seed, one stream
+    a scene (:func:`dem.analysis.report.statistics_of`), on ``workers`` processes."""
+    from .analysis.report import statistics_of
+
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
     run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
                  threads=threads, reuse_packing=True, progress=progress)  # fmt: skip
-    rng = np.random.default_rng(0)
-    base_result = _statistics(_paths(runs_dir, base, runs), rng)
+    data = {s.name: _outlet_data(_paths(runs_dir, s, runs)) for s in [base, *scenes]}
+    present = [name for name, d in data.items() if d is not None]
+    computed = statistics_of([data[name] for name in present], seed=0, workers=workers,
+                             progress=progress, desc="sensitivity statistics")  # fmt: skip
+    result_of = dict(zip(present, computed, strict=True))
+    base_result = result_of[base.name]
     lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",
              "Each table varies one field of the scene; the first row is the preset. "
              "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
@@ -141,24 +169,22 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, wor
                   "|---|---|---|---|---|---|"]  # fmt: skip
         lines.append(_sensitivity_row(base.value(field), base_result, base_result))
         for scene in group:
-            result = _statistics(_paths(runs_dir, scene, runs), rng)
-            if result is not None:
-                lines.append(_sensitivity_row(scene.value(field), result, base_result))
+            if scene.name in result_of:
+                lines.append(_sensitivity_row(scene.value(field), result_of[scene.name],
+                                              base_result))  # fmt: skip
         lines.append("")
     (out / "sensitivity.md").write_text("\n".join(lines))
 
 
-def _statistics(paths: list[Path], rng: np.random.Generator):
-    """The outlet statistics of the finished runs among ``paths`` (None if there are none)."""
-    from .analysis.report import outlet_statistics
+def _outlet_data(paths: list[Path]):
+    """The finished runs among ``paths`` as one outlet's data (None if there are none)."""
     from .analyze import outlet_data
     from .runfile import read_run
 
     runs = [run for run in (read_run(p) for p in paths if p.is_file()) if run.summary.finished]
     if not runs:
         return None
-    data = outlet_data(runs, f"D = {runs[0].summary.scene.silo.outlet_width:g} d", None)
-    return outlet_statistics(data, rng=rng)
+    return outlet_data(runs, f"D = {runs[0].summary.scene.silo.outlet_width:g} d", None)
 
 
 def _sensitivity_row(value, result, base_result) -> str:

@@ -13,9 +13,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-from tqdm.auto import tqdm
-
 from ...checks import InputError
 from .figures import (
     figure_beverloo,
@@ -26,7 +23,13 @@ from .figures import (
     figure_pdfs_readings,
     figure_velocity,
 )
-from .statistics import OutletData, OutletResult, mean_over_runs, outlet_statistics
+from .statistics import (
+    OutletData,
+    OutletResult,
+    mean_over_runs,
+    outlet_statistics,
+    statistics_of,
+)
 from .table import PAPER, Row, beverloo_rows, table_rows, theory_rows, verdict
 from .writers import write_json, write_markdown
 
@@ -38,6 +41,7 @@ __all__ = [
     "beverloo_rows",
     "mean_over_runs",
     "outlet_statistics",
+    "statistics_of",
     "table_rows",
     "theory_rows",
     "verdict",
@@ -46,12 +50,15 @@ __all__ = [
 
 
 def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
-                 title: str = "", skipped=(), progress: bool = False) -> dict:  # fmt: skip
+                 title: str = "", skipped=(), progress: bool = False,
+                 workers: int | None = None) -> dict:  # fmt: skip
     """Statistics, figures, ``report.md`` and ``report.json`` in ``out``; returns the JSON.
 
     ``outlets``: one :class:`OutletData` per scene (in the order of the table); ``seed``:
-    the bootstrap's and subsamples' generator; ``skipped``: names of inputs left out, listed;
-    ``progress``: a bar over the outlets' statistics on stderr, then a line for the figures.
+    the bootstrap's and subsamples' generators (one stream per outlet, :func:`statistics_of`);
+    ``skipped``: names of inputs left out, listed; ``progress``: a bar over the outlets'
+    statistics on stderr, then a line for the figures; ``workers``: processes for the
+    statistics (default: the cores, at most one per outlet).
     The files are written into a temporary folder inside ``out`` and moved into place at the
     end: a report that fails midway leaves no partial files.
     """
@@ -64,13 +71,7 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         )
     if len(resolutions) > 1:
         raise InputError(f"report: the outlets mix sampling resolutions {sorted(resolutions)}")
-    rng = np.random.default_rng(seed)
-    bar = tqdm(outlets, desc="statistics (fits, bootstrap)", unit="outlet",
-               disable=not progress)  # fmt: skip
-    results = []
-    for o in bar:
-        bar.set_postfix_str(f"{o.label}, {o.run_count} runs")
-        results.append(outlet_statistics(o, rng=rng))
+    results = statistics_of(outlets, seed=seed, workers=workers, progress=progress)
     if progress:
         print(f"figures and report -> {out}", file=sys.stderr, flush=True)
     created = not out.exists()

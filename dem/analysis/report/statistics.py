@@ -11,7 +11,10 @@ read them as distances, not as exact probabilities.
 """
 
 import math
+import multiprocessing
+import os
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +23,7 @@ from scipy import stats
 from superstat import InputError, superstatistics_from_series
 from superstat.fit import compare_to_equation_3_1, compare_with_gaussian, fit_qgaussian
 
+from ...checks import integer
 from .. import (
     Tracks,
     default_fit_range,
@@ -370,6 +374,66 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     if stages is not None:
         result.packing_fraction_start = _bulk_fraction(stages, result.packing_height, 0)
         result.packing_fraction_end = _bulk_fraction(stages, result.packing_height, -1)
+    return result
+
+
+def statistics_of(outlets: Sequence[OutletData], *, seed: int = 0, workers: int | None = None,
+                  progress: bool = False,
+                  desc: str = "statistics (fits, bootstrap)") -> list[OutletResult]:  # fmt: skip
+    """:func:`outlet_statistics` of each outlet, in the order given, on ``workers`` processes
+    (default: the cores, at most one per outlet; 1 computes here). Outlet i draws from its
+    own generator, the i-th stream spawned from ``seed`` (``numpy.random.SeedSequence``), so
+    its numbers depend neither on the other outlets' draws nor on the order in which the
+    outlets finish nor on ``workers``. ``progress``: a bar on stderr."""
+    from tqdm.auto import tqdm
+
+    cores = os.cpu_count() or 1
+    workers = cores if workers is None else integer("statistics", "workers", workers, 1)
+    workers = min(workers, len(outlets))
+    streams = np.random.SeedSequence(seed).spawn(len(outlets))
+    results: list = [None] * len(outlets)
+    bar = tqdm(total=len(outlets), desc=desc, unit="outlet", disable=not progress)
+    if workers <= 1:
+        for k, (data, stream) in enumerate(zip(outlets, streams, strict=True)):
+            bar.set_postfix_str(f"{data.label}, {data.run_count} runs")
+            results[k] = outlet_statistics(data, rng=np.random.default_rng(stream))
+            bar.update(1)
+        bar.close()
+        return results
+    # the most increments first: the last outlet to start should be a short one
+    order = sorted(range(len(outlets)), key=lambda k: -outlets[k].tracks.time.size)
+    # spawn, not fork: numba's threading layer and matplotlib do not survive a fork
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_threads,
+                             initargs=(max(1, cores // workers),)) as pool:  # fmt: skip
+        futures = {pool.submit(_statistics_task, outlets[k], streams[k]): k for k in order}
+        try:
+            for future in as_completed(futures):
+                k = futures[future]
+                result = future.result()
+                result.data = outlets[k]
+                results[k] = result
+                bar.set_postfix_str(f"{outlets[k].label}, {outlets[k].run_count} runs")
+                bar.update(1)
+        except BaseException:
+            pool.shutdown(cancel_futures=True)
+            raise
+        finally:
+            bar.close()
+    return results
+
+
+def _threads(count: int) -> None:
+    """A pool process's numba threads: its share of the cores (the fits are the same bit
+    for bit on any count)."""
+    import numba
+
+    numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
+
+
+def _statistics_task(data: OutletData, stream: np.random.SeedSequence) -> OutletResult:
+    result = outlet_statistics(data, rng=np.random.default_rng(stream))
+    result.data = None  # the caller holds it: not sent back
     return result
 
 

@@ -1,0 +1,77 @@
+"""The reproduction's parallel parts: the statistics of several outlets on a process pool (one
+random stream per outlet) and the ensemble's longest-first task order."""
+
+import numpy as np
+import pytest
+
+from dem.analysis import Tracks
+from dem.analysis.report import OutletData, outlet_statistics, statistics_of
+from dem.checks import InputError
+from dem.ensemble import FILL_COST, packing_path, run_path, task_cost
+from dem.scenes.silo import PRESETS
+
+
+def _outlet(seed: int, tracks: int) -> OutletData:
+    """Tracks of one run (the MSD interval is then a bootstrap: it draws from the
+    generator) with Student-t steps, the q = 3/2 q-Gaussian."""
+    rng = np.random.default_rng(seed)
+    positions = [np.cumsum(np.column_stack([rng.standard_t(3, 150), rng.standard_t(3, 150)]),
+                           axis=0) for _ in range(tracks)]  # fmt: skip
+    return OutletData(label=f"outlet {seed}", outlet_width=None, scene_name=None,
+                      scene_key=None, paper_case=None, summaries=None,
+                      tracks=Tracks.from_arrays(positions), resolution=None,
+                      time_unit=None)  # fmt: skip
+
+
+def _numbers(result) -> list:
+    """What the outlet's generator moves (the MSD bootstrap) and what it does not (q)."""
+    fit = result.msd_fit
+    return [list(fit.exponent), [list(i) for i in fit.interval],
+            *[(r.q, r.q_interval, r.pvalue) for r in result.readings.values()]]  # fmt: skip
+
+
+def test_each_outlet_draws_its_own_stream_whatever_the_workers(one_numba_thread):
+    outlets = [_outlet(1, 30), _outlet(2, 40), _outlet(3, 35)]
+    streams = np.random.SeedSequence(7).spawn(3)
+    # the reference: each outlet alone, on the stream of its place
+    expected = [_numbers(outlet_statistics(o, rng=np.random.default_rng(s)))
+                for o, s in zip(outlets, streams, strict=True)]  # fmt: skip
+    serial = statistics_of(outlets, seed=7, workers=1)
+    pooled = statistics_of(outlets, seed=7, workers=2)
+    assert [_numbers(r) for r in serial] == expected
+    assert [_numbers(r) for r in pooled] == expected
+    assert all(r.data is o for r, o in zip(pooled, outlets, strict=True))
+    # another first outlet (other sizes, so other draws) leaves the second one's numbers
+    other = statistics_of([_outlet(4, 60), outlets[1]], seed=7, workers=1)
+    assert _numbers(other[1]) == expected[1]
+    # the bootstrap does move with the stream: the test above can fail
+    assert _numbers(outlet_statistics(outlets[1], rng=np.random.default_rng(7))) != expected[1]
+
+
+def test_statistics_workers_must_be_a_positive_integer():
+    with pytest.raises(InputError, match="statistics: workers must be an integer >= 1, got 0"):
+        statistics_of([_outlet(1, 5)], workers=0)
+
+
+def test_task_cost_counts_runs_to_do_and_fills_to_make(tmp_path):
+    base = PRESETS["quick-11d"]
+    half = base.replace(name="half", dt=0.5 * base.integration.dt)
+    other = base.replace(name="other", outlet_width=3.8)
+    unit = base.silo.grains / base.integration.dt  # one run of the preset
+    # two runs and the one fill they share
+    assert task_cost([base, other], 0, tmp_path, reuse=True) == pytest.approx(
+        (2 + FILL_COST) * unit)  # fmt: skip
+    # half the time step: twice the steps
+    assert task_cost([half], 0, tmp_path, reuse=True) == pytest.approx((1 + FILL_COST) * 2 * unit)
+    packing = packing_path(tmp_path, base, 0)
+    packing.parent.mkdir(parents=True)
+    packing.touch()
+    # a packing on disk spares the fill, unless packings are not reused
+    assert task_cost([base, other], 0, tmp_path, reuse=True) == pytest.approx(2 * unit)
+    assert task_cost([base], 0, tmp_path, reuse=False) == pytest.approx((1 + FILL_COST) * unit)
+    # a run file on disk is a run done (or resumed: little left); another seed's is not
+    done = run_path(tmp_path, base, 0)
+    done.parent.mkdir(parents=True)
+    done.touch()
+    assert task_cost([base, other], 0, tmp_path, reuse=True) == pytest.approx(unit)
+    assert task_cost([base], 1, tmp_path, reuse=True) == pytest.approx((1 + FILL_COST) * unit)
