@@ -15,6 +15,7 @@ workers idle while it finishes.
 """
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,6 +111,16 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
     return results
 
 
+def _run_counts(runs, scenes: int) -> list[int]:
+    """Runs per scene from one count for all or one count per scene."""
+    if isinstance(runs, Sequence) and not isinstance(runs, str):
+        if len(runs) != scenes:
+            raise InputError(f"ensemble: runs must be one count per scene ({scenes}), got "
+                             f"{len(runs)}: {list(runs)!r}")  # fmt: skip
+        return [integer("ensemble", f"runs[{k}]", n, 1) for k, n in enumerate(runs)]
+    return [integer("ensemble", "runs", runs, 1)] * scenes
+
+
 #: seconds to reach a scheduler: a live one answers within them, a wrong address fails fast
 #: (dask's own default waits 30 s)
 SCHEDULER_TIMEOUT = 10.0
@@ -135,13 +146,14 @@ def _connect(scheduler: str):
 
 
 def run_ensemble(
-    scenes: list[SiloScene], runs: int, *, seed0: int = 0, out: str | Path = "runs",
-    workers: int | None = None, scheduler: str | None = None, threads: int | None = None,
-    reuse_packing: bool = False, progress: bool = True,
+    scenes: list[SiloScene], runs: int | Sequence[int], *, seed0: int = 0,
+    out: str | Path = "runs", workers: int | None = None, scheduler: str | None = None,
+    threads: int | None = None, reuse_packing: bool = False, progress: bool = True,
 ) -> list[EnsembleResult]:  # fmt: skip
-    """``runs`` seeds of every scene; see the module docstring. ``threads``: numba threads
-    per task (default: the machine's cores over the workers; 1 with a scheduler), at most the
-    scene's ``chunks``: they change the speed, never the trajectory."""
+    """``runs`` seeds of every scene, or ``runs[i]`` seeds (``seed0`` on) of ``scenes[i]``;
+    see the module docstring. ``threads``: numba threads per task (default: the machine's
+    cores over the workers; 1 with a scheduler), at most the scene's ``chunks``: they change
+    the speed, never the trajectory."""
     from dask.distributed import Client, LocalCluster, as_completed
     from tqdm.auto import tqdm
 
@@ -152,13 +164,14 @@ def run_ensemble(
     names = [s.name for s in scenes]
     if len(set(names)) != len(names):  # a scene's name is its folder
         raise InputError(f"ensemble: scene names must differ (each is a folder), got {names}")
-    runs, seed0 = integer("ensemble", "runs", runs, 1), integer("ensemble", "seed0", seed0, 0)
+    counts = _run_counts(runs, len(scenes))
+    seed0 = integer("ensemble", "seed0", seed0, 0)
     if workers is not None and scheduler is not None:
         raise InputError("ensemble: give workers (a local cluster) or scheduler, not both")
     out = output_folder("ensemble", "out", out)  # before a worker starts
     cores = os.cpu_count() or 1
     if scheduler is None:
-        workers = workers or max(1, min(cores, runs))
+        workers = workers or max(1, min(cores, max(counts)))
         threads = threads or max(1, cores // workers)
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None)  # fmt: skip
@@ -171,7 +184,10 @@ def run_ensemble(
         key = scene.fill_key() if reuse_packing else scene.name
         groups.setdefault(key, []).append(scene)
     try:
-        tasks = [(seed, group) for seed in range(seed0, seed0 + runs) for group in groups.values()]
+        count_of = dict(zip(names, counts, strict=True))
+        tasks = [(seed, members) for seed in range(seed0, seed0 + max(counts))
+                 for group in groups.values()
+                 if (members := [s for s in group if seed < seed0 + count_of[s.name]])]  # fmt: skip
         costs = [int(task_cost(group, seed, out, reuse_packing)) for seed, group in tasks]
         # longest first (dask runs higher priorities first); ties keep the seed order
         order = sorted(range(len(tasks)), key=lambda k: -costs[k])

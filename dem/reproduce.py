@@ -6,17 +6,23 @@ by both outlets), ``report.md`` with its figures, ``sensitivity.md``. A second c
 every finished run file, so an interrupted reproduction continues where it stopped.
 """
 
+import math
 import multiprocessing
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .checks import InputError, output_folder
 from .ensemble import run_ensemble, run_path
 from .scenes.silo import PRESETS, SiloScene
+
+if TYPE_CHECKING:  # the analysis loads scipy and matplotlib: imported where it runs
+    from .analysis.report import OutletData
 
 SCALES = {"quick": 10, "paper": 20}  # default runs per outlet
 # the report's animations: a few MB at most (a quick-scale frame of 1500 grains at 60 dpi
@@ -65,12 +71,21 @@ def reproduce(
     # the paper's outlets and the presets that reproduce them, keyed by the paper's case
     cases = {"3.8 d": PRESETS[f"{scale}-3.8d"], "11 d": PRESETS[f"{scale}-11d"]}
     scenes = list(cases.values())
+    sensitive = sensitivity and scale == "quick"
+    # the sensitivity's runs join the ensemble: one pool of tasks, longest first, keeps both
+    # workers busy to the end (its variants of the preset's fill share the preset's tasks)
+    variants = ([s for group in sensitivity_variants(cases["11 d"]).values() for s in group]
+                if sensitive else [])  # fmt: skip
     started = time.perf_counter()
-    _say(progress, f"[1/3] {runs} runs of each outlet at {scale} scale -> {runs_dir}")
-    results = run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
-                           threads=threads, reuse_packing=True, progress=progress)  # fmt: skip
+    _say(progress, f"[1/3] {runs} runs of each outlet at {scale} scale"
+         + (f", {min(runs, 2)} of each sensitivity variant" if sensitive else "")
+         + f" -> {runs_dir}")  # fmt: skip
+    results = run_ensemble(scenes + variants, [runs] * 2 + [min(runs, 2)] * len(variants),
+                           out=runs_dir, workers=workers, scheduler=scheduler, threads=threads,
+                           reuse_packing=True, progress=progress)  # fmt: skip
     ensemble_time = time.perf_counter() - started
-    failed = [r for r in results if r.status in ("error", "failed")]
+    main = {s.name for s in scenes}
+    failed = [r for r in results if r.status in ("error", "failed") and r.scene in main]
     # analyze reads each file once and lists the unfinished ones it leaves out
     paths = [p for s in scenes for p in _paths(runs_dir, s, runs) if p.is_file()]
     _say(progress, f"[2/3] analysis of {len(paths)} run files ({len(failed)} failed)")
@@ -91,16 +106,17 @@ def reproduce(
         animation_lines = write_animations(out, animated)
     report = out / "report.md"
     lines = ["", "## Run", "",
-             f"- ensemble wall time {ensemble_time:.0f} s (finished runs are reused), "
+             f"- ensemble wall time {ensemble_time:.0f} s"
+             + (" with the sensitivity's runs" if sensitive else "")
+             + " (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
     lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
     lines += animation_lines
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")
-    if sensitivity and scale == "quick":
+    if sensitive:
         _say(progress, "[3/3] sensitivity at quick scale (11 d outlet)")
-        write_sensitivity(out, runs_dir, cases["11 d"], min(runs, 2), workers, scheduler,
-                          threads, progress)  # fmt: skip
+        write_sensitivity(out, runs_dir, cases["11 d"], min(runs, 2))
         with report.open("a") as f:
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
@@ -141,23 +157,18 @@ def _has_snapshots(path: Path) -> bool:
         return "snapshots/time" in f and f["snapshots/time"].size > 0
 
 
-def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, workers,
-                      scheduler, threads, progress: bool) -> None:  # fmt: skip
-    """One small table per varied field: the 11 d outlet's key numbers for each value. The
-    statistics of the preset and of each variant draw from streams of one seed, one stream
-    a scene (:func:`dem.analysis.report.statistics_of`), on ``workers`` processes."""
-    from .analysis.report import statistics_of
-
+def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int) -> None:
+    """One small table per varied field: the 11 d outlet's key numbers for each value, from
+    the first ``runs`` seeds of ``base`` and of its :func:`sensitivity_variants` in
+    ``runs_dir``."""
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
-    run_ensemble(scenes, runs, out=runs_dir, workers=workers, scheduler=scheduler,
-                 threads=threads, reuse_packing=True, progress=progress)  # fmt: skip
-    data = {s.name: _outlet_data(_paths(runs_dir, s, runs)) for s in [base, *scenes]}
-    present = [name for name, d in data.items() if d is not None]
-    computed = statistics_of([data[name] for name in present], seed=0, workers=workers,
-                             progress=progress, desc="sensitivity statistics")  # fmt: skip
-    result_of = dict(zip(present, computed, strict=True))
-    base_result = result_of[base.name]
+    numbers = {}
+    for scene in [base, *scenes]:
+        data = _outlet_data(_paths(runs_dir, scene, runs))
+        if data is not None:
+            numbers[scene.name] = sensitivity_numbers(data)
+    base_numbers = numbers[base.name]
     lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",
              "Each table varies one field of the scene; the first row is the preset. "
              "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
@@ -167,11 +178,11 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int, wor
         lines += [f"## {field}", "",
                   "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | field change |",
                   "|---|---|---|---|---|---|"]  # fmt: skip
-        lines.append(_sensitivity_row(base.value(field), base_result, base_result))
+        lines.append(_sensitivity_row(base.value(field), base_numbers, base_numbers))
         for scene in group:
-            if scene.name in result_of:
-                lines.append(_sensitivity_row(scene.value(field), result_of[scene.name],
-                                              base_result))  # fmt: skip
+            if scene.name in numbers:
+                lines.append(_sensitivity_row(scene.value(field), numbers[scene.name],
+                                              base_numbers))  # fmt: skip
         lines.append("")
     (out / "sensitivity.md").write_text("\n".join(lines))
 
@@ -187,18 +198,61 @@ def _outlet_data(paths: list[Path]):
     return outlet_data(runs, f"D = {runs[0].summary.scene.silo.outlet_width:g} d", None)
 
 
-def _sensitivity_row(value, result, base_result) -> str:
-    b = result.readings["b"]
-    fit = result.msd_fit
+@dataclass(frozen=True)
+class SensitivityNumbers:
+    """The numbers of one row of a sensitivity table: reading (b)'s vertical increments."""
+
+    std: float  # d, before rescaling
+    q: float
+    q_interval: list  # 95 %: as in the report (jackknife over >= 3 runs, else the profile)
+    msd_fit: object  # the MSD exponent fit of reading b, default lags (None: not made)
+    flow_rate: float  # the runs' mean
+    velocity: np.ndarray | None  # the mean vertical velocity at the last stage (None: no stage)
+
+
+def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
+    """The report's numbers that a sensitivity row shows, computed as
+    :func:`dem.analysis.report.outlet_statistics` computes them (the same numbers), and
+    nothing else: the other readings, the Eq. 3.1 tests, Beck's method and the other MSD fits
+    took three quarters of the time and are not in the table. Every interval here is over runs
+    (the jackknife; a profile likelihood for q below 3 runs) except the MSD fit of a single
+    run, a bootstrap seeded with 0."""
+    from superstat.fit import fit_qgaussian
+
+    from .analysis import frame_drift, increments, stage_average_velocity
+    from .analysis.report.statistics import JACKKNIFE_RUNS, MIN_DENSITY, _fit, _jackknife_q
+
+    reading = frame_drift(data.tracks)
+    values = reading.standardised[:, 1]
+    run = reading.tracks.run[increments(reading.tracks).track[reading.keep]]
+    runs = np.unique(run)
+    try:
+        fit = fit_qgaussian(values, loc=0.0)
+        q, interval = fit.q, list(fit.q_interval)
+    except InputError:  # no q-Gaussian fits: a nan row, as in the report
+        q, interval = math.nan, [math.nan, math.nan]
+    if runs.size >= JACKKNIFE_RUNS and math.isfinite(q):
+        interval = _jackknife_q(values, run, runs, q)
+    msd_fit = _fit(reading.corrected_tracks(), [], "reading b, default lags",
+                   rng=np.random.default_rng(0), resamples=1000)  # fmt: skip
+    rates = [s.flow_rate for s in data.summaries if s.flow_rate is not None]
+    stages = data.stages
+    velocity = (None if stages is None else stage_average_velocity(
+        stages.density, stages.momentum, min_density=MIN_DENSITY)[-1, ..., 1])  # fmt: skip
+    return SensitivityNumbers(float(np.std(reading.displacement[:, 1], ddof=1)), q, interval,
+                              msd_fit, float(np.mean(rates)), velocity)  # fmt: skip
+
+
+def _sensitivity_row(value, numbers: SensitivityNumbers, base: SensitivityNumbers) -> str:
+    fit = numbers.msd_fit
     alpha = (f"{fit.exponent[1]:.3f} [{fit.interval[1][0]:.3f}, {fit.interval[1][1]:.3f}]"
              if fit is not None else "-")  # fmt: skip
-    rates = [s.flow_rate for s in result.runs if s.flow_rate is not None]
-    ours, theirs = result.velocity[-1, ..., 1], base_result.velocity[-1, ..., 1]
+    ours, theirs = numbers.velocity, base.velocity
     both = np.isfinite(ours) & np.isfinite(theirs)
     change = float(np.linalg.norm(ours[both] - theirs[both]) / np.linalg.norm(theirs[both]))
-    q, (low, high) = b.q[1], b.q_interval[1]
-    return (f"| {value} | {b.std[1]:.2e} | {q:.3f} [{low:.3f}, {high:.3f}] | {alpha} | "
-            f"{np.mean(rates):.2f} | {change:.3f} |")  # fmt: skip
+    low, high = numbers.q_interval
+    return (f"| {value} | {numbers.std:.2e} | {numbers.q:.3f} [{low:.3f}, {high:.3f}] | "
+            f"{alpha} | {numbers.flow_rate:.2f} | {change:.3f} |")  # fmt: skip
 
 
 def _say(progress: bool, message: str) -> None:

@@ -70,6 +70,13 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     sensitivity = (out / "sensitivity.md").read_text()
     for field in ("clip_attractive", "kernel_width", "resolution", "dt"):
         assert f"## {field}" in sensitivity
+    # the kernel width only coarse-grains the field: the same trajectory, so the same std, q,
+    # alpha and flow rate as the preset's runs, and another field
+    section = sensitivity.split("## kernel_width")[1].split("##")[0]
+    preset, *others = [line.split(" | ") for line in section.splitlines()[4:] if line]
+    assert [row[0] for row in [preset, *others]] == ["| 0.75", "| 0.5", "| 1.0"]
+    for row in others:
+        assert row[1:5] == preset[1:5] and float(row[5].strip(" |")) > 0
     # both outlets of a seed came from one packing: the second outlet's run reused it
     with (
         h5py.File(out / "runs" / "tiny-6d" / "seed_0001.h5") as f,
@@ -78,11 +85,13 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         # tiny-4d (first in the task) filled and wrote the packing, tiny-6d reused it
         assert f.attrs["packing_reused"] and not g.attrs["packing_reused"]
         np.testing.assert_array_equal(f["fill/kinetic_energy"][()], g["fill/kinetic_energy"][()])
-    # a second call reuses every run (only the analysis is redone)
+    # a second call reuses every run (only the analysis is redone), and on one process
+    # (statistics in this one, no pool) gives the same numbers: one random stream per outlet
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
-    reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, sensitivity=False,
-                               progress=False)  # fmt: skip
+    reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, progress=False)
     assert {p: p.stat().st_mtime_ns for p in before} == before
+    assert json.loads((out / "report.json").read_text())["rows"] == summary["rows"]
+    assert (out / "sensitivity.md").read_text() == sensitivity
 
 
 def test_reproduce_rejects_an_unknown_scale():

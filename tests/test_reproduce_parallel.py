@@ -1,14 +1,19 @@
 """The reproduction's parallel parts: the statistics of several outlets on a process pool (one
 random stream per outlet) and the ensemble's longest-first task order."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from dem.analysis import Tracks
 from dem.analysis.report import OutletData, outlet_statistics, statistics_of
 from dem.checks import InputError
-from dem.ensemble import FILL_COST, packing_path, run_path, task_cost
-from dem.scenes.silo import PRESETS
+from dem.ensemble import FILL_COST, packing_path, run_ensemble, run_path, task_cost
+from dem.runfile import read_summary
+from dem.scenes.silo import PRESETS, load_scene
+
+TINY = load_scene(str(Path(__file__).parent / "data" / "tiny_silo.toml"))
 
 
 def _outlet(seed: int, tracks: int) -> OutletData:
@@ -75,3 +80,18 @@ def test_task_cost_counts_runs_to_do_and_fills_to_make(tmp_path):
     done.touch()
     assert task_cost([base, other], 0, tmp_path, reuse=True) == pytest.approx(unit)
     assert task_cost([base], 1, tmp_path, reuse=True) == pytest.approx((1 + FILL_COST) * unit)
+
+
+def test_an_ensemble_with_a_count_per_scene(tmp_path):
+    wide = TINY.replace(name="wide", outlet_width=6.0)
+    with pytest.raises(InputError, match=r"ensemble: runs must be one count per scene \(2\)"):
+        run_ensemble([TINY, wide], [2], out=tmp_path)
+    with pytest.raises(InputError, match=r"ensemble: runs\[1\] must be an integer >= 1, got 0"):
+        run_ensemble([TINY, wide], [2, 0], out=tmp_path)
+    results = run_ensemble([TINY, wide], [2, 1], out=tmp_path, workers=1, reuse_packing=True,
+                           progress=False)  # fmt: skip
+    assert [(r.scene, r.seed, r.status) for r in results] == [
+        ("tiny", 0, "complete"), ("tiny", 1, "complete"), ("wide", 0, "complete")]  # fmt: skip
+    assert not run_path(tmp_path, wide, 1).exists()
+    # seed 0's two scenes were one task: the second discharged the first one's packing
+    assert read_summary(run_path(tmp_path, wide, 0)).packing_reused
