@@ -25,6 +25,13 @@ touches only its window of the buffer (its own range and the partners its pairs 
 few cell rows beyond it in a cell-sorted list): only the window is cleared and summed, not
 all ``chunks`` full-length buffers.
 
+A writer's scan: the silo discharge's writer (exits and window frames) has work on a few of
+its every-4th steps only; the steps between its calls stay in the kernel, which tests
+:func:`dem.measure.discharge.scan_due` on those steps and returns (``SCAN_DUE``) at the first
+where it holds. A return to Python every 4 steps cost the quick-scale discharge 10-15 %, more
+than the Python it ran: the kernel measured 14-23 % slower in 4-step calls than in long ones.
+``scan = (first_step, every, *arguments of scan_due)``; ``every = 0``: no scan.
+
 Shared cores: OpenMP's wait policy is chosen from the machine's load when superstat is
 imported (see :mod:`superstat`); it changes no result.
 """
@@ -36,8 +43,9 @@ import numpy as np
 from numba import njit, prange
 
 from .contact import normal_force_eq_2_1, slip_velocity_eq_2_3, tangential_force_eq_2_2
+from .measure.discharge import scan_due
 
-DONE, NEEDS_REBUILD, OVERLAP_TOO_LARGE, NOT_FINITE, STEP_TOO_LONG = 0, 1, 2, 3, 4
+DONE, NEEDS_REBUILD, OVERLAP_TOO_LARGE, NOT_FINITE, STEP_TOO_LONG, SCAN_DUE = 0, 1, 2, 3, 4, 5
 # fastmath without 'nnan'/'ninf': the NaN and overlap checks must survive optimisation.
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -213,6 +221,16 @@ def _tracked_drift(largest2, fastest2, i, positions, velocities, spins, forces, 
 
 
 @njit(inline="always")
+def _scan_due_now(scan, steps, positions):
+    """Whether the writer's scan (see the module docstring) has work after ``steps`` steps of
+    this call."""
+    every = scan[1]
+    return (every > 0 and (scan[0] + steps) % every == 0
+            and scan_due(scan[2], positions, scan[3], scan[4], scan[5], scan[6], scan[7],
+                         scan[8], scan[9]))  # fmt: skip
+
+
+@njit(inline="always")
 def _kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy, half,
           frictional):  # fmt: skip
     velocities[i, 0] += half * (forces[i, 0] * inverse_mass[i] + gx)
@@ -245,8 +263,9 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     @njit(cache=True, fastmath=_FASTMATH)
     def advance(positions, velocities, spins, forces, torques, predicted, predicted_spins,
                 reference, diameters, inverse_mass, inverse_inertia, mobile, start, partners,
-                law, gravity, dt, skin, limit, step_limit, max_steps, pending):  # fmt: skip
-        """Up to max_steps steps; stops early when the list needs a rebuild or on an error.
+                law, gravity, dt, skin, limit, step_limit, max_steps, pending, scan):  # fmt: skip
+        """Up to max_steps steps; stops early when the list needs a rebuild, the writer's
+        scan has work (SCAN_DUE, see the module docstring) or on an error.
 
         Returns (steps completed, status, i, j, overlap or step length). The closing kick of
         one step and the drift of the next share one pass over the disks. ``pending``: the
@@ -289,18 +308,19 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
             if status != DONE:
                 return steps, status, bad_i, bad_j, overlap
             steps += 1
-            if steps >= max_steps:
+            due = _scan_due_now(scan, steps, positions)
+            if due or steps >= max_steps:
                 for i in range(n):
                     if mobile[i]:
                         _kick(i, velocities, spins, forces, torques, inverse_mass,
                               inverse_inertia, gx, gy, half, frictional)  # fmt: skip
-                return steps, DONE, -1, -1, 0.0
+                return steps, (SCAN_DUE if due else DONE), -1, -1, 0.0
 
     @njit(cache=True, parallel=True, fastmath=_FASTMATH)
     def advance_chunked(positions, velocities, spins, forces, torques, predicted,
                         predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
                         mobile, start, partners, law, gravity, dt, skin, limit, step_limit,
-                        max_steps, pending, bounds, force_buffers, torque_buffers,
+                        max_steps, pending, scan, bounds, force_buffers, torque_buffers,
                         windows):  # fmt: skip
         """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges; the
         buffer sum, the closing kick and the next drift share one parallel pass."""
@@ -346,7 +366,8 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                     return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
                             problems[c, 2])  # fmt: skip
             steps += 1
-            more = steps < max_steps
+            due = _scan_due_now(scan, steps, positions)
+            more = steps < max_steps and not due
             for c in prange(chunks):
                 local = 0.0
                 local_speed2 = 0.0
@@ -375,7 +396,7 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 largest[c] = local
                 fastest[c] = local_speed2
             if not more:
-                return steps, DONE, -1, -1, 0.0
+                return steps, (SCAN_DUE if due else DONE), -1, -1, 0.0
             if not largest.max() < 1e300:
                 return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
             if fastest.max() > fastest_allowed2:

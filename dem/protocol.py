@@ -396,7 +396,7 @@ class SiloRun:
         started = time.perf_counter()
         bar = tqdm(total=100, unit="%", desc=f"discharge (top drop of {d.target_drop:g} d)",
                    disable=not self.show_progress)  # fmt: skip
-        writers = (Writer(WINDOW_CHECK_STEPS, self.scanner),)
+        writers = (Writer(WINDOW_CHECK_STEPS, self.scanner, due=self.scanner.due),)
         status = None
         try:  # closed before a Ctrl-C's message, not redrawn after it at exit
             while status is None:
@@ -573,6 +573,13 @@ class _Scanner:
         self.window = np.asarray(progress.window, dtype=np.float64)
         self.exited, self.last_z = exited, last_z
 
+    def due(self, simulation: Simulation) -> tuple:
+        """The arguments of :func:`dem.measure.discharge.scan_due` after ``positions``: the
+        step kernel calls this writer only where it has work."""
+        s = simulation.state
+        return (s.ids, s.fixed, self.exited, FLOOR_LEVEL, self.window, self.last_z,
+                self.resolution, self.progress.frames > 0)  # fmt: skip
+
     def checkpoint(self) -> dict[str, np.ndarray]:
         """Copies of the per-grain memory (the scan goes on changing it)."""
         return {"exited": self.exited.copy(), "last_z": self.last_z.copy()}
@@ -588,7 +595,7 @@ class _Scanner:
             mean, count = measure.window_mean_drop(
                 s.ids, s.positions, s.fixed, self.window, self.last_z
             )
-            if count == 0 or mean < self.resolution:
+            if not measure.frame_due(mean, count, self.resolution):
                 return
         inside = measure.in_window(s.positions, s.fixed, self.window)
         ids = s.ids[inside]

@@ -88,15 +88,31 @@ def require_stable_dt(
 
 @dataclass
 class Writer:
-    """Calls ``function(simulation)`` every ``every`` steps (and at the start of a run)."""
+    """Calls ``function(simulation)`` every ``every`` steps (and at the start of a run).
+
+    ``due``: for a writer with work on few of its steps (the silo discharge's exit and window
+    scan), ``due(simulation)`` gives the arguments after ``positions`` of
+    :func:`dem.measure.discharge.scan_due`, which the step kernel then tests on the writer's
+    steps: ``function`` is called only where it holds (and at the start of a run), and the
+    steps between stay in compiled code (see :mod:`dem.integrator`). One such writer per run.
+    """
 
     every: int
     function: Callable
+    due: Callable | None = None
 
     def __post_init__(self):
         checks.integer("Writer", "every", self.every, 1)
         if not callable(self.function):
             raise InputTypeError(f"Writer: function must be callable, got {self.function!r}")
+        if self.due is not None and not callable(self.due):
+            raise InputTypeError(f"Writer: due must be callable or None, got {self.due!r}")
+
+
+# the scan of a run without a scanning writer (every = 0), typed as a scanning one's so that
+# both use one compiled kernel
+_NO_SCAN = (0, 0, np.zeros(0, np.int64), np.zeros(0, np.bool_), np.zeros(0, np.bool_), 0.0,
+            np.zeros(4), np.zeros(0), 0.0, False)  # fmt: skip
 
 
 @dataclass
@@ -248,30 +264,39 @@ class Simulation:
         steps = checks.integer("run", "steps", steps, 0)
         if not (isinstance(writers, tuple | list) and all(isinstance(w, Writer) for w in writers)):
             raise InputTypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
+        scanning = [w for w in writers if w.due is not None]
+        if len(scanning) > 1:
+            raise InputError(f"run: at most one writer may have a due test, got {len(scanning)}")
+        scanning = scanning[0] if scanning else None
+        plain = [w for w in writers if w.due is None]
         end = self.steps + steps
         for writer in writers:
             if self.steps % writer.every == 0:
                 writer.function(self)
         bar = tqdm(total=steps, unit="step", disable=not progress, leave=False)
         while self.steps < end:
-            next_write = min([end] + [(self.steps // w.every + 1) * w.every for w in writers])
-            done = self._advance_until(next_write)
+            next_write = min([end] + [(self.steps // w.every + 1) * w.every for w in plain])
+            done, scan_due = self._advance_until(next_write, scanning)
             bar.update(done)
             for writer in writers:
-                if self.steps % writer.every == 0:
+                if self.steps % writer.every == 0 and (writer.due is None or scan_due):
                     writer.function(self)
         bar.close()
 
-    def _advance_until(self, target: int) -> int:
+    def _advance_until(self, target: int, scanning: Writer | None) -> tuple[int, bool]:
+        """Steps up to ``target``, or to the first of the scanning writer's steps where its
+        test holds; returns (steps done, whether that test stopped them)."""
         s = self.state
         before = self.steps
         while self.steps < target:
+            scan = ((self.steps, scanning.every, *scanning.due(self)) if scanning is not None
+                    else _NO_SCAN)  # fmt: skip
             arguments = (
                 s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
                 self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
                 self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
                 self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit,
-                target - self.steps, self._pending,
+                target - self.steps, self._pending, scan,
             )  # fmt: skip
             if self.chunks > 1:
                 arguments += (self._bounds, self._force_buffers, self._torque_buffers,
@@ -283,9 +308,11 @@ class Simulation:
             if status == integrator.NEEDS_REBUILD:
                 self._rebuild()
                 self._pending = True
+            elif status == integrator.SCAN_DUE:
+                return self.steps - before, True
             elif status != integrator.DONE:
                 self._raise(status, i, j, overlap)
-        return self.steps - before
+        return self.steps - before, False
 
     def _raise(self, status, i, j, overlap):
         s = self.state

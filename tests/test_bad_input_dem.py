@@ -127,6 +127,13 @@ CASES = [
     ("Writer(every=1.5)", lambda: Writer(1.5, print), TypeError, "every"),
     ("Writer(function=None)", lambda: Writer(1, None), TypeError, "function"),
     ("run(writers=print)", lambda: _two_disks().run(1, writers=print), TypeError, "writers"),
+    ("Writer(due=1)", lambda: Writer(1, print, due=1), TypeError, "due"),
+    (
+        "two scanning writers",
+        lambda: _two_disks().run(1, writers=(Writer(1, print, due=print),) * 2),
+        ValueError,
+        "at most one writer",
+    ),
     # the state
     ("disks 3 columns", lambda: disks([[0.0, 0.0, 0.0]]), ValueError, "positions"),
     ("disks str", lambda: disks("origin"), TypeError, "positions"),

@@ -330,6 +330,38 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
         SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
 
 
+@pytest.mark.parametrize("chunks", [1, 2])
+def test_the_scan_in_the_kernel_records_what_a_scan_every_4_steps_in_python_does(
+    tiny_run, tmp_path, monkeypatch, chunks
+):
+    # the reference: the exit and window scan called from Python on every 4th step, the
+    # writer's function deciding itself (as before the kernel took the test over)
+    import numba
+
+    import dem.protocol
+    from dem.simulation import Writer
+
+    scene = load_scene(str(TINY))
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # the chunked kernel's scan, not its speed on shared cores
+    try:
+        SiloRun(scene, 3, tmp_path / "kernel.h5", chunks=chunks).execute()
+        monkeypatch.setattr(dem.protocol, "Writer",
+                            lambda every, function, due: Writer(every, function))  # fmt: skip
+        SiloRun(scene, 3, tmp_path / "python.h5", chunks=chunks).execute()
+    finally:
+        numba.set_num_threads(threads)
+    ours, _ = _datasets(tmp_path / "kernel.h5")
+    theirs, _ = _datasets(tmp_path / "python.h5")
+    assert ours.keys() == theirs.keys()
+    assert ours["exits/id"].size > 10 and ours["tracking/time"].size > 50  # both at work
+    for name in theirs:
+        np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
+    if chunks == 1:  # and the run is the one every other test knows
+        reference, _ = _datasets(tiny_run[0])
+        np.testing.assert_array_equal(ours["tracking/position"], reference["tracking/position"])
+
+
 def test_run_record_round_trip(tmp_path):
     record = RunRecord({"seed": 1, "wall_time": {"fill": 1.5}})
     record.append("a/b", [1.0, 2.0])

@@ -40,6 +40,27 @@ def window_mean_drop(ids, positions, fixed, window, last_z):
     return (total / count if count else 0.0), count
 
 
+@njit(cache=True)
+def scan_due(ids, positions, fixed, exited, floor_level, window, last_z, resolution, framed):
+    """Whether the discharge's writer has work now: a grain :func:`new_exits` would report,
+    or a window frame due (``framed``: one was written before; then a frame is due when the
+    grains of the last frame still in the window fell ``resolution`` on average since)."""
+    for i in range(positions.shape[0]):
+        if not fixed[i] and positions[i, 1] < floor_level and not exited[ids[i]]:
+            return True
+    if not framed:
+        return True
+    mean, count = window_mean_drop(ids, positions, fixed, window, last_z)
+    return frame_due(mean, count, resolution)
+
+
+@njit(cache=True)
+def frame_due(mean, count, resolution):
+    """The window-frame rule: ``count`` grains of the last frame in the window fell ``mean``
+    on average; a frame is due from a fall of ``resolution``."""
+    return count > 0 and not mean < resolution
+
+
 def in_window(positions: np.ndarray, fixed: np.ndarray, window: np.ndarray) -> np.ndarray:
     x, z = positions[:, 0], positions[:, 1]
     return ~fixed & (x >= window[0]) & (x <= window[1]) & (z >= window[2]) & (z <= window[3])
