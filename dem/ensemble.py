@@ -99,8 +99,13 @@ def _connect(scheduler: str):
     """A client of the scheduler at ``scheduler``; a bad or unreachable address is an
     InputError naming it."""
     from dask.distributed import Client
+    from distributed.comm import resolve_address
 
     try:
+        # the form first, without a client: after a failed connect, dask's next Client can
+        # trip over the first one's event loop still closing (an AssertionError, seen once
+        # under load)
+        resolve_address(scheduler)
         return Client(scheduler, timeout=SCHEDULER_TIMEOUT)
     except ValueError as error:  # dask's word on the address's form
         raise InputError(
