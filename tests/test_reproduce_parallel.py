@@ -95,3 +95,14 @@ def test_an_ensemble_with_a_count_per_scene(tmp_path):
     assert not run_path(tmp_path, wide, 1).exists()
     # seed 0's two scenes were one task: the second discharged the first one's packing
     assert read_summary(run_path(tmp_path, wide, 0)).packing_reused
+
+
+def test_the_longest_task_runs_first(tmp_path):
+    # listed first, but half the steps of the half-dt scene: on one worker it runs second
+    short = TINY.replace(name="short")
+    long = TINY.replace(name="long", dt=0.5 * TINY.integration.dt)
+    assert task_cost([long], 0, tmp_path, reuse=False) > task_cost([short], 0, tmp_path,
+                                                                    reuse=False)  # fmt: skip
+    run_ensemble([short, long], 1, out=tmp_path, workers=1, progress=False)
+    finished = {s.name: run_path(tmp_path, s, 0).stat().st_mtime_ns for s in (short, long)}
+    assert finished["long"] < finished["short"]
