@@ -93,9 +93,11 @@ def reproduce(
              + (" — QUICK SCALE: qualitative only" if scale == "quick" else ""))  # fmt: skip
     animated = {s.silo.outlet_width: _paths(runs_dir, s, runs) for s in scenes}
     if (workers or os.cpu_count() or 1) > 1:
-        # the animations need only the run files: drawn in a process of their own while the
-        # statistics are computed
-        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # the animations need only the run files: drawn in a process of their own, which
+        # yields to the statistics' processes and takes the core they leave when the report's
+        # figures are drawn in this one
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(1, mp_context=context, initializer=_yield_cpu) as pool:
             animations = pool.submit(write_animations, out, animated)
             analyze(paths, out, title=title, paper_cases=_paper_cases(cases),
                     progress=progress, workers=workers)  # fmt: skip
@@ -121,6 +123,11 @@ def reproduce(
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
     return report, len(failed)
+
+
+def _yield_cpu() -> None:
+    if hasattr(os, "nice"):  # POSIX
+        os.nice(10)
 
 
 def _paper_cases(cases: dict[str, SiloScene]) -> dict[str, str]:
