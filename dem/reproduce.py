@@ -80,9 +80,10 @@ def reproduce(
     _say(progress, f"[1/3] {runs} runs of each outlet at {scale} scale"
          + (f", {min(runs, 2)} of each sensitivity variant" if sensitive else "")
          + f" -> {runs_dir}")  # fmt: skip
-    results = run_ensemble(scenes + variants, [runs] * 2 + [min(runs, 2)] * len(variants),
-                           out=runs_dir, workers=workers, scheduler=scheduler, threads=threads,
-                           reuse_packing=True, progress=progress)  # fmt: skip
+    counts = [runs] * len(scenes) + [min(runs, 2)] * len(variants)
+    results = run_ensemble(scenes + variants, counts, out=runs_dir, workers=workers,
+                           scheduler=scheduler, threads=threads, reuse_packing=True,
+                           progress=progress)  # fmt: skip
     ensemble_time = time.perf_counter() - started
     main = {s.name for s in scenes}
     failed = [r for r in results if r.status in ("error", "failed") and r.scene in main]
