@@ -17,8 +17,11 @@ gamma_s = 0) compiles without slip velocities, torques and spin updates, and the
 attractive normal forces is compiled in or out.
 
 Threads: with ``chunks > 1`` the half list is cut into that many particle ranges holding
-about equal numbers of pairs; each chunk accumulates into its own force buffer, and the
-buffers are summed in chunk order inside the (parallel) velocity update. The summation order
+about equal numbers of pairs; chunk 0 accumulates into the forces themselves, each other
+chunk into its own buffer, and the buffers are added in chunk order inside the (parallel)
+velocity update, whose kick and drift then use the sums held in registers (measured on one
+thread: 1.07x the serial kernel's cost, against 1.16x re-reading them from the arrays and
+1.20x with a separate buffer for chunk 0). The summation order
 depends on ``chunks`` only, never on how many threads run them: the same configuration gives
 bitwise the same trajectory on 1 or 16 threads. ``chunks = 1`` is the serial kernel. A chunk
 touches only its window of the buffer (its own range and the partners its pairs reach, a
@@ -157,11 +160,16 @@ def _compute_forces(positions, velocities, spins, diameters, start, partners, la
 
 @njit(cache=True, parallel=True, fastmath=_FASTMATH)
 def _compute_forces_chunked(positions, velocities, spins, diameters, start, partners, law,
-                            bounds, windows, force_buffers, torque_buffers, limit, problems,
-                            frictional, clip_attractive, chunks):  # fmt: skip
-    """Each chunk of particles into its own buffer; ``problems[c] = (i, j, overlap)``."""
+                            bounds, windows, shared_forces, shared_torques, force_buffers,
+                            torque_buffers, limit, problems, frictional, clip_attractive,
+                            chunks):  # fmt: skip
+    """Chunk 0 into ``forces``, each other chunk c into its buffer c - 1;
+    ``problems[c] = (i, j, overlap)``."""
     for c in prange(chunks):
-        forces, torques = force_buffers[c], torque_buffers[c]
+        if c == 0:
+            forces, torques = shared_forces, shared_torques
+        else:
+            forces, torques = force_buffers[c - 1], torque_buffers[c - 1]
         low, high = windows[c, 0], windows[c, 1]
         forces[low:high] = 0.0
         if frictional:
@@ -302,8 +310,9 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                         mobile, start, partners, law, gravity, dt, skin, limit, step_limit,
                         max_steps, pending, bounds, force_buffers, torque_buffers,
                         windows):  # fmt: skip
-        """:func:`advance` with the pair loop in ``chunks`` parallel, buffered ranges; the
-        buffer sum, the closing kick and the next drift share one parallel pass."""
+        """:func:`advance` with the pair loop in ``chunks`` parallel ranges (chunk 0 into
+        ``forces``, chunk c into buffer c - 1); the buffer sum, the closing kick and the next
+        drift share one parallel pass."""
         n = positions.shape[0]
         half = 0.5 * dt
         allowed2 = (0.5 * skin) ** 2
@@ -338,9 +347,9 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 return steps, NEEDS_REBUILD, -1, -1, 0.0
         while True:
             _compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
-                                    partners, law, bounds, windows, force_buffers,
-                                    torque_buffers, limit, problems, frictional,
-                                    clip_attractive, chunks)  # fmt: skip
+                                    partners, law, bounds, windows, forces, torques,
+                                    force_buffers, torque_buffers, limit, problems,
+                                    frictional, clip_attractive, chunks)  # fmt: skip
             for c in range(chunks):
                 if problems[c, 0] >= 0:
                     return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
@@ -351,27 +360,54 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
                 local = 0.0
                 local_speed2 = 0.0
                 for i in range(ranges[c], ranges[c + 1]):
-                    fx = 0.0
-                    fy = 0.0
+                    # 0 + chunk 0's sum is that sum (a sum from +0 is never -0): chunk 0
+                    # wrote it into forces, stale outside its window
+                    first = windows[0, 0] <= i < windows[0, 1]
+                    fx = forces[i, 0] if first else 0.0
+                    fy = forces[i, 1] if first else 0.0
                     tq = 0.0
-                    for b in range(chunks):  # fixed order: independent of the thread count
+                    if frictional:
+                        tq = torques[i] if first else 0.0
+                    for b in range(1, chunks):  # fixed order: independent of the thread count
                         if windows[b, 0] <= i < windows[b, 1]:  # outside, the sum adds 0
-                            fx += force_buffers[b, i, 0]
-                            fy += force_buffers[b, i, 1]
+                            fx += force_buffers[b - 1, i, 0]
+                            fy += force_buffers[b - 1, i, 1]
                             if frictional:
-                                tq += torque_buffers[b, i]
+                                tq += torque_buffers[b - 1, i]
                     forces[i, 0], forces[i, 1] = fx, fy
                     if frictional:
                         torques[i] = tq
-                    if mobile[i]:
-                        _kick(i, velocities, spins, forces, torques, inverse_mass,
-                              inverse_inertia, gx, gy, half, frictional)  # fmt: skip
-                        if more:
-                            local, local_speed2 = _tracked_drift(
-                                local, local_speed2, i, positions, velocities, spins, forces,
-                                torques, predicted, predicted_spins, reference, inverse_mass,
-                                inverse_inertia, gx, gy, dt, half, frictional,
-                            )  # fmt: skip
+                    if not mobile[i]:
+                        continue
+                    # the kick and drift of _kick and _drift, from the sums in registers
+                    ax = fx * inverse_mass[i] + gx
+                    ay = fy * inverse_mass[i] + gy
+                    vx = velocities[i, 0] + half * ax
+                    vy = velocities[i, 1] + half * ay
+                    alpha = tq * inverse_inertia[i] if frictional else 0.0
+                    w = spins[i] + half * alpha if frictional else 0.0
+                    if not more:
+                        velocities[i, 0], velocities[i, 1] = vx, vy
+                        if frictional:
+                            spins[i] = w
+                        continue
+                    vx += half * ax
+                    vy += half * ay
+                    velocities[i, 0], velocities[i, 1] = vx, vy
+                    x = positions[i, 0] + dt * vx
+                    y = positions[i, 1] + dt * vy
+                    positions[i, 0], positions[i, 1] = x, y
+                    predicted[i, 0] = vx + half * ax
+                    predicted[i, 1] = vy + half * ay
+                    if frictional:
+                        w += half * alpha
+                        spins[i] = w
+                        predicted_spins[i] = w + half * alpha
+                    ddx = x - reference[i, 0]
+                    ddy = y - reference[i, 1]
+                    moved2 = ddx * ddx + ddy * ddy
+                    local = max(local, moved2) if moved2 < 1e300 else np.inf
+                    local_speed2 = max(local_speed2, vx * vx + vy * vy)
                 largest[c] = local
                 fastest[c] = local_speed2
             if not more:

@@ -198,8 +198,8 @@ class Simulation:
         if self.chunks > 1:
             self._bounds = integrator.balanced_chunks(self._start, self.chunks)
             self._windows = integrator.chunk_windows(self._start, self._partners, self._bounds)
-            self._force_buffers = np.zeros((self.chunks, s.n, 2))
-            self._torque_buffers = np.zeros((self.chunks, s.n))
+            self._force_buffers = np.zeros((self.chunks - 1, s.n, 2))
+            self._torque_buffers = np.zeros((self.chunks - 1, s.n))
         self.rebuilds += 1
 
     def _initial_forces(self):

@@ -357,11 +357,13 @@ def test_each_chunk_writes_only_inside_its_window():
     start, partners = simulation._start, simulation._partners
     bounds, windows = simulation._bounds, simulation._windows
     law, limit = simulation._law, simulation.overlap_limit
+    # chunk 0 writes into the shared arrays, chunk c > 0 into buffer c - 1
     buffers = np.full((3, s.n, 2), np.nan)
     torque_buffers = np.full((3, s.n), np.nan)
     problems = np.zeros((3, 3))
     integrator._compute_forces_chunked(s.positions, s.velocities, s.spins, s.diameters, start,
-                                       partners, law, bounds, windows, buffers, torque_buffers,
+                                       partners, law, bounds, windows, buffers[0],
+                                       torque_buffers[0], buffers[1:], torque_buffers[1:],
                                        limit, problems, True, True, 3)  # fmt: skip
     assert np.all(problems[:, 0] < 0)
     assert np.all(windows[:2, 1] > bounds[1:3])  # pairs cross the chunk boundaries
