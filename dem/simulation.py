@@ -1,9 +1,11 @@
 """A simulation: a state, the contact law, the velocity-Verlet integrator and writers."""
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from tqdm.auto import tqdm
 
@@ -12,6 +14,7 @@ from .checks import InputError, InputTypeError
 from .contact import ContactLaw
 from .neighbours import build_half_list, cell_size_for, cell_sort_order
 from .state import State
+from .threads import ThreadChoice
 
 PAPER_TIME_STEP = 1.25e-4
 #: The overlap (fraction of the smaller diameter) that stops a run, the default of every
@@ -108,7 +111,12 @@ class Simulation:
     when any overlap exceeds this fraction of the smaller diameter. ``chunks``: how many
     pair-balanced ranges the force loop is cut into (default 1, the serial kernel; more are
     run in parallel by numba's threads). The trajectory depends on ``chunks``, never on the
-    thread count: the same ``chunks`` gives the same run on 1 or 64 threads.
+    thread count: the same ``chunks`` gives the same run on 1 or 64 threads. So with
+    ``adaptive_threads`` (the default) a chunked run picks, while it runs, whichever of one
+    thread or numba's thread count (at most one a chunk) advances it faster on the wall
+    clock (:mod:`dem.threads`): beside a busy core it falls back to one thread. False runs
+    on numba's thread count as set. Either way numba's count is as the caller set it
+    between runs.
 
     A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
     refused (InputError, a ValueError) unless ``allow_unstable_dt=True``, which the attribute
@@ -129,6 +137,7 @@ class Simulation:
     steps: int = 0
     rebuilds: int = 0
     allow_unstable_dt: bool = False
+    adaptive_threads: bool = True
 
     def __post_init__(self):
         where = "Simulation"
@@ -147,6 +156,8 @@ class Simulation:
             self.removal_height = checks.finite(where, "removal_height", self.removal_height)
         self.chunks = checks.integer(where, "chunks", self.chunks, 1)
         self.allow_unstable_dt = checks.flag(where, "allow_unstable_dt", self.allow_unstable_dt)
+        self.adaptive_threads = checks.flag(where, "adaptive_threads", self.adaptive_threads)
+        self._threads: ThreadChoice | None = None
         if not self.allow_unstable_dt:  # or allow_unstable_dt=True to run anyway
             require_stable_dt(where, self.law, self.dt, float(np.min(self.state.diameters)),
                               self.overlap_limit)  # fmt: skip
@@ -263,20 +274,42 @@ class Simulation:
         bar.close()
 
     def _advance_until(self, target: int) -> int:
+        caller = numba.get_num_threads()
+        most = min(caller, self.chunks)
+        if not self.adaptive_threads or most == 1:
+            return self._advance_on(target, None)
+        if self._threads is None or self._threads.most != most:
+            self._threads = ThreadChoice(most)
+        try:
+            return self._advance_on(target, self._threads)
+        finally:
+            numba.set_num_threads(caller)
+
+    def _advance_on(self, target: int, choice: ThreadChoice | None) -> int:
+        """Advance to step ``target``; with a ``choice``, each kernel call on its thread
+        count and step budget, timed for it."""
         s = self.state
         before = self.steps
         while self.steps < target:
+            steps = target - self.steps
+            if choice is not None:
+                threads, budget = choice.next()
+                numba.set_num_threads(threads)
+                steps = min(steps, budget)
+                started = time.perf_counter()
             arguments = (
                 s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
                 self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
                 self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
                 self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit,
-                target - self.steps, self._pending,
+                steps, self._pending,
             )  # fmt: skip
             if self.chunks > 1:
                 arguments += (self._bounds, self._force_buffers, self._torque_buffers,
                               self._windows)  # fmt: skip
             completed, status, i, j, overlap = self._advance(*arguments)
+            if choice is not None:
+                choice.record(completed, time.perf_counter() - started)
             self._pending = False
             self.steps += completed
             s.time = self.steps * self.dt
