@@ -1,11 +1,13 @@
 """The chunked kernel beside a busy core, and the neighbour-list rebuild's share of a fill.
 
-    python benchmarks/dem_shared_cores.py [--busy-core 1] [--steps 500] [--repeats 3]
+    python benchmarks/dem_shared_cores.py [--busy-core 1] [--steps 2000] [--repeats 3]
     python benchmarks/dem_shared_cores.py --fill [--scene quick-11d]
 
-Default mode: the 5000-grain discharging silo of ``dem_throughput.py``, three configurations
+Default mode: the 5000-grain discharging silo of ``dem_throughput.py``, four configurations
 in one process, timed in turn each repeat (wall clock): the serial kernel (chunks 1, 1 thread),
-2 chunks on 2 threads and 2 chunks on 1 thread. ``--busy-core N`` starts a busy loop pinned to
+2 chunks on 2 threads, 2 chunks on 1 thread, and 2 chunks with ``adaptive_threads`` (1 or 2
+threads, whichever its own probes measure faster; the other three run with it off: steps of
+2000 or more let its probes and holds average out). ``--busy-core N`` starts a busy loop pinned to
 core N (``taskset``) for the duration, the competing load of issue 16. Prints the OpenMP wait
 policy in force (chosen from the load when superstat is imported, unless the environment
 sets it), the load average
@@ -31,29 +33,32 @@ def shared_cores(steps: int, repeats: int) -> dict:
 
     from dem.scenes.silo import open_outlet, settled_silo
 
-    configurations = [(1, 1), (2, 2), (2, 1)]  # (chunks, threads)
+    configurations = [(1, 1), (2, 2), (2, 1), (2, "adaptive")]  # (chunks, threads)
     settled = settled_silo(5000, settle_time=2.0)
     simulations = {}
     for chunks, threads in configurations:
-        numba.set_num_threads(threads)
-        simulations[chunks, threads] = open_outlet(copy.deepcopy(settled), 50.0, 11.0,
-                                                   chunks=chunks)  # fmt: skip
-        simulations[chunks, threads].run(300)  # compiled, and the flow going
+        numba.set_num_threads(2 if threads == "adaptive" else threads)
+        simulation = open_outlet(copy.deepcopy(settled), 50.0, 11.0, chunks=chunks)
+        simulation.adaptive_threads = threads == "adaptive"
+        simulation.run(300)  # compiled, and the flow going
+        simulations[chunks, threads] = simulation
     ns = {c: [] for c in configurations}
     for _ in range(repeats):
         for chunks, threads in configurations:
-            numba.set_num_threads(threads)
+            numba.set_num_threads(2 if threads == "adaptive" else threads)
             simulation = simulations[chunks, threads]
             mobile = int(np.sum(~simulation.state.fixed))
             start = time.perf_counter()
             simulation.run(steps)
             ns[chunks, threads].append(1e9 * (time.perf_counter() - start) / (mobile * steps))
+    serial = np.median(ns[1, 1])
     return {
         "wait_policy": os.environ.get("OMP_WAIT_POLICY"),
         "threading_layer": numba.threading_layer(),
         "load_average": os.getloadavg()[0],
         **{f"chunks {c} threads {t}: ns wall": values for (c, t), values in ns.items()},
-        "2 threads / serial speed (medians)": float(np.median(ns[1, 1]) / np.median(ns[2, 2])),
+        "2 threads / serial speed (medians)": float(serial / np.median(ns[2, 2])),
+        "adaptive / serial speed (medians)": float(serial / np.median(ns[2, "adaptive"])),
     }
 
 
@@ -88,7 +93,7 @@ def fill(scene_name: str) -> dict:
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--busy-core", type=int, help="pin a busy loop to this core")
-    parser.add_argument("--steps", type=int, default=500)
+    parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--fill", action="store_true")
     parser.add_argument("--scene", default="quick-11d")
