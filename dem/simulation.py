@@ -9,12 +9,13 @@ import numba
 import numpy as np
 from tqdm.auto import tqdm
 
+from superstat._threads import ThreadChoice
+
 from . import checks, integrator
 from .checks import InputError, InputTypeError
 from .contact import ContactLaw
 from .neighbours import build_half_list, cell_size_for, cell_sort_order
 from .state import State
-from .threads import ThreadChoice
 
 PAPER_TIME_STEP = 1.25e-4
 #: The overlap (fraction of the smaller diameter) that stops a run, the default of every
@@ -114,7 +115,7 @@ class Simulation:
     thread count: the same ``chunks`` gives the same run on 1 or 64 threads. So with
     ``adaptive_threads`` (the default) a chunked run picks, while it runs, whichever of one
     thread or numba's thread count (at most one a chunk) advances it faster on the wall
-    clock (:mod:`dem.threads`): beside a busy core it falls back to one thread. False runs
+    clock (``superstat._threads``): beside a busy core it falls back to one thread. False runs
     on numba's thread count as set. Either way numba's count is as the caller set it
     between runs.
 

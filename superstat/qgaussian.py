@@ -9,6 +9,7 @@ support ``|x| <= sqrt(2/(1 - q))`` and ``1 < q < 3`` is a rescaled Student t wit
 """
 
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 from numbers import Real
 
@@ -18,6 +19,7 @@ from scipy import optimize, stats
 
 from . import _checks, _kernels
 from ._checks import InputError, InputTypeError
+from ._threads import ThreadChoice
 
 # Samples in one call of the generalised Box-Muller transform: bounded memory for any size.
 _RVS_CHUNK = 1 << 20
@@ -25,6 +27,8 @@ _RVS_CHUNK = 1 << 20
 _LOG_FLOAT_MAX = math.log(np.finfo(float).max)
 # Points per block of the density: its temporaries stay in the core's cache.
 _DENSITY_BLOCK = 1 << 15
+#: The density's thread choice, one for each thread count numba's callers set.
+_DENSITY_THREADS: dict[int, ThreadChoice] = {}
 # p = 1/(q - 1) or m = 1/(1 - q) whose density needs no log and exp (_log_density_block).
 _RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
 
@@ -110,7 +114,8 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
 
 
 def _log_density(x: np.ndarray, q: float, loc: float, scale: float, exponentiate: bool):
-    """ln f or f of a float64 array, in cache-sized blocks, on numba's thread count."""
+    """ln f or f of a float64 array, in cache-sized blocks, on one thread or numba's
+    count, whichever its calls measure faster (``superstat._threads``)."""
     regime, k, exponent, log_z, _, _, _ = _kernels.constants(q)
     constants = (regime, k, exponent, log_z + math.log(scale), loc, scale, exponentiate)
     flat = x.ravel()
@@ -121,13 +126,23 @@ def _log_density(x: np.ndarray, q: float, loc: float, scale: float, exponentiate
         stop = start + _DENSITY_BLOCK
         _log_density_block(flat[start:stop], out[start:stop], *constants)
 
-    threads = min(numba.get_num_threads(), len(starts))
-    if threads > 1:  # numpy's ufuncs release the GIL
+    most = min(numba.get_num_threads(), len(starts))
+    if most == 1:
+        for start in starts:
+            block(start)
+        return out.reshape(x.shape)
+    # numpy's ufuncs release the GIL; but beside a busy core the call waits for the
+    # thread whose core was taken (2-4x one thread's time): the count is measured
+    choice = _DENSITY_THREADS.get(most) or _DENSITY_THREADS.setdefault(most, ThreadChoice(most))
+    threads, _ = choice.next()
+    started = time.perf_counter()
+    if threads > 1:
         with ThreadPoolExecutor(threads) as pool:
             list(pool.map(block, starts))
     else:
         for start in starts:
             block(start)
+    choice.record(flat.size, time.perf_counter() - started)
     return out.reshape(x.shape)
 
 

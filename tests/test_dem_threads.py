@@ -1,4 +1,4 @@
-"""The thread count a chunked simulation picks while it runs (dem.threads)."""
+"""The thread count a chunked simulation (or the q-Gaussian density) picks while it runs."""
 
 import copy
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dem.scenes.silo import open_outlet, settled_silo
-from dem.threads import HOLD, PROBE_SECONDS, ThreadChoice
+from superstat._threads import HOLD, PROBE_SECONDS, ThreadChoice
 
 
 def _drive(choice, per_step, start, end, stop_every=37):
@@ -58,13 +58,13 @@ def test_a_load_that_comes_and_goes_is_followed():
 
 def test_calls_that_stop_before_a_step_and_the_first_call_are_short():
     choice = ThreadChoice(3)
-    assert choice.candidates == (3, 1)
-    assert choice.next() == (3, 2)  # never measured: two steps
+    assert choice.candidates == (1, 3)  # one thread first: never slower on a few calls
+    assert choice.next() == (1, 2)  # never measured: two steps
     choice.record(0, 1e-3)  # a call that only found the list needs a rebuild
     choice.record(2, 2e-3)
     # 3 ms for 2 steps so far: the probe's remaining 47 ms at 1.5 ms a step
     threads, budget = choice.next()
-    assert threads == 3 and budget == int(np.ceil((PROBE_SECONDS - 3e-3) / 1.5e-3))
+    assert threads == 1 and budget == int(np.ceil((PROBE_SECONDS - 3e-3) / 1.5e-3))
 
 
 def _discharge(settled, **settings):
@@ -92,11 +92,11 @@ def test_adaptive_threads_give_the_same_trajectory_and_restore_numbas_count(
 ):
     import numba
 
-    import dem.threads
+    import superstat._threads
 
     # probes and holds short enough that this short run changes its count many times
-    monkeypatch.setattr(dem.threads, "PROBE_SECONDS", 1e-4)
-    monkeypatch.setattr(dem.threads, "HOLD", 2)
+    monkeypatch.setattr(superstat._threads, "PROBE_SECONDS", 1e-4)
+    monkeypatch.setattr(superstat._threads, "HOLD", 2)
     numba_threads(2)
     settled = settled_silo(600, 30.0, settle_time=0.3)
     fixed = _discharge(settled, adaptive_threads=False)

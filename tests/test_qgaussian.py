@@ -495,14 +495,27 @@ def test_rational_density_against_mpmath(q):
             assert value <= 1e-300
 
 
-def test_density_does_not_depend_on_the_thread_count(numba_threads):
+def test_density_does_not_depend_on_the_thread_count(numba_threads, monkeypatch):
+    import importlib
+
+    import superstat._threads
+
+    module = importlib.import_module("superstat.qgaussian")
+    # the count is measured (superstat._threads); with empty probes and holds the calls
+    # alternate 1 thread, 2 threads, the faster one
+    monkeypatch.setattr(superstat._threads, "PROBE_SECONDS", 0.0)
+    monkeypatch.setattr(superstat._threads, "HOLD", 0)
+    monkeypatch.setattr(module, "_DENSITY_THREADS", {})
     x = qgaussian.rvs(1.3, size=300_000, random_state=np.random.default_rng(4))
     numba_threads(1)
     single = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+    assert module._DENSITY_THREADS == {}  # one thread: nothing to choose
     numba_threads(2)
-    double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
-    for one, two in zip(single, double, strict=True):
-        np.testing.assert_array_equal(one, two)
+    for _ in range(3):
+        double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+        for one, two in zip(single, double, strict=True):
+            np.testing.assert_array_equal(one, two)
+    assert all(t > 0 for t in module._DENSITY_THREADS[2].per_unit.values())  # both ran
 
 
 @pytest.mark.parametrize("size", [-1, (2, -1), 2.5])
