@@ -1,6 +1,7 @@
 """Time superstat.qgaussian against scipy.special one-liners and numba-stats, on 1e6 points.
 
     python benchmarks/qgaussian_speed.py [--points N] [--q Q ...] [--repeat R] [--cpu-time]
+    python benchmarks/qgaussian_speed.py --calls 100 [--busy-core 1]
 
 For each q, one row per method: the best-of-R wall time of superstat, of the plainest
 numpy/scipy.special expression of the same function, and of numba-stats' qgaussian, and the
@@ -17,12 +18,20 @@ anchor computes the same function). Thread count: numba's (``NUMBA_NUM_THREADS``
 with other jobs, a call longer than the scheduler's slice waits for the others however often
 it is repeated, so one-thread comparisons there are made on CPU time (with several threads
 CPU time adds them up: use the wall clock).
+
+``--calls N``: the density's thread choice instead. superstat runs the density on one thread
+or numba's count, whichever its own calls measure faster (``superstat._threads``), so a
+best-of-R hides what a user waits for: this times N successive calls each of pdf and logpdf
+(q = 3/2) and prints the median and mean wall time per call. ``--busy-core C`` runs a busy
+loop pinned to core C (``taskset``) meanwhile, the competing load of issue 16.
 """
 
 import argparse
 import math
 import os
 import platform
+import subprocess
+import sys
 import time
 
 import numba
@@ -113,8 +122,23 @@ def best_times(functions, repeat, clock):
     return best
 
 
+def successive_calls(points, calls):
+    x = qgaussian.rvs(1.5, size=points, random_state=np.random.default_rng(1))
+    qgaussian.pdf(x, 1.5)  # compiled
+    for name, method in (("pdf", qgaussian.pdf), ("logpdf", qgaussian.logpdf)):
+        times = []
+        for _ in range(calls):
+            start = time.perf_counter()
+            method(x, 1.5)
+            times.append(time.perf_counter() - start)
+        print(f"{name:7s} median {1e3 * np.median(times):7.2f} ms, mean "
+              f"{1e3 * np.mean(times):7.2f} ms over {calls} calls")  # fmt: skip
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, help="time the density's successive calls")
+    parser.add_argument("--busy-core", type=int, help="pin a busy loop to this core")
     parser.add_argument("--points", type=int, default=1_000_000)
     parser.add_argument("--q", type=float, nargs="+", default=[1.5])
     parser.add_argument("--repeat", type=int, default=7)
@@ -127,6 +151,17 @@ def main():
         f"load average {os.getloadavg()[0]:.1f}, best of {args.repeat}, "
         f"{'CPU time' if args.cpu_time else 'wall clock'}"
     )
+    if args.calls:
+        busy = None
+        if args.busy_core is not None:
+            loop = [sys.executable, "-c", "while 1: pass"]
+            busy = subprocess.Popen(["taskset", "-c", str(args.busy_core), *loop])
+        try:
+            successive_calls(args.points, args.calls)
+        finally:
+            if busy is not None:
+                busy.kill()
+        return
     print(
         f"{'q':>5s} {'method':7s} {'superstat':>10s} {'scipy':>8s} {'numba-stats':>12s} "
         f"{'x scipy':>8s} {'x n-s':>6s} {'agree':>8s}   [ms]"

@@ -29,6 +29,7 @@ _LOG_FLOAT_MAX = math.log(np.finfo(float).max)
 _DENSITY_BLOCK = 1 << 15
 #: The density's thread choice, one for each thread count numba's callers set.
 _DENSITY_THREADS: dict[int, ThreadChoice] = {}
+_POOLS: dict[int, ThreadPoolExecutor] = {}
 # p = 1/(q - 1) or m = 1/(1 - q) whose density needs no log and exp (_log_density_block).
 _RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
 
@@ -137,8 +138,12 @@ def _log_density(x: np.ndarray, q: float, loc: float, scale: float, exponentiate
     threads, _ = choice.next()
     started = time.perf_counter()
     if threads > 1:
-        with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(block, starts))
+        # each thread an interleaved share of the blocks, on a pool kept between calls:
+        # a pool made per call, or one task a block, cost more than the second core gave
+        # (1e6 points, idle cores: 2.9 ms against 1.1-2.3 ms on one thread)
+        pool = _POOLS.get(threads) or _POOLS.setdefault(threads, ThreadPoolExecutor(threads))
+        share = lambda first: [block(start) for start in starts[first::threads]]  # noqa: E731
+        list(pool.map(share, range(threads)))
     else:
         for start in starts:
             block(start)
