@@ -29,7 +29,8 @@ few cell rows beyond it in a cell-sorted list): only the window is cleared and s
 all ``chunks`` full-length buffers.
 
 Shared cores: OpenMP's wait policy is chosen from the machine's load when superstat is
-imported (see :mod:`superstat`); it changes no result.
+imported (see :mod:`superstat`), and a chunked :class:`~dem.simulation.Simulation` picks one
+thread or numba's count from its own measured step times; neither changes a result.
 """
 
 import math
