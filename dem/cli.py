@@ -83,7 +83,8 @@ positive_int = _integer_at_least(1)
 
 THREADS_HELP = (
     "numba threads (speed only, never the result: the scene's [integration] chunks fix the "
-    "trajectory; at most one a chunk and the cores; default {default})"
+    "trajectory; at most one a chunk and the cores, and a chunked run drops to one while it "
+    "measures one faster, as beside a busy core; default {default})"
 )
 
 
