@@ -116,16 +116,20 @@ def _cell_sort_order(positions, keep, x_low, y_low, cell_size, tile_columns, til
     return order
 
 
-def cell_sort_order(positions: np.ndarray, keep: np.ndarray, cell_size: float) -> np.ndarray:
-    """Indices of the kept disks, sorted by bucket (a counting sort; row-major cells)."""
+def cell_sort_order(
+    positions: np.ndarray, keep: np.ndarray, cell_size: float
+) -> tuple[np.ndarray, CellGrid]:
+    """Indices of the kept disks, sorted by bucket (a counting sort; row-major cells), and
+    the cell grid of the kept disks (the grid of the sorted state too: the same disks)."""
     grid = cell_grid(positions, cell_size, keep)
-    return _cell_sort_order(positions, keep, grid.x_low, grid.y_low, cell_size,
-                            grid.tile_columns, grid.tile_rows)  # fmt: skip
+    order = _cell_sort_order(positions, keep, grid.x_low, grid.y_low, cell_size,
+                             grid.tile_columns, grid.tile_rows)  # fmt: skip
+    return order, grid
 
 
 @njit(cache=True)
 def _build_half_list(positions, diameters, fixed, skin, x_low, y_low, cell_size, columns,
-                     rows, tile_columns, tile_rows):  # fmt: skip
+                     rows, tile_columns, tile_rows, capacity):  # fmt: skip
     n = positions.shape[0]
     buckets = tile_columns * tile_rows
     cell_column = np.empty(n, dtype=np.int64)
@@ -144,59 +148,61 @@ def _build_half_list(positions, diameters, fixed, skin, x_low, y_low, cell_size,
         members[fill[bucket_of[i]]] = i
         fill[bucket_of[i]] += 1
 
-    # Half stencil: the own cell (j > i), right, and the three cells above.
+    # Half stencil: the own cell (j > i), right, and the three cells above. One sweep into
+    # a buffer that doubles when full: a counting sweep first would find every pair twice.
     offsets_x = np.array([0, 1, -1, 0, 1])
     offsets_y = np.array([0, 0, 1, 1, 1])
-    counts = np.zeros(n + 1, dtype=np.int64)
-    for sweep in range(2):
-        partners = np.empty(counts[n] if sweep == 1 else 0, dtype=np.int64)
-        cursor = counts[:-1].copy()
-        for i in range(n):
-            xi, yi, ai, fixed_i = positions[i, 0], positions[i, 1], diameters[i], fixed[i]
-            # the stencil's buckets from i's by a wrap of +-1, not a modulo per cell (the two
-            # integer divisions of each were most of the build's time)
-            tile_col = bucket_of[i] % tile_columns
-            tile_row = bucket_of[i] // tile_columns
-            for k in range(5):
-                c_col, c_row = cell_column[i] + offsets_x[k], cell_row[i] + offsets_y[k]
-                if c_col < 0 or c_col >= columns or c_row >= rows:
+    start = np.zeros(n + 1, dtype=np.int64)
+    partners = np.empty(max(capacity, 16), dtype=np.int64)
+    size = 0
+    for i in range(n):
+        xi, yi, ai, fixed_i = positions[i, 0], positions[i, 1], diameters[i], fixed[i]
+        # the stencil's buckets from i's by a wrap of +-1, not a modulo per cell (the two
+        # integer divisions of each were most of the build's time)
+        tile_col = bucket_of[i] % tile_columns
+        tile_row = bucket_of[i] // tile_columns
+        for k in range(5):
+            c_col, c_row = cell_column[i] + offsets_x[k], cell_row[i] + offsets_y[k]
+            if c_col < 0 or c_col >= columns or c_row >= rows:
+                continue
+            b_col, b_row = tile_col + offsets_x[k], tile_row + offsets_y[k]
+            if b_col == tile_columns:
+                b_col = 0
+            elif b_col < 0:
+                b_col = tile_columns - 1
+            if b_row == tile_rows:
+                b_row = 0
+            b = b_row * tile_columns + b_col
+            for m in range(bucket_start[b], bucket_start[b + 1]):
+                j = members[m]
+                if cell_column[j] != c_col or cell_row[j] != c_row:
+                    continue  # another cell hashed to the same bucket
+                if (k == 0 and j <= i) or (fixed_i and fixed[j]):
                     continue
-                b_col, b_row = tile_col + offsets_x[k], tile_row + offsets_y[k]
-                if b_col == tile_columns:
-                    b_col = 0
-                elif b_col < 0:
-                    b_col = tile_columns - 1
-                if b_row == tile_rows:
-                    b_row = 0
-                b = b_row * tile_columns + b_col
-                for m in range(bucket_start[b], bucket_start[b + 1]):
-                    j = members[m]
-                    if cell_column[j] != c_col or cell_row[j] != c_row:
-                        continue  # another cell hashed to the same bucket
-                    if (k == 0 and j <= i) or (fixed_i and fixed[j]):
-                        continue
-                    reach = 0.5 * (ai + diameters[j]) + skin
-                    dx, dy = xi - positions[j, 0], yi - positions[j, 1]
-                    if dx * dx + dy * dy < reach * reach:
-                        if sweep == 0:
-                            counts[i + 1] += 1
-                        else:
-                            partners[cursor[i]] = j
-                            cursor[i] += 1
-        if sweep == 0:
-            for i in range(n):
-                counts[i + 1] += counts[i]
-    return counts, partners
+                reach = 0.5 * (ai + diameters[j]) + skin
+                dx, dy = xi - positions[j, 0], yi - positions[j, 1]
+                if dx * dx + dy * dy < reach * reach:
+                    if size == partners.shape[0]:
+                        grown = np.empty(2 * size, dtype=np.int64)
+                        grown[:size] = partners
+                        partners = grown
+                    partners[size] = j
+                    size += 1
+        start[i + 1] = size
+    return start, partners[:size]
 
 
 def build_half_list(
-    positions: np.ndarray, diameters: np.ndarray, fixed: np.ndarray, skin: float, cell_size: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """(start, partners) of the half Verlet list; positions should be cell-sorted."""
-    grid = cell_grid(positions, cell_size)
+    positions: np.ndarray, diameters: np.ndarray, fixed: np.ndarray, skin: float,
+    cell_size: float, grid: CellGrid | None = None, capacity: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(start, partners) of the half Verlet list; positions should be cell-sorted. ``grid``:
+    their cell grid if known (the sort's, :func:`cell_sort_order`); ``capacity``: the
+    expected number of pairs (the last list's), which saves the buffer's regrowth."""
+    grid = cell_grid(positions, cell_size) if grid is None else grid
     return _build_half_list(positions, diameters, fixed, skin, grid.x_low, grid.y_low,
                             cell_size, grid.columns, grid.rows, grid.tile_columns,
-                            grid.tile_rows)  # fmt: skip
+                            grid.tile_rows, capacity)  # fmt: skip
 
 
 def cell_size_for(diameters: np.ndarray, skin: float) -> float:

@@ -182,7 +182,7 @@ class Simulation:
         if self.removal_height is not None:
             keep &= s.fixed | (s.positions[:, 1] >= self.removal_height)
         cell = cell_size_for(s.diameters, self.skin)
-        order = cell_sort_order(s.positions, keep, cell)
+        order, grid = cell_sort_order(s.positions, keep, cell)
         for name in (
             "positions",
             "velocities",
@@ -204,8 +204,10 @@ class Simulation:
         self._inverse_mass = 1.0 / s.masses
         self._inverse_inertia = 1.0 / s.inertias
         self._mobile = ~s.fixed
+        # the last list's size: the next is about as long (its buffer need not grow)
+        previous = self._partners.size if hasattr(self, "_partners") else 0
         self._start, self._partners = build_half_list(
-            s.positions, s.diameters, s.fixed, self.skin, cell
+            s.positions, s.diameters, s.fixed, self.skin, cell, grid, previous + previous // 8
         )
         self._reference = s.positions.copy()
         # the longest drift of one step (a DEMError beyond): see the class docstring
