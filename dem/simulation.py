@@ -92,15 +92,31 @@ def require_stable_dt(
 
 @dataclass
 class Writer:
-    """Calls ``function(simulation)`` every ``every`` steps (and at the start of a run)."""
+    """Calls ``function(simulation)`` every ``every`` steps (and at the start of a run).
+
+    ``due``: for a writer with work on few of its steps (the silo discharge's exit and window
+    scan), ``due(simulation)`` gives the arguments after ``positions`` of
+    :func:`dem.measure.discharge.scan_due`, which the step kernel then tests on the writer's
+    steps: ``function`` is called only where it holds (and at the start of a run), and the
+    steps between stay in compiled code (see :mod:`dem.integrator`). One such writer per run.
+    """
 
     every: int
     function: Callable
+    due: Callable | None = None
 
     def __post_init__(self):
         checks.integer("Writer", "every", self.every, 1)
         if not callable(self.function):
             raise InputTypeError(f"Writer: function must be callable, got {self.function!r}")
+        if self.due is not None and not callable(self.due):
+            raise InputTypeError(f"Writer: due must be callable or None, got {self.due!r}")
+
+
+# the scan of a run without a scanning writer (every = 0), typed as a scanning one's so that
+# both use one compiled kernel
+_NO_SCAN = (0, 0, np.zeros(0, np.int64), np.zeros(0, np.bool_), np.zeros(0, np.bool_), 0.0,
+            np.zeros(4), np.zeros(0), 0.0, False)  # fmt: skip
 
 
 @dataclass
@@ -178,7 +194,7 @@ class Simulation:
         if self.removal_height is not None:
             keep &= s.fixed | (s.positions[:, 1] >= self.removal_height)
         cell = cell_size_for(s.diameters, self.skin)
-        order = cell_sort_order(s.positions, keep, cell)
+        order, grid = cell_sort_order(s.positions, keep, cell)
         for name in (
             "positions",
             "velocities",
@@ -200,8 +216,10 @@ class Simulation:
         self._inverse_mass = 1.0 / s.masses
         self._inverse_inertia = 1.0 / s.inertias
         self._mobile = ~s.fixed
+        # the last list's size: the next is about as long (its buffer need not grow)
+        previous = self._partners.size if hasattr(self, "_partners") else 0
         self._start, self._partners = build_half_list(
-            s.positions, s.diameters, s.fixed, self.skin, cell
+            s.positions, s.diameters, s.fixed, self.skin, cell, grid, previous + previous // 8
         )
         self._reference = s.positions.copy()
         # the longest drift of one step (a DEMError beyond): see the class docstring
@@ -260,35 +278,43 @@ class Simulation:
         steps = checks.integer("run", "steps", steps, 0)
         if not (isinstance(writers, tuple | list) and all(isinstance(w, Writer) for w in writers)):
             raise InputTypeError(f"run: writers must be a tuple of Writer, got {writers!r}")
+        scanning = [w for w in writers if w.due is not None]
+        if len(scanning) > 1:
+            raise InputError(f"run: at most one writer may have a due test, got {len(scanning)}")
+        scanning = scanning[0] if scanning else None
+        plain = [w for w in writers if w.due is None]
         end = self.steps + steps
         for writer in writers:
             if self.steps % writer.every == 0:
                 writer.function(self)
         bar = tqdm(total=steps, unit="step", disable=not progress, leave=False)
         while self.steps < end:
-            next_write = min([end] + [(self.steps // w.every + 1) * w.every for w in writers])
-            done = self._advance_until(next_write)
+            next_write = min([end] + [(self.steps // w.every + 1) * w.every for w in plain])
+            done, scan_due = self._advance_until(next_write, scanning)
             bar.update(done)
             for writer in writers:
-                if self.steps % writer.every == 0:
+                if self.steps % writer.every == 0 and (writer.due is None or scan_due):
                     writer.function(self)
         bar.close()
 
-    def _advance_until(self, target: int) -> int:
+    def _advance_until(self, target: int, scanning: Writer | None) -> tuple[int, bool]:
+        """Steps up to ``target``, or to the first of the scanning writer's steps where its
+        test holds; returns (steps done, whether that test stopped them)."""
         caller = numba.get_num_threads()
         most = min(caller, self.chunks)
         if not self.adaptive_threads or most == 1:
-            return self._advance_on(target, None)
+            return self._advance_on(target, scanning, None)
         if self._threads is None or self._threads.most != most:
             self._threads = ThreadChoice(most)
         try:
-            return self._advance_on(target, self._threads)
+            return self._advance_on(target, scanning, self._threads)
         finally:
             numba.set_num_threads(caller)
 
-    def _advance_on(self, target: int, choice: ThreadChoice | None) -> int:
-        """Advance to step ``target``; with a ``choice``, each kernel call on its thread
-        count and step budget, timed for it."""
+    def _advance_on(self, target: int, scanning: Writer | None,
+                    choice: ThreadChoice | None) -> tuple[int, bool]:  # fmt: skip
+        """:meth:`_advance_until`; with a ``choice``, each kernel call on its thread count
+        and step budget, timed for it."""
         s = self.state
         before = self.steps
         while self.steps < target:
@@ -297,17 +323,19 @@ class Simulation:
                 threads, budget = choice.next()
                 numba.set_num_threads(threads)
                 steps = min(steps, budget)
-                started = time.perf_counter()
+            scan = ((self.steps, scanning.every, *scanning.due(self)) if scanning is not None
+                    else _NO_SCAN)  # fmt: skip
             arguments = (
                 s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
                 self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
                 self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
                 self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit,
-                steps, self._pending,
+                steps, self._pending, scan,
             )  # fmt: skip
             if self.chunks > 1:
                 arguments += (self._bounds, self._force_buffers, self._torque_buffers,
                               self._windows)  # fmt: skip
+            started = time.perf_counter()
             completed, status, i, j, overlap = self._advance(*arguments)
             if choice is not None:
                 choice.record(completed, time.perf_counter() - started)
@@ -317,9 +345,11 @@ class Simulation:
             if status == integrator.NEEDS_REBUILD:
                 self._rebuild()
                 self._pending = True
+            elif status == integrator.SCAN_DUE:
+                return self.steps - before, True
             elif status != integrator.DONE:
                 self._raise(status, i, j, overlap)
-        return self.steps - before
+        return self.steps - before, False
 
     def _raise(self, status, i, j, overlap):
         s = self.state
