@@ -113,6 +113,12 @@ CASES = [
     ),
     ("chunks=0", lambda: Simulation(disks([[0, 0]]), chunks=0), ValueError, "chunks"),
     ("chunks=2.0", lambda: Simulation(disks([[0, 0]]), chunks=2.0), TypeError, "chunks"),
+    (
+        "adaptive_threads=1",
+        lambda: Simulation(disks([[0, 0]]), adaptive_threads=1),
+        TypeError,
+        "adaptive_threads must be True or False",
+    ),
     ("law='paper'", lambda: _two_disks(law="paper"), TypeError, "law"),
     ("state=list", lambda: Simulation([[0.0, 0.0]]), TypeError, "state"),
     ("empty state", lambda: Simulation(disks(np.zeros((0, 2)))), ValueError, "state"),

@@ -342,13 +342,14 @@ def test_the_scan_in_the_kernel_records_what_a_scan_every_4_steps_in_python_does
     from dem.simulation import Writer
 
     scene = load_scene(str(TINY))
+    seed = 3 if chunks == 1 else 4  # 2 chunks clog at seed 3 after 5 exits
     threads = numba.get_num_threads()
     numba.set_num_threads(1)  # the chunked kernel's scan, not its speed on shared cores
     try:
-        SiloRun(scene, 3, tmp_path / "kernel.h5", chunks=chunks).execute()
+        SiloRun(scene, seed, tmp_path / "kernel.h5", chunks=chunks).execute()
         monkeypatch.setattr(dem.protocol, "Writer",
                             lambda every, function, due: Writer(every, function))  # fmt: skip
-        SiloRun(scene, 3, tmp_path / "python.h5", chunks=chunks).execute()
+        SiloRun(scene, seed, tmp_path / "python.h5", chunks=chunks).execute()
     finally:
         numba.set_num_threads(threads)
     ours, _ = _datasets(tmp_path / "kernel.h5")
