@@ -9,6 +9,7 @@ support ``|x| <= sqrt(2/(1 - q))`` and ``1 < q < 3`` is a rescaled Student t wit
 """
 
 import math
+import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from numbers import Real
@@ -30,6 +31,10 @@ _DENSITY_BLOCK = 1 << 15
 #: The density's thread choice, one for each thread count numba's callers set.
 _DENSITY_THREADS: dict[int, ThreadChoice] = {}
 _POOLS: dict[int, ThreadPoolExecutor] = {}
+# A forked child inherits the pools but not their threads: a task given to one would wait
+# for ever (multiprocessing forks on Linux). The child starts its own.
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_POOLS.clear)
 # p = 1/(q - 1) or m = 1/(1 - q) whose density needs no log and exp (_log_density_block).
 _RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
 

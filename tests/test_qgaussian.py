@@ -1,6 +1,7 @@
 """superstat.qgaussian against mpmath (tests/mpref.py), closed forms and scipy's own families."""
 
 import math
+import os
 
 import mpmath as mp
 import numpy as np
@@ -516,6 +517,32 @@ def test_density_does_not_depend_on_the_thread_count(numba_threads, monkeypatch)
         for one, two in zip(single, double, strict=True):
             np.testing.assert_array_equal(one, two)
     assert all(t > 0 for t in module._DENSITY_THREADS[2].per_unit.values())  # both ran
+
+
+def _density_in_child(x, expected):
+    np.testing.assert_array_equal(qgaussian.pdf(x, 1.5), expected)  # else exit code 1
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this system")
+def test_a_forked_child_evaluates_the_density_on_threads_of_its_own(numba_threads, monkeypatch):
+    # the parent's pool has live threads; a child forked from it inherits the pool object
+    # but none of its threads, and a task given to that pool would never run
+    import importlib
+    import multiprocessing
+
+    module = importlib.import_module("superstat.qgaussian")
+    monkeypatch.setattr(module.ThreadChoice, "next", lambda self: (2, 1))  # always 2 threads
+    numba_threads(2)
+    x = np.linspace(-5.0, 5.0, 200_000)
+    expected = qgaussian.pdf(x, 1.5)
+    assert 2 in module._POOLS
+    child = multiprocessing.get_context("fork").Process(target=_density_in_child,
+                                                         args=(x, expected))  # fmt: skip
+    child.start()
+    child.join(30)
+    if child.is_alive():
+        child.kill()
+    assert child.exitcode == 0
 
 
 @pytest.mark.parametrize("size", [-1, (2, -1), 2.5])
