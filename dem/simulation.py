@@ -1,11 +1,15 @@
 """A simulation: a state, the contact law, the velocity-Verlet integrator and writers."""
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from tqdm.auto import tqdm
+
+from superstat._threads import ThreadChoice
 
 from . import checks, integrator
 from .checks import InputError, InputTypeError
@@ -124,7 +128,12 @@ class Simulation:
     when any overlap exceeds this fraction of the smaller diameter. ``chunks``: how many
     pair-balanced ranges the force loop is cut into (default 1, the serial kernel; more are
     run in parallel by numba's threads). The trajectory depends on ``chunks``, never on the
-    thread count: the same ``chunks`` gives the same run on 1 or 64 threads.
+    thread count: the same ``chunks`` gives the same run on 1 or 64 threads. So with
+    ``adaptive_threads`` (the default) a chunked run picks, while it runs, whichever of one
+    thread or numba's thread count (at most one a chunk) advances it faster on the wall
+    clock (``superstat._threads``): beside a busy core it falls back to one thread. False runs
+    on numba's thread count as set. Either way numba's count is as the caller set it
+    between runs.
 
     A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
     refused (InputError, a ValueError) unless ``allow_unstable_dt=True``, which the attribute
@@ -145,6 +154,7 @@ class Simulation:
     steps: int = 0
     rebuilds: int = 0
     allow_unstable_dt: bool = False
+    adaptive_threads: bool = True
 
     def __post_init__(self):
         where = "Simulation"
@@ -163,6 +173,8 @@ class Simulation:
             self.removal_height = checks.finite(where, "removal_height", self.removal_height)
         self.chunks = checks.integer(where, "chunks", self.chunks, 1)
         self.allow_unstable_dt = checks.flag(where, "allow_unstable_dt", self.allow_unstable_dt)
+        self.adaptive_threads = checks.flag(where, "adaptive_threads", self.adaptive_threads)
+        self._threads: ThreadChoice | None = None
         if not self.allow_unstable_dt:  # or allow_unstable_dt=True to run anyway
             require_stable_dt(where, self.law, self.dt, float(np.min(self.state.diameters)),
                               self.overlap_limit)  # fmt: skip
@@ -182,7 +194,7 @@ class Simulation:
         if self.removal_height is not None:
             keep &= s.fixed | (s.positions[:, 1] >= self.removal_height)
         cell = cell_size_for(s.diameters, self.skin)
-        order = cell_sort_order(s.positions, keep, cell)
+        order, grid = cell_sort_order(s.positions, keep, cell)
         for name in (
             "positions",
             "velocities",
@@ -204,8 +216,10 @@ class Simulation:
         self._inverse_mass = 1.0 / s.masses
         self._inverse_inertia = 1.0 / s.inertias
         self._mobile = ~s.fixed
+        # the last list's size: the next is about as long (its buffer need not grow)
+        previous = self._partners.size if hasattr(self, "_partners") else 0
         self._start, self._partners = build_half_list(
-            s.positions, s.diameters, s.fixed, self.skin, cell
+            s.positions, s.diameters, s.fixed, self.skin, cell, grid, previous + previous // 8
         )
         self._reference = s.positions.copy()
         # the longest drift of one step (a DEMError beyond): see the class docstring
@@ -214,8 +228,8 @@ class Simulation:
         if self.chunks > 1:
             self._bounds = integrator.balanced_chunks(self._start, self.chunks)
             self._windows = integrator.chunk_windows(self._start, self._partners, self._bounds)
-            self._force_buffers = np.zeros((self.chunks, s.n, 2))
-            self._torque_buffers = np.zeros((self.chunks, s.n))
+            self._force_buffers = np.zeros((self.chunks - 1, s.n, 2))
+            self._torque_buffers = np.zeros((self.chunks - 1, s.n))
         self.rebuilds += 1
 
     def _initial_forces(self):
@@ -286,9 +300,31 @@ class Simulation:
     def _advance_until(self, target: int, scanning: Writer | None) -> tuple[int, bool]:
         """Steps up to ``target``, or to the first of the scanning writer's steps where its
         test holds; returns (steps done, whether that test stopped them)."""
+        if not self.adaptive_threads or self.chunks == 1:  # the serial kernel: no threads
+            return self._advance_on(target, scanning, None)
+        caller = numba.get_num_threads()
+        most = min(caller, self.chunks)
+        if most == 1:
+            return self._advance_on(target, scanning, None)
+        if self._threads is None or self._threads.most != most:
+            self._threads = ThreadChoice(most)
+        try:
+            return self._advance_on(target, scanning, self._threads)
+        finally:
+            numba.set_num_threads(caller)
+
+    def _advance_on(self, target: int, scanning: Writer | None,
+                    choice: ThreadChoice | None) -> tuple[int, bool]:  # fmt: skip
+        """:meth:`_advance_until`; with a ``choice``, each kernel call on its thread count
+        and step budget, timed for it."""
         s = self.state
         before = self.steps
         while self.steps < target:
+            steps = target - self.steps
+            if choice is not None:
+                threads, budget = choice.next()
+                numba.set_num_threads(threads)
+                steps = min(steps, budget)
             scan = ((self.steps, scanning.every, *scanning.due(self)) if scanning is not None
                     else _NO_SCAN)  # fmt: skip
             arguments = (
@@ -296,12 +332,15 @@ class Simulation:
                 self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
                 self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
                 self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit,
-                target - self.steps, self._pending, scan,
+                steps, self._pending, scan,
             )  # fmt: skip
             if self.chunks > 1:
                 arguments += (self._bounds, self._force_buffers, self._torque_buffers,
                               self._windows)  # fmt: skip
+            started = time.perf_counter()
             completed, status, i, j, overlap = self._advance(*arguments)
+            if choice is not None:
+                choice.record(completed, time.perf_counter() - started)
             self._pending = False
             self.steps += completed
             s.time = self.steps * self.dt

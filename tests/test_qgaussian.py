@@ -1,6 +1,7 @@
 """superstat.qgaussian against mpmath (tests/mpref.py), closed forms and scipy's own families."""
 
 import math
+import os
 
 import mpmath as mp
 import numpy as np
@@ -495,14 +496,53 @@ def test_rational_density_against_mpmath(q):
             assert value <= 1e-300
 
 
-def test_density_does_not_depend_on_the_thread_count(numba_threads):
+def test_density_does_not_depend_on_the_thread_count(numba_threads, monkeypatch):
+    import importlib
+
+    import superstat._threads
+
+    module = importlib.import_module("superstat.qgaussian")
+    # the count is measured (superstat._threads); with empty probes and holds the calls
+    # alternate 1 thread, 2 threads, the faster one
+    monkeypatch.setattr(superstat._threads, "PROBE_SECONDS", 0.0)
+    monkeypatch.setattr(superstat._threads, "HOLD", 0)
+    monkeypatch.setattr(module, "_DENSITY_THREADS", {})
     x = qgaussian.rvs(1.3, size=300_000, random_state=np.random.default_rng(4))
     numba_threads(1)
     single = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+    assert module._DENSITY_THREADS == {}  # one thread: nothing to choose
     numba_threads(2)
-    double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
-    for one, two in zip(single, double, strict=True):
-        np.testing.assert_array_equal(one, two)
+    for _ in range(3):
+        double = qgaussian.logpdf(x, 1.3, 0.5, 2.0), qgaussian.pdf(x, 1.5)
+        for one, two in zip(single, double, strict=True):
+            np.testing.assert_array_equal(one, two)
+    assert all(t > 0 for t in module._DENSITY_THREADS[2].per_unit.values())  # both ran
+
+
+def _density_in_child(x, expected):
+    np.testing.assert_array_equal(qgaussian.pdf(x, 1.5), expected)  # else exit code 1
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this system")
+def test_a_forked_child_evaluates_the_density_on_threads_of_its_own(numba_threads, monkeypatch):
+    # the parent's pool has live threads; a child forked from it inherits the pool object
+    # but none of its threads, and a task given to that pool would never run
+    import importlib
+    import multiprocessing
+
+    module = importlib.import_module("superstat.qgaussian")
+    monkeypatch.setattr(module.ThreadChoice, "next", lambda self: (2, 1))  # always 2 threads
+    numba_threads(2)
+    x = np.linspace(-5.0, 5.0, 200_000)
+    expected = qgaussian.pdf(x, 1.5)
+    assert 2 in module._POOLS
+    child = multiprocessing.get_context("fork").Process(target=_density_in_child,
+                                                         args=(x, expected))  # fmt: skip
+    child.start()
+    child.join(30)
+    if child.is_alive():
+        child.kill()
+    assert child.exitcode == 0
 
 
 @pytest.mark.parametrize("size", [-1, (2, -1), 2.5])
