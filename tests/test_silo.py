@@ -504,13 +504,14 @@ def test_analyze_says_what_it_is_doing_and_ctrl_c_is_one_line(tiny_run, tmp_path
                                                                monkeypatch):  # fmt: skip
     # issue 18: dem analyze was silent for 73 s; stopped in the statistics (a minute an
     # outlet at quick scale), it says which outlet it was on and exits 130
-    import dem.analysis.report
+    import dem.analysis.report.statistics
     from dem.cli import main
 
     def stopped(data, rng):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(dem.analysis.report, "outlet_statistics", stopped)
+    # one outlet: its statistics run in this process (more go to a process pool)
+    monkeypatch.setattr(dem.analysis.report.statistics, "outlet_statistics", stopped)
     path, _ = tiny_run
     assert main(["analyze", str(path), "--out", str(tmp_path / "a")]) == 130
     err = capsys.readouterr().err

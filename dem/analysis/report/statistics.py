@@ -394,11 +394,13 @@ def statistics_of(outlets: Sequence[OutletData], *, seed: int = 0, workers: int 
     results: list = [None] * len(outlets)
     bar = tqdm(total=len(outlets), desc=desc, unit="outlet", disable=not progress)
     if workers <= 1:
-        for k, (data, stream) in enumerate(zip(outlets, streams, strict=True)):
-            bar.set_postfix_str(f"{data.label}, {data.run_count} runs")
-            results[k] = outlet_statistics(data, rng=np.random.default_rng(stream))
-            bar.update(1)
-        bar.close()
+        try:  # closed before a Ctrl-C's message, not redrawn after it at exit
+            for k, (data, stream) in enumerate(zip(outlets, streams, strict=True)):
+                bar.set_postfix_str(f"{data.label}, {data.run_count} runs")
+                results[k] = outlet_statistics(data, rng=np.random.default_rng(stream))
+                bar.update(1)
+        finally:
+            bar.close()
         return results
     # the most increments first: the last outlet to start should be a short one
     order = sorted(range(len(outlets)), key=lambda k: -outlets[k].tracks.time.size)
