@@ -193,18 +193,19 @@ def run_ensemble(
         tasks = [(seed, members) for seed in range(seed0, seed0 + max(counts))
                  for group in groups.values()
                  if (members := [s for s in group if seed < seed0 + count_of[s.name]])]  # fmt: skip
-        costs = [int(task_cost(group, seed, out, reuse_packing)) for seed, group in tasks]
-        # longest first (dask runs higher priorities first); ties keep the seed order
-        order = sorted(range(len(tasks)), key=lambda k: -costs[k])
-        tasks = [tasks[k] for k in order]
+        # longest first (dask runs higher priorities first); the sort is stable: ties keep
+        # the seed order
+        ranked = sorted(((int(task_cost(group, seed, out, reuse_packing)), seed, group)
+                         for seed, group in tasks), key=lambda task: -task[0])  # fmt: skip
         shared = (str(out), threads, reuse_packing)
         futures = [
             client.submit(_one_seed, group, seed, *shared, pure=False, retries=1, priority=cost)
-            for cost, (seed, group) in zip(sorted(costs, reverse=True), tasks, strict=True)
+            for cost, seed, group in ranked
         ]
         results = []
         bar = tqdm(total=len(futures), unit="task", desc="ensemble", disable=not progress)
-        origin = {future.key: task for future, task in zip(futures, tasks, strict=True)}
+        origin = {future.key: (seed, group)
+                  for future, (_, seed, group) in zip(futures, ranked, strict=True)}  # fmt: skip
         for future in as_completed(futures):
             try:
                 results.extend(future.result())

@@ -300,11 +300,9 @@ class Simulation:
     def _advance_until(self, target: int, scanning: Writer | None) -> tuple[int, bool]:
         """Steps up to ``target``, or to the first of the scanning writer's steps where its
         test holds; returns (steps done, whether that test stopped them)."""
-        if not self.adaptive_threads or self.chunks == 1:  # the serial kernel: no threads
-            return self._advance_on(target, scanning, None)
         caller = numba.get_num_threads()
-        most = min(caller, self.chunks)
-        if most == 1:
+        most = min(caller, self.chunks)  # 1 for the serial kernel
+        if not self.adaptive_threads or most == 1:
             return self._advance_on(target, scanning, None)
         if self._threads is None or self._threads.most != most:
             self._threads = ThreadChoice(most)

@@ -77,6 +77,23 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     assert [row[0] for row in [preset, *others]] == ["| 0.75", "| 0.5", "| 1.0"]
     for row in others:
         assert row[1:5] == preset[1:5] and float(row[5].strip(" |")) > 0
+    # a row's numbers are the report's own for the same runs (computed apart, for speed)
+    from dem.analysis.report import outlet_statistics
+
+    data = reproduce_module._outlet_data(
+        reproduce_module._paths(out / "runs", presets["quick-11d"], 2)
+    )
+    numbers = reproduce_module.sensitivity_numbers(data)
+    full = outlet_statistics(data, rng=np.random.default_rng(0))
+    b = full.readings["b"]
+    assert (numbers.std, numbers.q, list(numbers.q_interval)) == (
+        b.std[1],
+        b.q[1],
+        list(b.q_interval[1]),
+    )
+    assert list(numbers.msd_fit.exponent) == list(full.msd_fit.exponent)
+    assert numbers.flow_rate == np.mean([r.flow_rate for r in full.runs])
+    np.testing.assert_array_equal(numbers.velocity, full.velocity[-1, ..., 1])
     # both outlets of a seed came from one packing: the second outlet's run reused it
     with (
         h5py.File(out / "runs" / "tiny-6d" / "seed_0001.h5") as f,

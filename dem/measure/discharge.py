@@ -9,6 +9,12 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, inline="always")
+def _exits_now(i, ids, positions, fixed, exited, floor_level):
+    """Whether disk i is a mobile grain below ``floor_level`` not yet counted as exited."""
+    return not fixed[i] and positions[i, 1] < floor_level and not exited[ids[i]]
+
+
 @njit(cache=True)
 def new_exits(ids, positions, fixed, exited, floor_level):
     """Ids of mobile grains whose centre is below ``floor_level`` for the first time
@@ -16,7 +22,7 @@ def new_exits(ids, positions, fixed, exited, floor_level):
     found = np.empty(positions.shape[0], dtype=np.int64)
     count = 0
     for i in range(positions.shape[0]):
-        if not fixed[i] and positions[i, 1] < floor_level and not exited[ids[i]]:
+        if _exits_now(i, ids, positions, fixed, exited, floor_level):
             exited[ids[i]] = True
             found[count] = ids[i]
             count += 1
@@ -46,7 +52,7 @@ def scan_due(ids, positions, fixed, exited, floor_level, window, last_z, resolut
     or a window frame due (``framed``: one was written before; then a frame is due when the
     grains of the last frame still in the window fell ``resolution`` on average since)."""
     for i in range(positions.shape[0]):
-        if not fixed[i] and positions[i, 1] < floor_level and not exited[ids[i]]:
+        if _exits_now(i, ids, positions, fixed, exited, floor_level):
             return True
     if not framed:
         return True
