@@ -5,7 +5,8 @@
 
 Default mode: the 5000-grain discharging silo of ``dem_throughput.py``, four configurations
 in one process, timed in turn each repeat (wall clock): the serial kernel (chunks 1, 1 thread),
-2 chunks on 2 threads, 2 chunks on 1 thread, and 2 chunks with ``adaptive_threads`` (1 or 2
+2 chunks on 2 threads, 2 chunks on 1 thread (which runs the serial kernel: a chunked step is the
+serial one bit for bit), and 2 chunks with ``adaptive_threads`` (1 or 2
 threads, whichever its own probes measure faster; the other three run with it off: steps of
 2000 or more let its probes and holds average out). ``--busy-core N`` starts a busy loop pinned to
 core N (``taskset``) for the duration, the competing load of issue 16. Prints the OpenMP wait

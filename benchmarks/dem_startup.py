@@ -47,7 +47,7 @@ def _child_kernels(chunks: int, launch: float) -> None:
     floor = wall_of_disks((-2.0, 0.0), (3.0, 0.0))
     simulation = Simulation(State.concatenate(disks([[0.5, 0.9]]), floor), chunks=chunks)
     simulation.run(1)
-    _report(launch, imported, simulation._advance)
+    _report(launch, imported, getattr(simulation, "_advance_chunked", simulation._advance))
 
 
 def _child_cli(chunks: int, launch: float, out: str) -> None:
@@ -58,6 +58,8 @@ def _child_cli(chunks: int, launch: float, out: str) -> None:
 
     def kernels(*variant):
         compute_forces, advance = lookup(*variant)
+        if (variant[2] if len(variant) > 2 else 1) != chunks:
+            return compute_forces, advance  # a chunked run also loads the serial kernel
 
         def first_step(*arguments):
             arguments = list(arguments)

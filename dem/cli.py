@@ -82,9 +82,9 @@ non_negative_int = _integer_at_least(0)
 positive_int = _integer_at_least(1)
 
 THREADS_HELP = (
-    "numba threads (speed only, never the result: the scene's [integration] chunks fix the "
-    "trajectory; at most one a chunk and the cores, and a chunked run drops to one while it "
-    "measures one faster, as beside a busy core; default {default})"
+    "numba threads (speed only, never a bit of the result; at most one a chunk of the "
+    "scene's [integration] chunks and the cores, and a chunked run drops to one, the serial "
+    "kernel, while it measures that faster, as beside a busy core; default {default})"
 )
 
 

@@ -38,8 +38,8 @@ def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
 
 
 def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
-    """Where the settled packing of ``seed`` for every scene with this fill is kept (the fill
-    key holds the scene's chunk count, on which the trajectory depends)."""
+    """Where the settled packing of ``seed`` for every scene with this fill is kept (named
+    with the scene's chunk count, which a packing records and a run checks)."""
     name = f"{scene.fill_key()}_seed_{seed:04d}_chunks_{scene.integration.chunks}.h5"
     return Path(out) / "packings" / name
 

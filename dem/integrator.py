@@ -16,17 +16,18 @@ The compiled step contains only what the scene uses: a frictionless law (mu = 0 
 gamma_s = 0) compiles without slip velocities, torques and spin updates, and the cut of
 attractive normal forces is compiled in or out.
 
-Threads: with ``chunks > 1`` the half list is cut into that many particle ranges holding
-about equal numbers of pairs; chunk 0 accumulates into the forces themselves, each other
-chunk into its own buffer, and the buffers are added in chunk order inside the (parallel)
-velocity update, whose kick and drift then use the sums held in registers (measured on one
-thread: 1.07x the serial kernel's cost, against 1.16x re-reading them from the arrays and
-1.20x with a separate buffer for chunk 0). The summation order
-depends on ``chunks`` only, never on how many threads run them: the same configuration gives
-bitwise the same trajectory on 1 or 16 threads. ``chunks = 1`` is the serial kernel. A chunk
-touches only its window of the buffer (its own range and the partners its pairs reach, a
-few cell rows beyond it in a cell-sorted list): only the window is cleared and summed, not
-all ``chunks`` full-length buffers.
+Threads: with ``chunks > 1`` the rows of the half list are cut into that many particle ranges
+holding about equal numbers of pairs. In one parallel pass each chunk computes the whole force
+and torque on the disks of its range and kicks them (the forces read only positions and
+predicted velocities, which the kick leaves alone); in a second, it drifts them. A pair whose
+disks lie in two chunks is computed by both, each adding only to its own disk, and each disk
+receives its terms in the serial loop's order (:func:`incoming_pairs`): the pairs of earlier
+chunks' rows, its chunk's rows, then later chunks' rows. The kicks and drifts are the serial
+kernel's expressions, compiled apart as they are there (fused into one loop, the compiler
+shares the kick's and the drift's acceleration and rounds differently). So a chunked run is
+the serial run bit for bit, on any number of chunks and threads: no buffers, no reduction,
+and one thread runs the serial kernel itself. The pairs that cross a chunk boundary, about
+1 % of them at 2 chunks of a 5000-grain pile, are the only work done twice.
 
 A writer's scan: the silo discharge's writer (exits and window frames) has work on a few of
 its every-4th steps only; the steps between its calls stay in the kernel, which tests
@@ -50,6 +51,7 @@ from .contact import normal_force_eq_2_1, slip_velocity_eq_2_3, tangential_force
 from .measure.discharge import scan_due
 
 DONE, NEEDS_REBUILD, OVERLAP_TOO_LARGE, NOT_FINITE, STEP_TOO_LONG, SCAN_DUE = 0, 1, 2, 3, 4, 5
+APART, TOUCHING, TOO_DEEP = 0, 1, 2  # a pair's contact (:func:`_pair`)
 # fastmath without 'nnan'/'ninf': the NaN and overlap checks must survive optimisation.
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -63,37 +65,44 @@ def balanced_chunks(start: np.ndarray, chunks: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def chunk_windows(start, partners, bounds):
-    """``windows[c] = (low, high)``: the particles chunk c's pairs write to (its own range
-    ``bounds[c]:bounds[c + 1]`` and every partner of its rows)."""
+def incoming_pairs(start, partners, bounds):
+    """The pairs each chunk computes for its disks in other chunks' rows, in row order.
+
+    Chunk c's entries are ``offsets[c]:offsets[c + 1]``, each a row ``rows[e]`` outside c's
+    range ``bounds[c]:bounds[c + 1]`` and the index ``index[e]`` in ``partners`` of a
+    partner inside it; ``split[c]`` is the first entry whose row lies after the range.
+    ``cut[c]``: the first of c's own rows with a partner outside its range (the rows before
+    need no test of where their partners lie; in a cell-sorted list only the last few cell
+    rows of a chunk reach into the next)."""
     chunks = bounds.shape[0] - 1
-    windows = np.empty((chunks, 2), dtype=np.int64)
+    n = start.shape[0] - 1
+    owner = np.empty(n, dtype=np.int64)
     for c in range(chunks):
-        low, high = bounds[c], bounds[c + 1]
-        for m in range(start[bounds[c]], start[bounds[c + 1]]):
-            low = min(low, partners[m])
-            high = max(high, partners[m] + 1)
-        windows[c, 0], windows[c, 1] = low, high
-    return windows
-
-
-@njit(cache=True)
-def _first_not_finite(positions, mobile):
-    for i in range(positions.shape[0]):
-        if mobile[i] and not (np.isfinite(positions[i, 0]) and np.isfinite(positions[i, 1])):
-            return i
-    return 0
-
-
-@njit(cache=True)
-def _fastest(velocities, mobile):
-    """The mobile disk of the largest speed (called only to name it in an error)."""
-    fastest, largest2 = 0, -1.0
-    for i in range(velocities.shape[0]):
-        speed2 = velocities[i, 0] ** 2 + velocities[i, 1] ** 2
-        if mobile[i] and speed2 > largest2:
-            fastest, largest2 = i, speed2
-    return fastest, math.sqrt(largest2)
+        owner[bounds[c] : bounds[c + 1]] = c
+    offsets = np.zeros(chunks + 1, dtype=np.int64)
+    cut = bounds[1:].copy()
+    for i in range(n):
+        for m in range(start[i], start[i + 1]):
+            if owner[partners[m]] != owner[i]:
+                offsets[owner[partners[m]] + 1] += 1
+                cut[owner[i]] = min(cut[owner[i]], i)
+    for c in range(chunks):
+        offsets[c + 1] += offsets[c]
+    rows = np.empty(offsets[chunks], dtype=np.int64)
+    index = np.empty(offsets[chunks], dtype=np.int64)
+    split = np.empty(chunks, dtype=np.int64)
+    filled = offsets[:chunks].copy()
+    for c in range(chunks):  # no entry after the range yet: the split is at the end
+        split[c] = offsets[c + 1]
+    for i in range(n):  # ascending rows: each chunk's entries come out in row order
+        for m in range(start[i], start[i + 1]):
+            c = owner[partners[m]]
+            if c != owner[i]:
+                if i >= bounds[c + 1] and split[c] == offsets[c + 1]:
+                    split[c] = filled[c]
+                rows[filled[c]], index[filled[c]] = i, m
+                filled[c] += 1
+    return offsets, split, rows, index, cut
 
 
 # The functions below take the law's switches (and the chunk count) as their last arguments.
@@ -103,10 +112,47 @@ def _fastest(velocities, mobile):
 # into them, the serial step measured about 10 % slower. Last, the switches leave the stack
 # layout and so the machine code of the serial force loop as they were when it was a closure
 # (with them first, the same instructions shifted by 16 bytes ran about 10 % slower).
+
+
+@njit(inline="always", fastmath=_FASTMATH)
+def _pair(i, j, xi, yi, vxi, vyi, ai, positions, velocities, spins, diameters, k_n, gamma_n,
+          gamma_s, mu, limit, frictional, clip_attractive):  # fmt: skip
+    """Pair (i, j), given i's position, velocity and diameter: (contact, fx, fy, tangential),
+    the force on i (on j, minus it) and Eq. 2.2's force. ``contact``: APART, TOUCHING, or
+    TOO_DEEP (an overlap beyond ``limit``, returned in fx)."""
+    dx = xi - positions[j, 0]
+    dy = yi - positions[j, 1]
+    contact = 0.5 * (ai + diameters[j])
+    distance2 = dx * dx + dy * dy
+    if distance2 >= contact * contact:
+        return APART, 0.0, 0.0, 0.0
+    distance = math.sqrt(distance2)
+    overlap = contact - distance
+    if overlap > limit * min(ai, diameters[j]):
+        return TOO_DEEP, overlap, 0.0, 0.0
+    nx, ny = dx / distance, dy / distance
+    dvx = vxi - velocities[j, 0]
+    dvy = vyi - velocities[j, 1]
+    normal = normal_force_eq_2_1(overlap, dvx * nx + dvy * ny, k_n, gamma_n, clip_attractive)
+    fx = normal * nx
+    fy = normal * ny
+    tangential = 0.0
+    if frictional:
+        # s = (n_y, -n_x)
+        slip = slip_velocity_eq_2_3(dvx * ny - dvy * nx, ai, spins[i], diameters[j], spins[j])
+        tangential = tangential_force_eq_2_2(normal, slip, mu, gamma_s)
+        fx += tangential * ny
+        fy -= tangential * nx
+    return TOUCHING, fx, fy, tangential
+
+
 @njit(inline="always", fastmath=_FASTMATH)
 def _pair_row(i, positions, velocities, spins, diameters, start, partners, law, forces,
-              torques, limit, frictional, clip_attractive):  # fmt: skip
-    """Forces of the listed pairs (i, j): added to i and (with opposite sign) to j."""
+              torques, limit, low, high, frictional, clip_attractive,
+              owned_only):  # fmt: skip
+    """Forces of the listed pairs (i, j): added to i and (with opposite sign) to j, or with
+    ``owned_only`` to the partners j in ``low:high`` only. Returns (m, overlap): the index in
+    ``partners`` of the first pair that overlaps too deep, or -1."""
     k_n, gamma_n, gamma_s, mu = law[0], law[1], law[2], law[3]
     xi, yi = positions[i, 0], positions[i, 1]
     vxi, vyi = velocities[i, 0], velocities[i, 1]
@@ -116,34 +162,22 @@ def _pair_row(i, positions, velocities, spins, diameters, start, partners, law, 
     ti = 0.0
     for m in range(start[i], start[i + 1]):
         j = partners[m]
-        dx = xi - positions[j, 0]
-        dy = yi - positions[j, 1]
-        contact = 0.5 * (ai + diameters[j])
-        distance2 = dx * dx + dy * dy
-        if distance2 >= contact * contact:
+        contact, fx, fy, tangential = _pair(i, j, xi, yi, vxi, vyi, ai, positions, velocities,
+                                            spins, diameters, k_n, gamma_n, gamma_s, mu,
+                                            limit, frictional, clip_attractive)  # fmt: skip
+        if contact == APART:
             continue
-        distance = math.sqrt(distance2)
-        overlap = contact - distance
-        if overlap > limit * min(ai, diameters[j]):
-            return j, overlap
-        nx, ny = dx / distance, dy / distance
-        dvx = vxi - velocities[j, 0]
-        dvy = vyi - velocities[j, 1]
-        normal = normal_force_eq_2_1(overlap, dvx * nx + dvy * ny, k_n, gamma_n, clip_attractive)
-        fx = normal * nx
-        fy = normal * ny
-        if frictional:
-            # s = (n_y, -n_x)
-            slip = slip_velocity_eq_2_3(dvx * ny - dvy * nx, ai, spins[i], diameters[j], spins[j])
-            tangential = tangential_force_eq_2_2(normal, slip, mu, gamma_s)
-            fx += tangential * ny
-            fy -= tangential * nx
-            ti += 0.5 * ai * tangential
-            torques[j] += 0.5 * diameters[j] * tangential
+        if contact == TOO_DEEP:
+            return m, fx
         fxi += fx
         fyi += fy
-        forces[j, 0] -= fx
-        forces[j, 1] -= fy
+        if frictional:
+            ti += 0.5 * ai * tangential
+        if not owned_only or low <= j < high:
+            forces[j, 0] -= fx
+            forces[j, 1] -= fy
+            if frictional:
+                torques[j] += 0.5 * diameters[j] * tangential
     forces[i, 0] += fxi
     forces[i, 1] += fyi
     if frictional:
@@ -158,39 +192,90 @@ def _compute_forces(positions, velocities, spins, diameters, start, partners, la
     forces[:] = 0.0
     if frictional:
         torques[:] = 0.0
-    for i in range(positions.shape[0]):
-        j, overlap = _pair_row(i, positions, velocities, spins, diameters, start, partners,
-                               law, forces, torques, limit, frictional,
-                               clip_attractive)  # fmt: skip
-        if j >= 0:
-            return OVERLAP_TOO_LARGE, i, j, overlap
+    n = positions.shape[0]
+    for i in range(n):
+        m, overlap = _pair_row(i, positions, velocities, spins, diameters, start, partners,
+                               law, forces, torques, limit, 0, n, frictional,
+                               clip_attractive, False)  # fmt: skip
+        if m >= 0:
+            return OVERLAP_TOO_LARGE, i, partners[m], overlap
     return DONE, -1, -1, 0.0
 
 
-@njit(cache=True, parallel=True, fastmath=_FASTMATH)
-def _compute_forces_chunked(positions, velocities, spins, diameters, start, partners, law,
-                            bounds, windows, shared_forces, shared_torques, force_buffers,
-                            torque_buffers, limit, problems, frictional, clip_attractive,
-                            chunks):  # fmt: skip
-    """Chunk 0 into ``forces``, each other chunk c into its buffer c - 1;
-    ``problems[c] = (i, j, overlap)``."""
-    for c in prange(chunks):
-        if c == 0:
-            forces, torques = shared_forces, shared_torques
-        else:
-            forces, torques = force_buffers[c - 1], torque_buffers[c - 1]
-        low, high = windows[c, 0], windows[c, 1]
-        forces[low:high] = 0.0
+@njit(inline="always", fastmath=_FASTMATH)
+def _incoming(first, last, rows, index, positions, velocities, spins, diameters, partners, law,
+              forces, torques, limit, frictional, clip_attractive):  # fmt: skip
+    """Entries ``first:last`` of :func:`incoming_pairs`: each pair's force added to its
+    partner only. Returns the first entry that overlaps too deep and its overlap, or -1."""
+    k_n, gamma_n, gamma_s, mu = law[0], law[1], law[2], law[3]
+    for e in range(first, last):
+        i, j = rows[e], partners[index[e]]
+        contact, fx, fy, tangential = _pair(i, j, positions[i, 0], positions[i, 1],
+                                            velocities[i, 0], velocities[i, 1], diameters[i],
+                                            positions, velocities, spins, diameters, k_n,
+                                            gamma_n, gamma_s, mu, limit, frictional,
+                                            clip_attractive)  # fmt: skip
+        if contact == APART:
+            continue
+        if contact == TOO_DEEP:
+            return e, fx
+        forces[j, 0] -= fx
+        forces[j, 1] -= fy
         if frictional:
-            torques[low:high] = 0.0
-        problems[c, 0] = -1.0
-        for i in range(bounds[c], bounds[c + 1]):
-            j, overlap = _pair_row(i, positions, velocities, spins, diameters, start,
-                                   partners, law, forces, torques, limit, frictional,
-                                   clip_attractive)  # fmt: skip
-            if j >= 0:
-                problems[c, 0], problems[c, 1], problems[c, 2] = i, j, overlap
-                break
+            torques[j] += 0.5 * diameters[j] * tangential
+    return -1, 0.0
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _chunk_forces(low, high, first, split, last, cut, rows, index, positions, velocities,
+                  spins, diameters, start, partners, law, forces, torques, limit, frictional,
+                  clip_attractive):  # fmt: skip
+    """One chunk of the chunked force loop: the forces and torques of disks ``low:high``, each
+    to the serial loop's bits, from the incoming entries ``first:split`` of
+    :func:`incoming_pairs`, the chunk's own rows (those from ``cut`` with the test of where
+    each partner lies) and the entries ``split:last``. Returns the first pair in row order
+    that overlaps too deep, (row, index in ``partners``, overlap), or row -1."""
+    forces[low:high] = 0.0
+    if frictional:
+        torques[low:high] = 0.0
+    e, overlap = _incoming(first, split, rows, index, positions, velocities, spins, diameters,
+                           partners, law, forces, torques, limit, frictional,
+                           clip_attractive)  # fmt: skip
+    if e >= 0:
+        return rows[e], index[e], overlap
+    for i in range(low, cut):  # every partner inside the range
+        m, overlap = _pair_row(i, positions, velocities, spins, diameters, start, partners, law,
+                               forces, torques, limit, low, high, frictional, clip_attractive,
+                               False)  # fmt: skip
+        if m >= 0:
+            return i, m, overlap
+    for i in range(cut, high):
+        m, overlap = _pair_row(i, positions, velocities, spins, diameters, start, partners, law,
+                               forces, torques, limit, low, high, frictional, clip_attractive,
+                               True)  # fmt: skip
+        if m >= 0:
+            return i, m, overlap
+    e, overlap = _incoming(split, last, rows, index, positions, velocities, spins, diameters,
+                           partners, law, forces, torques, limit, frictional,
+                           clip_attractive)  # fmt: skip
+    if e >= 0:
+        return rows[e], index[e], overlap
+    return -1, -1, 0.0
+
+
+@njit(cache=True)
+def _first_problem(problems, partners):
+    """The serial loop's report among the chunks' ``problems``: the first in (row, index)
+    order; (status, i, j, overlap)."""
+    first = -1
+    for c in range(problems.shape[0]):
+        if problems[c, 0] >= 0 and (first < 0 or (problems[c, 0], problems[c, 1])
+                                    < (problems[first, 0], problems[first, 1])):  # fmt: skip
+            first = c
+    if first < 0:
+        return DONE, -1, -1, 0.0
+    return (OVERLAP_TOO_LARGE, int(problems[first, 0]), partners[int(problems[first, 1])],
+            problems[first, 2])  # fmt: skip
 
 
 @njit(inline="always")
@@ -218,15 +303,22 @@ def _drift(i, positions, velocities, spins, forces, torques, predicted, predicte
 
 
 @njit(inline="always")
-def _tracked_drift(largest2, fastest2, i, positions, velocities, spins, forces, torques,
-                   predicted, predicted_spins, reference, inverse_mass, inverse_inertia, gx,
-                   gy, dt, half, frictional):  # fmt: skip
-    """:func:`_drift` of disk i, folded into the running largest squared displacement
-    (inf once any displacement is not finite) and largest squared drift speed."""
-    moved2, speed2 = _drift(i, positions, velocities, spins, forces, torques, predicted,
-                            predicted_spins, reference, inverse_mass, inverse_inertia, gx,
-                            gy, dt, half, frictional)  # fmt: skip
-    return (max(largest2, moved2) if moved2 < 1e300 else np.inf), max(fastest2, speed2)
+def _drift_check(i, positions, velocities, reference):
+    """:func:`_drift`'s two returns for disk i, after its drift."""
+    ddx = positions[i, 0] - reference[i, 0]
+    ddy = positions[i, 1] - reference[i, 1]
+    return ddx * ddx + ddy * ddy, velocities[i, 0] ** 2 + velocities[i, 1] ** 2
+
+
+@njit(cache=True)
+def _first_failed(positions, velocities, reference, mobile, fastest_allowed2):
+    """The first mobile disk whose drift was not finite or too long (called only on an
+    error, to name the disk the serial kernel names)."""
+    for i in range(positions.shape[0]):
+        moved2, speed2 = _drift_check(i, positions, velocities, reference)
+        if mobile[i] and not (moved2 < 1e300 and speed2 <= fastest_allowed2):
+            return i
+    return 0
 
 
 @njit(inline="always")
@@ -246,6 +338,37 @@ def _kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, 
     velocities[i, 1] += half * (forces[i, 1] * inverse_mass[i] + gy)
     if frictional:
         spins[i] += half * torques[i] * inverse_inertia[i]
+
+
+# The parallel loops below call these range functions, compiled as plain functions: the same
+# loops written inside a parallel loop's body ran 1.4-1.5x slower on one thread (measured on
+# the kick and drift: 33.6 against 23.1 us for 5000 disks).
+@njit(cache=True, fastmath=_FASTMATH)
+def _kick_range(low, high, velocities, spins, forces, torques, inverse_mass, inverse_inertia,
+                mobile, gx, gy, half, frictional):  # fmt: skip
+    """The closing kick of the mobile disks ``low:high``."""
+    for i in range(low, high):
+        if mobile[i]:
+            _kick(i, velocities, spins, forces, torques, inverse_mass, inverse_inertia, gx, gy,
+                  half, frictional)  # fmt: skip
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def _drift_range(low, high, positions, velocities, spins, forces, torques, predicted,
+                 predicted_spins, reference, inverse_mass, inverse_inertia, mobile, gx, gy, dt,
+                 half, frictional):  # fmt: skip
+    """:func:`_drift` of the mobile disks ``low:high``; returns their largest squared
+    displacement since the list build (inf if one is not finite) and squared drift speed."""
+    largest2 = 0.0
+    fastest2 = 0.0
+    for i in range(low, high):
+        if mobile[i]:
+            moved2, speed2 = _drift(i, positions, velocities, spins, forces, torques, predicted,
+                                    predicted_spins, reference, inverse_mass, inverse_inertia,
+                                    gx, gy, dt, half, frictional)  # fmt: skip
+            largest2 = max(largest2, moved2) if moved2 < 1e300 else np.inf
+            fastest2 = max(fastest2, speed2)
+    return largest2, fastest2
 
 
 @cache
@@ -329,118 +452,60 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     def advance_chunked(positions, velocities, spins, forces, torques, predicted,
                         predicted_spins, reference, diameters, inverse_mass, inverse_inertia,
                         mobile, start, partners, law, gravity, dt, skin, limit, step_limit,
-                        max_steps, pending, scan, bounds, force_buffers, torque_buffers,
-                        windows):  # fmt: skip
-        """:func:`advance` with the pair loop in ``chunks`` parallel ranges (chunk 0 into
-        ``forces``, chunk c into buffer c - 1); the buffer sum, the closing kick and the next
-        drift share one parallel pass."""
-        n = positions.shape[0]
+                        max_steps, pending, scan, bounds, incoming):  # fmt: skip
+        """:func:`advance` on ``chunks`` ranges in parallel: each chunk's forces
+        (:func:`incoming_pairs`) and closing kick, then each chunk's drift. The same steps
+        to the last bit and the same returns (of an error, the serial kernel's first disk;
+        the state it leaves may differ)."""
         half = 0.5 * dt
         allowed2 = (0.5 * skin) ** 2
         fastest_allowed2 = (step_limit / dt) ** 2
         gx, gy = gravity[0], gravity[1]
-        ranges = np.linspace(0, n, chunks + 1).astype(np.int64)
+        offsets, split, rows, index, cut = incoming
         largest = np.zeros(chunks)
         fastest = np.zeros(chunks)
         problems = np.zeros((chunks, 3))
         steps = 0
         if max_steps <= 0 and not pending:
             return steps, DONE, -1, -1, 0.0
-        if not pending:
-            for c in prange(chunks):
-                local = 0.0
-                local_speed2 = 0.0
-                for i in range(ranges[c], ranges[c + 1]):
-                    if mobile[i]:
-                        local, local_speed2 = _tracked_drift(
-                            local, local_speed2, i, positions, velocities, spins, forces,
-                            torques, predicted, predicted_spins, reference, inverse_mass,
-                            inverse_inertia, gx, gy, dt, half, frictional,
-                        )  # fmt: skip
-                largest[c] = local
-                fastest[c] = local_speed2
-            if not largest.max() < 1e300:
-                return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
-            if fastest.max() > fastest_allowed2:
-                i, speed = _fastest(velocities, mobile)
-                return steps, STEP_TOO_LONG, i, -1, dt * speed
-            if largest.max() > allowed2:
-                return steps, NEEDS_REBUILD, -1, -1, 0.0
+        drifting = not pending
         while True:
-            _compute_forces_chunked(positions, predicted, predicted_spins, diameters, start,
-                                    partners, law, bounds, windows, forces, torques,
-                                    force_buffers, torque_buffers, limit, problems,
-                                    frictional, clip_attractive, chunks)  # fmt: skip
-            for c in range(chunks):
-                if problems[c, 0] >= 0:
-                    return (steps, OVERLAP_TOO_LARGE, int(problems[c, 0]), int(problems[c, 1]),
-                            problems[c, 2])  # fmt: skip
+            if drifting:
+                for c in prange(chunks):
+                    largest[c], fastest[c] = _drift_range(
+                        bounds[c], bounds[c + 1], positions, velocities, spins, forces,
+                        torques, predicted, predicted_spins, reference, inverse_mass,
+                        inverse_inertia, mobile, gx, gy, dt, half, frictional,
+                    )  # fmt: skip
+                if not (largest.max() < 1e300 and fastest.max() <= fastest_allowed2):
+                    # the serial kernel's first disk that failed, and why
+                    i = _first_failed(positions, velocities, reference, mobile, fastest_allowed2)
+                    moved2, speed2 = _drift_check(i, positions, velocities, reference)
+                    if not moved2 < 1e300:
+                        return steps, NOT_FINITE, i, -1, 0.0
+                    return steps, STEP_TOO_LONG, i, -1, dt * math.sqrt(speed2)
+                if largest.max() > allowed2:
+                    return steps, NEEDS_REBUILD, -1, -1, 0.0
+            drifting = True
+            for c in prange(chunks):
+                low, high = bounds[c], bounds[c + 1]
+                # the forces read predicted velocities and spins: kicking a chunk's disks as
+                # soon as their forces are complete races with no other chunk
+                problems[c, 0], problems[c, 1], problems[c, 2] = _chunk_forces(
+                    low, high, offsets[c], split[c], offsets[c + 1], cut[c], rows, index,
+                    positions, predicted, predicted_spins, diameters, start, partners, law,
+                    forces, torques, limit, frictional, clip_attractive,
+                )  # fmt: skip
+                if problems[c, 0] < 0:
+                    _kick_range(low, high, velocities, spins, forces, torques, inverse_mass,
+                                inverse_inertia, mobile, gx, gy, half, frictional)  # fmt: skip
+            status, bad_i, bad_j, overlap = _first_problem(problems, partners)
+            if status != DONE:
+                return steps, status, bad_i, bad_j, overlap
             steps += 1
             due = _scan_due_now(scan, steps, positions)
-            more = steps < max_steps and not due
-            for c in prange(chunks):
-                local = 0.0
-                local_speed2 = 0.0
-                for i in range(ranges[c], ranges[c + 1]):
-                    # 0 + chunk 0's sum is that sum (a sum from +0 is never -0): chunk 0
-                    # wrote it into forces, stale outside its window
-                    first = windows[0, 0] <= i < windows[0, 1]
-                    fx = forces[i, 0] if first else 0.0
-                    fy = forces[i, 1] if first else 0.0
-                    tq = 0.0
-                    if frictional:
-                        tq = torques[i] if first else 0.0
-                    for b in range(1, chunks):  # fixed order: independent of the thread count
-                        if windows[b, 0] <= i < windows[b, 1]:  # outside, the sum adds 0
-                            fx += force_buffers[b - 1, i, 0]
-                            fy += force_buffers[b - 1, i, 1]
-                            if frictional:
-                                tq += torque_buffers[b - 1, i]
-                    forces[i, 0], forces[i, 1] = fx, fy
-                    if frictional:
-                        torques[i] = tq
-                    if not mobile[i]:
-                        continue
-                    # the kick and drift of _kick and _drift, from the sums in registers
-                    ax = fx * inverse_mass[i] + gx
-                    ay = fy * inverse_mass[i] + gy
-                    vx = velocities[i, 0] + half * ax
-                    vy = velocities[i, 1] + half * ay
-                    alpha = tq * inverse_inertia[i] if frictional else 0.0
-                    w = spins[i] + half * alpha if frictional else 0.0
-                    if not more:
-                        velocities[i, 0], velocities[i, 1] = vx, vy
-                        if frictional:
-                            spins[i] = w
-                        continue
-                    vx += half * ax
-                    vy += half * ay
-                    velocities[i, 0], velocities[i, 1] = vx, vy
-                    x = positions[i, 0] + dt * vx
-                    y = positions[i, 1] + dt * vy
-                    positions[i, 0], positions[i, 1] = x, y
-                    predicted[i, 0] = vx + half * ax
-                    predicted[i, 1] = vy + half * ay
-                    if frictional:
-                        w += half * alpha
-                        spins[i] = w
-                        predicted_spins[i] = w + half * alpha
-                    ddx = x - reference[i, 0]
-                    ddy = y - reference[i, 1]
-                    moved2 = ddx * ddx + ddy * ddy
-                    local = max(local, moved2) if moved2 < 1e300 else np.inf
-                    local_speed2 = max(local_speed2, vx * vx + vy * vy)
-                largest[c] = local
-                fastest[c] = local_speed2
-            if not more:
+            if due or steps >= max_steps:
                 return steps, (SCAN_DUE if due else DONE), -1, -1, 0.0
-            if not largest.max() < 1e300:
-                return steps, NOT_FINITE, _first_not_finite(positions, mobile), -1, 0.0
-            if fastest.max() > fastest_allowed2:
-                i, speed = _fastest(velocities, mobile)
-                return steps, STEP_TOO_LONG, i, -1, dt * speed
-            if largest.max() > allowed2:
-                return steps, NEEDS_REBUILD, -1, -1, 0.0
 
     if chunks == 1:
         return compute_forces, advance

@@ -120,8 +120,8 @@ class _Clock:
 class SiloRun:
     """One run of the protocol, written to ``path`` (see ``docs/data-format.md``).
 
-    ``chunks``: the force loop's chunk count (default the scene's ``[integration] chunks``;
-    the trajectory depends on it, never on the thread count; recorded). ``packing``: a file
+    ``chunks``: how many threads can share a step (default the scene's ``[integration]
+    chunks``; recorded; a chunked step is the serial one bit for bit). ``packing``: a file
     holding the settled packing of this seed: used if it exists (the fill is skipped),
     written after the fill otherwise. ``progress``:
     show progress bars. The run's state is :attr:`progress` (a :class:`Progress`), its data

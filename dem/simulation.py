@@ -126,13 +126,14 @@ class Simulation:
     ``removal_height``: mobile disks below it are removed at neighbour-list rebuilds (the
     outlet), at no per-step cost. ``overlap_limit``: the run stops with :class:`DEMError`
     when any overlap exceeds this fraction of the smaller diameter. ``chunks``: how many
-    pair-balanced ranges the force loop is cut into (default 1, the serial kernel; more are
-    run in parallel by numba's threads). The trajectory depends on ``chunks``, never on the
-    thread count: the same ``chunks`` gives the same run on 1 or 64 threads. So with
+    pair-balanced ranges a step is cut into (default 1, the serial kernel; more are run in
+    parallel by numba's threads, at most one thread a chunk). A chunked step is the serial
+    one bit for bit (:mod:`dem.integrator`), so neither ``chunks`` nor the thread count
+    changes the run, and one thread runs the serial kernel itself. With
     ``adaptive_threads`` (the default) a chunked run picks, while it runs, whichever of one
-    thread or numba's thread count (at most one a chunk) advances it faster on the wall
-    clock (``superstat._threads``): beside a busy core it falls back to one thread. False runs
-    on numba's thread count as set. Either way numba's count is as the caller set it
+    thread or numba's thread count advances it faster on the wall clock
+    (``superstat._threads``): beside a busy core it falls back to the serial kernel. False
+    runs on numba's thread count as set. Either way numba's count is as the caller set it
     between runs.
 
     A ``dt`` above :func:`stability_estimate` for the law and the smallest diameter is
@@ -181,11 +182,20 @@ class Simulation:
         self._law = np.array([self.law.k_n, self.law.gamma_n, self.law.gamma_s, self.law.mu])
         self._gravity = gravity
         self._compute_forces, self._advance = integrator.kernels(
-            self.law.frictional, self.law.clip_attractive, int(self.chunks)
+            self.law.frictional, self.law.clip_attractive
         )
+        if self.chunks > 1:  # the same steps on threads; one thread runs the serial kernel
+            self._advance_chunked = integrator.kernels(
+                self.law.frictional, self.law.clip_attractive, self.chunks
+            )[1]
         self._pending = False
         self._rebuild()
         self._initial_forces()
+        if self.chunks > 1:
+            # both kernels loaded (or compiled) now, not inside a timed call: the thread
+            # choice would count the first load against its count (0 steps change nothing)
+            self._step_kernel(0, _NO_SCAN, False)
+            self._step_kernel(0, _NO_SCAN, True)
 
     # -- the neighbour list -------------------------------------------------------------
     def _rebuild(self):
@@ -227,9 +237,7 @@ class Simulation:
         self._step_limit = step * float(np.min(s.diameters)) if s.n else math.inf
         if self.chunks > 1:
             self._bounds = integrator.balanced_chunks(self._start, self.chunks)
-            self._windows = integrator.chunk_windows(self._start, self._partners, self._bounds)
-            self._force_buffers = np.zeros((self.chunks - 1, s.n, 2))
-            self._torque_buffers = np.zeros((self.chunks - 1, s.n))
+            self._incoming = integrator.incoming_pairs(self._start, self._partners, self._bounds)
         self.rebuilds += 1
 
     def _initial_forces(self):
@@ -325,18 +333,9 @@ class Simulation:
                 steps = min(steps, budget)
             scan = ((self.steps, scanning.every, *scanning.due(self)) if scanning is not None
                     else _NO_SCAN)  # fmt: skip
-            arguments = (
-                s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
-                self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
-                self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
-                self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit,
-                steps, self._pending, scan,
-            )  # fmt: skip
-            if self.chunks > 1:
-                arguments += (self._bounds, self._force_buffers, self._torque_buffers,
-                              self._windows)  # fmt: skip
+            parallel = self.chunks > 1 and numba.get_num_threads() > 1
             started = time.perf_counter()
-            completed, status, i, j, overlap = self._advance(*arguments)
+            completed, status, i, j, overlap = self._step_kernel(steps, scan, parallel)
             if choice is not None:
                 choice.record(completed, time.perf_counter() - started)
             self._pending = False
@@ -350,6 +349,21 @@ class Simulation:
             elif status != integrator.DONE:
                 self._raise(status, i, j, overlap)
         return self.steps - before, False
+
+    def _step_kernel(self, steps: int, scan: tuple, parallel: bool) -> tuple:
+        """Up to ``steps`` steps in the serial kernel or (``parallel``) the chunked one: the
+        same steps to the last bit (:mod:`dem.integrator`)."""
+        s = self.state
+        arguments = (
+            s.positions, s.velocities, s.spins, s.forces, s.torques, self._predicted,
+            self._predicted_spins, self._reference, s.diameters, self._inverse_mass,
+            self._inverse_inertia, self._mobile, self._start, self._partners, self._law,
+            self._gravity, self.dt, self.skin, self.overlap_limit, self._step_limit, steps,
+            self._pending, scan,
+        )  # fmt: skip
+        if parallel:
+            return self._advance_chunked(*arguments, self._bounds, self._incoming)
+        return self._advance(*arguments)
 
     def _raise(self, status, i, j, overlap):
         s = self.state

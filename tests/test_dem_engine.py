@@ -260,14 +260,27 @@ def test_same_configuration_same_trajectory():
     assert rebuilds > 1  # the neighbour list was rebuilt (and re-sorted) on the way
 
 
-def test_chunked_forces_equal_serial_forces_to_rounding():
-    serial, chunked = _small_silo(1), _small_silo(3)
-    serial.run(200)
-    chunked.run(200)
-    a, b = np.argsort(serial.state.ids), np.argsort(chunked.state.ids)
-    np.testing.assert_allclose(
-        serial.state.positions[a], chunked.state.positions[b], rtol=0, atol=1e-9
-    )
+@pytest.mark.parametrize("frictional", [True, False])
+def test_a_chunked_run_is_the_serial_run_bit_for_bit(numba_threads, frictional):
+    # each disk's force gets its terms in the serial loop's order, whatever the chunks
+    law = ContactLaw() if frictional else ContactLaw(mu=0.0)
+
+    def run(chunks, threads):
+        numba_threads(threads)
+        simulation = Simulation(_small_silo(1).state, law, chunks=chunks, adaptive_threads=False)
+        simulation.run(3000)
+        order = np.argsort(simulation.state.ids)
+        return simulation, {name: getattr(simulation.state, name)[order]
+                            for name in ("positions", "velocities", "spins", "forces",
+                                         "torques")}  # fmt: skip
+
+    serial, reference = run(1, 1)
+    assert serial.rebuilds > 2  # the list was rebuilt (and re-sorted) on the way
+    for chunks in (2, 3, 7):
+        chunked, state = run(chunks, 2)
+        assert chunked.steps == serial.steps and chunked.rebuilds == serial.rebuilds
+        for name, values in reference.items():
+            np.testing.assert_array_equal(state[name], values, err_msg=f"{chunks}: {name}")
 
 
 def test_trajectory_does_not_depend_on_the_thread_count():
@@ -344,41 +357,74 @@ def test_cli_collision_json():
     assert result["restitution"] == 0 and result["contact_duration"] is None
 
 
-def test_each_chunk_writes_only_inside_its_window():
-    """The chunked force loop clears and sums only each chunk's window: every force a
-    chunk's pairs produce must lie inside it (reference: the serial loop on that chunk's
-    rows alone, into a full-length zeroed buffer) and equal the serial loop's bits there."""
+def test_each_chunk_sets_exactly_its_own_disks_to_the_serial_forces():
+    """A chunk writes the forces and torques of its own range only (elsewhere the NaN stays),
+    and there the serial loop's bits; pairs that cross a boundary are computed by both
+    chunks. Reference: the serial force loop over all pairs."""
     from dem import integrator
 
     simulation = open_outlet(settled_silo(300, width=20.0, settle_time=1.0), 20.0, 6.0,
                              chunks=3)  # fmt: skip
     simulation.run(200)
     s = simulation.state
-    start, partners = simulation._start, simulation._partners
-    bounds, windows = simulation._bounds, simulation._windows
+    start, partners, bounds = simulation._start, simulation._partners, simulation._bounds
+    offsets, split, rows, index, cut = simulation._incoming
     law, limit = simulation._law, simulation.overlap_limit
-    # chunk 0 writes into the shared arrays, chunk c > 0 into buffer c - 1
-    buffers = np.full((3, s.n, 2), np.nan)
-    torque_buffers = np.full((3, s.n), np.nan)
-    problems = np.zeros((3, 3))
-    integrator._compute_forces_chunked(s.positions, s.velocities, s.spins, s.diameters, start,
-                                       partners, law, bounds, windows, buffers[0],
-                                       torque_buffers[0], buffers[1:], torque_buffers[1:],
-                                       limit, problems, True, True, 3)  # fmt: skip
-    assert np.all(problems[:, 0] < 0)
-    assert np.all(windows[:2, 1] > bounds[1:3])  # pairs cross the chunk boundaries
+    serial_forces, serial_torques = np.zeros((s.n, 2)), np.zeros(s.n)
+    integrator._compute_forces(s.positions, s.velocities, s.spins, s.diameters, start,
+                               partners, law, serial_forces, serial_torques, limit, True,
+                               True)  # fmt: skip
+    row_of = np.repeat(np.arange(s.n), np.diff(start))
     for c in range(3):
-        rows_of_c = np.clip(start, start[bounds[c]], start[bounds[c + 1]])
-        forces, torques = np.zeros((s.n, 2)), np.zeros(s.n)
-        integrator._compute_forces(s.positions, s.velocities, s.spins, s.diameters, rows_of_c,
-                                   partners, law, forces, torques, limit, True, True)  # fmt: skip
-        low, high = windows[c]
-        inside = np.zeros(s.n, dtype=bool)
-        inside[low:high] = True
-        assert np.any(forces[bounds[c] : bounds[c + 1]] != 0)  # the chunk has contacts
-        assert np.all(forces[~inside] == 0) and np.all(torques[~inside] == 0)
-        np.testing.assert_array_equal(buffers[c, low:high], forces[low:high])
-        np.testing.assert_array_equal(torque_buffers[c, low:high], torques[low:high])
+        low, high = bounds[c], bounds[c + 1]
+        entries = slice(offsets[c], offsets[c + 1])
+        # the incoming entries: every pair of another chunk's rows with a partner here
+        outside = (row_of < low) | (row_of >= high)
+        inside = (partners >= low) & (partners < high)
+        np.testing.assert_array_equal(index[entries], np.flatnonzero(outside & inside))
+        np.testing.assert_array_equal(rows[entries], row_of[index[entries]])
+        assert np.all(rows[offsets[c] : split[c]] < low)
+        assert np.all(rows[split[c] : offsets[c + 1]] >= high)
+        assert np.all((partners[start[low] : start[cut[c]]] >= low)
+                      & (partners[start[low] : start[cut[c]]] < high))  # fmt: skip
+        forces, torques = np.full((s.n, 2), np.nan), np.full(s.n, np.nan)
+        problem = integrator._chunk_forces(low, high, offsets[c], split[c], offsets[c + 1],
+                                           cut[c], rows, index, s.positions, s.velocities,
+                                           s.spins, s.diameters, start, partners, law, forces,
+                                           torques, limit, True, True)  # fmt: skip
+        assert problem[0] == -1
+        assert np.any(serial_forces[low:high] != 0)  # the chunk has contacts
+        assert offsets[c + 1] > offsets[c] or c == 0  # and pairs that cross into it
+        np.testing.assert_array_equal(forces[low:high], serial_forces[low:high])
+        np.testing.assert_array_equal(torques[low:high], serial_torques[low:high])
+        assert np.all(np.isnan(np.delete(forces, np.s_[low:high], axis=0)))
+        assert np.all(np.isnan(np.delete(torques, np.s_[low:high])))
+
+
+def test_a_chunked_run_names_the_serial_runs_first_failure(numba_threads):
+    """An overlap beyond the limit, a drift too long and a non-finite position stop a
+    chunked run where and as they stop the serial one."""
+    numba_threads(2)
+
+    def failure(chunks, positions, velocities, **settings):
+        row = disks(positions, velocities=velocities)
+        simulation = Simulation(row, chunks=chunks, adaptive_threads=False, **settings)
+        with pytest.raises(DEMError) as error:
+            simulation.run(2000)
+        return str(error.value)
+
+    x = np.arange(40.0) * 1.2
+    positions = np.column_stack([x, np.zeros_like(x)])
+    # two head-on pairs too deep in the same step: the first in the list's order is named
+    velocities = np.zeros_like(positions)
+    velocities[[10, 30], 0], velocities[[11, 31], 0] = 200.0, -200.0
+    for case in ({}, {"allow_unstable_dt": True, "dt": 0.02}):
+        messages = {chunks: failure(chunks, positions, velocities, **case) for chunks in (1, 4)}
+        assert messages[1] == messages[4]
+    fast = np.zeros_like(positions)
+    fast[[5, 25], 1] = 1e4  # too long a drift for one step
+    assert failure(1, positions, fast) == failure(4, positions, fast)
+    assert "would move" in failure(4, positions, fast)
 
 
 def test_cell_grid_of_the_kept_disks_and_a_nan_refused():

@@ -145,25 +145,26 @@ def _datasets(f: h5py.File) -> dict:
     return {name: f[name][()] for name in names}
 
 
-def test_the_same_scene_and_seed_give_the_same_file_on_1_and_2_threads(tmp_path):
-    # the scene's chunks fix the trajectory; threads only run them (issue: 128 vs 133 exits)
+def test_the_same_scene_and_seed_give_the_same_file_on_any_chunks_and_threads(tmp_path):
+    # threads and chunks change the speed only (an issue once: 128 vs 133 exits)
     scene = tmp_path / "tiny2.toml"
     scene.write_text(Path(TINY).read_text().replace("[measure]", "[integration]\nchunks = 2\n\n"
                                                     "[measure]"))  # fmt: skip
     files = {}
-    for threads in (1, 2):
-        files[threads] = tmp_path / f"t{threads}.h5"
-        completed = _dem("run", str(scene), "--seed", "5", "--threads", str(threads), "--out",
-                         str(files[threads]), "--quiet")  # fmt: skip
+    for chunks, threads, path in ((2, 1, scene), (2, 2, scene), (1, 1, Path(TINY))):
+        files[chunks, threads] = tmp_path / f"c{chunks}t{threads}.h5"
+        completed = _dem("run", str(path), "--seed", "5", "--threads", str(threads), "--out",
+                         str(files[chunks, threads]), "--quiet")  # fmt: skip
         assert completed.returncode == 0, completed.stderr[-2000:]
     data = []
-    for path in files.values():
+    for (chunks, _), path in files.items():
         with h5py.File(path) as f:
-            assert f.attrs["chunks"] == 2
+            assert f.attrs["chunks"] == chunks
             data.append(_datasets(f))
-    assert set(data[0]) == set(data[1]) and "exits/time" in data[0]
+    assert set(data[0]) == set(data[1]) == set(data[2]) and "exits/time" in data[0]
     for name in data[0]:
-        np.testing.assert_array_equal(data[0][name], data[1][name], err_msg=name)
+        for other in data[1:]:
+            np.testing.assert_array_equal(data[0][name], other[name], err_msg=name)
 
 
 # -- a scene of one's own -------------------------------------------------------------------

@@ -135,9 +135,9 @@ class Contact(_Section):
 class Integration(_Section):
     """Velocity Verlet with time step ``dt`` (tau; the paper's 1.25e-4), the Verlet list's
     ``skin`` (d) and ``overlap_limit``, the overlap (fraction of a diameter) that stops a run.
-    ``chunks``: the force loop's pair-balanced ranges, the order its sums are taken in; the
-    trajectory depends on it and on nothing about the machine (1: the serial kernel; numba's
-    threads run more chunks in parallel, at most one thread a chunk)."""
+    ``chunks``: the pair-balanced ranges a step is cut into, at most one thread each (1: the
+    serial kernel); the trajectory depends neither on it nor on anything about the machine
+    (a chunked step is the serial one bit for bit, :mod:`dem.integrator`)."""
 
     dt: float = _number(1.25e-4, 0.0, 1.0, low_inclusive=False)
     skin: float = _number(0.15, 0.0, 5.0, low_inclusive=False)
