@@ -58,7 +58,7 @@ def _child_cli(chunks: int, launch: float, out: str) -> None:
 
     def kernels(*variant):
         compute_forces, advance = lookup(*variant)
-        if (variant[2] if len(variant) > 2 else 1) != chunks:
+        if (len(variant) > 2 and variant[2]) != (chunks > 1):
             return compute_forces, advance  # a chunked run also loads the serial kernel
 
         def first_step(*arguments):

@@ -105,22 +105,26 @@ def _use_threads(requested: int | None, chunks: int) -> None:
 
 
 def _kernel_cache(law: ContactLaw, chunks: int) -> str:
-    """The state of numba's on-disk cache for this variant's step kernel: ``missing`` (the
-    first step compiles it, 1-2 minutes), ``older`` than :mod:`dem.integrator` (numba
-    compares a hash of the source: recompiled if the code changed, else reused) or
-    ``current``. Only the cache index's presence and age are looked at, never its contents;
-    a layout numba does not expose as today counts as ``missing``."""
+    """The state of numba's on-disk cache for this variant's step kernels (a chunked run
+    loads the serial one too): ``missing`` (the first step compiles it, 1-2 minutes),
+    ``older`` than :mod:`dem.integrator` (numba compares a hash of the source: recompiled if
+    the code changed, else reused) or ``current``; of two kernels, the worse. Only the cache
+    index's presence and age are looked at, never its contents; a layout numba does not
+    expose as today counts as ``missing``."""
     from . import integrator
 
-    _, advance = integrator.kernels(law.frictional, law.clip_attractive, chunks)
-    try:
-        index = Path(advance._cache._cache_file._index_path)
-    except AttributeError:
-        return "missing"
-    if not index.is_file():
-        return "missing"
     source = Path(integrator.__file__).stat().st_mtime
-    return "current" if index.stat().st_mtime >= source else "older"
+    states = []
+    for chunked in {False, chunks > 1}:
+        _, advance = integrator.kernels(law.frictional, law.clip_attractive, chunked)
+        try:
+            index = Path(advance._cache._cache_file._index_path)
+        except AttributeError:
+            return "missing"
+        if not index.is_file():
+            return "missing"
+        states.append("current" if index.stat().st_mtime >= source else "older")
+    return "older" if "older" in states else "current"
 
 
 def _say_if_compiling(law: ContactLaw, chunks: int) -> None:

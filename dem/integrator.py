@@ -105,7 +105,7 @@ def incoming_pairs(start, partners, bounds):
     return offsets, split, rows, index, cut
 
 
-# The functions below take the law's switches (and the chunk count) as their last arguments.
+# The functions below take the law's switches as their last arguments.
 # The closures of :func:`kernels` pass them the constants they captured, which numba types as
 # literals: each variant compiles its own specialisation, with the branches the switches guard
 # folded away. The force loops stay functions of their own, called by the step loops: inlined
@@ -310,7 +310,7 @@ def _drift_check(i, positions, velocities, reference):
     return ddx * ddx + ddy * ddy, velocities[i, 0] ** 2 + velocities[i, 1] ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)  # the drift's flags: the same speeds to the bit
 def _first_failed(positions, velocities, reference, mobile, fastest_allowed2):
     """The first mobile disk whose drift was not finite or too long (called only on an
     error, to name the disk the serial kernel names)."""
@@ -372,8 +372,9 @@ def _drift_range(low, high, positions, velocities, spins, forces, torques, predi
 
 
 @cache
-def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
-    """(compute_forces, advance) compiled for one contact-law variant and chunk count.
+def kernels(frictional: bool, clip_attractive: bool, chunked: bool = False):
+    """(compute_forces, advance) compiled for one contact-law variant; ``chunked``: the
+    advance of a chunked run (any chunk count: it is read from the bounds).
 
     Compiled once per machine, not per process: the closures capture nothing but the three
     arguments, and numba's on-disk cache keys a closure by its bytecode and the pickle of
@@ -383,7 +384,7 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
     inlined here: after one, delete ``dem/__pycache__`` (or point ``NUMBA_CACHE_DIR``
     elsewhere).
     """
-    frictional, clip_attractive, chunks = bool(frictional), bool(clip_attractive), int(chunks)
+    frictional, clip_attractive, chunked = bool(frictional), bool(clip_attractive), bool(chunked)
 
     @njit(cache=True, fastmath=_FASTMATH)
     def compute_forces(positions, velocities, spins, diameters, start, partners, law, forces,
@@ -461,6 +462,7 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
         allowed2 = (0.5 * skin) ** 2
         fastest_allowed2 = (step_limit / dt) ** 2
         gx, gy = gravity[0], gravity[1]
+        chunks = bounds.shape[0] - 1
         offsets, split, rows, index, cut = incoming
         largest = np.zeros(chunks)
         fastest = np.zeros(chunks)
@@ -507,6 +509,4 @@ def kernels(frictional: bool, clip_attractive: bool, chunks: int = 1):
             if due or steps >= max_steps:
                 return steps, (SCAN_DUE if due else DONE), -1, -1, 0.0
 
-    if chunks == 1:
-        return compute_forces, advance
-    return compute_forces, advance_chunked
+    return compute_forces, (advance_chunked if chunked else advance)

@@ -186,7 +186,7 @@ class Simulation:
         )
         if self.chunks > 1:  # the same steps on threads; one thread runs the serial kernel
             self._advance_chunked = integrator.kernels(
-                self.law.frictional, self.law.clip_attractive, self.chunks
+                self.law.frictional, self.law.clip_attractive, chunked=True
             )[1]
         self._pending = False
         self._rebuild()

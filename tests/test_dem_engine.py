@@ -283,6 +283,34 @@ def test_a_chunked_run_is_the_serial_run_bit_for_bit(numba_threads, frictional):
             np.testing.assert_array_equal(state[name], values, err_msg=f"{chunks}: {name}")
 
 
+def _clumps():
+    """Four colliding clumps about 1000 d apart: a hashed cell grid (far more cells than
+    disks), where the two upper clumps straddle the tile's edge and the sort by bucket puts
+    some partners before their row (j < i)."""
+    rng = np.random.default_rng(11)
+    lattice = np.array([[x, y] for x in range(6) for y in range(5)], dtype=float) * 1.05
+    positions = np.concatenate([lattice + corner for corner in
+                                ([0, 0], [1000, 0], [0, 1010], [1010, 1010])])  # fmt: skip
+    return disks(positions, velocities=rng.normal(scale=1.0, size=positions.shape))
+
+
+def test_a_chunked_run_is_the_serial_run_on_a_hashed_grid_too(numba_threads):
+    def run(chunks, threads):
+        numba_threads(threads)
+        simulation = Simulation(_clumps(), chunks=chunks, adaptive_threads=False)
+        after_range = [simulation._incoming[0][c + 1] - simulation._incoming[1][c]
+                       for c in range(chunks)] if chunks > 1 else [0]  # fmt: skip
+        simulation.run(2000)
+        order = np.argsort(simulation.state.ids)
+        return simulation.state.positions[order], simulation.state.spins[order], after_range
+
+    positions, spins, _ = run(1, 1)
+    chunked, chunked_spins, after_range = run(3, 2)
+    assert sum(after_range) > 0  # pairs of later chunks' rows reach into earlier chunks
+    np.testing.assert_array_equal(chunked, positions)
+    np.testing.assert_array_equal(chunked_spins, spins)
+
+
 def test_trajectory_does_not_depend_on_the_thread_count():
     code = (
         "import numba, numpy as np, sys; sys.path.insert(0, 'tests');"
@@ -331,7 +359,7 @@ def test_frictionless_law_compiles_without_the_tangential_work():
     arguments = (s.positions, s.velocities + 0.1, s.spins + 1.0, s.diameters, simulation._start,
                  simulation._partners, simulation._law)  # fmt: skip
     for frictional in (True, False):
-        compute_forces = integrator.kernels(frictional, True, 1)[0]
+        compute_forces = integrator.kernels(frictional, True)[0]
         forces, torques = np.zeros((s.n, 2)), np.full(s.n, np.nan)  # NaN: never written
         compute_forces(*arguments, forces, torques, 0.1)
         # the frictional kernel writes every torque; the frictionless one has no torque code
@@ -406,9 +434,10 @@ def test_a_chunked_run_names_the_serial_runs_first_failure(numba_threads):
     chunked run where and as they stop the serial one."""
     numba_threads(2)
 
-    def failure(chunks, positions, velocities, **settings):
+    def failure(chunks, positions, velocities, lost=(), **settings):
         row = disks(positions, velocities=velocities)
         simulation = Simulation(row, chunks=chunks, adaptive_threads=False, **settings)
+        simulation.state.velocities[list(lost), 0] = np.nan  # disks() refuses them
         with pytest.raises(DEMError) as error:
             simulation.run(2000)
         return str(error.value)
@@ -425,6 +454,9 @@ def test_a_chunked_run_names_the_serial_runs_first_failure(numba_threads):
     fast[[5, 25], 1] = 1e4  # too long a drift for one step
     assert failure(1, positions, fast) == failure(4, positions, fast)
     assert "would move" in failure(4, positions, fast)
+    still = np.zeros_like(positions)
+    assert failure(1, positions, still, (7, 33)) == failure(4, positions, still, (7, 33))
+    assert "non-finite position" in failure(4, positions, still, (7, 33))
 
 
 def test_cell_grid_of_the_kept_disks_and_a_nan_refused():
