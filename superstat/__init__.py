@@ -9,8 +9,9 @@ process holds a core, the spinning thread burns the time slices its partner wait
 on two threads ran 20x slower than on one, the DEM's two-chunk step 10-50x: docs/performance.md).
 Sleeping instead (``OMP_WAIT_POLICY=passive``) avoids that, but on idle cores it makes the
 DEM's short parallel regions 3x slower. So on import, unless the environment sets the policy,
-superstat sets it to passive when the 1-minute load average leaves less than one core idle,
-and otherwise leaves OpenMP's default. OpenMP reads it once, at the process's first parallel
+superstat sets it to passive when the other processes leave less than one core idle (the
+1-minute load average, capped by the tasks running at that instant where the system says, so
+that a load which has just ended does not count), and otherwise leaves OpenMP's default. OpenMP reads it once, at the process's first parallel
 call; every dem module imports superstat first. The policy changes no result.
 """
 

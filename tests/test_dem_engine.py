@@ -3,6 +3,7 @@
 import itertools
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -479,15 +480,45 @@ def test_cell_grid_of_the_kept_disks_and_a_nan_refused():
     [(None, True, "passive"), (None, False, "default"), ("active", True, "active")],
 )
 def test_the_openmp_wait_follows_the_load_unless_the_user_chose(preset, busy, expected):
-    # the load average is faked before the import: no idle core (busy) or all idle
-    import os
-
+    # the load average and the running count are faked before the import: no idle core
+    # (busy) or all idle
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     if preset:
         env["OMP_WAIT_POLICY"] = preset
-    load = (os.cpu_count() or 1) + 0.5 if busy else 0.0
-    code = (f"import os; os.getloadavg = lambda: ({load}, {load}, {load}); import dem.checks; "
+    load, running = ((os.cpu_count() or 1) + 0.5, (os.cpu_count() or 1) + 2) if busy else (0.0, 1)
+    code = (f"import builtins, io, os; os.getloadavg = lambda: ({load}, {load}, {load}); "
+            "real = builtins.open; builtins.open = lambda name, *a, **k: (io.StringIO("
+            f"'{load} {load} {load} {running}/300 1234') if name == '/proc/loadavg' "
+            "else real(name, *a, **k)); import dem.checks; "
             "print(os.environ.get('OMP_WAIT_POLICY', 'default'))")  # fmt: skip
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout  # fmt: skip
     assert out.strip() == expected
+
+
+@pytest.mark.parametrize(
+    ("average", "running", "expected"),
+    [(3.0, 3, "passive"), (3.0, 1, "default"), (0.2, 3, "default"), (1.5, 2, "default")],
+)
+def test_a_load_that_has_ended_does_not_put_openmp_to_sleep(monkeypatch, average, running,
+                                                            expected):  # fmt: skip
+    # 2 cores: a minute's average of 3 with 3 tasks running now (this one and two others)
+    # leaves no core idle; the same average with only this task running is a load that ended
+    from superstat import _openmp
+
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(os, "getloadavg", lambda: (average, average, average))
+    monkeypatch.setattr(_openmp, "_running_now", lambda: running)
+    _openmp.choose_wait_policy()
+    assert os.environ.get("OMP_WAIT_POLICY", "default") == expected
+
+
+def test_the_running_count_is_read_where_the_system_gives_it():
+    from superstat._openmp import _running_now
+
+    count = _running_now()
+    if os.path.exists("/proc/loadavg"):
+        assert isinstance(count, int) and count >= 1  # this process runs
+    else:
+        assert count is None
