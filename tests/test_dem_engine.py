@@ -277,7 +277,7 @@ def test_a_chunked_run_is_the_serial_run_bit_for_bit(numba_threads, frictional):
 
     serial, reference = run(1, 1)
     assert serial.rebuilds > 2  # the list was rebuilt (and re-sorted) on the way
-    for chunks in (2, 3, 7):
+    for chunks in (2, 3, 7, 64):  # 64: a few disks a chunk, most pairs cross a boundary
         chunked, state = run(chunks, 2)
         assert chunked.steps == serial.steps and chunked.rebuilds == serial.rebuilds
         for name, values in reference.items():
@@ -306,10 +306,11 @@ def test_a_chunked_run_is_the_serial_run_on_a_hashed_grid_too(numba_threads):
         return simulation.state.positions[order], simulation.state.spins[order], after_range
 
     positions, spins, _ = run(1, 1)
-    chunked, chunked_spins, after_range = run(3, 2)
-    assert sum(after_range) > 0  # pairs of later chunks' rows reach into earlier chunks
-    np.testing.assert_array_equal(chunked, positions)
-    np.testing.assert_array_equal(chunked_spins, spins)
+    for chunks in (3, 200):  # 200: more chunks than disks, most of them empty
+        chunked, chunked_spins, after_range = run(chunks, 2)
+        assert sum(after_range) > 0  # pairs of later chunks' rows reach into earlier chunks
+        np.testing.assert_array_equal(chunked, positions)
+        np.testing.assert_array_equal(chunked_spins, spins)
 
 
 def test_trajectory_does_not_depend_on_the_thread_count():
