@@ -6,10 +6,10 @@ settle), **open** (the hopper goes, the outlet of clear width D opens), **discha
 leave; measured until the top near the axis has dropped ``target_drop``, or a clog).
 
 Everything is driven by simulated time in whole blocks of steps, so a run is a deterministic
-function of (scene, seed), whatever the chunk and thread counts. Checkpoints fall on block boundaries every
-``checkpoint_interval``; each one re-sorts the neighbour list (:meth:`Simulation.checkpoint`)
-in the uninterrupted run as in a resumed one, which is why a resumed run ends with the same
-data bit for bit.
+function of (scene, seed), whatever the chunk and thread counts. Checkpoints fall on block
+boundaries every ``checkpoint_interval``; each one re-sorts the neighbour list
+(:meth:`Simulation.checkpoint`) in the uninterrupted run as in a resumed one, which is why a
+resumed run ends with the same data bit for bit.
 """
 
 import json

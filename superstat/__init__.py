@@ -11,8 +11,9 @@ Sleeping instead (``OMP_WAIT_POLICY=passive``) avoids that, but on idle cores it
 DEM's short parallel regions 3x slower. So on import, unless the environment sets the policy,
 superstat sets it to passive when the other processes leave less than one core idle (the
 1-minute load average, capped by the tasks running at that instant where the system says, so
-that a load which has just ended does not count), and otherwise leaves OpenMP's default. OpenMP reads it once, at the process's first parallel
-call; every dem module imports superstat first. The policy changes no result.
+that a load which has just ended does not count), and otherwise leaves OpenMP's default.
+OpenMP reads it once, at the process's first parallel call; every dem module imports
+superstat first. The policy changes no result.
 """
 
 from . import _openmp, maps, mixtures  # noqa: F401 (_openmp: the wait policy, on import)

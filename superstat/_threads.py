@@ -9,8 +9,11 @@ too late (a minute) and counts this process too. So a :class:`ThreadChoice` alte
 *probe*, which times each candidate count in turn on the computation's own calls, with a
 *hold* of the faster count. The hold lasts :data:`HOLD` times as long as the probe took, so
 probing a count however slow costs at most about 1/(HOLD + 1) of the wall time, and a load
-that comes or goes is followed one hold later. One thread is probed first: a computation
-called only a few times never runs slower than on one thread.
+that comes or goes is followed one hold later. Each probe that confirms the count held before
+doubles the next hold, up to :data:`HOLD_GROWTH` times: under a steady load the probes then
+cost at most about 1/(HOLD x HOLD_GROWTH + 1) of the wall time, and a change of load is
+still followed within the longest hold (8 s for probes of 0.1 s). One thread is probed
+first: a computation called only a few times never runs slower than on one thread.
 """
 
 import math
@@ -21,6 +24,8 @@ import threading
 PROBE_SECONDS = 0.05
 #: The hold after a probe, in units of the probe's own duration.
 HOLD = 20
+#: The most a hold grows (doubling with each probe that confirms the count held before).
+HOLD_GROWTH = 4
 
 
 class ThreadChoice:
@@ -36,6 +41,7 @@ class ThreadChoice:
         self.most = most
         self.candidates = (1, most) if most > 1 else (1,)
         self.per_unit = dict.fromkeys(self.candidates, math.nan)  # seconds, last probe
+        self._held, self._growth = None, 1  # the count the last hold ran, its hold's growth
         self._lock = threading.Lock()
         self._start_probe()
 
@@ -72,9 +78,11 @@ class ThreadChoice:
                 self.threads = self.candidates[self._probe]
                 self._spent = self._units = 0.0
                 return
-            self.threads = min(self.candidates, key=lambda count: self.per_unit[count])
+            threads = min(self.candidates, key=lambda count: self.per_unit[count])
+            self._growth = min(2 * self._growth, HOLD_GROWTH) if threads == self._held else 1
+            self.threads = self._held = threads
             self._probe = None
-            self._hold_left = HOLD * self._probe_seconds
+            self._hold_left = HOLD * self._growth * self._probe_seconds
 
     def _start_probe(self):
         self._probe = 0  # index of the candidate being probed; None while holding

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dem.scenes.silo import open_outlet, settled_silo
-from superstat._threads import HOLD, PROBE_SECONDS, ThreadChoice
+from superstat._threads import HOLD, HOLD_GROWTH, PROBE_SECONDS, ThreadChoice
 
 
 def _drive(choice, per_step, start, end, stop_every=37):
@@ -36,9 +36,28 @@ def test_the_faster_count_is_held_and_probing_costs_at_most_a_hold_fraction(cost
     best = min(costs, key=costs.get)
     assert choice.threads == best
     oracle_steps = sum(spent.values()) / costs[best]  # always on the faster count
-    # a probe runs each count for PROBE_SECONDS (plus at most one call), then holds HOLD x
+    # a probe runs each count for PROBE_SECONDS (plus at most one call), then holds HOLD x,
+    # and up to HOLD_GROWTH x that once the probes keep confirming the count
     assert steps >= oracle_steps * (1 - 1.0 / (HOLD + 1)) * 0.97
     assert spent[best] / sum(spent.values()) >= HOLD / (HOLD + 1) * 0.97
+    holds = _holds(choice, lambda threads, now: costs[threads], wall, wall + 60.0)
+    assert holds[-3:] == [HOLD * HOLD_GROWTH] * 3  # steady: the longest hold
+    assert holds == sorted(holds) and holds[0] <= 2 * HOLD * HOLD_GROWTH  # doubling to it
+
+
+def _holds(choice, per_step, start, end):
+    """The length of each hold from ``start`` to ``end``, in units of its probe's time."""
+    now, holds = start, []
+    while now < end:
+        threads, budget = choice.next()
+        done = min(budget, 37)
+        seconds = done * per_step(threads, now)
+        was_probing = choice._probe is not None
+        choice.record(done, seconds)
+        if was_probing and choice._probe is None:  # a probe ended: its hold begins
+            holds.append(round(choice._hold_left / choice._probe_seconds))
+        now += seconds
+    return holds
 
 
 def test_a_load_that_comes_and_goes_is_followed():
