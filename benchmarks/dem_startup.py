@@ -56,9 +56,9 @@ def _child_cli(chunks: int, launch: float, out: str) -> None:
     imported = time.time()
     lookup = integrator.kernels
 
-    def kernels(*variant):
-        compute_forces, advance = lookup(*variant)
-        if (len(variant) > 2 and variant[2]) != (chunks > 1):
+    def kernels(*variant, **options):
+        compute_forces, advance = lookup(*variant, **options)
+        if options.get("chunked", len(variant) > 2 and variant[2]) != (chunks > 1):
             return compute_forces, advance  # a chunked run also loads the serial kernel
 
         def first_step(*arguments):

@@ -23,7 +23,10 @@ def choose_wait_policy() -> None:
     load = getattr(os, "getloadavg", None)
     if "OMP_WAIT_POLICY" in os.environ or load is None:
         return
-    others = load()[0]
+    try:
+        others = load()[0]
+    except OSError:  # no load average to be had (no /proc in a sandbox): OpenMP's default
+        return
     running = _running_now()
     if running is not None:
         others = min(others, running - 1)

@@ -507,7 +507,8 @@ def test_a_load_that_has_ended_does_not_put_openmp_to_sleep(monkeypatch, average
     # leaves no core idle; the same average with only this task running is a load that ended
     from superstat import _openmp
 
-    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    monkeypatch.setenv("OMP_WAIT_POLICY", "")  # recorded, so that teardown restores it
+    monkeypatch.delenv("OMP_WAIT_POLICY")
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     monkeypatch.setattr(os, "getloadavg", lambda: (average, average, average))
     monkeypatch.setattr(_openmp, "_running_now", lambda: running)
@@ -515,11 +516,32 @@ def test_a_load_that_has_ended_does_not_put_openmp_to_sleep(monkeypatch, average
     assert os.environ.get("OMP_WAIT_POLICY", "default") == expected
 
 
-def test_the_running_count_is_read_where_the_system_gives_it():
+def test_the_running_count_is_the_fourth_fields_first_number(monkeypatch):
+    import builtins
+    import io
+
     from superstat._openmp import _running_now
 
-    count = _running_now()
-    if os.path.exists("/proc/loadavg"):
-        assert isinstance(count, int) and count >= 1  # this process runs
-    else:
-        assert count is None
+    real = builtins.open
+    fake = {"/proc/loadavg": "2.50 1.75 0.90 4/300 1234\n"}
+    monkeypatch.setattr(builtins, "open", lambda name, *a, **k: (
+        io.StringIO(fake[name]) if name in fake else real(name, *a, **k)))  # fmt: skip
+    assert _running_now() == 4
+    fake["/proc/loadavg"] = "garbled"
+    assert _running_now() is None
+    monkeypatch.setattr(builtins, "open", real)
+    if not os.path.exists("/proc/loadavg"):
+        assert _running_now() is None
+
+
+def test_no_load_average_leaves_openmp_as_it_is(monkeypatch):
+    from superstat import _openmp
+
+    def unobtainable():
+        raise OSError("Load average unobtainable")
+
+    monkeypatch.setenv("OMP_WAIT_POLICY", "")
+    monkeypatch.delenv("OMP_WAIT_POLICY")
+    monkeypatch.setattr(os, "getloadavg", unobtainable)
+    _openmp.choose_wait_policy()
+    assert "OMP_WAIT_POLICY" not in os.environ

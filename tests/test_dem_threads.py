@@ -40,9 +40,9 @@ def test_the_faster_count_is_held_and_probing_costs_at_most_a_hold_fraction(cost
     # and up to HOLD_GROWTH x that once the probes keep confirming the count
     assert steps >= oracle_steps * (1 - 1.0 / (HOLD + 1)) * 0.97
     assert spent[best] / sum(spent.values()) >= HOLD / (HOLD + 1) * 0.97
-    holds = _holds(choice, lambda threads, now: costs[threads], wall, wall + 60.0)
-    assert holds[-3:] == [HOLD * HOLD_GROWTH] * 3  # steady: the longest hold
-    assert holds == sorted(holds) and holds[0] <= 2 * HOLD * HOLD_GROWTH  # doubling to it
+    holds = _holds(ThreadChoice(2), lambda threads, now: costs[threads], 0.0, 60.0)
+    assert holds[:3] == [HOLD, 2 * HOLD, 4 * HOLD] and HOLD_GROWTH == 4  # doubling
+    assert set(holds[3:]) == {HOLD * HOLD_GROWTH}  # then the longest hold, steadily
 
 
 def _holds(choice, per_step, start, end):
@@ -71,7 +71,8 @@ def test_a_load_that_comes_and_goes_is_followed():
     for end in (10.0, 20.0, 30.0):
         _, _, now = _drive(choice, per_step, now, end)
         seen.append(choice.threads)
-    # each phase lasts 10 s, far longer than a probe and its hold (~ HOLD x 0.1 s)
+    # each phase lasts 10 s, longer than a probe and its longest hold (HOLD x HOLD_GROWTH x
+    # 0.1 s = 8 s)
     assert seen == [2, 1, 2]
 
 
