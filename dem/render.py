@@ -1,5 +1,5 @@
 """``dem render``: a run's snapshots drawn as disks at true size (matplotlib), one frame as a
-PNG or all of them as an animation (``FuncAnimation``): MP4 through ffmpeg, GIF through
+PNG or all of them as an animation (matplotlib's movie writers): MP4 through ffmpeg, GIF through
 Pillow. Mobile grains are coloured by speed, v_z, id or contact count with a colour bar in
 units of the model (d = m = g = 1: velocities in sqrt(g d)); fixed disks (walls, floor) are
 grey; the tracking window is outlined; the title gives the time since the opening and the
@@ -136,15 +136,16 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
             draw(frames[0])
             fig.savefig(partial, dpi=dpi)
         else:
-            from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+            from matplotlib.animation import FFMpegWriter, PillowWriter
 
-            animation = FuncAnimation(fig, draw, frames=list(frames), blit=False)
-            bar = tqdm(total=len(frames), unit="frame", desc=f"render ({writer})",
-                       disable=not progress)  # fmt: skip
             movie = FFMpegWriter(fps=FPS) if writer == "ffmpeg" else PillowWriter(fps=FPS)
-            animation.save(partial, writer=movie, dpi=dpi,
-                           progress_callback=lambda i, n: bar.update(1))  # fmt: skip
-            bar.close()
+            # the writer's own loop: FuncAnimation.save draws every frame twice (once to
+            # show it, once to grab it), half of an animation's time
+            with movie.saving(fig, partial, dpi):
+                for k in tqdm(frames, unit="frame", desc=f"render ({writer})",
+                              disable=not progress):  # fmt: skip
+                    draw(k)
+                    movie.grab_frame()
     plt.close(fig)
     return Rendered(out, len(frames), writer, time.perf_counter() - started, out.stat().st_size)
 
