@@ -38,10 +38,9 @@ def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
 
 
 def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
-    """Where the settled packing of ``seed`` for every scene with this fill is kept (named
-    with the scene's chunk count, which a packing records and a run checks)."""
-    name = f"{scene.fill_key()}_seed_{seed:04d}_chunks_{scene.integration.chunks}.h5"
-    return Path(out) / "packings" / name
+    """Where the settled packing of ``seed`` for every scene with this fill is kept (any
+    chunk count: a chunked fill is the serial one bit for bit)."""
+    return Path(out) / "packings" / f"{scene.fill_key()}_seed_{seed:04d}.h5"
 
 
 #: a fill's cost in discharges of the same scene, only to order the tasks (quick scale: a fill

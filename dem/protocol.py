@@ -260,10 +260,8 @@ class SiloRun:
                 f"packing {self.packing}: made for another scene or seed (differs in "
                 f"{', '.join(mismatch) or 'seed'})"
             )
-        if packing.checkpoint_attrs.get("phase") != "open" or summary.chunks != self.chunks:
-            raise checks.InputError(
-                f"packing {self.packing}: not a settled packing for chunks = {self.chunks}"
-            )
+        if packing.checkpoint_attrs.get("phase") != "open":
+            raise checks.InputError(f"packing {self.packing}: not a settled packing")
         return packing
 
     def _reuse_packing(self) -> None:

@@ -313,7 +313,8 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     scene = load_scene(str(TINY))
     SiloRun(scene, 3, tmp_path / "first.h5", chunks=1, packing=packing).execute()
     assert packing.is_file()
-    second = SiloRun(scene, 3, tmp_path / "second.h5", chunks=1, packing=packing)
+    # a packing serves every chunk count: a chunked step is the serial one
+    second = SiloRun(scene, 3, tmp_path / "second.h5", chunks=2, packing=packing)
     assert second.execute() == "complete"
     assert second.record.attrs["packing_reused"]
     # the fill's cost stays with the run that made it, and the reuser says what it took
@@ -342,7 +343,7 @@ def test_the_scan_in_the_kernel_records_what_a_scan_every_4_steps_in_python_does
     from dem.simulation import Writer
 
     scene = load_scene(str(TINY))
-    seed = 3 if chunks == 1 else 4  # 2 chunks clog at seed 3 after 5 exits
+    seed = 3
     threads = numba.get_num_threads()
     numba.set_num_threads(1)  # the chunked kernel's scan, not its speed on shared cores
     try:
@@ -358,9 +359,9 @@ def test_the_scan_in_the_kernel_records_what_a_scan_every_4_steps_in_python_does
     assert ours["exits/id"].size > 10 and ours["tracking/time"].size > 50  # both at work
     for name in theirs:
         np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
-    if chunks == 1:  # and the run is the one every other test knows
-        reference, _ = _datasets(tiny_run[0])
-        np.testing.assert_array_equal(ours["tracking/position"], reference["tracking/position"])
+    # and the run is the one every other test knows, on any chunk count
+    reference, _ = _datasets(tiny_run[0])
+    np.testing.assert_array_equal(ours["tracking/position"], reference["tracking/position"])
 
 
 def test_run_record_round_trip(tmp_path):
@@ -409,8 +410,12 @@ def test_fill_key_is_shared_by_outlets_and_moved_by_fill_fields():
     assert quick.key() != PRESETS["quick-3.8d"].key()
     for change in ({"dt": 1e-4}, {"hopper_angle": 40.0}, {"checkpoint_interval": 2.0}):
         assert quick.replace(**change).fill_key() != quick.fill_key(), change
-    # name and description are not the scene's identity
+    # name and description are not the scene's identity, nor the chunk count (which
+    # changes no bit): runs and packings of any chunk count are shared
     assert quick.replace(name="other", description="").key() == quick.key()
+    assert quick.replace(chunks=4).key() == quick.key()
+    assert quick.replace(chunks=4).fill_key() == quick.fill_key()
+    assert "chunks = 4" in quick.replace(chunks=4).to_toml()  # still recorded
     assert quick.packing_differences(quick.replace(mu=0.3, window_size=10.0)) == ["mu"]
 
 

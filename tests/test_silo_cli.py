@@ -165,6 +165,11 @@ def test_the_same_scene_and_seed_give_the_same_file_on_any_chunks_and_threads(tm
     for name in data[0]:
         for other in data[1:]:
             np.testing.assert_array_equal(data[0][name], other[name], err_msg=name)
+    # so the chunked run and the serial one are one run to the analysis, counted once
+    from dem.analyze import analyze
+
+    with pytest.raises(ValueError, match="hold the same scene and seed"):
+        analyze([files[2, 1], files[1, 1]], tmp_path / "report")
 
 
 # -- a scene of one's own -------------------------------------------------------------------

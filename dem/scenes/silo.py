@@ -195,14 +195,20 @@ SECTIONS: dict[str, type[_Section]] = {
     "discharge": Discharge, "measure": Measure,
 }  # fmt: skip
 SECTION_NAMES = {cls: name for name, cls in SECTIONS.items()}
+#: fields that say how a run is computed, not what: no result depends on them (a chunked
+#: step is the serial one bit for bit), so they are no part of a scene's identity
+#: (:meth:`SiloScene.key`) or of a packing's (:data:`PACKING_FIELDS`)
+RUN_SETTINGS = (("integration", "chunks"),)
 #: the fields a settled packing depends on: scenes that agree on these share one (the
 #: checkpoint interval is there because every checkpoint re-sorts the neighbour list)
-PACKING_FIELDS = (
-    ("silo", "grains"), ("silo", "silo_width"), ("silo", "polydispersity"),
-    *(("fill", f.name) for f in fields(Fill)),
-    *(("contact", f.name) for f in fields(Contact)),
-    *(("integration", f.name) for f in fields(Integration)),
-    ("discharge", "checkpoint_interval"),
+PACKING_FIELDS = tuple(
+    field for field in (
+        ("silo", "grains"), ("silo", "silo_width"), ("silo", "polydispersity"),
+        *(("fill", f.name) for f in fields(Fill)),
+        *(("contact", f.name) for f in fields(Contact)),
+        *(("integration", f.name) for f in fields(Integration)),
+        ("discharge", "checkpoint_interval"),
+    ) if field not in RUN_SETTINGS
 )  # fmt: skip
 
 
@@ -296,8 +302,9 @@ class SiloScene:
 
     def key(self) -> str:
         """A short hash of the scene's physics and measurements (its TOML sections without
-        name and description): the identity by which run files are grouped."""
-        return hashlib.sha256(self._sections_toml().encode()).hexdigest()[:12]
+        name, description and :data:`RUN_SETTINGS`): the identity by which run files are
+        grouped."""
+        return hashlib.sha256(self._sections_toml(identity=True).encode()).hexdigest()[:12]
 
     def packing_differences(self, other: "SiloScene") -> list[str]:
         """The :data:`PACKING_FIELDS` in which ``other`` differs from this scene."""
@@ -403,12 +410,14 @@ class SiloScene:
             lines.append("")
         return "\n".join(lines)
 
-    def _sections_toml(self) -> str:
+    def _sections_toml(self, identity: bool = False) -> str:
+        """The sections as TOML; ``identity``: without :data:`RUN_SETTINGS`."""
         lines = []
         for section in SECTIONS:
             part = getattr(self, section)
             lines.append(f"[{section}]")
-            lines.extend(f"{f.name} = {_toml_value(getattr(part, f.name))}" for f in fields(part))
+            lines.extend(f"{f.name} = {_toml_value(getattr(part, f.name))}" for f in fields(part)
+                         if not (identity and (section, f.name) in RUN_SETTINGS))  # fmt: skip
             lines.append("")
         return "\n".join(lines)
 
