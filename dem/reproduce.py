@@ -6,6 +6,7 @@ by both outlets), ``report.md`` with its figures, ``sensitivity.md``. A second c
 every finished run file, so an interrupted reproduction continues where it stopped.
 """
 
+import itertools
 import math
 import multiprocessing
 import os
@@ -168,7 +169,8 @@ def _has_snapshots(path: Path) -> bool:
 def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int) -> None:
     """One small table per varied field: the 11 d outlet's key numbers for each value, from
     the first ``runs`` seeds of ``base`` and of its :func:`sensitivity_variants` in
-    ``runs_dir``."""
+    ``runs_dir``, beside the seed noise of such a row (:func:`seed_noise`, from the
+    preset's other seeds in groups of ``runs``)."""
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
     numbers = {}
@@ -177,20 +179,45 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int) -> 
         if data is not None:
             numbers[scene.name] = sensitivity_numbers(data)
     base_numbers = numbers[base.name]
+    groups = [base_numbers]  # and the preset's further seeds in groups of runs
+    for first in itertools.count(runs, runs):
+        paths = [run_path(runs_dir, base, seed) for seed in range(first, first + runs)]
+        data = _outlet_data(paths) if all(p.is_file() for p in paths) else None
+        if data is None or len(data.summaries) < runs:
+            break
+        groups.append(sensitivity_numbers(data))
+    noise = seed_noise(groups) if len(groups) >= NOISE_GROUPS else None
     lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",
              "Each table varies one field of the scene; the first row is the preset. "
              "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
              "alpha: MSD exponent of z; field change: relative L2 difference of the mean "
-             "vertical velocity at the last stage from the preset's.", ""]  # fmt: skip
+             "vertical velocity at the last stage from the preset's. q's brackets are its "
+             "profile-likelihood interval: the sampling noise of the increments alone, far "
+             "narrower than the spread between seeds.", ""]  # fmt: skip
+    if noise is None:
+        lines += [f"No seed-noise row: it needs {NOISE_GROUPS} groups of {runs} of the preset's "
+                  f"seeds, and {base.name} has {len(groups) * runs} finished runs here. Without "
+                  "it no difference below can be told from seed noise.", ""]  # fmt: skip
+    else:
+        lines += [f"seed noise: the 95 % prediction interval of each number for {runs} other "
+                  f"seeds of the preset, from {noise.groups} disjoint groups of {runs} of its "
+                  f"seeds (the first the preset row's; mean +- t s sqrt(1 + 1/k), Student's t "
+                  f"with k - 1 degrees of freedom; the field change from the k - 1 groups "
+                  f"beside the first's own and only its upper end). A variant whose number "
+                  f"lies outside is marked *beyond* in the last column; inside, the variant "
+                  f"is not told apart from another draw of seeds.", ""]  # fmt: skip
     for field, group in variants.items():
         lines += [f"## {field}", "",
-                  "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | field change |",
-                  "|---|---|---|---|---|---|"]  # fmt: skip
-        lines.append(_sensitivity_row(base.value(field), base_numbers, base_numbers))
+                  "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | "
+                  "field change | against seed noise |",
+                  "|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines.append(_sensitivity_row(base.value(field), base_numbers, base_numbers, None))
+        if noise is not None:
+            lines.append(_noise_row(noise))
         for scene in group:
             if scene.name in numbers:
                 lines.append(_sensitivity_row(scene.value(field), numbers[scene.name],
-                                              base_numbers))  # fmt: skip
+                                              base_numbers, noise))  # fmt: skip
         lines.append("")
     (out / "sensitivity.md").write_text("\n".join(lines))
 
@@ -251,16 +278,99 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
                               msd_fit, float(np.mean(rates)), velocity)  # fmt: skip
 
 
-def _sensitivity_row(value, numbers: SensitivityNumbers, base: SensitivityNumbers) -> str:
+#: the fewest disjoint groups of the preset's seeds a seed-noise row is made from (a spread
+#: with at least 2 degrees of freedom)
+NOISE_GROUPS = 3
+#: the columns of a sensitivity row that seed noise is given for, in the table's order
+NOISE_COLUMNS = ("std z", "q z", "alpha z", "flow rate", "field change")
+
+
+@dataclass(frozen=True)
+class SeedNoise:
+    """What seed-to-seed noise alone does to a sensitivity row: for each of
+    :data:`NOISE_COLUMNS`, the interval in which another group of the preset's seeds falls
+    (95 %, :func:`seed_noise`); ``groups``: how many groups it comes from."""
+
+    groups: int
+    intervals: dict[str, tuple[float, float]]
+
+
+def _columns(numbers: SensitivityNumbers, base: SensitivityNumbers) -> dict[str, float]:
+    fit = numbers.msd_fit
+    return {"std z": numbers.std, "q z": numbers.q,
+            "alpha z": float(fit.exponent[1]) if fit is not None else math.nan,
+            "flow rate": numbers.flow_rate,
+            "field change": _field_change(numbers.velocity, base.velocity)}  # fmt: skip
+
+
+def seed_noise(groups: list[SensitivityNumbers], confidence: float = 0.95) -> SeedNoise:
+    """The seed noise of a sensitivity row from the rows of k disjoint groups of the preset's
+    seeds (``groups[0]``: the preset row's own). Each column's interval is the normal
+    prediction interval of one more group, mean +- t s sqrt(1 + 1/k) with Student's t at
+    (1 + ``confidence``)/2 and k - 1 degrees of freedom, from the groups whose value is
+    finite (NaN where fewer than 2 are). The field change is measured from the first group,
+    whose own is 0: its interval comes from the k - 1 others and has only an upper end (a
+    variant of the same trajectories changes the field less than any other seeds do)."""
+    from scipy import stats
+
+    base = groups[0]
+    columns = [_columns(g, base) for g in groups]
+    intervals = {}
+    for name in NOISE_COLUMNS:
+        values = np.array([c[name] for c in (columns[1:] if name == "field change" else columns)])
+        values = values[np.isfinite(values)]
+        k = values.size
+        if k < 2:
+            intervals[name] = (math.nan, math.nan)
+            continue
+        half = (stats.t.ppf(0.5 * (1.0 + confidence), k - 1) * np.std(values, ddof=1)
+                * math.sqrt(1.0 + 1.0 / k))  # fmt: skip
+        low = -math.inf if name == "field change" else float(values.mean() - half)
+        intervals[name] = (low, float(values.mean() + half))
+    return SeedNoise(len(groups), intervals)
+
+
+def _field_change(ours, theirs) -> float:
+    """The relative L2 difference of two fields where both are defined (NaN without one)."""
+    if ours is None or theirs is None:  # every run clogged before the first stage
+        return math.nan
+    both = np.isfinite(ours) & np.isfinite(theirs)
+    return float(np.linalg.norm(ours[both] - theirs[both]) / np.linalg.norm(theirs[both]))
+
+
+def _sensitivity_row(value, numbers: SensitivityNumbers, base: SensitivityNumbers,
+                     noise: SeedNoise | None) -> str:  # fmt: skip
     fit = numbers.msd_fit
     alpha = (f"{fit.exponent[1]:.3f} [{fit.interval[1][0]:.3f}, {fit.interval[1][1]:.3f}]"
              if fit is not None else "-")  # fmt: skip
-    ours, theirs = numbers.velocity, base.velocity
-    both = np.isfinite(ours) & np.isfinite(theirs)
-    change = float(np.linalg.norm(ours[both] - theirs[both]) / np.linalg.norm(theirs[both]))
+    columns = _columns(numbers, base)
     low, high = numbers.q_interval
+    if noise is None:
+        verdict = ""
+    else:
+        beyond = [name for name, v in columns.items()
+                  if math.isfinite(v) and math.isfinite(noise.intervals[name][1])
+                  and not noise.intervals[name][0] <= v <= noise.intervals[name][1]]  # fmt: skip
+        verdict = f"*beyond*: {', '.join(beyond)}" if beyond else "within"
     return (f"| {value} | {numbers.std:.2e} | {numbers.q:.3f} [{low:.3f}, {high:.3f}] | "
-            f"{alpha} | {numbers.flow_rate:.2f} | {change:.3f} |")  # fmt: skip
+            f"{alpha} | {numbers.flow_rate:.2f} | {columns['field change']:.3f} | "
+            f"{verdict} |")  # fmt: skip
+
+
+def _noise_row(noise: SeedNoise) -> str:
+    def shown(name: str, digits: str) -> str:
+        low, high = noise.intervals[name]
+        if not math.isfinite(high):
+            return "-"
+        if name == "field change":
+            return f"<= {high:{digits}}"
+        return f"[{low:{digits}}, {high:{digits}}]"
+
+    return (
+        f"| seed noise ({noise.groups} groups) | {shown('std z', '.2e')} | "
+        f"{shown('q z', '.3f')} | {shown('alpha z', '.3f')} | {shown('flow rate', '.2f')} "
+        f"| {shown('field change', '.3f')} | |"
+    )
 
 
 def _say(progress: bool, message: str) -> None:

@@ -3,10 +3,12 @@ quick and paper scales is in the report, not asserted here)."""
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import h5py
 import numpy as np
 import pytest
+from scipy import stats
 
 from dem import reproduce as reproduce_module
 from dem.analysis.report import beverloo_rows
@@ -114,3 +116,71 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
 def test_reproduce_rejects_an_unknown_scale():
     with pytest.raises(ValueError, match="scale must be one of quick, paper"):
         reproduce_module.reproduce(scale="huge")
+
+
+def _numbers(std=1.0, q=1.4, alpha=1.9, flow_rate=30.0, velocity=(1.0, 2.0, 3.0)):
+    fit = SimpleNamespace(exponent=[1.0, alpha], interval=[[0.0, 2.0], [alpha - 0.1, alpha + 0.1]])
+    return reproduce_module.SensitivityNumbers(std, q, [q - 0.01, q + 0.01], fit, flow_rate,
+                                               np.array(velocity))  # fmt: skip
+
+
+def test_seed_noise_is_a_95_percent_prediction_interval():
+    # the interval from k groups holds one more group's value 95 % of the time for normal
+    # values, also for k = 3: the normal quantile would hold 81 %, Student's t without the
+    # factor sqrt(1 + 1/k) 93.5 %
+    rng = np.random.default_rng(7)
+    trials, k = 8000, 3
+    held = 0
+    for values in rng.normal(1.4, 0.1, size=(trials, k + 1)):
+        noise = reproduce_module.seed_noise([_numbers(q=v) for v in values[:k]])
+        low, high = noise.intervals["q z"]
+        held += low <= values[k] <= high
+    assert abs(held / trials - 0.95) < 0.01  # 4 standard errors of the Monte Carlo
+    # the field change is measured from the first group, whose own is 0: the interval comes
+    # from the others, and a smaller change than seed noise gives is no effect (no lower end)
+    fields = [(1.0, 2.0, 3.0), (1.0, 2.0, 3.3), (1.0, 2.0, 3.6), (1.0, 2.0, 3.9)]
+    noise = reproduce_module.seed_noise([_numbers(velocity=v) for v in fields])
+    changes = [0.3 * s / np.linalg.norm([1.0, 2.0, 3.0]) for s in (1, 2, 3)]
+    half = stats.t.ppf(0.975, 2) * np.std(changes, ddof=1) * np.sqrt(1 + 1 / 3)
+    assert noise.intervals["field change"] == pytest.approx((-np.inf, np.mean(changes) + half))
+    assert noise.groups == 4 and np.isnan(reproduce_module.seed_noise(
+        [_numbers(), _numbers(q=np.nan), _numbers(q=np.nan)]).intervals["q z"][0])  # fmt: skip
+
+
+def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
+    base = TINY.replace(name="tiny-6d")
+    variants = reproduce_module.sensitivity_variants(base)
+    # the preset's seeds 0-5 in 3 groups of 2; each variant's first 2 seeds
+    made = {base.name: range(6), **{s.name: range(2) for g in variants.values() for s in g}}
+    for name, seeds in made.items():
+        for seed in seeds:
+            path = tmp_path / name / f"seed_{seed:04d}.h5"
+            path.parent.mkdir(exist_ok=True)
+            path.touch()
+    q_of = {(base.name, 0): 1.40, (base.name, 2): 1.30, (base.name, 4): 1.50}
+    q_of.update({(s.name, 0): 1.45 for g in variants.values() for s in g})
+    q_of[("tiny-6d-dt0.5", 0)] = 2.5  # far beyond the groups' 1.3-1.5
+
+    def fake_data(paths):
+        scene, seed = paths[0].parent.name, int(paths[0].stem.split("_")[1])
+        return SimpleNamespace(summaries=[None] * len(paths), key=(scene, seed))
+
+    monkeypatch.setattr(reproduce_module, "_outlet_data", fake_data)
+    monkeypatch.setattr(reproduce_module, "sensitivity_numbers",
+                        lambda data: _numbers(q=q_of[data.key]))  # fmt: skip
+    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2)
+    text = (tmp_path / "sensitivity.md").read_text()
+    assert text.count("| seed noise (3 groups) |") == len(variants)
+    rows = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| ")}
+    assert rows["| 6.25e-05"].endswith("| *beyond*: q z |")
+    assert rows["| 0.5"].endswith("| within |")  # q 1.45 inside [1.4 -+ t(2) 0.1 sqrt(4/3)]
+    # a number that could not be made (no q-Gaussian fits: NaN) is not judged
+    noise = reproduce_module.seed_noise([_numbers(q=q) for q in (1.4, 1.3, 1.5)])
+    row = reproduce_module._sensitivity_row(1, _numbers(q=np.nan), _numbers(), noise)
+    assert "| nan [" in row and row.endswith("| within |")
+    # with the preset's first 2 seeds only, no row and no verdict, and the table says why
+    for seed in range(2, 6):
+        (tmp_path / base.name / f"seed_{seed:04d}.h5").unlink()
+    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2)
+    text = (tmp_path / "sensitivity.md").read_text()
+    assert "No seed-noise row: it needs 3 groups of 2" in text and "beyond" not in text
