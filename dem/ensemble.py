@@ -82,7 +82,8 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             try:
                 summary = read_summary(path)
                 status = summary.status
-                if summary.scene != scene:
+                # the same run on any chunk count (it changes no bit)
+                if summary.scene.replace(chunks=scene.integration.chunks) != scene:
                     results.append(EnsembleResult(
                         scene.name, seed, str(path), "error",
                         f"{path} holds another scene named {scene.name!r}: not overwritten",

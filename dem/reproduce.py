@@ -6,7 +6,6 @@ by both outlets), ``report.md`` with its figures, ``sensitivity.md``. A second c
 every finished run file, so an interrupted reproduction continues where it stopped.
 """
 
-import itertools
 import math
 import multiprocessing
 import os
@@ -48,8 +47,8 @@ def sensitivity_variants(base: SiloScene) -> dict[str, list[SiloScene]]:
     }  # fmt: skip
 
 
-def _paths(out: Path, scene: SiloScene, runs: int) -> list[Path]:
-    return [run_path(out, scene, seed) for seed in range(runs)]
+def _paths(out: Path, scene: SiloScene, runs: int, first: int = 0) -> list[Path]:
+    return [run_path(out, scene, seed) for seed in range(first, first + runs)]
 
 
 def reproduce(
@@ -120,7 +119,7 @@ def reproduce(
         f.write("\n".join(lines) + "\n")
     if sensitive:
         _say(progress, "[3/3] sensitivity at quick scale (11 d outlet)")
-        write_sensitivity(out, runs_dir, cases["11 d"], min(runs, 2))
+        write_sensitivity(out, runs_dir, cases["11 d"], min(runs, 2), runs)
         with report.open("a") as f:
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
@@ -166,11 +165,12 @@ def _has_snapshots(path: Path) -> bool:
         return "snapshots/time" in f and f["snapshots/time"].size > 0
 
 
-def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int) -> None:
+def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
+                      preset_runs: int) -> None:  # fmt: skip
     """One small table per varied field: the 11 d outlet's key numbers for each value, from
     the first ``runs`` seeds of ``base`` and of its :func:`sensitivity_variants` in
     ``runs_dir``, beside the seed noise of such a row (:func:`seed_noise`, from the
-    preset's other seeds in groups of ``runs``)."""
+    preset's ``preset_runs`` seeds in disjoint groups of ``runs`` finished runs)."""
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
     numbers = {}
@@ -180,32 +180,38 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int) -> 
             numbers[scene.name] = sensitivity_numbers(data)
     base_numbers = numbers[base.name]
     groups = [base_numbers]  # and the preset's further seeds in groups of runs
-    for first in itertools.count(runs, runs):
-        paths = [run_path(runs_dir, base, seed) for seed in range(first, first + runs)]
-        data = _outlet_data(paths) if all(p.is_file() for p in paths) else None
-        if data is None or len(data.summaries) < runs:
-            break
-        groups.append(sensitivity_numbers(data))
+    for first in range(runs, preset_runs - runs + 1, runs):
+        data = _outlet_data(_paths(runs_dir, base, runs, first))
+        if data is not None and len(data.summaries) == runs:  # a failed run leaves a gap
+            groups.append(sensitivity_numbers(data))
     noise = seed_noise(groups) if len(groups) >= NOISE_GROUPS else None
+    from .analysis.report.statistics import JACKKNIFE_RUNS
+
+    interval = ("its profile-likelihood interval: the sampling noise of the increments "
+                "alone, far narrower than the spread between seeds" if runs < JACKKNIFE_RUNS
+                else "its delete-one-run jackknife interval")  # fmt: skip
     lines = [f"# Sensitivity at quick scale ({base.name}, {runs} runs each)", "",
              "Each table varies one field of the scene; the first row is the preset. "
              "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
              "alpha: MSD exponent of z; field change: relative L2 difference of the mean "
-             "vertical velocity at the last stage from the preset's. q's brackets are its "
-             "profile-likelihood interval: the sampling noise of the increments alone, far "
-             "narrower than the spread between seeds.", ""]  # fmt: skip
+             f"vertical velocity at the last stage from the preset's. q's brackets are "
+             f"{interval}.", ""]  # fmt: skip
     if noise is None:
-        lines += [f"No seed-noise row: it needs {NOISE_GROUPS} groups of {runs} of the preset's "
-                  f"seeds, and {base.name} has {len(groups) * runs} finished runs here. Without "
-                  "it no difference below can be told from seed noise.", ""]  # fmt: skip
+        lines += [f"No seed-noise row: it needs {NOISE_GROUPS} groups of {runs} finished runs "
+                  f"of the preset's seeds, and its {preset_runs} seeds here give "
+                  f"{len(groups)}. Without it no difference below can be told from seed "
+                  "noise.", ""]  # fmt: skip
     else:
+        judged = len(NOISE_COLUMNS) * len(scenes)
         lines += [f"seed noise: the 95 % prediction interval of each number for {runs} other "
                   f"seeds of the preset, from {noise.groups} disjoint groups of {runs} of its "
                   f"seeds (the first the preset row's; mean +- t s sqrt(1 + 1/k), Student's t "
-                  f"with k - 1 degrees of freedom; the field change from the k - 1 groups "
-                  f"beside the first's own and only its upper end). A variant whose number "
-                  f"lies outside is marked *beyond* in the last column; inside, the variant "
-                  f"is not told apart from another draw of seeds.", ""]  # fmt: skip
+                  f"with k - 1 degrees of freedom; the field change is measured from the "
+                  f"first group, so its bound comes from the k - 1 others and is one-sided). "
+                  f"A variant's number outside is marked *beyond* in the last column; inside, "
+                  f"it is not told apart from another draw of seeds. Each verdict is a 5 % "
+                  f"test of one number: of the tables' {judged}, {0.05 * judged:.1f} on "
+                  f"average are *beyond* by chance alone.", ""]  # fmt: skip
     for field, group in variants.items():
         lines += [f"## {field}", "",
                   "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | "
@@ -279,7 +285,7 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
 
 
 #: the fewest disjoint groups of the preset's seeds a seed-noise row is made from (a spread
-#: with at least 2 degrees of freedom)
+#: with at least 2 degrees of freedom; 1 for the field change, measured from the first)
 NOISE_GROUPS = 3
 #: the columns of a sensitivity row that seed noise is given for, in the table's order
 NOISE_COLUMNS = ("std z", "q z", "alpha z", "flow rate", "field change")
@@ -309,8 +315,9 @@ def seed_noise(groups: list[SensitivityNumbers], confidence: float = 0.95) -> Se
     prediction interval of one more group, mean +- t s sqrt(1 + 1/k) with Student's t at
     (1 + ``confidence``)/2 and k - 1 degrees of freedom, from the groups whose value is
     finite (NaN where fewer than 2 are). The field change is measured from the first group,
-    whose own is 0: its interval comes from the k - 1 others and has only an upper end (a
-    variant of the same trajectories changes the field less than any other seeds do)."""
+    whose own is 0: its bound comes from the k - 1 others and is one-sided, t at
+    ``confidence`` (a variant of the same trajectories changes the field less than any other
+    seeds do)."""
     from scipy import stats
 
     base = groups[0]
@@ -323,9 +330,10 @@ def seed_noise(groups: list[SensitivityNumbers], confidence: float = 0.95) -> Se
         if k < 2:
             intervals[name] = (math.nan, math.nan)
             continue
-        half = (stats.t.ppf(0.5 * (1.0 + confidence), k - 1) * np.std(values, ddof=1)
-                * math.sqrt(1.0 + 1.0 / k))  # fmt: skip
-        low = -math.inf if name == "field change" else float(values.mean() - half)
+        one_sided = name == "field change"
+        level = confidence if one_sided else 0.5 * (1.0 + confidence)
+        half = stats.t.ppf(level, k - 1) * np.std(values, ddof=1) * math.sqrt(1.0 + 1.0 / k)
+        low = -math.inf if one_sided else float(values.mean() - half)
         intervals[name] = (low, float(values.mean() + half))
     return SeedNoise(len(groups), intervals)
 
@@ -348,10 +356,14 @@ def _sensitivity_row(value, numbers: SensitivityNumbers, base: SensitivityNumber
     if noise is None:
         verdict = ""
     else:
-        beyond = [name for name, v in columns.items()
-                  if math.isfinite(v) and math.isfinite(noise.intervals[name][1])
-                  and not noise.intervals[name][0] <= v <= noise.intervals[name][1]]  # fmt: skip
+        judged = {name: v for name, v in columns.items()
+                  if math.isfinite(v) and math.isfinite(noise.intervals[name][1])}  # fmt: skip
+        beyond = [name for name, v in judged.items()
+                  if not noise.intervals[name][0] <= v <= noise.intervals[name][1]]  # fmt: skip
+        unjudged = [name for name in columns if name not in judged]
         verdict = f"*beyond*: {', '.join(beyond)}" if beyond else "within"
+        if unjudged:
+            verdict += f" ({', '.join(unjudged)} not judged)"
     return (f"| {value} | {numbers.std:.2e} | {numbers.q:.3f} [{low:.3f}, {high:.3f}] | "
             f"{alpha} | {numbers.flow_rate:.2f} | {columns['field change']:.3f} | "
             f"{verdict} |")  # fmt: skip

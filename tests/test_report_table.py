@@ -80,8 +80,9 @@ def test_a_shared_fill_is_split_among_the_runs_that_used_it():
     from dem.analysis.report.writers import wall_times
     from dem.scenes.silo import PRESETS
 
-    def run(scene, seed, fill, discharge, reused=False, packing_fill=None):
-        return SimpleNamespace(scene=PRESETS[scene], seed=seed, chunks=1, packing_reused=reused,
+    def run(scene, seed, fill, discharge, reused=False, packing_fill=None, chunks=1):
+        return SimpleNamespace(scene=PRESETS[scene].replace(chunks=chunks), seed=seed,
+                               chunks=chunks, packing_reused=reused,
                                wall_time_phases={"fill": fill, "discharge": discharge},
                                packing_fill_wall_time=packing_fill)  # fmt: skip
 
@@ -90,7 +91,7 @@ def test_a_shared_fill_is_split_among_the_runs_that_used_it():
     wide = SimpleNamespace(
         runs=[
             run("quick-11d", 0, 0.0, 5.0, True, 100.0),
-            run("quick-11d", 1, 0.0, 5.0, True, 120.0),
+            run("quick-11d", 1, 0.0, 5.0, True, 120.0, chunks=2),  # a packing serves any
             run("quick-11d", 2, 50.0, 5.0),
         ]
     )  # a fill of its own

@@ -141,7 +141,7 @@ def test_seed_noise_is_a_95_percent_prediction_interval():
     fields = [(1.0, 2.0, 3.0), (1.0, 2.0, 3.3), (1.0, 2.0, 3.6), (1.0, 2.0, 3.9)]
     noise = reproduce_module.seed_noise([_numbers(velocity=v) for v in fields])
     changes = [0.3 * s / np.linalg.norm([1.0, 2.0, 3.0]) for s in (1, 2, 3)]
-    half = stats.t.ppf(0.975, 2) * np.std(changes, ddof=1) * np.sqrt(1 + 1 / 3)
+    half = stats.t.ppf(0.95, 2) * np.std(changes, ddof=1) * np.sqrt(1 + 1 / 3)  # one-sided
     assert noise.intervals["field change"] == pytest.approx((-np.inf, np.mean(changes) + half))
     assert noise.groups == 4 and np.isnan(reproduce_module.seed_noise(
         [_numbers(), _numbers(q=np.nan), _numbers(q=np.nan)]).intervals["q z"][0])  # fmt: skip
@@ -150,25 +150,27 @@ def test_seed_noise_is_a_95_percent_prediction_interval():
 def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
     base = TINY.replace(name="tiny-6d")
     variants = reproduce_module.sensitivity_variants(base)
-    # the preset's seeds 0-5 in 3 groups of 2; each variant's first 2 seeds
-    made = {base.name: range(6), **{s.name: range(2) for g in variants.values() for s in g}}
+    # the preset's seeds 0-7 in 4 groups of 2 (the reproduction asks for 6: 3 groups);
+    # each variant's first 2 seeds
+    made = {base.name: range(8), **{s.name: range(2) for g in variants.values() for s in g}}
     for name, seeds in made.items():
         for seed in seeds:
             path = tmp_path / name / f"seed_{seed:04d}.h5"
             path.parent.mkdir(exist_ok=True)
             path.touch()
-    q_of = {(base.name, 0): 1.40, (base.name, 2): 1.30, (base.name, 4): 1.50}
+    q_of = {(base.name, 0): 1.40, (base.name, 2): 1.30, (base.name, 4): 1.50, (base.name, 6): 1.40}
     q_of.update({(s.name, 0): 1.45 for g in variants.values() for s in g})
     q_of[("tiny-6d-dt0.5", 0)] = 2.5  # far beyond the groups' 1.3-1.5
 
-    def fake_data(paths):
+    def fake_data(paths):  # as _outlet_data, the runs on disk (all finished)
+        present = [p for p in paths if p.is_file()]
         scene, seed = paths[0].parent.name, int(paths[0].stem.split("_")[1])
-        return SimpleNamespace(summaries=[None] * len(paths), key=(scene, seed))
+        return SimpleNamespace(summaries=[None] * len(present), key=(scene, seed))
 
     monkeypatch.setattr(reproduce_module, "_outlet_data", fake_data)
     monkeypatch.setattr(reproduce_module, "sensitivity_numbers",
                         lambda data: _numbers(q=q_of[data.key]))  # fmt: skip
-    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2)
+    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2, 6)
     text = (tmp_path / "sensitivity.md").read_text()
     assert text.count("| seed noise (3 groups) |") == len(variants)
     rows = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| ")}
@@ -177,10 +179,14 @@ def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
     # a number that could not be made (no q-Gaussian fits: NaN) is not judged
     noise = reproduce_module.seed_noise([_numbers(q=q) for q in (1.4, 1.3, 1.5)])
     row = reproduce_module._sensitivity_row(1, _numbers(q=np.nan), _numbers(), noise)
-    assert "| nan [" in row and row.endswith("| within |")
-    # with the preset's first 2 seeds only, no row and no verdict, and the table says why
-    for seed in range(2, 6):
-        (tmp_path / base.name / f"seed_{seed:04d}.h5").unlink()
-    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2)
+    assert "| nan [" in row and row.endswith("| within (q z not judged) |")
+    # a seed missing in the middle leaves out its group only, the later ones still count
+    (tmp_path / base.name / "seed_0003.h5").unlink()
+    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2, 8)
+    assert "| seed noise (3 groups) |" in (tmp_path / "sensitivity.md").read_text()
+    # with 2 groups left there is no row and no verdict, and the table says why
+    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2, 6)
     text = (tmp_path / "sensitivity.md").read_text()
-    assert "No seed-noise row: it needs 3 groups of 2" in text and "beyond" not in text
+    assert ("it needs 3 groups of 2 finished runs of the preset's seeds, and its 6 seeds "
+            "here give 2." in text)  # fmt: skip
+    assert "seed noise (" not in text and "beyond" not in text

@@ -329,6 +329,9 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
         np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
     with pytest.raises(ValueError, match="another scene or seed"):
         SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
+    # a finished run of the seed is no settled packing: its state is the discharge's end
+    with pytest.raises(ValueError, match="not a settled packing"):
+        SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=tmp_path / "first.h5")
 
 
 @pytest.mark.parametrize("chunks", [1, 2])

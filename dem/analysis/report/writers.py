@@ -27,13 +27,13 @@ READING_TEXT = (
 def wall_times(results) -> list[dict | None]:
     """Each outlet's run wall time (s), ``fill`` and ``discharge`` apart (None for tracks
     from a table: no runs of ours). A settled packing reused by other runs of the same fill
-    and seed (``--reuse-packing``) is one fill: its cost is split evenly among the runs of
-    this report that used it (the one that made it and those that reused it), so the
-    outlets' fills add up to the fills made."""
+    and seed (``--reuse-packing``; any chunk count) is one fill: its cost is split evenly
+    among the runs of this report that used it (the one that made it and those that reused
+    it), so the outlets' fills add up to the fills made."""
     users: dict[tuple, list] = {}
     for r in results:
         for s in r.runs or ():
-            users.setdefault((s.scene.fill_key(), s.seed, s.chunks), []).append(s)
+            users.setdefault((s.scene.fill_key(), s.seed), []).append(s)
     charged: dict[int, tuple[float, bool]] = {}  # id(summary) -> (fill s, shared)
     for members in users.values():
         reusers = [s for s in members if s.packing_reused]
