@@ -95,6 +95,11 @@ def test_an_ensemble_with_a_count_per_scene(tmp_path):
     assert not run_path(tmp_path, wide, 1).exists()
     # seed 0's two scenes were one task: the second discharged the first one's packing
     assert read_summary(run_path(tmp_path, wide, 0)).packing_reused
+    # the same scenes on 2 chunks are the same runs (a chunk count changes no bit): reused,
+    # not refused as files of another scene
+    again = run_ensemble([TINY.replace(chunks=2), wide.replace(chunks=2)], [2, 1], out=tmp_path,
+                         workers=1, reuse_packing=True, progress=False)  # fmt: skip
+    assert [(r.status, r.skipped) for r in again] == [("complete", True)] * 3
 
 
 def test_the_longest_task_runs_first(tmp_path):
