@@ -291,7 +291,10 @@ def test_ppf_inverts_cdf(q, probability):
 )
 def test_location_scale_invariance(q, x, loc, scale):
     point = np.array([loc + scale * x])
-    standard = np.array([x])
+    # the standard point of the rounded one: near the edge of a q < 1 support a rounding of
+    # x moves the CDF by any factor (q = -1, x = -1, loc = -1, scale = 1e-3 lands 1.1e-13
+    # inside, where the CDF is 2.2e-20, not 0)
+    standard = (point - loc) / scale
     assert qgaussian.cdf(point, q, loc, scale)[0] == pytest.approx(
         qgaussian.cdf(standard, q)[0], rel=1e-9, abs=1e-300
     )
