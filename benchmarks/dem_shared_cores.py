@@ -1,6 +1,7 @@
 """The chunked kernel beside a busy core, and the neighbour-list rebuild's share of a fill.
 
     python benchmarks/dem_shared_cores.py [--busy-core 1] [--steps 2000] [--repeats 3]
+    python benchmarks/dem_shared_cores.py --ceiling [--steps 2000] [--repeats 3]
     python benchmarks/dem_shared_cores.py --fill [--scene quick-11d]
 
 Default mode: the 5000-grain discharging silo of ``dem_throughput.py``, four configurations
@@ -13,6 +14,14 @@ core N (``taskset``) for the duration, the competing load of issue 16. Prints th
 policy in force (chosen from the load when superstat is imported, unless the environment
 sets it), the load average
 and ns per mobile particle-step.
+
+``--ceiling``: what two cores give two independent processes, the anchor of "2 threads >=
+1.8x one" on a machine whose second core may be worth less (a shared or virtual one): two
+processes each build the scene and run the serial kernel, each repeat first one alone, then
+the other alone, then both at once (a barrier starts them together). Prints their ns per
+particle-step and the ceiling, the pair's summed speed over one process's alone (2.0 on two
+free cores), then the four configurations above in this process, so the two-thread speed-up
+and the ceiling come from one run.
 
 ``--fill``: a hopper fill of the scene, 40000 steps (5 tau) to get the grains falling, then
 16000 timed steps on one thread: CPU time per particle-step, rebuilds and their share.
@@ -63,6 +72,48 @@ def shared_cores(steps: int, repeats: int) -> dict:
     }
 
 
+def _serial_worker(steps, repeats, barrier, times):
+    """One of :func:`ceiling`'s processes: the serial kernel, timed alone and as a pair."""
+    import numba
+
+    from dem.scenes.silo import open_outlet, settled_silo
+
+    numba.set_num_threads(1)
+    simulation = open_outlet(settled_silo(5000, settle_time=2.0), 50.0, 11.0)
+    simulation.run(300)
+    mobile = int(np.sum(~simulation.state.fixed))
+    me = barrier.wait()  # 0 or 1: which of the two this is
+    for _ in range(repeats):
+        for turn in ("alone 0", "alone 1", "pair"):
+            barrier.wait()
+            if turn == "pair" or turn == f"alone {me}":
+                start = time.perf_counter()
+                simulation.run(steps)
+                times.put((turn, me, 1e9 * (time.perf_counter() - start) / (mobile * steps)))
+            barrier.wait()
+
+
+def ceiling(steps: int, repeats: int) -> dict:
+    """:func:`_serial_worker` in two spawned processes; medians in ns per particle-step."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    barrier, times = context.Barrier(2), context.Queue()
+    workers = [context.Process(target=_serial_worker, args=(steps, repeats, barrier, times))
+               for _ in range(2)]  # fmt: skip
+    for worker in workers:
+        worker.start()
+    records = [times.get() for _ in range(4 * repeats)]  # each repeat: 2 alone, 2 in the pair
+    for worker in workers:
+        worker.join()
+    alone = np.median([ns for turn, _, ns in records if turn != "pair"])
+    pair = [float(np.median([ns for turn, me, ns in records if turn == "pair" and me == k]))
+            for k in (0, 1)]  # fmt: skip
+    return {"serial alone: ns wall (median)": float(alone),
+            "serial pair: ns wall (medians)": pair,
+            "ceiling: pair / alone speed": float(sum(alone / ns for ns in pair))}  # fmt: skip
+
+
 def fill(scene_name: str) -> dict:
     from dem.scenes.silo import filling_silo, load_scene
     from dem.simulation import Simulation
@@ -97,6 +148,8 @@ def main():
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--fill", action="store_true")
+    parser.add_argument("--ceiling", action="store_true",
+                        help="first two serial processes, alone and at once")  # fmt: skip
     parser.add_argument("--scene", default="quick-11d")
     args = parser.parse_args()
     import dem  # noqa: F401  (sets the wait policy before anything starts OpenMP)
@@ -112,7 +165,8 @@ def main():
         loop = [sys.executable, "-c", "while 1: pass"]
         busy = subprocess.Popen(["taskset", "-c", str(args.busy_core), *loop])
     try:
-        print(json.dumps(shared_cores(args.steps, args.repeats)))
+        bound = ceiling(args.steps, args.repeats) if args.ceiling else {}
+        print(json.dumps({**bound, **shared_cores(args.steps, args.repeats)}))
     finally:
         if busy is not None:
             busy.kill()
