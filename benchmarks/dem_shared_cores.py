@@ -18,10 +18,10 @@ and ns per mobile particle-step.
 ``--ceiling``: what two cores give two independent processes, the anchor of "2 threads >=
 1.8x one" on a machine whose second core may be worth less (a shared or virtual one): two
 processes each build the scene and run the serial kernel, each repeat first one alone, then
-the other alone, then both at once (a barrier starts them together). Prints their ns per
-particle-step and the ceiling, the pair's summed speed over one process's alone (2.0 on two
-free cores), then the four configurations above in this process, so the two-thread speed-up
-and the ceiling come from one run.
+the other alone, then both at once (a barrier starts them together, and the pair's time ends
+when the first is done). Prints their ns per particle-step and the ceiling, the pair's summed
+speed over one process's alone (2.0 on two free cores), then the four configurations above
+in this process, so the two-thread speed-up and the ceiling come from one run.
 
 ``--fill``: a hopper fill of the scene, 40000 steps (5 tau) to get the grains falling, then
 16000 timed steps on one thread: CPU time per particle-step, rebuilds and their share.
@@ -72,8 +72,14 @@ def shared_cores(steps: int, repeats: int) -> dict:
     }
 
 
-def _serial_worker(steps, repeats, barrier, times):
-    """One of :func:`ceiling`'s processes: the serial kernel, timed alone and as a pair."""
+#: steps between a pair's checks of whether the other process is done
+PAIR_BLOCK = 100
+
+
+def _serial_worker(steps, repeats, barrier, done, times):
+    """One of :func:`ceiling`'s processes: the serial kernel, timed alone and in the pair. A
+    pair's time counts only while both run: the first done stops the other at its next
+    block of :data:`PAIR_BLOCK` steps."""
     import numba
 
     from dem.scenes.silo import open_outlet, settled_silo
@@ -81,31 +87,45 @@ def _serial_worker(steps, repeats, barrier, times):
     numba.set_num_threads(1)
     simulation = open_outlet(settled_silo(5000, settle_time=2.0), 50.0, 11.0)
     simulation.run(300)
-    mobile = int(np.sum(~simulation.state.fixed))
     me = barrier.wait()  # 0 or 1: which of the two this is
     for _ in range(repeats):
         for turn in ("alone 0", "alone 1", "pair"):
             barrier.wait()
-            if turn == "pair" or turn == f"alone {me}":
-                start = time.perf_counter()
-                simulation.run(steps)
-                times.put((turn, me, 1e9 * (time.perf_counter() - start) / (mobile * steps)))
+            if turn in ("pair", f"alone {me}"):
+                mobile = int(np.sum(~simulation.state.fixed))
+                done_steps, start = 0, time.perf_counter()
+                while done_steps < steps and not (turn == "pair" and done.is_set()):
+                    simulation.run(PAIR_BLOCK)
+                    done_steps += PAIR_BLOCK
+                done.set()
+                seconds = time.perf_counter() - start
+                times.put((turn, me, 1e9 * seconds / (mobile * done_steps)))
             barrier.wait()
+            if me == 0:  # both are past the turn: the flag is free for the next
+                done.clear()
 
 
 def ceiling(steps: int, repeats: int) -> dict:
     """:func:`_serial_worker` in two spawned processes; medians in ns per particle-step."""
     import multiprocessing
+    import queue
 
     context = multiprocessing.get_context("spawn")
-    barrier, times = context.Barrier(2), context.Queue()
-    workers = [context.Process(target=_serial_worker, args=(steps, repeats, barrier, times))
+    barrier, done, times = context.Barrier(2, timeout=600), context.Event(), context.Queue()
+    workers = [context.Process(target=_serial_worker,
+                               args=(steps, repeats, barrier, done, times))
                for _ in range(2)]  # fmt: skip
     for worker in workers:
         worker.start()
-    records = [times.get() for _ in range(4 * repeats)]  # each repeat: 2 alone, 2 in the pair
-    for worker in workers:
-        worker.join()
+    try:  # each repeat: one record alone from each, one from each in the pair
+        records = [times.get(timeout=600) for _ in range(4 * repeats)]
+    except queue.Empty:
+        codes = [worker.exitcode for worker in workers]
+        raise RuntimeError(f"ceiling: a worker stopped (exit codes {codes})") from None
+    finally:
+        for worker in workers:
+            worker.join(timeout=10)
+            worker.kill()
     alone = np.median([ns for turn, _, ns in records if turn != "pair"])
     pair = [float(np.median([ns for turn, me, ns in records if turn == "pair" and me == k]))
             for k in (0, 1)]  # fmt: skip

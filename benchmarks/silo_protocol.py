@@ -107,7 +107,7 @@ def main():
     warm = warm_up(args.threads)
     scale = "quick" if args.quick else "paper"
     args.out.mkdir(parents=True, exist_ok=True)
-    packing = args.out / f"{scale}_packing_seed_{args.seed}.h5"
+    packing = args.out / f"{scale}_packing_seed_{args.seed}_threads_{args.threads}.h5"
     packing.unlink(missing_ok=True)
     rows = []
     for outlet in ("11d", "3.8d"):

@@ -136,20 +136,24 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
             draw(frames[0])
             fig.savefig(partial, dpi=dpi)
         else:
+            import matplotlib
             from matplotlib.animation import FFMpegWriter, PillowWriter
             from matplotlib.colors import to_rgba
 
             movie = FFMpegWriter(fps=FPS) if writer == "ffmpeg" else PillowWriter(fps=FPS)
-            *rgb, alpha = to_rgba(fig.get_facecolor())
-            background = tuple(1.0 - alpha + alpha * c for c in rgb)  # over white
+            grab = {}
+            if writer == "ffmpeg":  # an MP4 has no alpha: over white, as Animation.save does
+                face = matplotlib.rcParams["savefig.facecolor"]
+                *rgb, alpha = to_rgba(fig.get_facecolor() if face == "auto" else face)
+                grab = {"facecolor": tuple(1.0 - alpha + alpha * c for c in rgb),
+                        "transparent": False}  # fmt: skip
             # the writer's own loop: FuncAnimation.save draws every frame twice (once to
             # show it, once to grab it), half of an animation's time
             with movie.saving(fig, partial, dpi):
                 for k in tqdm(frames, unit="frame", desc=f"render ({writer})",
                               disable=not progress):  # fmt: skip
                     draw(k)
-                    # opaque, as Animation.save makes them: a movie has no alpha channel
-                    movie.grab_frame(facecolor=background, transparent=False)
+                    movie.grab_frame(**grab)
     plt.close(fig)
     return Rendered(out, len(frames), writer, time.perf_counter() - started, out.stat().st_size)
 

@@ -173,18 +173,37 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
     preset's ``preset_runs`` seeds in disjoint groups of ``runs`` finished runs)."""
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
-    numbers = {}
+    numbers, finished = {}, {}
     for scene in [base, *scenes]:
         data = _outlet_data(_paths(runs_dir, scene, runs))
         if data is not None:
             numbers[scene.name] = sensitivity_numbers(data)
+            finished[scene.name] = len(data.summaries)
     base_numbers = numbers[base.name]
-    groups = [base_numbers]  # and the preset's further seeds in groups of runs
-    for first in range(runs, preset_runs - runs + 1, runs):
+    # the preset row's seeds, then its further seeds in groups of runs; a failed run drops
+    # its group (a row of fewer runs has another noise)
+    groups = [base_numbers] if finished[base.name] == runs else []
+    for first in range(runs, preset_runs - runs + 1, runs) if groups else ():
         data = _outlet_data(_paths(runs_dir, base, runs, first))
-        if data is not None and len(data.summaries) == runs:  # a failed run leaves a gap
+        if data is not None and len(data.summaries) == runs:
             groups.append(sensitivity_numbers(data))
     noise = seed_noise(groups) if len(groups) >= NOISE_GROUPS else None
+    tables, judged = [], 0
+    for field, group in variants.items():
+        tables += [f"## {field}", "",
+                   "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | "
+                   "field change | against seed noise |",
+                   "|---|---|---|---|---|---|---|"]  # fmt: skip
+        tables.append(_sensitivity_row(base.value(field), base_numbers, base_numbers, None)[0])
+        if noise is not None:
+            tables.append(_noise_row(noise))
+        for scene in group:
+            if scene.name in numbers:
+                row, count = _sensitivity_row(scene.value(field), numbers[scene.name],
+                                              base_numbers, noise)  # fmt: skip
+                tables.append(row)
+                judged += count
+        tables.append("")
     from .analysis.report.statistics import JACKKNIFE_RUNS
 
     interval = ("its profile-likelihood interval: the sampling noise of the increments "
@@ -196,36 +215,31 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
              "alpha: MSD exponent of z; field change: relative L2 difference of the mean "
              f"vertical velocity at the last stage from the preset's. q's brackets are "
              f"{interval}.", ""]  # fmt: skip
-    if noise is None:
+    if not groups:
+        lines += [f"No seed-noise row: {finished[base.name]} of the preset row's {runs} runs "
+                  "finished, and the noise of its other seeds would be that of a row of "
+                  f"{runs}. Without it no difference below can be told from seed noise.",
+                  ""]  # fmt: skip
+    elif noise is None:
         lines += [f"No seed-noise row: it needs {NOISE_GROUPS} groups of {runs} finished runs "
                   f"of the preset's seeds, and its {preset_runs} seeds here give "
                   f"{len(groups)}. Without it no difference below can be told from seed "
                   "noise.", ""]  # fmt: skip
     else:
-        judged = len(NOISE_COLUMNS) * len(scenes)
+        k = noise.groups
         lines += [f"seed noise: the 95 % prediction interval of each number for {runs} other "
-                  f"seeds of the preset, from {noise.groups} disjoint groups of {runs} of its "
-                  f"seeds (the first the preset row's; mean +- t s sqrt(1 + 1/k), Student's t "
-                  f"with k - 1 degrees of freedom; the field change is measured from the "
-                  f"first group, so its bound comes from the k - 1 others and is one-sided). "
-                  f"A variant's number outside is marked *beyond* in the last column; inside, "
-                  f"it is not told apart from another draw of seeds. Each verdict is a 5 % "
-                  f"test of one number: of the tables' {judged}, {0.05 * judged:.1f} on "
-                  f"average are *beyond* by chance alone.", ""]  # fmt: skip
-    for field, group in variants.items():
-        lines += [f"## {field}", "",
-                  "| value | std z (d) | q z [95 %] | alpha z [95 %] | flow rate | "
-                  "field change | against seed noise |",
-                  "|---|---|---|---|---|---|---|"]  # fmt: skip
-        lines.append(_sensitivity_row(base.value(field), base_numbers, base_numbers, None))
-        if noise is not None:
-            lines.append(_noise_row(noise))
-        for scene in group:
-            if scene.name in numbers:
-                lines.append(_sensitivity_row(scene.value(field), numbers[scene.name],
-                                              base_numbers, noise))  # fmt: skip
-        lines.append("")
-    (out / "sensitivity.md").write_text("\n".join(lines))
+                  f"seeds of the preset, from k = {k} disjoint groups of {runs} of its seeds "
+                  f"(the first the preset row's): mean +- t s sqrt(1 + 1/k), Student's t at "
+                  f"97.5 % with k - 1 = {k - 1} degrees of freedom. The field change is "
+                  f"measured from the first group, so its bound comes from the other k - 1: "
+                  f"one-sided, t at 95 % with {k - 2} degrees of freedom and "
+                  f"sqrt(1 + 1/(k - 1)). A variant's number outside is marked *beyond* in the "
+                  f"last column; inside, it is not told apart from another draw of seeds. "
+                  f"Each verdict is a 5 % test of one number: of the {judged} judged, at most "
+                  f"{0.05 * judged:.1f} on average are *beyond* by chance alone (fewer: the "
+                  "kernel-width and resolution variants share the preset's trajectories, and "
+                  "with them most of its numbers).", ""]  # fmt: skip
+    (out / "sensitivity.md").write_text("\n".join(lines + tables))
 
 
 def _outlet_data(paths: list[Path]):
@@ -347,12 +361,15 @@ def _field_change(ours, theirs) -> float:
 
 
 def _sensitivity_row(value, numbers: SensitivityNumbers, base: SensitivityNumbers,
-                     noise: SeedNoise | None) -> str:  # fmt: skip
+                     noise: SeedNoise | None) -> tuple[str, int]:  # fmt: skip
+    """A table row, with its verdict against ``noise`` (none for None), and how many of its
+    numbers were judged."""
     fit = numbers.msd_fit
     alpha = (f"{fit.exponent[1]:.3f} [{fit.interval[1][0]:.3f}, {fit.interval[1][1]:.3f}]"
              if fit is not None else "-")  # fmt: skip
     columns = _columns(numbers, base)
     low, high = numbers.q_interval
+    judged = {}
     if noise is None:
         verdict = ""
     else:
@@ -366,7 +383,7 @@ def _sensitivity_row(value, numbers: SensitivityNumbers, base: SensitivityNumber
             verdict += f" ({', '.join(unjudged)} not judged)"
     return (f"| {value} | {numbers.std:.2e} | {numbers.q:.3f} [{low:.3f}, {high:.3f}] | "
             f"{alpha} | {numbers.flow_rate:.2f} | {columns['field change']:.3f} | "
-            f"{verdict} |")  # fmt: skip
+            f"{verdict} |"), len(judged)  # fmt: skip
 
 
 def _noise_row(noise: SeedNoise) -> str:

@@ -176,10 +176,12 @@ def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
     rows = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| ")}
     assert rows["| 6.25e-05"].endswith("| *beyond*: q z |")
     assert rows["| 0.5"].endswith("| within |")  # q 1.45 inside [1.4 -+ t(2) 0.1 sqrt(4/3)]
+    # k and the chance count come from what was judged: 5 numbers in each of 6 variants
+    assert "from k = 3 disjoint groups of 2" in text and "of the 30 judged, at most 1.5" in text
     # a number that could not be made (no q-Gaussian fits: NaN) is not judged
     noise = reproduce_module.seed_noise([_numbers(q=q) for q in (1.4, 1.3, 1.5)])
-    row = reproduce_module._sensitivity_row(1, _numbers(q=np.nan), _numbers(), noise)
-    assert "| nan [" in row and row.endswith("| within (q z not judged) |")
+    row, judged = reproduce_module._sensitivity_row(1, _numbers(q=np.nan), _numbers(), noise)
+    assert "| nan [" in row and row.endswith("| within (q z not judged) |") and judged == 4
     # a seed missing in the middle leaves out its group only, the later ones still count
     (tmp_path / base.name / "seed_0003.h5").unlink()
     reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2, 8)
@@ -190,3 +192,9 @@ def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
     assert ("it needs 3 groups of 2 finished runs of the preset's seeds, and its 6 seeds "
             "here give 2." in text)  # fmt: skip
     assert "seed noise (" not in text and "beyond" not in text
+    # nor with a preset row of fewer runs than the groups: its noise would be another's
+    (tmp_path / base.name / "seed_0001.h5").unlink()
+    reproduce_module.write_sensitivity(tmp_path, tmp_path, base, 2, 8)
+    text = (tmp_path / "sensitivity.md").read_text()
+    assert "No seed-noise row: 1 of the preset row's 2 runs finished" in text
+    assert "seed noise (" not in text
