@@ -35,13 +35,15 @@ DPI = 100
 
 @dataclass(frozen=True)
 class Rendered:
-    """What :func:`render` wrote: the file, its frames, the writer, seconds, bytes."""
+    """What :func:`render` wrote: the file, its frames, the writer, seconds (wall clock and
+    this process's CPU), bytes."""
 
     path: Path
     frames: int
     writer: str  # "png", "pillow" or "ffmpeg"
     seconds: float
     size: int
+    cpu_seconds: float
 
 
 def _values(snapshots: Snapshots, rows: slice, colour: str) -> np.ndarray:
@@ -111,7 +113,7 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
         frames = range(0, snapshots.frames, every)
         if max_frames is not None and len(frames) > max_frames:
             frames = range(0, snapshots.frames, -(-snapshots.frames // max_frames))
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     plt = _pyplot()
     fig, ax, bar_ax = _figure(plt, snapshots)
     norm, extend = _norm(snapshots, colour, frames)
@@ -155,7 +157,8 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
                     draw(k)
                     movie.grab_frame(**grab)
     plt.close(fig)
-    return Rendered(out, len(frames), writer, time.perf_counter() - started, out.stat().st_size)
+    seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - cpu_started
+    return Rendered(out, len(frames), writer, seconds, out.stat().st_size, cpu_seconds)
 
 
 def _pyplot():

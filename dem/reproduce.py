@@ -153,7 +153,7 @@ def write_animations(out: Path, paths: dict[float, list[Path]]) -> list[str]:
         result = render(path, out / name, max_frames=ANIMATION_FRAMES, dpi=ANIMATION_DPI)
         lines += [f"![D = {case}]({name})", "",
                   f"D = {case}, {path.name}: {result.frames} frames, speed colour, "
-                  f"{result.size / 1e6:.1f} MB, rendered in {result.seconds:.0f} s "
+                  f"{result.size / 1e6:.1f} MB, rendered in {result.cpu_seconds:.1f} s of CPU "
                   "(`dem render RUNFILE --out FILE.gif|.mp4` for any run)", ""]  # fmt: skip
     return lines
 

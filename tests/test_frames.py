@@ -4,6 +4,7 @@ GIF through Pillow, MP4 through ffmpeg), their bad input, and the report's new f
 import math
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import h5py
@@ -321,9 +322,13 @@ def test_numpy_integers_export_and_render_as_python_ones(tiny_run, tmp_path):
         tiny_run, tmp_path / "b.xyz", "xyz", every=3
     )
     assert (tmp_path / "a.xyz").read_bytes() == (tmp_path / "b.xyz").read_bytes()
-    render(tiny_run, tmp_path / "a.png", frame=np.int64(0))
+    spent = time.process_time()
+    drawn = render(tiny_run, tmp_path / "a.png", frame=np.int64(0))
+    spent = time.process_time() - spent
     render(tiny_run, tmp_path / "b.png", frame=0)
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
+    # the CPU time dem reproduce reports is this process's, spent inside the call
+    assert 0 < drawn.cpu_seconds <= spent
     with pytest.raises(InputError, match="render: every must be an integer >= 1, got 0"):
         render(tiny_run, tmp_path / "c.gif", every=np.int64(0))
     with pytest.raises(InputError, match=r"export: every must be an integer >= 1, got float 2\.0"):
