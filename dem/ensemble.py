@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .checks import InputError, InputTypeError, integer, output_folder
-from .scenes.silo import SiloScene
+from .scenes.silo import RUN_SETTINGS, SiloScene
 
 
 @dataclass(frozen=True)
@@ -82,8 +82,9 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             try:
                 summary = read_summary(path)
                 status = summary.status
-                # the same run on any chunk count (it changes no bit)
-                if summary.scene.replace(chunks=scene.integration.chunks) != scene:
+                # the same run whatever its run settings (they change no bit)
+                settings = {key: scene.value(key) for _, key in RUN_SETTINGS}
+                if summary.scene.replace(**settings) != scene:
                     results.append(EnsembleResult(
                         scene.name, seed, str(path), "error",
                         f"{path} holds another scene named {scene.name!r}: not overwritten",

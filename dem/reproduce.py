@@ -171,6 +171,8 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
     the first ``runs`` seeds of ``base`` and of its :func:`sensitivity_variants` in
     ``runs_dir``, beside the seed noise of such a row (:func:`seed_noise`, from the
     preset's ``preset_runs`` seeds in disjoint groups of ``runs`` finished runs)."""
+    from .analysis.report.statistics import JACKKNIFE_RUNS
+
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
     numbers, finished = {}, {}
@@ -204,8 +206,6 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
                 tables.append(row)
                 judged += count
         tables.append("")
-    from .analysis.report.statistics import JACKKNIFE_RUNS
-
     interval = ("its profile-likelihood interval: the sampling noise of the increments "
                 "alone, far narrower than the spread between seeds" if runs < JACKKNIFE_RUNS
                 else "its delete-one-run jackknife interval")  # fmt: skip
