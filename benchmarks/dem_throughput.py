@@ -1,6 +1,7 @@
 """DEM throughput on a discharging silo: particle-steps per second.
 
-    python benchmarks/dem_throughput.py [--threads N] [--particles 5000] [--steps 4000] [--json]
+    python benchmarks/dem_throughput.py [--threads N] [--chunks N] [--particles 5000]
+        [--steps 4000] [--json]
 
 Builds a settled packing like the paper's silo (grains on a lattice in a box 50 d wide with
 walls and floor of fixed disks, settled for 2 tau), opens an 11 d outlet, warms up for
@@ -25,7 +26,8 @@ def main():
     parser.add_argument("--particles", type=int, default=5000)
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--settle", type=float, default=2.0, help="settling time [tau]")
-    parser.add_argument("--chunks", type=int, default=None, help="force-loop chunks")
+    parser.add_argument("--chunks", type=int, default=None,
+                        help="force-loop chunks (default: the thread count)")
     parser.add_argument("--frictionless", action="store_true", help="mu = 0 (no spins)")
     parser.add_argument("--skin", type=float, default=0.15, help="Verlet skin [d]")
     parser.add_argument("--json", action="store_true")
@@ -40,7 +42,8 @@ def main():
     law = ContactLaw(mu=0.0) if args.frictionless else ContactLaw()
     settled = settled_silo(args.particles, settle_time=args.settle, law=law)
     settled.skin = args.skin
-    simulation = open_outlet(settled, 50.0, 11.0, chunks=args.chunks)
+    chunks = args.chunks or numba.get_num_threads()
+    simulation = open_outlet(settled, 50.0, 11.0, chunks=chunks)
     simulation.run(1000)  # warm-up, and the outlet flow gets going
     mobile_before = int(np.sum(~simulation.state.fixed))
     counts = []
