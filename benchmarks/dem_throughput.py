@@ -26,8 +26,9 @@ def main():
     parser.add_argument("--particles", type=int, default=5000)
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--settle", type=float, default=2.0, help="settling time [tau]")
-    parser.add_argument("--chunks", type=int, default=None,
-                        help="force-loop chunks (default: the thread count)")
+    parser.add_argument(
+        "--chunks", type=int, default=None, help="force-loop chunks (default: the thread count)"
+    )
     parser.add_argument("--frictionless", action="store_true", help="mu = 0 (no spins)")
     parser.add_argument("--skin", type=float, default=0.15, help="Verlet skin [d]")
     parser.add_argument("--json", action="store_true")

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import __version__
 from .checks import InputError, InputTypeError, integer, output_folder
 from .scenes.silo import RUN_SETTINGS, SiloScene
 
@@ -39,8 +40,10 @@ def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
 
 def packing_path(out: Path, scene: SiloScene, seed: int) -> Path:
     """Where the settled packing of ``seed`` for every scene with this fill is kept (any
-    chunk count: a chunked fill is the serial one bit for bit)."""
-    return Path(out) / "packings" / f"{scene.fill_key()}_seed_{seed:04d}.h5"
+    chunk count: a chunked fill is the serial one bit for bit), one per library version (a
+    run discharges only a packing of its own version)."""
+    name = f"{scene.fill_key()}_seed_{seed:04d}_v{__version__}.h5"
+    return Path(out) / "packings" / name
 
 
 #: a fill's cost in discharges of the same scene, only to order the tasks (quick scale: a fill

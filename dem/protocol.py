@@ -172,6 +172,7 @@ class SiloRun:
     def resume(cls, path: str | Path, *, progress: bool = False) -> "SiloRun":
         """The run in ``path`` at its last checkpoint (data after it is dropped and redone)."""
         summary = read_summary(path)  # every attribute checked, a damaged one named
+        _check_version(f"{path}: the run", summary.library_version, "resumed")
         record = RunRecord.load(path)
         if record.checkpoint is None:
             raise checks.InputError(f"{path}: the run file has no checkpoint to resume from")
@@ -253,6 +254,7 @@ class SiloRun:
     def _load_packing(self) -> RunRecord:
         """The packing file's record, checked against this run (InputError otherwise)."""
         summary = read_summary(self.packing)
+        _check_version(f"packing {self.packing}", summary.library_version, "used")
         packing = RunRecord.load(self.packing)
         mismatch = self.scene.packing_differences(summary.scene)
         if mismatch or summary.seed != self.seed:
@@ -605,6 +607,16 @@ class _Scanner:
         self.last_z.fill(np.nan)
         self.last_z[ids] = s.positions[inside, 1]
         progress.frames += 1
+
+
+def _check_version(what: str, version: str, verb: str) -> None:
+    """A run file holds one library version's trajectory, the one it names: another
+    version's run is not continued, nor its packing discharged (InputError)."""
+    if version != __version__:
+        raise checks.InputError(
+            f"{what} was written by silo-superstat {version}, this is {__version__}: a run "
+            f"file holds the trajectory of one version; not {verb} (run the seed anew)"
+        )
 
 
 def _caused_by_ctrl_c(error: BaseException) -> bool:

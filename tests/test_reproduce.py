@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from dem import __version__
 from dem import reproduce as reproduce_module
 from dem.analysis.report import beverloo_rows
 from dem.scenes.silo import load_scene
@@ -104,12 +105,32 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         # tiny-4d (first in the task) filled and wrote the packing, tiny-6d reused it
         assert f.attrs["packing_reused"] and not g.attrs["packing_reused"]
         np.testing.assert_array_equal(f["fill/kinetic_energy"][()], g["fill/kinetic_energy"][()])
+    # the report names the library version that made it and the run files' versions; the
+    # packings are this version's
+    assert summary["library_version"] == __version__
+    assert [s["library_versions"] for s in summary["scenes"]] == [{__version__: 2}] * 2
+    assert f"- made by silo-superstat {__version__} from run files of silo-superstat " \
+        f"{__version__}\n" in text  # fmt: skip
+    packings = sorted(p.name for p in (out / "runs" / "packings").iterdir())
+    assert packings and all(p.endswith(f"_v{__version__}.h5") for p in packings)
+    # a finished run file of another version is kept and counted as that version's
+    with h5py.File(out / "runs" / "tiny-4d" / "seed_0000.h5", "a") as f:
+        f.attrs["library_version"] = "0.0.1"
     # a second call reuses every run (only the analysis is redone), and on one process
     # (statistics in this one, no pool) gives the same numbers: one random stream per outlet
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
     reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, progress=False)
     assert {p: p.stat().st_mtime_ns for p in before} == before
-    assert json.loads((out / "report.json").read_text())["rows"] == summary["rows"]
+    again = json.loads((out / "report.json").read_text())
+    assert again["rows"] == summary["rows"]
+    assert [s["library_versions"] for s in again["scenes"]] == [
+        {"0.0.1": 1, __version__: 1},
+        {__version__: 2},
+    ]
+    assert (
+        f"from run files of silo-superstat 0.0.1 (1 run), {__version__} (3 runs)\n"
+        in (out / "report.md").read_text()
+    )
     assert (out / "sensitivity.md").read_text() == sensitivity
 
 

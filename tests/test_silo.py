@@ -15,6 +15,7 @@ import h5py
 import numpy as np
 import pytest
 
+from dem import __version__
 from dem.protocol import SiloRun
 from dem.runfile import RunRecord, open_run
 from dem.scenes.silo import (
@@ -332,6 +333,30 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     # a finished run of the seed is no settled packing: its state is the discharge's end
     with pytest.raises(ValueError, match="not a settled packing"):
         SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=tmp_path / "first.h5")
+    # another library version's packing is not discharged by this one
+    with h5py.File(packing, "a") as f:
+        f.attrs["library_version"] = "0.0.1"
+    words = f"packing {packing} was written by silo-superstat 0.0.1, this is {__version__}"
+    with pytest.raises(ValueError, match=re.escape(words)):
+        SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=packing)
+    assert not (tmp_path / "third.h5").exists()
+
+
+def test_resume_refuses_a_run_file_of_another_library_version(tiny_run, tmp_path, capsys):
+    # a run file holds one version's trajectory: continuing it with other code would mix two
+    # (the version is checked first, so a finished run shows it as well as a stopped one)
+    from dem.cli import main
+
+    path = tmp_path / "other.h5"
+    path.write_bytes(tiny_run[0].read_bytes())
+    with h5py.File(path, "a") as f:
+        f.attrs["library_version"] = "0.0.1"
+    before = path.read_bytes()
+    assert main(["run", "--resume", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert f"{path}: the run was written by silo-superstat 0.0.1, this is {__version__}" in err
+    assert path.read_bytes() == before
 
 
 @pytest.mark.parametrize("chunks", [1, 2])

@@ -314,8 +314,9 @@ def figure_discharge(results: list[OutletResult], path: Path) -> bool:
     run): (a) cumulative exits with the flow rate of the table (slope W, the mean over runs
     of the least-squares slope over each run's second half of exits), (b) kinetic energy per
     grain, (c) the top's drop, (d) coordination (contacts per bulk grain). False (and no
-    file) if no outlet has exit times."""
-    if not any(result.data.exit_times for result in results):
+    file) if no outlet has exit times and observables to draw."""
+    curves_of = [_discharge_curves(r) if r.data.exit_times else {} for r in results]
+    if not any(curves_of):
         return False
     plt = _plots()
     fig, axes = plt.subplots(2, 2, figsize=(8.0, 6.0))
@@ -325,9 +326,8 @@ def figure_discharge(results: list[OutletResult], path: Path) -> bool:
         ("top_drop", "(c) drop of the top", "top drop (d)"),
         ("contacts_bulk", "(d) coordination", "contacts per bulk grain"),
     )  # fmt: skip
-    for index, result in enumerate(results):
+    for index, (result, curves) in enumerate(zip(results, curves_of, strict=True)):
         colour = f"C{index}"
-        curves = _discharge_curves(result)
         if not curves:
             continue
         runs = len(result.data.observables)

@@ -5,6 +5,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from ... import __version__
 from ..._json import json_ready
 from .statistics import LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
 from .table import Row
@@ -72,6 +73,24 @@ def _outlet_line(result, wall: dict | None) -> str:
     )
 
 
+def _run_versions(result) -> dict[str, int] | None:
+    """How many of an outlet's run files each library version wrote (None for tracks)."""
+    if result.runs is None:
+        return None
+    return dict(sorted(Counter(s.library_version for s in result.runs).items()))
+
+
+def _versions_line(results) -> str:
+    versions = Counter()
+    for result in results:
+        versions.update(_run_versions(result) or {})
+    runs = ", ".join(f"{version} ({n} run{'s' * (n > 1)})" if len(versions) > 1 else version
+                     for version, n in sorted(versions.items()))  # fmt: skip
+    return f"- made by silo-superstat {__version__}" + (
+        f" from run files of silo-superstat {runs}" if runs else ""
+    )
+
+
 def _tracks_line(result) -> str:
     """The outlet line of tracks from a table: where they came from and how they were read
     (``OutletData.source``: ``files`` and ``conversion``, as ``dem analyze-tracks`` makes)."""
@@ -129,6 +148,7 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
     lines = [f"# {title or 'Silo discharge: the paper reproduced'}", ""]
     lines += [_outlet_line(r, w) for r, w in zip(results, wall_times(results), strict=True)]
     lines += [f"- not analysed: {name}" for name in skipped]
+    lines.append(_versions_line(results))
     lines += ["", "## Readings", "",
               f"Primary reading: **({PRIMARY_READING})**. {READING_TEXT}", "",
               *(f"- ({key}) {name.split(': ', 1)[1]}" for key, (name, _) in READINGS.items()),
@@ -162,6 +182,7 @@ def write_json(path: Path, results, rows: list[Row], figures, title: str, skippe
     summary = {
         "schema": "silo-superstat report",
         "schema_version": 1,
+        "library_version": __version__,
         "title": title,
         "primary_reading": PRIMARY_READING,
         "outlets": [r.outlet for r in results],
@@ -169,7 +190,8 @@ def write_json(path: Path, results, rows: list[Row], figures, title: str, skippe
             {"label": r.label, "scene": r.data.scene_name, "scene_key": r.data.scene_key,
              "paper_case": r.data.paper_case, "outlet_width": r.outlet, "runs": r.data.run_count,
              "statuses": None if r.runs is None else dict(Counter(s.status for s in r.runs)),
-             "wall_time": wall, "notes": r.notes, "tracks": r.data.source}
+             "library_versions": _run_versions(r), "wall_time": wall, "notes": r.notes,
+             "tracks": r.data.source}
             for r, wall in zip(results, wall_times(results), strict=True)
         ],
         "rows": [row.as_dict() for row in rows],
