@@ -117,7 +117,13 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     with h5py.File(out / "runs" / "tiny-4d" / "seed_0000.h5", "a") as f:
         f.attrs["library_version"] = "0.0.1"
     # a second call reuses every run (only the analysis is redone), and on one process
-    # (statistics in this one, no pool) gives the same numbers: one random stream per outlet
+    # (statistics in this one, no pool) gives the same numbers: one random stream per outlet.
+    # Its figures and animations would be those drawn above (about 11 s of its 15, profiled):
+    # not drawn again
+    import dem.analysis.report as report_module
+
+    monkeypatch.setattr(report_module, "_figures", lambda *args: [])
+    monkeypatch.setattr(reproduce_module, "write_animations", lambda *args: [])
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
     reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, progress=False)
     assert {p: p.stat().st_mtime_ns for p in before} == before
