@@ -4,7 +4,9 @@ Runs with seeds ``seed0 .. seed0 + runs - 1`` go to a ``LocalCluster`` (one sing
 process per worker by default) or to an existing scheduler. Each task sets numba's thread
 count to its share of the cores, so workers x threads never oversubscribes the machine.
 A finished run file is skipped, an interrupted one resumed; a run that fails is retried once
-from scratch and then reported, never dropped.
+from scratch and then reported, never dropped. A run file of another library version is reused
+if finished; otherwise it cannot be continued here (:meth:`dem.protocol.SiloRun.resume`), so it
+is kept beside, renamed ``seed_NNNN.h5.v<version>``, and the seed runs anew.
 
 With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble that
 has the same fill (all fill fields equal, e.g. ``paper-3.8d`` and ``paper-11d``): the fill,
@@ -15,6 +17,7 @@ workers idle while it finishes.
 """
 
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +35,7 @@ class EnsembleResult:
     status: str  # a run status, or "error" when it failed twice
     message: str = ""
     skipped: bool = False
+    kept: str = ""  # another version's run file that was not reused, renamed (the seed ran anew)
 
 
 def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
@@ -80,7 +84,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
         packing = packing_path(Path(out), scene, seed) if reuse else None
         if packing is not None:
             packing.parent.mkdir(parents=True, exist_ok=True)
-        status = None
+        status, notes, kept = None, [], None
         if path.is_file():
             try:
                 summary = read_summary(path)
@@ -98,6 +102,14 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             if status in FINISHED:
                 results.append(EnsembleResult(scene.name, seed, str(path), status, skipped=True))
                 continue
+            version = _written_by(path)
+            if version is not None and version != __version__:
+                # not resumable here, and hours of another version's work: kept, not deleted
+                kept = _kept_path(path, version)
+                path.rename(kept)
+                notes.append(f"the {status} run of silo-superstat {version} kept as {kept.name}; "
+                             "this version ran the seed anew")  # fmt: skip
+                status = None
         message = ""
         for attempt in range(2):
             try:
@@ -111,8 +123,35 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                 break
             except Exception as error:  # reported below, never dropped
                 status, message = "error", f"{type(error).__name__}: {error}"
-        results.append(EnsembleResult(scene.name, seed, str(path), status, message))
+        results.append(EnsembleResult(scene.name, seed, str(path), status,
+                                      "; ".join(filter(None, [*notes, message])),
+                                      kept=str(kept or "")))  # fmt: skip
     return results
+
+
+def _written_by(path: Path) -> str | None:
+    """The library version a run file names, or None where it names none or is no HDF5 file
+    (a file too damaged for :func:`dem.runfile.read_summary` may still name it)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            version = f.attrs.get("library_version")
+    except OSError:
+        return None
+    if isinstance(version, bytes):
+        version = version.decode(errors="replace")
+    return version if isinstance(version, str) else None
+
+
+def _kept_path(path: Path, version: str) -> Path:
+    """A free name beside ``path`` for another version's run file (not matched by ``*.h5``)."""
+    tag = re.sub(r"[^0-9A-Za-z.+!_-]", "_", version)  # the file's text, not trusted as a name
+    kept, copy = path.with_name(f"{path.name}.v{tag}"), 1
+    while kept.exists():
+        copy += 1
+        kept = path.with_name(f"{path.name}.v{tag}.{copy}")
+    return kept
 
 
 def _run_counts(runs, scenes: int) -> list[int]:

@@ -172,7 +172,8 @@ class SiloRun:
     def resume(cls, path: str | Path, *, progress: bool = False) -> "SiloRun":
         """The run in ``path`` at its last checkpoint (data after it is dropped and redone)."""
         summary = read_summary(path)  # every attribute checked, a damaged one named
-        _check_version(f"{path}: the run", summary.library_version, "resumed")
+        _check_version(f"{path}: the run", summary.library_version,
+                       "not resumed (run the seed anew)")  # fmt: skip
         record = RunRecord.load(path)
         if record.checkpoint is None:
             raise checks.InputError(f"{path}: the run file has no checkpoint to resume from")
@@ -254,7 +255,10 @@ class SiloRun:
     def _load_packing(self) -> RunRecord:
         """The packing file's record, checked against this run (InputError otherwise)."""
         summary = read_summary(self.packing)
-        _check_version(f"packing {self.packing}", summary.library_version, "used")
+        _check_version(
+            f"packing {self.packing}", summary.library_version,
+            "not used (delete it to fill it anew, or name another packing file)",
+        )  # fmt: skip
         packing = RunRecord.load(self.packing)
         mismatch = self.scene.packing_differences(summary.scene)
         if mismatch or summary.seed != self.seed:
@@ -609,13 +613,14 @@ class _Scanner:
         progress.frames += 1
 
 
-def _check_version(what: str, version: str, verb: str) -> None:
+def _check_version(what: str, version: str, refusal: str) -> None:
     """A run file holds one library version's trajectory, the one it names: another
-    version's run is not continued, nor its packing discharged (InputError)."""
+    version's run is not continued, nor its packing discharged (InputError ending in
+    ``refusal``: what is not done, and the remedy)."""
     if version != __version__:
         raise checks.InputError(
             f"{what} was written by silo-superstat {version}, this is {__version__}: a run "
-            f"file holds the trajectory of one version; not {verb} (run the seed anew)"
+            f"file holds the trajectory of one version; {refusal}"
         )
 
 

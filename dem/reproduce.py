@@ -10,6 +10,7 @@ import math
 import multiprocessing
 import os
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,6 +115,8 @@ def reproduce(
              + " (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
     lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
+    lines += [f"- {r.scene} seed {r.seed}: {r.message}" for r in results
+              if r.kept and r not in failed]  # fmt: skip
     lines += animation_lines
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")
@@ -172,15 +175,17 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
     ``runs_dir``, beside the seed noise of such a row (:func:`seed_noise`, from the
     preset's ``preset_runs`` seeds in disjoint groups of ``runs`` finished runs)."""
     from .analysis.report.statistics import JACKKNIFE_RUNS
+    from .analysis.report.writers import made_by_line
 
     variants = sensitivity_variants(base)
     scenes = [s for group in variants.values() for s in group]
-    numbers, finished = {}, {}
+    numbers, finished, versions = {}, {}, Counter()
     for scene in [base, *scenes]:
         data = _outlet_data(_paths(runs_dir, scene, runs))
         if data is not None:
             numbers[scene.name] = sensitivity_numbers(data)
             finished[scene.name] = len(data.summaries)
+            versions.update(s.library_version for s in data.summaries)
     base_numbers = numbers[base.name]
     # the preset row's seeds, then its further seeds in groups of runs; a failed run drops
     # its group (a row of fewer runs has another noise)
@@ -189,6 +194,7 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
         data = _outlet_data(_paths(runs_dir, base, runs, first))
         if data is not None and len(data.summaries) == runs:
             groups.append(sensitivity_numbers(data))
+            versions.update(s.library_version for s in data.summaries)
     noise = seed_noise(groups) if len(groups) >= NOISE_GROUPS else None
     tables, judged = [], 0
     for field, group in variants.items():
@@ -214,7 +220,11 @@ def write_sensitivity(out: Path, runs_dir: Path, base: SiloScene, runs: int,
              "std and q: vertical one-frame displacements, drift removed per frame (reading b); "
              "alpha: MSD exponent of z; field change: relative L2 difference of the mean "
              f"vertical velocity at the last stage from the preset's. q's brackets are "
-             f"{interval}.", ""]  # fmt: skip
+             f"{interval}.", "", made_by_line(versions)]  # fmt: skip
+    if len(versions) > 1:
+        lines.append("- the rows mix run files of several versions: a difference between "
+                     "rows may come from the code, not from the field varied")  # fmt: skip
+    lines.append("")
     if not groups:
         lines += [f"No seed-noise row: {finished[base.name]} of the preset row's {runs} runs "
                   "finished, and the noise of its other seeds would be that of a row of "

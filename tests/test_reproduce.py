@@ -71,6 +71,8 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     assert all(row["interval"] is not None and row["paper"] is not None for row in judged)
     assert any("flow rate" in q for _, q in quantities)
     sensitivity = (out / "sensitivity.md").read_text()
+    assert f"\n- made by silo-superstat {__version__} from run files of silo-superstat " \
+        f"{__version__}\n\n" in sensitivity  # fmt: skip
     for field in ("clip_attractive", "kernel_width", "resolution", "dt"):
         assert f"## {field}" in sensitivity
     # the kernel width only coarse-grains the field: the same trajectory, so the same std, q,
@@ -113,9 +115,13 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         f"{__version__}\n" in text  # fmt: skip
     packings = sorted(p.name for p in (out / "runs" / "packings").iterdir())
     assert packings and all(p.endswith(f"_v{__version__}.h5") for p in packings)
-    # a finished run file of another version is kept and counted as that version's
+    # a finished run file of another version is kept and counted as that version's; an
+    # interrupted one is kept beside and its seed run anew (the same trajectory: this one's)
     with h5py.File(out / "runs" / "tiny-4d" / "seed_0000.h5", "a") as f:
         f.attrs["library_version"] = "0.0.1"
+    stopped = out / "runs" / "tiny-6d" / "seed_0001.h5"
+    with h5py.File(stopped, "a") as f:
+        f.attrs["status"], f.attrs["library_version"] = "interrupted", "0.0.1"
     # a second call reuses every run (only the analysis is redone), and on one process
     # (statistics in this one, no pool) gives the same numbers: one random stream per outlet.
     # Its figures and animations would be those drawn above (about 11 s of its 15, profiled):
@@ -126,7 +132,13 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     monkeypatch.setattr(reproduce_module, "write_animations", lambda *args: [])
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
     reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, progress=False)
-    assert {p: p.stat().st_mtime_ns for p in before} == before
+    kept = stopped.with_name("seed_0001.h5.v0.0.1")
+    others = [p for p in before if p != stopped]
+    assert [p.stat().st_mtime_ns for p in others] == [before[p] for p in others]
+    assert stopped.stat().st_mtime_ns > kept.stat().st_mtime_ns == before[stopped]
+    assert ("- tiny-6d seed 1: the interrupted run of silo-superstat 0.0.1 kept as "
+            "seed_0001.h5.v0.0.1; this version ran the seed anew") in (
+        out / "report.md").read_text()  # fmt: skip
     again = json.loads((out / "report.json").read_text())
     assert again["rows"] == summary["rows"]
     assert [s["library_versions"] for s in again["scenes"]] == [
@@ -138,6 +150,17 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
         in (out / "report.md").read_text()
     )
     assert (out / "sensitivity.md").read_text() == sensitivity
+
+
+def test_the_made_by_line_lists_run_file_versions_in_release_order():
+    from collections import Counter
+
+    from dem.analysis.report.writers import made_by_line
+
+    line = made_by_line(Counter({"0.10.0": 1, "0.9.1": 2, "0.9.1+local": 1}))
+    assert line == (f"- made by silo-superstat {__version__} from run files of silo-superstat "
+                    "0.9.1 (2 runs), 0.9.1+local (1 run), 0.10.0 (1 run)")  # fmt: skip
+    assert made_by_line(Counter()) == f"- made by silo-superstat {__version__}"
 
 
 def test_reproduce_rejects_an_unknown_scale():
@@ -192,7 +215,10 @@ def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
     def fake_data(paths):  # as _outlet_data, the runs on disk (all finished)
         present = [p for p in paths if p.is_file()]
         scene, seed = paths[0].parent.name, int(paths[0].stem.split("_")[1])
-        return SimpleNamespace(summaries=[None] * len(present), key=(scene, seed))
+        # the unclipped variant's runs were left by another version
+        version = "0.0.1" if scene == "tiny-6d-noclip" else __version__
+        return SimpleNamespace(summaries=[SimpleNamespace(library_version=version)] * len(present),
+                               key=(scene, seed))  # fmt: skip
 
     monkeypatch.setattr(reproduce_module, "_outlet_data", fake_data)
     monkeypatch.setattr(reproduce_module, "sensitivity_numbers",
@@ -205,6 +231,10 @@ def test_sensitivity_rows_are_told_from_seed_noise(tmp_path, monkeypatch):
     assert rows["| 0.5"].endswith("| within |")  # q 1.45 inside [1.4 -+ t(2) 0.1 sqrt(4/3)]
     # k and the chance count come from what was judged: 5 numbers in each of 6 variants
     assert "from k = 3 disjoint groups of 2" in text and "of the 30 judged, at most 1.5" in text
+    # the versions of the run files read: the preset's 6 and 5 variants' 2 of this one
+    assert (f"- made by silo-superstat {__version__} from run files of silo-superstat 0.0.1 "
+            f"(2 runs), {__version__} (16 runs)\n- the rows mix run files of several versions"
+            in text)  # fmt: skip
     # a number that could not be made (no q-Gaussian fits: NaN) is not judged
     noise = reproduce_module.seed_noise([_numbers(q=q) for q in (1.4, 1.3, 1.5)])
     row, judged = reproduce_module._sensitivity_row(1, _numbers(q=np.nan), _numbers(), noise)

@@ -111,3 +111,47 @@ def test_the_longest_task_runs_first(tmp_path):
     run_ensemble([short, long], 1, out=tmp_path, workers=1, progress=False)
     finished = {s.name: run_path(tmp_path, s, 0).stat().st_mtime_ns for s in (short, long)}
     assert finished["long"] < finished["short"]
+
+
+def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_anew(tmp_path):
+    # a run file holds one version's trajectory (SiloRun.resume refuses another's): an
+    # ensemble neither continues nor deletes it, but renames it and runs the seed anew
+    import h5py
+
+    from dem import __version__
+    from dem.ensemble import _kept_path, _one_seed
+
+    def tracks(path):
+        with h5py.File(path) as f:
+            return f["tracking/position"][()]
+
+    path = run_path(tmp_path, TINY, 0)
+    [first] = _one_seed([TINY], 0, str(tmp_path), 1, False)
+    assert first.status == "complete" and not first.kept
+    reference = tracks(path)
+    with h5py.File(path, "a") as f:  # stopped by version 0.0.1
+        f.attrs["status"], f.attrs["library_version"] = "interrupted", "0.0.1"
+    stopped = path.read_bytes()
+    [again] = _one_seed([TINY], 0, str(tmp_path), 1, False)
+    kept = path.with_name("seed_0000.h5.v0.0.1")
+    assert (again.status, again.kept) == ("complete", str(kept))
+    assert again.message.startswith(
+        "the interrupted run of silo-superstat 0.0.1 kept as seed_0000.h5.v0.0.1; this version "
+        "ran the seed anew"
+    )
+    assert kept.read_bytes() == stopped
+    assert read_summary(path).library_version == __version__
+    np.testing.assert_array_equal(tracks(path), reference)
+    # a finished file this version cannot read (a scene field it does not know): kept too,
+    # under a free name
+    with h5py.File(path, "a") as f:
+        f.attrs["scene"] = f.attrs["scene"] + "\nfield_of_a_later_version = 1\n"
+        f.attrs["library_version"] = "0.0.1"
+    unreadable = path.read_bytes()
+    [third] = _one_seed([TINY], 0, str(tmp_path), 1, False)
+    assert third.status == "complete" and third.kept == str(kept) + ".2"
+    assert third.message.startswith("the unreadable run of silo-superstat 0.0.1 kept as ")
+    assert Path(third.kept).read_bytes() == unreadable and kept.read_bytes() == stopped
+    np.testing.assert_array_equal(tracks(path), reference)
+    # the version is the file's text, not trusted as a file name
+    assert _kept_path(path, "../9 x").name == "seed_0000.h5.v.._9_x"

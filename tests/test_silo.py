@@ -336,8 +336,10 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     # another library version's packing is not discharged by this one
     with h5py.File(packing, "a") as f:
         f.attrs["library_version"] = "0.0.1"
-    words = f"packing {packing} was written by silo-superstat 0.0.1, this is {__version__}"
-    with pytest.raises(ValueError, match=re.escape(words)):
+    words = (f"packing {packing} was written by silo-superstat 0.0.1, this is {__version__}: "
+             "a run file holds the trajectory of one version; not used (delete it to fill it "
+             "anew, or name another packing file)")  # fmt: skip
+    with pytest.raises(ValueError, match=f"^{re.escape(words)}$"):
         SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=packing)
     assert not (tmp_path / "third.h5").exists()
 
@@ -356,6 +358,7 @@ def test_resume_refuses_a_run_file_of_another_library_version(tiny_run, tmp_path
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
     assert f"{path}: the run was written by silo-superstat 0.0.1, this is {__version__}" in err
+    assert err.endswith("not resumed (run the seed anew)\n"), err
     assert path.read_bytes() == before
 
 

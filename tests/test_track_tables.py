@@ -318,7 +318,7 @@ def test_analyze_json_and_our_tracks_through_analyze_tracks(tmp_path, capsys, on
     ours = json.loads(capsys.readouterr().out)
     assert ours == json.loads((tmp_path / "a" / "report.json").read_text())
     assert ours["schema"] == "silo-superstat report" and ours["scenes"][0]["tracks"] is None
-    # exits but no observables: no discharge figure of empty panels
+    # no observables (a run file made of tracks alone): no discharge figure of empty panels
     assert "fig4_discharge.png" not in ours["figures"]
     assert not (tmp_path / "a" / "fig4_discharge.png").exists()
     assert main(["tracks", str(tmp_path / "run.h5"), "--csv", "--out",

@@ -2,6 +2,7 @@
 ``report.json`` (the same rows as numbers for a program; schema in docs/data-format.md)."""
 
 import json
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -73,22 +74,36 @@ def _outlet_line(result, wall: dict | None) -> str:
     )
 
 
+def _release_order(version: str) -> tuple:
+    """A version's place among releases: numeric parts as numbers (0.9 before 0.10)."""
+    return tuple((0, int(part), "") if part.isdigit() else (1, 0, part)
+                 for part in re.split(r"[.+-]", version))  # fmt: skip
+
+
 def _run_versions(result) -> dict[str, int] | None:
     """How many of an outlet's run files each library version wrote (None for tracks)."""
     if result.runs is None:
         return None
-    return dict(sorted(Counter(s.library_version for s in result.runs).items()))
+    counts = Counter(s.library_version for s in result.runs)
+    return {version: counts[version] for version in sorted(counts, key=_release_order)}
+
+
+def made_by_line(versions: Counter) -> str:
+    """The line naming the library version that writes a report and, from ``versions``
+    (run files per version; empty for tracks), the versions of the run files it read."""
+    runs = ", ".join(f"{version} ({versions[version]} run{'s' * (versions[version] > 1)})"
+                     if len(versions) > 1 else version
+                     for version in sorted(versions, key=_release_order))  # fmt: skip
+    return f"- made by silo-superstat {__version__}" + (
+        f" from run files of silo-superstat {runs}" if runs else ""
+    )
 
 
 def _versions_line(results) -> str:
     versions = Counter()
     for result in results:
         versions.update(_run_versions(result) or {})
-    runs = ", ".join(f"{version} ({n} run{'s' * (n > 1)})" if len(versions) > 1 else version
-                     for version, n in sorted(versions.items()))  # fmt: skip
-    return f"- made by silo-superstat {__version__}" + (
-        f" from run files of silo-superstat {runs}" if runs else ""
-    )
+    return made_by_line(versions)
 
 
 def _tracks_line(result) -> str:
