@@ -80,11 +80,13 @@ def test_a_shared_fill_is_split_among_the_runs_that_used_it():
     from dem.analysis.report.writers import wall_times
     from dem.scenes.silo import PRESETS
 
-    def run(scene, seed, fill, discharge, reused=False, packing_fill=None, chunks=1):
+    def run(scene, seed, fill, discharge, reused=False, packing_fill=None, chunks=1,
+            version="0.1.0"):  # fmt: skip
         return SimpleNamespace(scene=PRESETS[scene].replace(chunks=chunks), seed=seed,
                                chunks=chunks, packing_reused=reused,
                                wall_time_phases={"fill": fill, "discharge": discharge},
-                               packing_fill_wall_time=packing_fill)  # fmt: skip
+                               packing_fill_wall_time=packing_fill,
+                               library_version=version)  # fmt: skip
 
     narrow = SimpleNamespace(runs=[run("quick-3.8d", 0, 100.0, 10.0),
                                    run("quick-3.8d", 1, 120.0, 10.0)])  # fmt: skip
@@ -102,6 +104,12 @@ def test_a_shared_fill_is_split_among_the_runs_that_used_it():
     # analysed alone, the reusing outlet carries the whole of the fills it used
     (alone,) = wall_times([wide])
     assert alone == {"fill": 270.0, "discharge": 15.0, "runs_sharing_a_fill": 0}
+    # runs of two versions never share a packing (a run refuses another version's): a kept
+    # old run that reused its own version's fill is charged that fill, not the new one's
+    old = run("quick-11d", 3, 0.0, 5.0, True, 80.0, version="0.0.1")
+    new = run("quick-3.8d", 3, 60.0, 10.0)
+    c, d = wall_times([SimpleNamespace(runs=[new]), SimpleNamespace(runs=[old])])
+    assert (c["fill"], d["fill"]) == (60.0, 80.0)
     # the header line says both parts and that fills were shared
     from dem.analysis.report.writers import PRIMARY_READING, _outlet_line
 

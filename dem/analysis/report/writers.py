@@ -31,11 +31,12 @@ def wall_times(results) -> list[dict | None]:
     from a table: no runs of ours). A settled packing reused by other runs of the same fill
     and seed (``--reuse-packing``; any chunk count) is one fill: its cost is split evenly
     among the runs of this report that used it (the one that made it and those that reused
-    it), so the outlets' fills add up to the fills made."""
+    it), so the outlets' fills add up to the fills made. Runs of two library versions never
+    share one (a run discharges only its own version's packing)."""
     users: dict[tuple, list] = {}
     for r in results:
         for s in r.runs or ():
-            users.setdefault((s.scene.fill_key(), s.seed), []).append(s)
+            users.setdefault((s.scene.fill_key(), s.seed, s.library_version), []).append(s)
     charged: dict[int, tuple[float, bool]] = {}  # id(summary) -> (fill s, shared)
     for members in users.values():
         reusers = [s for s in members if s.packing_reused]
