@@ -6,7 +6,7 @@ count to its share of the cores, so workers x threads never oversubscribes the m
 A finished run file is skipped, an interrupted one resumed; a run that fails is retried once
 from scratch and then reported, never dropped. A run file of another library version is reused
 if finished; otherwise it cannot be continued here (:meth:`dem.protocol.SiloRun.resume`), so it
-is kept beside, renamed ``seed_NNNN.h5.v<version>``, and the seed runs anew.
+is kept beside, renamed ``seed_NNNN.h5.v<version>-kept``, and the seed runs anew.
 
 With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble that
 has the same fill (all fill fields equal, e.g. ``paper-3.8d`` and ``paper-11d``): the fill,
@@ -35,7 +35,7 @@ class EnsembleResult:
     status: str  # a run status, or "error" when it failed twice
     message: str = ""
     skipped: bool = False
-    kept: str = ""  # another version's run file that was not reused, renamed (the seed ran anew)
+    kept: str = ""  # another version's run file not reused, renamed (the seed started anew)
 
 
 def run_path(out: Path, scene: SiloScene, seed: int) -> Path:
@@ -105,10 +105,18 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             version = _written_by(path)
             if version is not None and version != __version__:
                 # not resumable here, and hours of another version's work: kept, not deleted
-                kept = _kept_path(path, version)
-                path.rename(kept)
-                notes.append(f"the {status} run of silo-superstat {version} kept as {kept.name}; "
-                             "this version ran the seed anew")  # fmt: skip
+                try:
+                    kept = _kept_path(path, version)
+                    path.rename(kept)
+                except OSError as error:
+                    results.append(EnsembleResult(
+                        scene.name, seed, str(path), "error",
+                        f"{path}: a run file of silo-superstat {version} ({status}) that could "
+                        f"not be renamed ({error}): not overwritten",
+                    ))  # fmt: skip
+                    continue
+                notes.append(f"the run file of silo-superstat {version} ({status}) kept as "
+                             f"{kept.name}; the seed was started anew")  # fmt: skip
                 status = None
         message = ""
         for attempt in range(2):
@@ -145,12 +153,14 @@ def _written_by(path: Path) -> str | None:
 
 
 def _kept_path(path: Path, version: str) -> Path:
-    """A free name beside ``path`` for another version's run file (not matched by ``*.h5``)."""
-    tag = re.sub(r"[^0-9A-Za-z.+!_-]", "_", version)  # the file's text, not trusted as a name
-    kept, copy = path.with_name(f"{path.name}.v{tag}"), 1
+    """A free name beside ``path`` for another version's run file: ``seed_NNNN.h5.v<version>-kept``
+    (then ``-kept2``, ...), which no ``*.h5`` pattern matches."""
+    # the file's text, not trusted as a name: safe characters, at most 40 of them
+    tag = re.sub(r"[^0-9A-Za-z.+!_-]", "_", version)[:40]
+    kept, copy = path.with_name(f"{path.name}.v{tag}-kept"), 1
     while kept.exists():
         copy += 1
-        kept = path.with_name(f"{path.name}.v{tag}.{copy}")
+        kept = path.with_name(f"{path.name}.v{tag}-kept{copy}")
     return kept
 
 

@@ -115,8 +115,8 @@ def reproduce(
              + " (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
     lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
-    lines += [f"- {r.scene} seed {r.seed}: {r.message}" for r in results
-              if r.kept and r not in failed]  # fmt: skip
+    lines += [f"- {'FAILED: ' * (r.status in ('error', 'failed'))}{r.scene} seed {r.seed}: "
+              f"{r.message}" for r in results if r.kept and r not in failed]  # fmt: skip
     lines += animation_lines
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")

@@ -132,12 +132,12 @@ def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):
     monkeypatch.setattr(reproduce_module, "write_animations", lambda *args: [])
     before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("seed_*.h5")}
     reproduce_module.reproduce(scale="quick", runs=2, workers=1, out=out, progress=False)
-    kept = stopped.with_name("seed_0001.h5.v0.0.1")
+    kept = stopped.with_name("seed_0001.h5.v0.0.1-kept")
     others = [p for p in before if p != stopped]
     assert [p.stat().st_mtime_ns for p in others] == [before[p] for p in others]
     assert stopped.stat().st_mtime_ns > kept.stat().st_mtime_ns == before[stopped]
-    assert ("- tiny-6d seed 1: the interrupted run of silo-superstat 0.0.1 kept as "
-            "seed_0001.h5.v0.0.1; this version ran the seed anew") in (
+    assert ("- tiny-6d seed 1: the run file of silo-superstat 0.0.1 (interrupted) kept as "
+            "seed_0001.h5.v0.0.1-kept; the seed was started anew") in (
         out / "report.md").read_text()  # fmt: skip
     again = json.loads((out / "report.json").read_text())
     assert again["rows"] == summary["rows"]
@@ -161,6 +161,9 @@ def test_the_made_by_line_lists_run_file_versions_in_release_order():
     assert line == (f"- made by silo-superstat {__version__} from run files of silo-superstat "
                     "0.9.1 (2 runs), 0.9.1+local (1 run), 0.10.0 (1 run)")  # fmt: skip
     assert made_by_line(Counter()) == f"- made by silo-superstat {__version__}"
+    # any text a file holds is ordered, none raises ("²" is a digit to str.isdigit, not to int)
+    assert made_by_line(Counter({"test": 1, "1..2": 1, "0.²": 1})).endswith(
+        "0.² (1 run), 1..2 (1 run), test (1 run)")  # fmt: skip
 
 
 def test_reproduce_rejects_an_unknown_scale():

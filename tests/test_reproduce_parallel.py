@@ -113,7 +113,9 @@ def test_the_longest_task_runs_first(tmp_path):
     assert finished["long"] < finished["short"]
 
 
-def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_anew(tmp_path):
+def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_anew(
+    tmp_path, monkeypatch
+):
     # a run file holds one version's trajectory (SiloRun.resume refuses another's): an
     # ensemble neither continues nor deletes it, but renames it and runs the seed anew
     import h5py
@@ -133,25 +135,50 @@ def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_an
         f.attrs["status"], f.attrs["library_version"] = "interrupted", "0.0.1"
     stopped = path.read_bytes()
     [again] = _one_seed([TINY], 0, str(tmp_path), 1, False)
-    kept = path.with_name("seed_0000.h5.v0.0.1")
+    kept = path.with_name("seed_0000.h5.v0.0.1-kept")
     assert (again.status, again.kept) == ("complete", str(kept))
     assert again.message.startswith(
-        "the interrupted run of silo-superstat 0.0.1 kept as seed_0000.h5.v0.0.1; this version "
-        "ran the seed anew"
+        "the run file of silo-superstat 0.0.1 (interrupted) kept as seed_0000.h5.v0.0.1-kept; "
+        "the seed was started anew"
     )
     assert kept.read_bytes() == stopped
     assert read_summary(path).library_version == __version__
     np.testing.assert_array_equal(tracks(path), reference)
-    # a finished file this version cannot read (a scene field it does not know): kept too,
-    # under a free name
-    with h5py.File(path, "a") as f:
-        f.attrs["scene"] = f.attrs["scene"] + "\nfield_of_a_later_version = 1\n"
-        f.attrs["library_version"] = "0.0.1"
-    unreadable = path.read_bytes()
+
+    def unreadable(version):  # a scene field this version does not know
+        with h5py.File(path, "a") as f:
+            f.attrs["scene"] = f.attrs["scene"] + "\nfield_of_a_later_version = 1\n"
+            f.attrs["library_version"] = version
+        return path.read_bytes()
+
+    # a finished file this version cannot read: kept too, under a free name
+    damaged = unreadable("0.0.1")
     [third] = _one_seed([TINY], 0, str(tmp_path), 1, False)
-    assert third.status == "complete" and third.kept == str(kept) + ".2"
-    assert third.message.startswith("the unreadable run of silo-superstat 0.0.1 kept as ")
-    assert Path(third.kept).read_bytes() == unreadable and kept.read_bytes() == stopped
+    assert third.status == "complete" and third.kept == str(kept) + "2"
+    assert third.message.startswith("the run file of silo-superstat 0.0.1 (unreadable) kept as ")
+    assert Path(third.kept).read_bytes() == damaged and kept.read_bytes() == stopped
+    np.testing.assert_array_equal(tracks(path), reference)
+    # a file that cannot be renamed is left as it was, and the seed is not run
+    damaged = unreadable("0.0.1")
+
+    def refuse(self, target):
+        raise PermissionError(13, "Permission denied")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(Path, "rename", refuse)
+        [refused] = _one_seed([TINY], 0, str(tmp_path), 1, False)
+    assert refused.status == "error" and not refused.kept
+    assert refused.message == (f"{path}: a run file of silo-superstat 0.0.1 (unreadable) that "
+                               "could not be renamed ([Errno 13] Permission denied): not "
+                               "overwritten")  # fmt: skip
+    assert path.read_bytes() == damaged
+    # this version's own unreadable file is damage: replaced by a new run, as always
+    unreadable(__version__)
+    [fourth] = _one_seed([TINY], 0, str(tmp_path), 1, False)
+    assert fourth.status == "complete" and not fourth.kept
+    assert sorted(p.name for p in path.parent.iterdir()) == [
+        "seed_0000.h5", "seed_0000.h5.v0.0.1-kept", "seed_0000.h5.v0.0.1-kept2"]  # fmt: skip
     np.testing.assert_array_equal(tracks(path), reference)
     # the version is the file's text, not trusted as a file name
-    assert _kept_path(path, "../9 x").name == "seed_0000.h5.v.._9_x"
+    assert _kept_path(path, "../9 x").name == "seed_0000.h5.v.._9_x-kept"
+    assert _kept_path(path, "1" * 300).name == f"seed_0000.h5.v{'1' * 40}-kept"

@@ -76,8 +76,9 @@ def _outlet_line(result, wall: dict | None) -> str:
 
 
 def _release_order(version: str) -> tuple:
-    """A version's place among releases: numeric parts as numbers (0.9 before 0.10)."""
-    return tuple((0, int(part), "") if part.isdigit() else (1, 0, part)
+    """A version's place among releases: numeric parts as numbers (0.9 before 0.10; not PEP
+    440's order of pre-releases, which no release of ours has had)."""
+    return tuple((0, int(part), "") if part.isdecimal() else (1, 0, part)
                  for part in re.split(r"[.+-]", version))  # fmt: skip
 
 
