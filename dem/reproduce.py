@@ -114,9 +114,7 @@ def reproduce(
              + (" with the sensitivity's runs" if sensitive else "")
              + " (finished runs are reused), "
              f"total so far {time.perf_counter() - started:.0f} s"]  # fmt: skip
-    lines += [f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed]
-    lines += [f"- {'FAILED: ' * (r.status in ('error', 'failed'))}{r.scene} seed {r.seed}: "
-              f"{r.message}" for r in results if r.kept and r not in failed]  # fmt: skip
+    lines += run_lines(results, main)
     lines += animation_lines
     with report.open("a") as f:
         f.write("\n".join(lines) + "\n")
@@ -127,6 +125,21 @@ def reproduce(
             f.write("\nSensitivity beyond the paper: [sensitivity.md](sensitivity.md)\n")
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
     return report, len(failed)
+
+
+def run_lines(results, main: set[str]) -> list[str]:
+    """report.md's lines on the ensemble's runs: each failed run of the ``main`` scenes
+    (the paper's), then each other run whose file of another library version was kept beside
+    (:attr:`dem.ensemble.EnsembleResult.kept`), FAILED where its new run failed too."""
+
+    def failed(r) -> bool:
+        return r.status in ("error", "failed")
+
+    lines = [f"- FAILED: {r.scene} seed {r.seed}: {r.message}"
+             for r in results if failed(r) and r.scene in main]  # fmt: skip
+    kept = [r for r in results if r.kept and not (failed(r) and r.scene in main)]
+    return lines + [f"- {'FAILED: ' * failed(r)}{r.scene} seed {r.seed}: {r.message}"
+                    for r in kept]  # fmt: skip
 
 
 def _yield_cpu() -> None:

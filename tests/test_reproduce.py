@@ -166,6 +166,30 @@ def test_the_made_by_line_lists_run_file_versions_in_release_order():
         "0.² (1 run), 1..2 (1 run), test (1 run)")  # fmt: skip
 
 
+def test_the_report_names_failed_runs_and_kept_files_once():
+    from dem.ensemble import EnsembleResult
+
+    def result(scene, seed, status, message="", kept=""):
+        return EnsembleResult(scene, seed, f"{scene}/{seed}.h5", status, message, kept=kept)
+
+    results = [
+        result("paper", 0, "complete"),
+        result("paper", 1, "error", "DEMError: x"),
+        result("paper", 2, "error", "kept as k2; DEMError: y", kept="k2"),
+        result("paper", 3, "complete", "kept as k3", kept="k3"),
+        result("variant", 0, "error", "DEMError: z"),
+        result("variant", 1, "failed", "kept as k5; a failure", kept="k5"),
+        result("variant", 2, "clogged", "kept as k6", kept="k6"),
+    ]
+    assert reproduce_module.run_lines(results, {"paper"}) == [
+        "- FAILED: paper seed 1: DEMError: x",
+        "- FAILED: paper seed 2: kept as k2; DEMError: y",
+        "- paper seed 3: kept as k3",
+        "- FAILED: variant seed 1: kept as k5; a failure",
+        "- variant seed 2: kept as k6",
+    ]
+
+
 def test_reproduce_rejects_an_unknown_scale():
     with pytest.raises(ValueError, match="scale must be one of quick, paper"):
         reproduce_module.reproduce(scale="huge")
