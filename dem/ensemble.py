@@ -84,7 +84,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
         packing = packing_path(Path(out), scene, seed) if reuse else None
         if packing is not None:
             packing.parent.mkdir(parents=True, exist_ok=True)
-        status, notes, kept = None, [], None
+        status, summary, note, kept = None, None, "", None
         if path.is_file():
             try:
                 summary = read_summary(path)
@@ -102,7 +102,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             if status in FINISHED:
                 results.append(EnsembleResult(scene.name, seed, str(path), status, skipped=True))
                 continue
-            version = _written_by(path)
+            version = summary.library_version if summary is not None else _written_by(path)
             if version is not None and version != __version__:
                 # not resumable here, and hours of another version's work: kept, not deleted
                 try:
@@ -115,8 +115,8 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                         f"not be renamed ({error}): not overwritten",
                     ))  # fmt: skip
                     continue
-                notes.append(f"the run file of silo-superstat {version} ({status}) kept as "
-                             f"{kept.name}; the seed was started anew")  # fmt: skip
+                note = (f"the run file of silo-superstat {version} ({status}) kept as "
+                        f"{kept.name}; the seed was started anew")  # fmt: skip
                 status = None
         message = ""
         for attempt in range(2):
@@ -132,14 +132,14 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             except Exception as error:  # reported below, never dropped
                 status, message = "error", f"{type(error).__name__}: {error}"
         results.append(EnsembleResult(scene.name, seed, str(path), status,
-                                      "; ".join(filter(None, [*notes, message])),
+                                      "; ".join(filter(None, [note, message])),
                                       kept=str(kept or "")))  # fmt: skip
     return results
 
 
 def _written_by(path: Path) -> str | None:
-    """The library version a run file names, or None where it names none or is no HDF5 file
-    (a file too damaged for :func:`dem.runfile.read_summary` may still name it)."""
+    """The library version a run file too damaged for :func:`dem.runfile.read_summary` names,
+    or None where it names none or is no HDF5 file."""
     import h5py
 
     try:
