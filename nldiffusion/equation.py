@@ -114,12 +114,18 @@ class NonlinearDiffusionPDE(PDEBase):
         where cells go from 0 to positive, collapse the step size instead. A state that is
         zero everywhere (nothing to diffuse) stays zero, the exact solution.
 
-        Fixed-step explicit solvers (``"euler"``, ``"explicit"``, ``"runge-kutta"``,
-        ``"adams-bashforth"``, without ``adaptive=True``) are refused with ``ValueError``
-        when ``dt`` exceeds their stability limit for the initial state (see
-        :meth:`explicit_step_limit`), and a run that still goes unstable is stopped with
-        :class:`~nldiffusion.UnstableRunError` naming dt. Other solvers take py-pde's
-        arguments unchanged.
+        Explicit solvers at a fixed step (``"euler"``, ``"explicit"``, ``"runge-kutta"`` with
+        a ``dt``, which py-pde otherwise steps adaptively; ``"adams-bashforth"`` always) are
+        refused with ``ValueError`` when ``dt`` exceeds their stability limit for the initial
+        state (see :meth:`explicit_step_limit`; for nu < 1 a state with empty cells has none).
+        Other solvers take py-pde's arguments unchanged. Whatever the solver, a result
+        holding non-finite densities or densities below -1e-6 of its largest one raises
+        :class:`~nldiffusion.UnstableRunError` (naming dt for a fixed step), and a run that
+        ends farther than half the span from ``t_end`` (a step longer than the span)
+        ``ValueError``;
+        trackers keep what they recorded. A span below 1e-4 gets ``dt`` = 1e-6 of it for
+        py-pde's ``scipy`` solvers: py-pde's absolute time tolerances (1e-12 to end a run,
+        1e-8 for trackers) are otherwise not small against it.
         """
         where = "NonlinearDiffusionPDE.solve"
         if not isinstance(state, ScalarField):
@@ -146,10 +152,18 @@ class NonlinearDiffusionPDE(PDEBase):
             )
         scheme = kwargs.get("scheme", "euler") if solver == "explicit" else solver
         step_factor = _EXPLICIT_STABILITY.get(scheme)
-        fixed_step = step_factor is not None and not kwargs.get("adaptive", False)
+        adaptive = kwargs.get("adaptive", dt is None and solver in _ADAPTIVE_WITHOUT_DT)
+        fixed_step = step_factor is not None and not adaptive
         if fixed_step:
             step = 1e-3 if dt is None else dt  # py-pde's default step for fixed-step solvers
             limit = self.explicit_step_limit(state) * step_factor
+            if limit == 0:
+                raise InputError(
+                    f"{where}: no step of the explicit {solver!r} solver is stable for fast "
+                    f"diffusion (nu = {self.nu:g} < 1) into empty cells (the diffusivity "
+                    "nu p^(nu - 1) D is unbounded as p -> 0): take the default implicit "
+                    "solver, or adaptive=True"
+                )
             if step > limit:
                 raise InputError(
                     f"{where}: dt = {step:g} is beyond the stability limit {limit:.3g} of the "
@@ -171,12 +185,25 @@ class NonlinearDiffusionPDE(PDEBase):
                 # below 1e-100 of the peak a cell cannot matter, even weighted by x^2 ~ 1e60
                 per_cell = 1e-10 * np.maximum(np.abs(data).ravel(), 1e-100 * peak)
                 kwargs["atol"] = per_cell if self.nu < 1 else 1e-12 * peak
-        if solver == "scipy" and dt is None and 1e-8 < 16 * np.finfo(float).eps * abs(t_end):
-            # py-pde fires trackers within an absolute 1e-8 of their times unless dt is
-            # given: beyond t ~ 1e7 that is below float resolution and it calls scipy with an
-            # empty interval (AttributeError). dt sets the tolerance; for scipy it is only the
-            # first step of each interval, which the adaptive integrator corrects.
-            dt = 16 * np.finfo(float).eps * abs(t_end)
+        span = t_end - t_start
+        if fixed_step and (t_end - t_start) / step > 1e9:
+            raise InputError(
+                f"{where}: the explicit {solver!r} solver would need "
+                f"{(t_end - t_start) / step:.3g} steps of dt = {step:g} (at most 1e9): take "
+                "the default implicit solver"
+            )
+        if solver == "scipy" and dt is None:
+            # Unless dt is given, py-pde ends a run within an absolute 1e-12 of t_end and fires
+            # trackers within 1e-8 of their times. Beyond t ~ 1e7 the latter is below float
+            # resolution (scipy is then called on an empty interval: AttributeError); over a
+            # span below 1e-12 the run ends before its first step. dt sets both tolerances
+            # (1e-6 dt and dt/2); for scipy it is only the first step of each interval, which
+            # the adaptive integrator corrects.
+            resolution = 16 * np.finfo(float).eps * max(abs(t_start), abs(t_end))
+            if resolution > 1e-8:
+                dt = resolution
+            elif span < 1e-4:
+                dt = max(1e-6 * span, resolution)
         try:
             final = super().solve(state, (t_start, t_end), dt, tracker, solver=solver, **kwargs)
         except UnstableRunError as error:
@@ -186,31 +213,54 @@ class NonlinearDiffusionPDE(PDEBase):
                     "may be beyond stability; take a smaller dt or the default solver)"
                 ) from error
             raise
-        if fixed_step and not np.all(np.isfinite(final.data)):
-            raise UnstableRunError(
-                f"the explicit {solver!r} solver at fixed dt = {step:g} went unstable "
-                "(non-finite densities): take a smaller dt or the default implicit solver"
-            )
+        self._check_result(where, final, solver, step if fixed_step else None, t_end, span)
         return final
+
+    def _check_result(self, where, final, solver, step, t_end, span) -> None:
+        """Refuse what no solver may return silently: NaN, negative densities, a short run."""
+        data = final.data
+        how = f"the {solver!r} solver" + ("" if step is None else f" at fixed dt = {step:g}")
+        remedy = "take a smaller dt or the default implicit solver"
+        if not np.all(np.isfinite(data)):
+            raise UnstableRunError(f"{how} went unstable (non-finite densities): {remedy}")
+        lowest, peak = float(data.min()), float(data.max())
+        if lowest < -1e-6 * peak:
+            raise UnstableRunError(
+                f"{how} went unstable: a density of {lowest:.3g} against a largest one of "
+                f"{peak:.3g} (below -1e-6 of it): {remedy}"
+            )
+        controller = self.diagnostics.get("controller", {})
+        reached = controller.get("t_final", t_end)
+        # py-pde ends a run once t is within 1e-6 dt of t_end (with its default dt, 1e-12),
+        # so a step longer than the span ends it before it starts, or far beyond t_end
+        if controller.get("stop_reason") == "Reached final time" and not (
+            abs(reached - t_end) <= 0.5 * span
+        ):
+            raise InputError(
+                f"{where}: {how} ended at t = {reached:g}, not at t_end = {t_end:g} (a "
+                f"span of {span:g}): give a dt well below the span"
+            )
 
     def explicit_step_limit(self, state: ScalarField) -> float:
         """2 / |lambda|_max of the right-hand side linearised about ``state`` (Euler's limit).
 
         |lambda|_max is bounded by Gershgorin's discs of the tridiagonal Jacobian
         ``G (u'_{i-1}, -2 u'_i, u'_{i+1}) / V_i`` with ``u' = nu p^(nu - 1)`` (0 in empty
-        cells) and G the face conductances; for the heat equation this is the familiar
-        ``dt <= h^2 / (2 D)``.
+        cells for nu > 1; for nu < 1 an empty cell makes the limit 0) and G the face
+        conductances; for the heat equation this is the familiar ``dt <= h^2 / (2 D)``.
         """
         conductance, inverse_volume = self._coefficients(state.grid)
         density = np.maximum(np.asarray(state.data, dtype=float), 0.0)
+        # u'(0) is 0 for nu > 1 but unbounded for nu < 1: then no step is stable (returns 0)
+        empty = 0.0 if self.nu > 1 else math.inf
         with np.errstate(divide="ignore"):
-            slope = np.where(density > 0, self.nu * density ** (self.nu - 1.0), 0.0)
+            slope = np.where(density > 0, self.nu * density ** (self.nu - 1.0), empty)
         if self.nu == 1.0:
             slope = np.ones_like(density)
         left = np.concatenate([[0.0], conductance * (slope[:-1] + slope[1:])])
         right = np.concatenate([conductance * (slope[:-1] + slope[1:]), [0.0]])
         largest = float(np.max((left + right) * inverse_volume))
-        return math.inf if largest == 0 else 2.0 / largest
+        return math.inf if largest == 0 else 2.0 / largest  # 2 / inf = 0
 
 
 # Length of each fixed-step explicit scheme's stability interval on the negative real axis,
@@ -220,8 +270,11 @@ _EXPLICIT_STABILITY = {
     "explicit_mpi": 1.0,
     "runge-kutta": 2.785 / 2.0,
     "rk": 2.785 / 2.0,
+    "rk45": 2.785 / 2.0,  # the explicit solver's scheme name for the same fixed-step RK4
     "adams-bashforth": 0.5,
 }
+# py-pde (0.59, PDEBase.solve) steps these adaptively when no dt is given
+_ADAPTIVE_WITHOUT_DT = {"euler", "explicit", "explicit_mpi", "runge-kutta"}
 
 
 def _time_range(where: str, t_range) -> tuple[float, float]:
@@ -237,6 +290,15 @@ def _time_range(where: str, t_range) -> tuple[float, float]:
         t_start, t_end = 0.0, _checks.finite(where, "t_range", t_range)
     if not t_end > t_start:
         raise InputError(f"{where}: t_range must have t_end > t_start, got ({t_start}, {t_end})")
+    latest = max(abs(t_start), abs(t_end))
+    if t_end - t_start < 1e-9 * latest:
+        # the solvers' times step in units of eps |t|: measured, a span of 1e-10 |t| put
+        # 1e-6 of the peak into the result, 1e-8 |t| 1e-8
+        raise InputError(
+            f"{where}: t_range spans {t_end - t_start:.3g}, below 1e-9 of |t| = {latest:.3g}: "
+            "float64 times cannot resolve it (the equation does not depend on t itself: "
+            "start at t = 0)"
+        )
     return t_start, t_end
 
 

@@ -222,8 +222,11 @@ def _log_profile(r: np.ndarray, nu: float, log_sigma: float, dimension: int) -> 
 def _radial_probabilities(r, q: float, dimension: int):
     """(P(R <= r), P(R > r)) of the d-dimensional standard q-Gaussian, each computed directly.
 
-    ``z = |1 - q| r^2 / 2``: for q > 1, z/(1 + z) ~ Beta(d/2, 1/(q - 1) - d/2); for q < 1,
-    z ~ Beta(d/2, 1/(1 - q) + 1); for q = 1, r^2/2 ~ Gamma(d/2).
+    ``z = |1 - q| r^2 / 2``: for q > 1, v = z/(1 + z) ~ Beta(d/2, 1/(q - 1) - d/2); for q < 1,
+    v = z ~ Beta(d/2, 1/(1 - q) + 1); for q = 1, r^2/2 ~ Gamma(d/2). Both probabilities come
+    from the smaller of v and w = 1 - v (computed without the subtraction for q > 1), through
+    the incomplete beta function and its complement: near q = 1 one of them is within 1e-14
+    of 1, and for heavy tails v rounds to 1 while much of the mass lies farther out.
     """
     half_d = 0.5 * dimension
     if q == 1.0:
@@ -234,10 +237,19 @@ def _radial_probabilities(r, q: float, dimension: int):
         shape = 1.0 / (q - 1.0) - half_d
         with np.errstate(over="ignore", invalid="ignore"):
             v, w = z / (1.0 + z), 1.0 / (1.0 + z)
-        return special.betainc(half_d, shape, v), special.betainc(shape, half_d, w)
-    z = np.minimum(z, 1.0)
-    shape = 1.0 / (1.0 - q) + 1.0
-    return special.betainc(half_d, shape, z), special.betainc(shape, half_d, 1.0 - z)
+    else:
+        shape = 1.0 / (1.0 - q) + 1.0
+        v = np.minimum(z, 1.0)
+        w = 1.0 - v
+    return _beta_probabilities(half_d, shape, v, w)
+
+
+def _beta_probabilities(a: float, b: float, v, w):
+    """(P(V <= v), P(V > v)) of V ~ Beta(a, b), given v and w = 1 - v: each from the smaller."""
+    near = v < 0.5
+    lower = np.where(near, special.betainc(a, b, v), special.betaincc(b, a, w))
+    upper = np.where(near, special.betaincc(a, b, v), special.betainc(b, a, w))
+    return lower, upper
 
 
 def share_beyond(
@@ -271,7 +283,8 @@ def share_beyond(
         return float(special.gammaincc(half_d + 1.0, 0.5 * r * r))
     z = 0.5 * abs(1.0 - q) * r * r
     if q > 1.0:
-        return float(special.betainc(1.0 / (q - 1.0) - half_d - 1.0, half_d + 1.0, 1.0 / (1.0 + z)))
+        v, w = z / (1.0 + z), 1.0 / (1.0 + z)
+        return float(_beta_probabilities(half_d + 1.0, 1.0 / (q - 1.0) - half_d - 1.0, v, w)[1])
     return 0.0 if z >= 1.0 else float(special.betaincc(half_d + 1.0, 1.0 / (1.0 - q) + 1.0, z))
 
 

@@ -147,8 +147,8 @@ def scaling_check(
     why; ``truncation`` is then the exact share of the mass beyond the domain; the L1 and
     mass checks still run. The recorded <x^2> is integrated to second order (see
     :meth:`~nldiffusion.grids.Geometry.second_moment`): its own error is ~1e-6 relative.
-    Radial cell averages near nu = 1 come from scipy's incomplete beta with a parameter
-    ~ 1/|nu - 1|, which loses digits within ~1e-6 of nu = 1 (1D uses superstat's exact cdf).
+    ``InputError`` where even the widest domain leaves more than 1e-8 of the mass outside
+    (radially, near nu = (d - 2)/d).
     """
     where = "scaling_check"
     nu, D, mass, dimension = exact._check(where, nu, D, mass, dimension)
@@ -164,6 +164,16 @@ def scaling_check(
     progress = _checks.flag(where, "progress", progress)
     q = 2.0 - nu
     domain = design_grid(nu, t0, t1, D, mass, dimension)
+    outside = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=0)
+    if outside > _MASS_TRUNCATION_TARGET:
+        # only where design_grid stopped at _MAX_DOMAIN: near nu = (d - 2)/d the tails
+        # carry mass beyond any float64 grid, and the walls would reflect it
+        raise InputError(
+            f"{where}: at nu = {nu} in d = {dimension}, {outside:.2g} of the mass lies beyond "
+            f"the widest domain ({_MAX_DOMAIN:.0e} sigma(t1)) at t1 (at most "
+            f"{_MASS_TRUNCATION_TARGET:g}): no grid holds this solution; take nu farther "
+            f"from (d - 2)/d = {(dimension - 2) / dimension:.4g}"
+        )
     equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
     geometry = equation.geometry(domain.grid)
     initial_masses = exact.cell_masses(geometry.faces, t0, nu, D, mass, dimension)

@@ -202,3 +202,90 @@ def test_mesa_limit_of_a_huge_exponent(dimension):
     if dimension == 1:  # the plateau holds the mass: [-M/2, M/2] at height 1
         np.testing.assert_allclose(ours, [1.0, 1.0, 1.0, 0.0], rtol=1e-12)
         assert float(exact.front_position(1.0, 1e300, mass=2.0)) == pytest.approx(1.0, rel=1e-12)
+
+
+def _mp_beta_split(a, b, v, w):
+    """(I_v(a, b), 1 - I_v(a, b)) from mpmath's hypergeometric series of positive terms,
+    x^a (1 - x)^b 2F1(a + b, 1; a + 1; x) / (a B(a, b)), on the smaller of v and w = 1 - v."""
+    a, b = mp.mpf(a), mp.mpf(b)
+
+    def regularised(x, a, b):
+        series = mp.hyp2f1(a + b, 1, a + 1, x, maxterms=10**5)
+        return x**a * (1 - x) ** b * series / (a * mp.beta(a, b))
+
+    if v == 0:
+        return mp.mpf(0), mp.mpf(1)
+    if v < 0.5:
+        below = regularised(v, a, b)
+        return below, 1 - below
+    above = regularised(w, b, a) if w > 0 else mp.mpf(0)
+    return 1 - above, above
+
+
+def _mp_radial(r, q, dimension, weight=0):
+    """(P(R <= r), P(R > r)) of the radial standard q-Gaussian (weight 2: of its r^2-weighted
+    law) at 80 digits: v = z/(1 + z) (q > 1) or z (q < 1), z = |1 - q| r^2/2, is Beta."""
+    with mp.workdps(80):  # P(R > r) ~ 1e-32 as 1 - P(R <= r) needs the digits
+        q, r = mp.mpf(q), mp.mpf(r)
+        a = mp.mpf(dimension) / 2 + weight / 2
+        z = abs(1 - q) * r**2 / 2
+        if q > 1:
+            return _mp_beta_split(a, 1 / (q - 1) - mp.mpf(dimension) / 2 - weight / 2,
+                                  z / (1 + z), 1 / (1 + z))  # fmt: skip
+        v = min(z, mp.mpf(1))
+        return _mp_beta_split(a, 1 / (1 - q) + 1, v, 1 - v)
+
+
+def test_the_radial_beta_law_reference_against_quadrature():
+    # the reference's Beta law, checked once against the profile integrated directly
+    q, dimension, r = 1.5, 2, 2.0
+    with mp.workdps(30):
+        profile = lambda s: s ** (dimension - 1) * (1 + (q - 1) * s * s / 2) ** (-1 / (q - 1))  # noqa: E731
+        inside = mp.quad(profile, [0, r])
+        below = inside / (inside + mp.quad(profile, [r, 10, 1e3, mp.inf]))
+    assert float(_mp_radial(r, q, dimension)[0]) == pytest.approx(float(below), rel=1e-20)
+
+
+@pytest.mark.parametrize(
+    ("nu", "dimension", "radii"),
+    [
+        # near nu = 1 one of the two probabilities is within 1e-14 of 1 (issue 16 review:
+        # the masses summed to 0.997-1.0046 at nu = 1 -+ 1e-14)
+        (1 - 1e-14, 2, [0.0, 0.5, 2.0, 8.0, 12.0]),
+        (1 + 1e-14, 2, [0.0, 0.5, 2.0, 8.0, 12.0]),
+        (1 - 1e-10, 3, [0.0, 0.5, 2.0, 8.0, 12.0]),
+        (1 + 1e-10, 3, [0.0, 0.5, 2.0, 8.0, 12.0]),
+        # heavy tails: the median lies beyond 1e8 sigma, where z/(1 + z) rounds to 1
+        (0.34, 3, [0.0, 1.0, 1e3, 1e9, 1e10, 1e12, 1e30]),
+        (0.4, 3, [0.0, 1.0, 1e3, 1e9, 1e12]),
+        (0.5, 2, [0.0, 0.5, 2.0, 1e3, 1e9]),
+        (2.0, 3, [0.0, 0.5, 1.0, 1.4, 2.0]),  # compact support: edge at sqrt(2) sigma
+    ],
+)
+def test_radial_cell_masses_near_nu_one_and_in_heavy_tails(nu, dimension, radii):
+    sigma = float(exact.barenblatt_scale(1.0, nu, dimension=dimension))
+    radii = np.array(radii)
+    masses = exact.cell_masses(radii * sigma, 1.0, nu, dimension=dimension)
+    split = [_mp_radial(r, 2 - nu, dimension) for r in radii]
+    below, beyond = [float(s[0]) for s in split], [float(s[1]) for s in split]
+    # each cell from the side where its probabilities are small, as cell_masses does
+    expected = [
+        float(split[i + 1][0] - split[i][0] if beyond[i] >= 0.5 else split[i][1] - split[i + 1][1])
+        for i in range(len(radii) - 1)
+    ]
+    np.testing.assert_allclose(masses, expected, rtol=1e-11, atol=1e-300)
+    for r, far in zip(radii, beyond, strict=True):
+        assert exact.share_beyond(r * sigma, 1.0, nu, dimension=dimension) == pytest.approx(
+            far, rel=1e-11, abs=1e-300
+        )
+    assert below[0] == 0.0
+
+
+@pytest.mark.parametrize("nu", [1 - 1e-14, 1 + 1e-14, 0.7, 2.0])
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_share_of_the_second_moment_beyond_a_radius(nu, dimension):
+    sigma = float(exact.barenblatt_scale(1.0, nu, dimension=dimension))
+    for r in (0.5, 1.2, 6.0):
+        expected = float(_mp_radial(r, 2 - nu, dimension, weight=2)[1])
+        ours = exact.share_beyond(r * sigma, 1.0, nu, dimension=dimension, order=2)
+        assert ours == pytest.approx(expected, rel=1e-11, abs=1e-300)

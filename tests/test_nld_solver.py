@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import sympy
 from pde import FixedInterrupts, MemoryStorage, ScalarField
+from pde.solvers.base import SolverBase
 from scipy import optimize
 
 from nldiffusion import (
@@ -297,3 +298,129 @@ def test_very_long_time_span():
     assert abs(result.alpha_relative_error) <= 1e-4
     assert result.l1_error <= 5e-4
     assert result.mass_error <= 1e-10
+
+
+def _box(nu, cells=64):
+    grid, _ = line_grid(1.0, cells)
+    x = grid.axes_coords[0]
+    return NonlinearDiffusionPDE(nu), ScalarField(grid, np.where(np.abs(x) < 0.2, 1.0, 0.0))
+
+
+def test_fast_diffusion_into_empty_cells_has_no_stable_explicit_step():
+    # nu p^(nu - 1) is unbounded as p -> 0: a fixed explicit step went negative silently
+    # (min -0.81 for a peak of 0.47) when empty cells counted as slope 0
+    equation, box = _box(0.5)
+    assert equation.explicit_step_limit(box) == 0.0
+    for solver in ("euler", "runge-kutta"):
+        with pytest.raises(ValueError, match=r"no step of the explicit .* \(nu = 0.5 < 1\)"):
+            equation.solve(box, 0.05, dt=1e-6, solver=solver, tracker=None)
+    # py-pde's adaptive Euler (its default without a dt) stays a density near the implicit one
+    adaptive = equation.solve(box, 0.05, solver="euler", tracker=None)
+    implicit = equation.solve(box, 0.05, tracker=None)
+    assert adaptive.data.min() >= 0
+    geometry = equation.geometry(box.grid)
+    assert np.dot(np.abs(adaptive.data - implicit.data), geometry.volumes) < 1e-2
+    # porous medium: an empty cell has slope 0, and the limit is the heat equation's
+    # h^2/(2 kappa) with kappa = nu p^(nu - 1) = 2 inside the box
+    porous, box2 = _box(2.0)
+    h = 2.0 / 64
+    assert porous.explicit_step_limit(box2) == pytest.approx(h**2 / (2 * 2.0), rel=1e-12)
+
+
+def test_the_explicit_solver_scheme_rk45_is_checked():
+    # "rk45" is py-pde's name for its fixed-step RK4 under solver="explicit": it skipped
+    # the stability check and returned NaN
+    equation, box = _box(2.0)
+    limit = equation.explicit_step_limit(box) * 2.785 / 2
+    with pytest.raises(ValueError, match=r"dt = .* is beyond the stability limit"):
+        equation.solve(box, 0.05, dt=1.5 * limit, solver="explicit", scheme="rk45", tracker=None)
+    with pytest.warns(UserWarning, match="deprecated"):  # py-pde's, of ExplicitSolver
+        final = equation.solve(
+            box, 0.05, dt=0.5 * limit, solver="explicit", scheme="rk45", tracker=None
+        )
+    assert np.all(np.isfinite(final.data)) and final.data.min() >= 0
+
+
+def test_explicit_solvers_without_dt_are_adaptive_as_in_py_pde():
+    # py-pde steps euler and runge-kutta adaptively when no dt is given; they were refused
+    # for py-pde's fixed default dt = 1e-3, which they never take
+    equation, box = _box(2.0)
+    assert equation.explicit_step_limit(box) < 1e-3
+    implicit = equation.solve(box, 0.05, tracker=None)
+    geometry = equation.geometry(box.grid)
+    for solver in ("euler", "runge-kutta"):
+        final = equation.solve(box, 0.05, solver=solver, tracker=None)
+        assert np.dot(np.abs(final.data - implicit.data), geometry.volumes) < 1e-3
+    with pytest.raises(ValueError, match=r"beyond the stability limit"):  # always fixed
+        equation.solve(box, 0.05, solver="adams-bashforth", tracker=None)
+
+
+def test_a_span_shorter_than_py_pde_time_tolerances_is_solved():
+    # D t is what matters: D = 1e12 over 5e-14 is D = 1 over 0.05. py-pde ends a run within
+    # 1e-12 of t_end without a dt, so the state came back unchanged
+    grid, _ = line_grid(1.0, 64)
+    state = ScalarField(grid, np.exp(-(grid.axes_coords[0] ** 2) / 0.01))
+    reference = NonlinearDiffusionPDE(1.0).solve(state, 0.05, tracker=None)
+    fast = NonlinearDiffusionPDE(1.0, 1e12)
+    for solver in ("banded-lsoda", "banded-bdf"):
+        final = fast.solve(state, 5e-14, solver=solver, tracker=None)
+        np.testing.assert_allclose(final.data, reference.data, rtol=1e-6, atol=1e-9)
+    # far from t = 0 the same span is below float64's resolution of the times: refused
+    with pytest.raises(ValueError, match=r"t_range spans 5e-14, below 1e-9 of \|t\| = 1:"):
+        fast.solve(state, (1.0, 1.0 + 5e-14), tracker=None)
+    # solvers whose dt is a step: a step longer than the span is refused, not skipped
+    with pytest.raises(ValueError, match=r"ended at t = 0, not at t_end = 5e-14"):
+        fast.solve(state, 5e-14, solver="euler", tracker=None)
+    coarse, _ = line_grid(4.0, 8)  # h = 1: dt = 0.2 is within Euler's limit h^2/2
+    start = ScalarField(coarse, np.exp(-(coarse.axes_coords[0] ** 2)))
+    with pytest.raises(ValueError, match=r"ended at t = 0.2, not at t_end = 0.05"):
+        NonlinearDiffusionPDE(1.0).solve(start, 0.05, dt=0.2, solver="euler", tracker=None)
+
+
+def test_too_many_explicit_steps_are_refused():
+    # a Gaussian start at nu = 0.5: its far cells (p ~ 1e-44) set a limit of ~1e-24
+    grid, _ = line_grid(1.0, 64)
+    state = ScalarField(grid, np.exp(-(grid.axes_coords[0] ** 2) / 0.01))
+    equation = NonlinearDiffusionPDE(0.5)
+    dt = 0.9 * equation.explicit_step_limit(state)
+    with pytest.raises(ValueError, match=r"would need .* steps of dt = .* \(at most 1e9\)"):
+        equation.solve(state, 0.05, dt=dt, solver="euler", tracker=None)
+
+
+class _MisbehavingSolver(SolverBase):
+    """A py-pde solver (registered by its name) whose stepper writes ``value`` into cell 0."""
+
+    name = "misbehaving-test-solver"
+
+    def __init__(self, pde, value=np.nan, **kwargs):
+        super().__init__(pde, **kwargs)
+        self.value = value
+
+    def make_stepper(self, state, dt=None):
+        self.info["dt"] = None
+
+        def stepper(state, t_start, t_end):
+            state.data[0] = self.value
+            return t_end
+
+        return stepper
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [(np.nan, r"non-finite densities"), (-0.5, r"a density of -0.5 against a largest one of 1")],
+)
+def test_a_result_no_solver_may_return_is_refused(value, message):
+    grid, _ = line_grid(1.0, 16)
+    state = ScalarField(grid, 1.0)
+    with pytest.raises(UnstableRunError, match=message):
+        NonlinearDiffusionPDE(2.0).solve(
+            state, 0.1, solver="misbehaving-test-solver", value=value, tracker=None
+        )
+
+
+def test_scaling_check_refuses_tails_beyond_any_domain():
+    # 3D, nu = 0.34: 13 % of the mass lies beyond 1e30 sigma(t1); the cell masses were wrong
+    # there and the run stopped at the wall, which the advice to widen could not help
+    with pytest.raises(ValueError, match=r"at nu = 0.34 in d = 3, 0.13 of the mass lies beyond"):
+        scaling_check(0.34, dimension=3)
