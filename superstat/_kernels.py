@@ -223,7 +223,9 @@ def _log_lower_tail(y: float, regime: int, k: float, shape: float, log_coef: flo
     if regime == HEAVY:
         log_z = math.log(k) + 2.0 * math.log(ay)
         inverse_z = math.exp(-log_z)
-        log_x = -(log_z + math.log1p(inverse_z))  # x = w = 1/(1 + z)
+        # x = w = 1/(1 + z); near q = 1 the tail underflows at z << 1, where ln z and
+        # ln(1 + 1/z) cancel (and the error is multiplied by shape ~ 1/(q - 1))
+        log_x = -math.log1p(math.exp(log_z)) if log_z < 0.0 else -(log_z + math.log1p(inverse_z))
         log_one_minus_x = -math.log1p(inverse_z)
         ratio = inverse_z  # x / (1 - x)
     else:
@@ -360,14 +362,13 @@ def ppf(probability, q, loc, scale, upper):
 @njit(cache=True)
 def entropy(q: float) -> float:
     """Differential (Shannon) entropy of the standard q-Gaussian, -E[ln f]."""
-    regime, _, exponent, log_z, _, _, _ = constants(q)
+    regime, _, exponent, log_z, shape, _, _ = constants(q)
     if regime == NORMAL:
         return log_z + 0.5
-    if regime == HEAVY:
-        # E[ln(1 + z)] = psi(p) - psi(p - 1/2) for the Student-t form.
-        return log_z + exponent * digamma_difference(exponent - 0.5, 0.5)
+    # shape = p - 1/2 (heavy) or m + 1 (compact), formed without cancelling near q = 3
+    # E[ln(1 + z)] = psi(p) - psi(p - 1/2) for the Student-t form;
     # E[ln(1 - z)] = psi(m + 1) - psi(m + 3/2) for z ~ Beta(1/2, m + 1).
-    return log_z + exponent * digamma_difference(exponent + 1.0, 0.5)
+    return log_z + exponent * digamma_difference(shape, 0.5)
 
 
 @njit(cache=True)

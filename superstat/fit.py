@@ -288,7 +288,10 @@ def fit_qgaussian(
 
     Intervals are profile-likelihood intervals: the parameter values where twice the drop of
     the profiled log-likelihood reaches the chi-squared(1) quantile of ``confidence``
-    (Wilks), found by brentq; a bound that reaches the box edge is returned as that edge.
+    (Wilks), found by brentq. Where the profile never falls that far before the search box's
+    edge, the interval is open on that side and says so: its bound is the end of the
+    parameter's range, -inf or 3 for q (q < 3 for a normalisable law), 0 or inf for the scale
+    (before, the box's edge, -10 or 2.95, read like a measured bound).
     They are asymptotic; their measured coverage is in docs/superstat.md. With
     ``intervals=False`` only the estimates are computed (the profile searches are most of the
     cost: a jackknife or bootstrap of q needs the estimates alone) and both intervals are NaN.
@@ -367,7 +370,16 @@ def fit_qgaussian(
                 _crossing(drop, theta[index], step, high, name),
             )
         )
-    (q_low, q_high), (log_scale_low, log_scale_high) = bounds
+    # a search that reached its box edge found no bound there: the interval is open
+    (q_low, q_high), (log_scale_low, log_scale_high) = (
+        (-math.inf if low == edges[0] else low, ends[1] if high == edges[1] else high)
+        for (low, high), edges, ends in zip(
+            bounds,
+            ((Q_MIN, Q_MAX), (theta[1] - 20.0, theta[1] + 20.0)),
+            ((-math.inf, 3.0), (-math.inf, math.inf)),
+            strict=True,
+        )
+    )
     return _fit_result(theta, log_l, spread, centre, sample.size, free_loc, confidence,
                        (q_low, q_high), (log_scale_low, log_scale_high))  # fmt: skip
 

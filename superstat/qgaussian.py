@@ -37,6 +37,7 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_POOLS.clear)
 # p = 1/(q - 1) or m = 1/(1 - q) whose density needs no log and exp (_log_density_block).
 _RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
+_LOG_LARGEST = math.log(np.finfo(float).max)  # exp beyond it overflows
 
 
 def _valid_q(q):
@@ -84,11 +85,13 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
         y /= scale
     with np.errstate(over="ignore"):
         np.multiply(y, y, out=out)
+    # 1/(Z scale) itself must be finite (not for a scale below ~1e-308)
+    rational = exponentiate and exponent in _RATIONAL_POWERS and -offset < _LOG_LARGEST
     if regime == _kernels.NORMAL:
         out *= -0.5
     elif regime == _kernels.HEAVY:
         out *= k
-        if exponentiate and exponent in _RATIONAL_POWERS:
+        if rational:
             out += 1.0
             with np.errstate(over="ignore"):  # (1 + z)^p = inf: a density below 1e-308
                 _integer_power(out, int(exponent))
@@ -103,7 +106,7 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
             out[huge] = -exponent * (math.log(k) + 2.0 * np.log(y[huge]))
     else:
         out *= k
-        if exponentiate and exponent in _RATIONAL_POWERS:  # m = 1/(1 - q) = 1..4
+        if rational:  # m = 1/(1 - q) = 1..4
             np.subtract(1.0, out, out=out)
             np.maximum(out, 0.0, out=out)  # outside the support
             _integer_power(out, int(exponent))

@@ -100,6 +100,29 @@ def test_estimate_and_bounds_match_a_generic_optimiser():
         assert drop == pytest.approx(stats.chi2.ppf(0.95, 1), abs=1e-5)
 
 
+def test_an_interval_the_profile_never_closes_is_open():
+    # ten Gaussian values: the profile of q stays within chi2(1, 0.95)/2 of its maximum
+    # down to the search box's q = -10, so no lower bound was found; it was returned as -10,
+    # which read like a measured bound (issue 16 review)
+    sample = qgaussian.rvs(1.0, size=10, random_state=np.random.default_rng(0))
+    fit = fit_qgaussian(sample)
+    assert fit.q_interval[0] == -math.inf
+    assert fit.q < fit.q_interval[1] < 2.95
+
+    def profile(q):  # an independent profile: bounded Brent over ln scale of sum(logpdf)
+        best = optimize.minimize_scalar(
+            lambda s: -float(np.sum(qgaussian.logpdf(sample, q, 0.0, math.exp(s)))),
+            bounds=(-5.0, 5.0), method="bounded", options={"xatol": 1e-10},
+        )  # fmt: skip
+        return -best.fun
+
+    threshold = stats.chi2.ppf(0.95, 1)
+    assert 2 * (fit.log_likelihood - profile(-10.0)) < threshold  # still inside at the edge
+    assert 2 * (fit.log_likelihood - profile(fit.q_interval[1])) == pytest.approx(
+        threshold, abs=1e-5
+    )
+
+
 @pytest.mark.parametrize("loc", [0.0, None])
 def test_the_fit_is_scale_free(loc):
     # issue 18: Eq. 3.1 samples x 1e305 gave q = 2.22, x 1e-305 gave q = -0.51 (true 1.5)

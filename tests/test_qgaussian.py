@@ -184,6 +184,18 @@ def test_entropy_against_mpmath(q):
     assert qgaussian.entropy(q) == pytest.approx(float(reference), rel=1e-9)
 
 
+@pytest.mark.parametrize("q", [2.9999, 2.99999, 3 - 1e-7, 3 - 7e-9])
+def test_entropy_near_q_equal_three_keeps_its_digits(q):
+    # ln Z + p (psi(p) - psi(p - 1/2)), with p - 1/2 = (3 - q)/(2 (q - 1)) in mpmath; the
+    # argument formed as p - 1/2 in float64 lost 1e-9-4e-9 of the entropy (issue 16 review)
+    with mp.workdps(40):
+        q_mp = mp.mpf(q)
+        p, shape = 1 / (q_mp - 1), (3 - q_mp) / (2 * (q_mp - 1))
+        log_z = mp.log(mp.sqrt(2 * mp.pi * p) * mp.gamma(shape) / mp.gamma(p))
+        reference = log_z + p * (mp.digamma(p) - mp.digamma(shape))
+    assert qgaussian.entropy(q) == pytest.approx(float(reference), rel=1e-13)
+
+
 @pytest.mark.parametrize("q", [-2.0, 0.5, 1.0, 1 + 1e-12, 1.5, 2.5])
 @pytest.mark.parametrize("scale", [0.3, 2.0])
 def test_tsallis_entropy_against_mpmath(q, scale):
@@ -335,6 +347,10 @@ def _log_lower_tail_reference(x, q):
     [
         (1.0, [3.0, 38.0, 40.0, 100.0, 1e3]),
         (1.0001, [3.0, 30.0, 40.0, 60.0]),
+        # the tail underflows at z = (q - 1) x^2/2 << 1: ln z and ln(1 + 1/z) cancelled there,
+        # times 1/(q - 1) (logsf(37) was off by 0.016; issue 16 review)
+        (1 + 1e-13, [36.4, 36.6, 37.0, 40.0, 60.0]),
+        (1 + 1e-10, [37.0, 60.0]),
         (1.01, [5.0, 40.0, 100.0, 1e3]),
         (1.5, [10.0, 1e80, 1e120, 1e200]),
         (2.5, [1e10, 1e250, 1e300]),
@@ -559,3 +575,15 @@ def test_rvs_takes_numpy_integer_sizes_as_python_ones():
              for s in (np.int64(5), 5, (np.int32(5),))]  # fmt: skip
     np.testing.assert_array_equal(draws[0], draws[1])
     np.testing.assert_array_equal(draws[0], draws[2])
+
+
+@pytest.mark.parametrize("q", [2.0, 1.5, 4 / 3, 1.25, 0.5, 2.0000001, 1.0])
+def test_pdf_at_a_subnormal_scale(q):
+    # the rational densities (p or m in 1..4) raised OverflowError: 1/(Z scale) > 1e308
+    scale, x = 1e-310, np.array([0.0, 1e-300, 3e-310])
+    expected = [float(mp.exp(mpref.logpdf(v / scale, q)) / scale) if _inside_support(q, v / scale)
+                else 0.0 for v in x]  # fmt: skip
+    with np.errstate(over="ignore"):  # the density at 0 is beyond the float range: inf
+        ours = qgaussian.pdf(x, q, scale=scale)
+    assert ours[0] == math.inf
+    np.testing.assert_allclose(ours[1:], expected[1:], rtol=1e-12)

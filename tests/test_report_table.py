@@ -39,6 +39,12 @@ def test_verdict_gives_the_signed_relative_difference():
 def test_verdict_without_a_finite_estimate_and_bad_input():
     assert verdict(1.5, math.nan, (1.0, 2.0)).startswith("inconclusive")
     assert verdict(1.5, 1.5, (1.0, math.inf)).startswith("inconclusive")
+    # an interval open on one side (a profile that never closed) can still exclude the
+    # paper's value; open on both sides, or with a NaN bound, it says nothing
+    assert verdict(1.5, 0.7, (-math.inf, 1.2)) == "differs (-53.3 %)"
+    assert verdict(1.5, 0.7, (-math.inf, 2.09)).startswith("inconclusive (half-width inf")
+    assert verdict(1.5, 1.5, (-math.inf, math.inf)).startswith("inconclusive (no finite")
+    assert verdict(1.5, 1.5, (math.nan, 2.0)).startswith("inconclusive (no finite")
     with pytest.raises(ValueError, match="low <= high"):
         verdict(1.5, 1.5, (2.0, 1.0))
     with pytest.raises(ValueError, match="tolerance"):

@@ -30,14 +30,19 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
 
     * ``agrees``: the interval contains ``paper`` and its half-width is at most
       ``tolerance * |paper|``: precise enough that it could have disagreed;
-    * ``inconclusive``: the interval contains ``paper`` but is wider than that (or there is
-      no finite estimate);
-    * ``differs``: the interval excludes ``paper``; the label gives the signed relative
-      difference of ``value`` from it, e.g. ``differs (-9.9 %)``.
+    * ``inconclusive``: the interval contains ``paper`` but is wider than that (or open on
+      one side: a profile that never closed), or there is no finite estimate or interval;
+    * ``differs``: the interval excludes ``paper``, even one open on its other side; the
+      label gives the signed relative difference of ``value`` from it, e.g.
+      ``differs (-9.9 %)``.
     """
     low, high = (float(v) for v in interval)
     value = float(value)
-    if not all(math.isfinite(v) for v in (value, low, high)):
+    # one infinite bound is an open interval, which can still exclude the paper's value
+    bounded = not (math.isnan(low) or math.isnan(high)) and (
+        math.isfinite(low) or math.isfinite(high)
+    )
+    if not (math.isfinite(value) and bounded):
         return "inconclusive (no finite estimate or interval)"
     if low > high:
         raise InputError(f"verdict: interval must have low <= high, got ({low}, {high})")
