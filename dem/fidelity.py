@@ -166,9 +166,8 @@ def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
     for low, high in ((0.0, 1.0), (1.0, 2.0)):
         lags = (max(1, round(low / per_frame)), round(high / per_frame))
         notes: list = []
-        distance = _fit(corrected, notes, "", lag_range=lags, rng=rng, resamples=1000)
-        in_time = _fit(corrected, notes, "", rng=rng, resamples=1000,
-                       time_range=(lags[0] * interval, lags[1] * interval))  # fmt: skip
+        distance = _fit(corrected, notes, "", lag_range=lags)
+        in_time = _fit(corrected, notes, "", time_range=(lags[0] * interval, lags[1] * interval))
         clocks[f"{low:g}-{high:g} d fallen"] = (distance, in_time)
     return numbers, clocks
 
@@ -344,16 +343,20 @@ def conclusion(rows: list[LevelResult]) -> str:
 
 def toward_paper(rows: list[LevelResult]) -> float:
     """The largest reduction, over this factor's levels, of the mean distance of the two
-    time-clock exponents from the paper's (both outlets): positive = closer to the paper."""
+    time-clock exponents from the paper's (both outlets): positive = closer to the paper.
+
+    Only levels with every exponent of every outlet measured are compared (a mean over fewer
+    numbers is another quantity); nan if the first level or all others lack one."""
 
     def distance(level: str) -> float:
-        gaps = [abs(r.numbers[n].value - _paper(r.outlet, n)) for r in rows if r.level == level
-                for n in ("alpha_x_time", "alpha_z_time") if n in r.numbers]  # fmt: skip
-        return float(np.mean(gaps)) if gaps else math.nan
+        gaps = [abs(r.numbers[n].value - _paper(r.outlet, n)) if n in r.numbers else math.nan
+                for r in rows if r.level == level
+                for n in ("alpha_x_time", "alpha_z_time")]  # fmt: skip
+        return float(np.mean(gaps)) if gaps and np.all(np.isfinite(gaps)) else math.nan
 
-    start = distance(rows[0].level)
-    others = {r.level for r in rows} - {rows[0].level}
-    return max((start - distance(level) for level in others), default=math.nan)
+    levels = list(dict.fromkeys(r.level for r in rows))  # in the rows' order, not a set's
+    gains = [distance(levels[0]) - distance(level) for level in levels[1:]]
+    return max((g for g in gains if math.isfinite(g)), default=math.nan)
 
 
 def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: str, runs: int,
@@ -397,9 +400,12 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
             pooled = [q for q in EXPONENTS if q.startswith("q_")]
             lines += _table(group, [f"{q}_pooled" for q in pooled])
             lines += _table(group, [f"{q}_profile" for q in pooled])
+        approach = toward_paper(group)
         lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", "",
-                  f"Closest approach to the paper's exponents (time clock): "
-                  f"{toward_paper(group):+.3f} in mean |alpha - paper|.", ""]  # fmt: skip
+                  "Closest approach to the paper's exponents (time clock): "
+                  + (f"{approach:+.3f} in mean |alpha - paper|." if math.isfinite(approach)
+                     else "not measured (no level beside the first has every exponent)."),
+                  ""]  # fmt: skip
     path = out / "fidelity.md"
     path.write_text("\n".join(lines))
     return path
