@@ -29,7 +29,7 @@ def msd_exponent_table(repeats, rng):
                 lengths = rng.integers(100, 600, tracks)
                 sample = fractional_brownian_tracks(lengths, alpha, rng)
                 start = time.perf_counter()
-                fit = fit_msd_exponent(sample, rng=rng, resamples=300)
+                fit = fit_msd_exponent(sample)
                 seconds += time.perf_counter() - start
                 estimates.append(fit.exponent[0])
                 covered += fit.interval[0, 0] < alpha < fit.interval[0, 1]

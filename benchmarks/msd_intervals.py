@@ -2,11 +2,10 @@
 
 Each repeat draws independent exact fBm tracks (circulant embedding) with a known exponent,
 fits with ``fit_msd_exponent`` (default lag range, 95 %) and counts whether the interval holds
-the true exponent. Over runs (the report's mode, several runs of ``--per-run`` tracks) the
-library uses the delete-one-run jackknife t interval, over tracks (one run) the percentile
-bootstrap. The other method is recomputed here from the same data for comparison: the
-percentile bootstrap of runs (what the library used before) and the jackknife t of tracks.
-Prints a Markdown table for docs/analysis.md.
+the true exponent. The library's interval is the delete-one-unit jackknife t, over runs (the
+report's mode, several runs of ``--per-run`` tracks) or over tracks (one run). The other
+method is recomputed here from the same data for comparison: the percentile bootstrap of the
+same units (what the library used before). Prints a Markdown table for docs/analysis.md.
 
     python benchmarks/msd_intervals.py --repeats 1000
 """
@@ -16,7 +15,6 @@ import math
 import time
 
 import numpy as np
-from scipy import stats
 
 from dem.analysis import Tracks, fit_msd_exponent
 from dem.analysis.msd import default_fit_range, displacement_sums
@@ -24,8 +22,8 @@ from dem.analysis.synthetic import fractional_brownian_tracks
 
 
 def alternative(tracks: Tracks, over_runs: bool, rng) -> tuple[float, float]:
-    """The other interval on the same data, x component: over runs the percentile bootstrap
-    of whole runs (what the library used before), over tracks the jackknife t of tracks."""
+    """The other interval on the same data, x component: the percentile bootstrap of whole
+    runs or of single tracks, 1000 draws (what the library used before)."""
     low, high = default_fit_range(tracks)
     lags = np.unique(np.round(np.geomspace(low, high, 20)).astype(np.int64))
     sums, pairs = displacement_sums(tracks, lags)
@@ -41,14 +39,9 @@ def alternative(tracks: Tracks, over_runs: bool, rng) -> tuple[float, float]:
         msd = (weights @ unit_sums) / (weights @ unit_pairs)
         return np.log(msd) @ centred / (centred**2).sum()
 
-    if over_runs:
-        weights = rng.multinomial(units, np.full(units, 1.0 / units), size=1000).astype(float)
-        return tuple(np.percentile(slopes(weights), [2.5, 97.5]))
-    replicates = slopes(1.0 - np.eye(units))
-    error = math.sqrt((units - 1) / units * np.sum((replicates - replicates.mean()) ** 2))
-    half = stats.t.ppf(0.975, units - 1) * error
-    estimate = slopes(np.ones((1, units)))[0]
-    return estimate - half, estimate + half
+    weights = rng.multinomial(units, np.full(units, 1.0 / units), size=1000).astype(float)
+    boot = slopes(weights)
+    return tuple(np.percentile(boot[np.isfinite(boot)], [2.5, 97.5]))
 
 
 def coverage(runs, per_run, alpha, repeats, rng, over_runs):
@@ -59,7 +52,7 @@ def coverage(runs, per_run, alpha, repeats, rng, over_runs):
         labels = np.repeat(np.arange(runs), per_run) if over_runs else np.zeros(runs, int)
         tracks = Tracks.from_arrays(sample, runs=labels)
         start = time.perf_counter()
-        fit = fit_msd_exponent(tracks, rng=rng, resamples=1000)
+        fit = fit_msd_exponent(tracks)
         seconds += time.perf_counter() - start
         low, high = fit.interval[0]
         covered += low < alpha < high
@@ -90,10 +83,9 @@ def main():
             )
             if over_runs:
                 case = f"alpha {alpha}, {runs} runs x {per_run} tracks, {fit.method}"
-                method = "percentile bootstrap"
             else:
                 case = f"alpha {alpha}, 1 run, {runs} tracks, {fit.method}"
-                method = "jackknife t"
+            method = "percentile bootstrap"
             error = math.sqrt(rate * (1 - rate) / args.repeats)
             print(
                 f"| {case} | {args.repeats} | {rate:.3f} | {error:.3f} | {width:.3f} | "

@@ -311,8 +311,7 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
         q, interval = math.nan, [math.nan, math.nan]
     if runs.size >= JACKKNIFE_RUNS and math.isfinite(q):
         interval = _jackknife_q(values, run, runs, q)
-    msd_fit = _fit(reading.corrected_tracks(), [], "reading b, default lags",
-                   rng=np.random.default_rng(0), resamples=1000)  # fmt: skip
+    msd_fit = _fit(reading.corrected_tracks(), [], "reading b, default lags")
     rates = [s.flow_rate for s in data.summaries if s.flow_rate is not None]
     stages = data.stages
     velocity = (None if stages is None else stage_average_velocity(

@@ -226,9 +226,9 @@ def test_fbm_msd_and_exponent(alpha):
     error = np.sqrt((residual**2).sum(0)) / pairs.sum(0)[:, None]
     exact = 1e-4 * result.lags[:, None] ** alpha
     assert np.all(np.abs(result.msd - exact) < 4 * error)
-    fit = fit_msd_exponent(tracks, rng=rng, resamples=300)
-    assert fit.unit == "tracks" and fit.units == 300 and fit.method == "percentile bootstrap"
-    assert fit.note == "" and fit.resamples == 300
+    fit = fit_msd_exponent(tracks)
+    assert fit.unit == "tracks" and fit.units == 300 and fit.method == "jackknife t"
+    assert fit.note == ""
     for component in range(2):
         low, high = fit.interval[component]
         # Within two half-widths of the 95 % interval (about 4 sigma): 8 such checks here.
@@ -245,9 +245,7 @@ def test_time_clock_fit_of_fbm_at_irregular_times():
     fine = fractional_brownian_tracks(np.full(300, 1200), alpha, rng, scale=scale)
     frame_times = 0.1 * kept
     tracks = [t[kept] for t in fine]
-    fit = fit_msd_exponent(
-        tracks, time_range=(2.0, 20.0), frame_times=frame_times, rng=rng, resamples=300
-    )
+    fit = fit_msd_exponent(tracks, time_range=(2.0, 20.0), frame_times=frame_times)
     assert fit.lag_range is None and fit.time_range == (2.0, 20.0)
     assert fit.lags.size == 20 and 2.0 < fit.lags[0] < fit.lags[-1] < 20.0
     for component in range(2):
@@ -266,7 +264,7 @@ def _runs_of_fbm(rng, runs, per_run, alpha):
 def test_interval_over_runs_is_the_delete_one_run_jackknife_t():
     rng = np.random.default_rng(11)
     tracks, runs = _runs_of_fbm(rng, 6, 10, 1.33)
-    fit = fit_msd_exponent(Tracks.from_arrays(tracks, runs=runs), rng=rng, resamples=200)
+    fit = fit_msd_exponent(Tracks.from_arrays(tracks, runs=runs))
     assert fit.unit == "runs" and fit.units == 6 and fit.method == "jackknife t"
     # Independent path: refit from scratch with each run left out.
     replicates = []
@@ -275,7 +273,6 @@ def test_interval_over_runs_is_the_delete_one_run_jackknife_t():
         again = fit_msd_exponent(
             Tracks.from_arrays(rest, runs=runs[runs != left_out]),
             lag_range=fit.lag_range,
-            rng=rng,
         )
         replicates.append(again.exponent)
     replicates = np.array(replicates)
@@ -294,14 +291,45 @@ def test_interval_over_five_runs_covers():
     covered = 0
     for _ in range(150):
         tracks, runs = _runs_of_fbm(rng, 5, 8, 1.33)
-        fit = fit_msd_exponent(Tracks.from_arrays(tracks, runs=runs), lag_range=(5, 40), rng=rng)
+        fit = fit_msd_exponent(Tracks.from_arrays(tracks, runs=runs), lag_range=(5, 40))
         covered += fit.interval[0, 0] < 1.33 < fit.interval[0, 1]
     assert covered >= 134
 
 
+def test_interval_over_the_tracks_of_one_run_is_the_delete_one_track_jackknife_t():
+    # one run (a camera table's default): the unit is the track
+    rng = np.random.default_rng(16)
+    tracks = fractional_brownian_tracks(rng.integers(100, 300, 7), 1.5, rng)
+    fit = fit_msd_exponent(tracks, lag_range=(5, 40))
+    assert fit.unit == "tracks" and fit.units == 7 and fit.method == "jackknife t"
+    replicates = np.array([
+        fit_msd_exponent(tracks[:i] + tracks[i + 1:], lag_range=(5, 40)).exponent
+        for i in range(7)
+    ])  # fmt: skip
+    error = np.sqrt(6 / 7 * ((replicates - replicates.mean(0)) ** 2).sum(0))
+    half = stats.t.ppf(0.975, 6) * error
+    np.testing.assert_allclose(fit.interval[:, 0], fit.exponent - half, rtol=1e-12)
+    np.testing.assert_allclose(fit.interval[:, 1], fit.exponent + half, rtol=1e-12)
+
+
+def test_interval_over_five_tracks_covers():
+    # 300 seeded datasets of one run of 5 tracks: 281 covered. benchmarks/msd_intervals.py
+    # (1000 repeats, 5 tracks): 0.91 for the jackknife t, 0.78 for the percentile bootstrap
+    # of tracks it replaced (issue 16 review: and nothing warned). At least 255 covered: a
+    # method covering 0.91 fails that with probability 0.01 %, one covering 0.78 passes with
+    # 0.1 %.
+    rng = np.random.default_rng(15)
+    covered = 0
+    for _ in range(300):
+        lengths = rng.integers(100, 300, 5)
+        fit = fit_msd_exponent(fractional_brownian_tracks(lengths, 1.33, rng), lag_range=(5, 40))
+        covered += fit.interval[0, 0] < 1.33 < fit.interval[0, 1]
+    assert covered >= 255
+
+
 def test_one_track_has_no_interval_and_says_why():
     rng = np.random.default_rng(13)
-    fit = fit_msd_exponent(fractional_brownian_tracks([2000], 1.0, rng), rng=rng)
+    fit = fit_msd_exponent(fractional_brownian_tracks([2000], 1.0, rng))
     assert np.all(np.isfinite(fit.exponent)) and np.all(np.isnan(fit.interval))
     assert "one track only" in fit.note
 
@@ -311,7 +339,7 @@ def test_a_component_that_never_moves_has_no_exponent_and_says_why():
     tracks = fractional_brownian_tracks(np.full(40, 200), 1.0, rng)
     # 3.1 is not a binary fraction: centring leaves residues of ~1e-16, not exact zeros.
     flat = [np.column_stack([t[:, 0], np.full(len(t), 3.1)]) for t in tracks]
-    fit = fit_msd_exponent(flat, rng=rng, resamples=200)
+    fit = fit_msd_exponent(flat)
     assert np.isfinite(fit.exponent[0]) and np.all(np.isfinite(fit.interval[0]))
     assert np.isnan(fit.exponent[1]) and np.all(np.isnan(fit.interval[1]))
     assert "z does not move in any track" in fit.note
@@ -320,26 +348,24 @@ def test_a_component_that_never_moves_has_no_exponent_and_says_why():
 def test_fit_range_is_an_argument_and_checked():
     rng = np.random.default_rng(12)
     tracks = fractional_brownian_tracks(np.full(20, 100), 1.0, rng)
-    fit = fit_msd_exponent(tracks, lag_range=(2, 30), points=5, rng=rng, resamples=100)
+    fit = fit_msd_exponent(tracks, lag_range=(2, 30), points=5)
     assert fit.lag_range == (2, 30) and fit.lags[0] == 2 and fit.lags[-1] == 30
     # One rule: integer frame lags, both ends fitted.
-    fit = fit_msd_exponent(tracks, lag_range=(2, 10), points=50, rng=rng, resamples=100)
+    fit = fit_msd_exponent(tracks, lag_range=(2, 10), points=50)
     assert fit.lag_range == (2, 10)
     np.testing.assert_array_equal(fit.lags, np.arange(2, 11))
     with pytest.raises(TypeError, match=r"lag_range\[0\] must be an integer"):
-        fit_msd_exponent(tracks, lag_range=(1.5, 9.5), rng=rng)
+        fit_msd_exponent(tracks, lag_range=(1.5, 9.5))
     with pytest.raises(ValueError, match="lag_range"):
-        fit_msd_exponent(tracks, lag_range=(10, 100), rng=rng)
+        fit_msd_exponent(tracks, lag_range=(10, 100))
     with pytest.raises(ValueError, match="not both"):
-        fit_msd_exponent(tracks, lag_range=(2, 10), time_range=(2.0, 10.0), rng=rng)
+        fit_msd_exponent(tracks, lag_range=(2, 10), time_range=(2.0, 10.0))
     with pytest.raises(ValueError, match=r"time_range\[0\] must be finite and > 0"):
-        fit_msd_exponent(tracks, time_range=(0.0, 10.0), rng=rng)
+        fit_msd_exponent(tracks, time_range=(0.0, 10.0))
     with pytest.raises(ValueError, match="0 < low < high"):
-        fit_msd_exponent(tracks, time_range=(10.0, 2.0), rng=rng)
+        fit_msd_exponent(tracks, time_range=(10.0, 2.0))
     with pytest.raises(ValueError, match="needs time_range"):
-        fit_msd_exponent(tracks, frame_times=np.arange(100.0), rng=rng)
-    with pytest.raises(TypeError, match="rng"):
-        fit_msd_exponent(tracks, rng=1)
+        fit_msd_exponent(tracks, frame_times=np.arange(100.0))
 
 
 def test_bad_tracks_are_rejected():

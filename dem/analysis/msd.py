@@ -325,8 +325,7 @@ class MSDExponentFit:
     lags: np.ndarray  # the lags fitted: frames, or the mean time lag of each bin
     unit: str  # "runs" or "tracks": the independent unit of the interval
     units: int
-    method: str  # "jackknife t" (over runs) or "percentile bootstrap" (over tracks)
-    resamples: int  # usable bootstrap resamples (0 for the jackknife)
+    method: str  # "jackknife t": delete-one-unit jackknife, t quantile on units - 1 dof
     confidence: float
     note: str
 
@@ -349,13 +348,15 @@ def _slopes(log_lag: np.ndarray, log_msd: np.ndarray) -> tuple[np.ndarray, np.nd
     return slope, log_msd.mean(axis=-1) - slope * mean_lag[..., 0]
 
 
-def _estimates(weights, sums, pairs, lag_sums) -> tuple[np.ndarray, np.ndarray]:
-    """Slopes and intercepts (R,) of the MSD pooled over units with ``weights`` (R, U)."""
+def _estimates(sums, pairs, lag_sums, *, leave_one_out: bool = False):
+    """Slope and intercept of the MSD pooled over all units (arrays (1,)), or (U,) with each
+    unit left out in turn (the totals less that unit: O(U L), not a U x U weight matrix)."""
+    totals = [a.sum(axis=0, keepdims=True) for a in (sums, pairs, lag_sums)]
+    if leave_one_out:
+        totals = [total - a for total, a in zip(totals, (sums, pairs, lag_sums), strict=True)]
+    pooled_sums, pooled_pairs, pooled_lags = totals
     with np.errstate(divide="ignore", invalid="ignore"):
-        pooled_pairs = weights @ pairs
-        log_msd = np.log((weights @ sums) / pooled_pairs)
-        log_lag = np.log((weights @ lag_sums) / pooled_pairs)
-        return _slopes(log_lag, log_msd)
+        return _slopes(np.log(pooled_lags / pooled_pairs), np.log(pooled_sums / pooled_pairs))
 
 
 def _frame_range(where: str, tracks: Tracks, lag_range) -> tuple[int, int]:
@@ -378,9 +379,7 @@ def fit_msd_exponent(
     time_range: tuple[float, float] | None = None,
     frame_times=None,
     points: int = 20,
-    resamples: int = 1000,
     confidence: float = 0.95,
-    rng: np.random.Generator,
 ) -> MSDExponentFit:
     """Exponent alpha of <x^2>, <z^2> ~ lag^alpha by least squares in log-log (Fig. 3).
 
@@ -391,20 +390,18 @@ def fit_msd_exponent(
     fitted at its pairs' mean time lag. Give at most one of the two ranges. Lags (bins) no
     pair reaches are left out of the fit.
 
-    The interval resamples the independent unit: whole runs when the tracks come from
-    several, single tracks otherwise; each replicate re-pools the MSD sums of its units and
-    refits. Over runs (a handful): the delete-one-run jackknife, exponent +- t_{R-1} times
-    its standard error; over tracks: the percentile bootstrap with ``resamples`` draws from
-    ``rng``. Coverage on exact fBm is in docs/analysis.md.
+    The interval is the delete-one-unit jackknife over the independent unit, whole runs when
+    the tracks come from several and single tracks otherwise: each replicate re-pools the MSD
+    sums of the other units and refits, and the interval is the exponent +- t_{U-1} times the
+    jackknife standard error. Coverage on exact fBm is in docs/analysis.md: 0.94-0.96 over 5
+    to 20 runs and 0.91-0.96 over 5 to 100 tracks of one run, where the percentile bootstrap
+    of tracks used before covered 0.78 with 5 tracks.
     """
     where = "fit_msd_exponent"
     tracks = as_tracks(tracks)
-    if not isinstance(rng, np.random.Generator):
-        raise checks.InputTypeError(f"{where}: rng must be a numpy.random.Generator")
     confidence = checks.real(where, "confidence", confidence)
     if not 0.0 < confidence < 1.0:
         raise checks.InputError(f"{where}: confidence must lie in (0, 1), got {confidence}")
-    resamples = checks.integer(where, "resamples", resamples, 100)
     points = checks.integer(where, "points", points, 2)
     runs = np.unique(tracks.run)
     if runs.size > 1:
@@ -453,11 +450,6 @@ def fit_msd_exponent(
         raise checks.InputError(f"{where}: fewer than 2 of the fitted lags have a pair of samples")
     notes = []
     exponent, prefactor, interval = np.full(2, np.nan), np.full(2, np.nan), np.full((2, 2), np.nan)
-    usable = resamples if unit == "tracks" and units > 1 else 0
-    method = "jackknife t" if unit == "runs" else "percentile bootstrap"
-    if unit == "tracks" and units > 1:
-        weights = rng.multinomial(units, np.full(units, 1.0 / units), size=resamples)
-        weights = weights.astype(np.float64)
     starts = tracks.offsets[:-1]
     for component, axis in enumerate("xz"):
         msd = sums[:, :, component]
@@ -469,28 +461,18 @@ def fit_msd_exponent(
         if np.any(msd.sum(axis=0) <= 0):
             notes.append(f"{axis}: the MSD is not positive at some fitted lag: no exponent")
             continue
-        slope, intercept = _estimates(np.ones((1, units)), msd, pairs, lag_sums)
+        slope, intercept = _estimates(msd, pairs, lag_sums)
         exponent[component], prefactor[component] = slope[0], math.exp(intercept[0])
         if units < 2:
             notes.append(f"{axis}: one {unit[:-1]} only, no spread to estimate an interval from")
             continue
-        if unit == "runs":
-            replicates, _ = _estimates(1.0 - np.eye(units), msd, pairs, lag_sums)
-            if not np.all(np.isfinite(replicates)):
-                notes.append(f"{axis}: a fitted lag has pairs from one run only: no interval")
-                continue
-            error = math.sqrt((units - 1) / units * np.sum((replicates - replicates.mean()) ** 2))
-            half = stats.t.ppf(0.5 + 0.5 * confidence, units - 1) * error
-            interval[component] = slope[0] - half, slope[0] + half
-        else:
-            boot, _ = _estimates(weights, msd, pairs, lag_sums)
-            boot = boot[np.isfinite(boot)]
-            usable = min(usable, boot.size)
-            if boot.size < 100:
-                notes.append(f"{axis}: {boot.size} usable bootstrap resamples (< 100): no interval")
-                continue
-            tail = 50.0 * (1.0 - confidence)
-            interval[component] = np.percentile(boot, [tail, 100.0 - tail])
+        replicates, _ = _estimates(msd, pairs, lag_sums, leave_one_out=True)
+        if not np.all(np.isfinite(replicates)):
+            notes.append(f"{axis}: a fitted lag has pairs from one {unit[:-1]} only: no interval")
+            continue
+        error = math.sqrt((units - 1) / units * np.sum((replicates - replicates.mean()) ** 2))
+        half = stats.t.ppf(0.5 + 0.5 * confidence, units - 1) * error
+        interval[component] = slope[0] - half, slope[0] + half
     return MSDExponentFit(
         exponent,
         interval,
@@ -498,8 +480,7 @@ def fit_msd_exponent(
         lags=fitted_lags,
         unit=unit,
         units=units,
-        method=method,
-        resamples=usable,
+        method="jackknife t",
         confidence=confidence,
         note="; ".join(notes),
         **ranges,

@@ -294,11 +294,10 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         drifts[key] = drift
     corrected = drifts[PRIMARY_READING].corrected_tracks()
     msd = mean_squared_displacement(corrected)
-    msd_fit = _fit(corrected, notes, "reading b, default lags", rng=rng, resamples=1000)
+    msd_fit = _fit(corrected, notes, "reading b, default lags")
     msd_fit_local = None
     if "d" in drifts:
-        msd_fit_local = _fit(drifts["d"].corrected_tracks(), notes, "reading d, default lags",
-                             rng=rng, resamples=1000)  # fmt: skip
+        msd_fit_local = _fit(drifts["d"].corrected_tracks(), notes, "reading d, default lags")
     # the longest lag that LATE_TRACKS tracks span: beyond it the MSD rests on a few grains
     lengths = np.sort(corrected.spans)[::-1]
     spanned = int(lengths[min(LATE_TRACKS, lengths.size) - 1]) - 1
@@ -312,8 +311,7 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         late = (round(LATE_FALL[0] / data.resolution), round(LATE_FALL[1] / data.resolution))
         late = (late[0], min(late[1], spanned))
         if late[1] > late[0] + 10:
-            msd_fit_late = _fit(corrected, notes, "late range", lag_range=late, rng=rng,
-                                resamples=1000)  # fmt: skip
+            msd_fit_late = _fit(corrected, notes, "late range", lag_range=late)
         else:
             msd_fit_late = None
             notes.append(
@@ -334,8 +332,7 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         if msd_fit_late is not None:
             stretches["time_late"] = late
         for key, (low, high) in stretches.items():
-            fits_time[key] = _fit(corrected, notes, f"time clock, {key}", rng=rng,
-                                  resamples=1000,
+            fits_time[key] = _fit(corrected, notes, f"time clock, {key}",
                                   time_range=(low * interval, high * interval))  # fmt: skip
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
     primary = drifts[PRIMARY_READING]
