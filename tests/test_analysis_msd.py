@@ -282,18 +282,30 @@ def test_interval_over_runs_is_the_delete_one_run_jackknife_t():
     np.testing.assert_allclose(fit.interval[:, 1], fit.exponent + half, rtol=1e-12)
 
 
-def test_interval_over_five_runs_covers():
-    # 150 seeded datasets of 5 runs x 8 tracks. Measured on this case (400 repeats): 0.95 for
-    # the jackknife t, 0.82 for the percentile bootstrap over runs it replaced. At least 134
-    # covered: a method covering 0.95 fails that with probability 0.14 %, one covering 0.82
-    # passes with 0.95 %.
-    rng = np.random.default_rng(12)
+@pytest.mark.parametrize(
+    ("runs", "per_run", "datasets", "least", "seed"),
+    [
+        # 5 runs x 8 tracks. Measured on this case (400 repeats): 0.95 for the jackknife t,
+        # 0.82 for the percentile bootstrap over runs it replaced. At least 134 of 150: a
+        # method covering 0.95 fails that with probability 0.14 %, one covering 0.82 passes
+        # with 0.95 %.
+        (5, 8, 150, 134, 12),
+        # one run of 5 tracks: 281 of 300 covered. benchmarks/msd_intervals.py (1000 repeats):
+        # 0.91 for the jackknife t, 0.78 for the percentile bootstrap of tracks it replaced
+        # (issue 16 review: and nothing warned). At least 255: a method covering 0.91 fails
+        # that with probability 0.01 %, one covering 0.78 passes with 0.1 %.
+        (1, 5, 300, 255, 15),
+    ],
+)
+def test_interval_covers(runs, per_run, datasets, least, seed):
+    rng = np.random.default_rng(seed)
     covered = 0
-    for _ in range(150):
-        tracks, runs = _runs_of_fbm(rng, 5, 8, 1.33)
-        fit = fit_msd_exponent(Tracks.from_arrays(tracks, runs=runs), lag_range=(5, 40))
+    for _ in range(datasets):
+        tracks, labels = _runs_of_fbm(rng, runs, per_run, 1.33)
+        fit = fit_msd_exponent(Tracks.from_arrays(tracks, runs=labels), lag_range=(5, 40))
+        assert fit.unit == ("runs" if runs > 1 else "tracks")
         covered += fit.interval[0, 0] < 1.33 < fit.interval[0, 1]
-    assert covered >= 134
+    assert covered >= least
 
 
 def test_interval_over_the_tracks_of_one_run_is_the_delete_one_track_jackknife_t():
@@ -310,21 +322,6 @@ def test_interval_over_the_tracks_of_one_run_is_the_delete_one_track_jackknife_t
     half = stats.t.ppf(0.975, 6) * error
     np.testing.assert_allclose(fit.interval[:, 0], fit.exponent - half, rtol=1e-12)
     np.testing.assert_allclose(fit.interval[:, 1], fit.exponent + half, rtol=1e-12)
-
-
-def test_interval_over_five_tracks_covers():
-    # 300 seeded datasets of one run of 5 tracks: 281 covered. benchmarks/msd_intervals.py
-    # (1000 repeats, 5 tracks): 0.91 for the jackknife t, 0.78 for the percentile bootstrap
-    # of tracks it replaced (issue 16 review: and nothing warned). At least 255 covered: a
-    # method covering 0.91 fails that with probability 0.01 %, one covering 0.78 passes with
-    # 0.1 %.
-    rng = np.random.default_rng(15)
-    covered = 0
-    for _ in range(300):
-        lengths = rng.integers(100, 300, 5)
-        fit = fit_msd_exponent(fractional_brownian_tracks(lengths, 1.33, rng), lag_range=(5, 40))
-        covered += fit.interval[0, 0] < 1.33 < fit.interval[0, 1]
-    assert covered >= 255
 
 
 def test_one_track_has_no_interval_and_says_why():
