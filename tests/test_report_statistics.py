@@ -54,3 +54,25 @@ def test_the_jackknife_matches_its_definition(seed):
     low, high = _jackknife_q(values, run, np.arange(3), q)
     assert high - q == pytest.approx(4.3026527297 * error, rel=1e-9)  # t_{0.975, 2}
     assert q - low == pytest.approx(high - q, rel=1e-12)
+
+
+def test_becks_series_end_at_a_gap_and_at_a_dropped_increment():
+    from dem.analysis import Tracks
+    from dem.analysis.drift import frame_drift
+    from dem.analysis.report import beck_series
+
+    # track 0 is seen in frames 0-49, leaves the window and is seen again in 500-549; track 1
+    # in 0-29 and 31-49 (a missed frame), track 2 in 500-549. Reading (b) drops the increments
+    # of frames 29 and 30, where track 0's is the only one (no spread)
+    rng = np.random.default_rng(3)
+    frames = [np.r_[np.arange(50), np.arange(500, 550)], np.r_[np.arange(30), np.arange(31, 50)],
+              np.arange(500, 550)]  # fmt: skip
+    positions = [np.cumsum(rng.normal(size=(f.size, 2)), axis=0) for f in frames]
+    tracks = Tracks.from_arrays(positions, frames=frames)
+    reading = frame_drift(tracks)
+    series = beck_series(tracks, reading)
+    # tracks 0 and 1: increments from frames 0-28 and 31-48; track 0 and 2: 500-548
+    assert sorted(len(p) for p in series) == [18, 18, 29, 29, 49, 49]
+    assert sum(len(p) for p in series) == reading.displacement.shape[0]  # all >= 8 long
+    # before, a series ended only where the track changed: track 0 was one of 96
+    assert [len(p) for p in beck_series(tracks, reading, shortest=50)] == []

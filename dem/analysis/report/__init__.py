@@ -26,6 +26,7 @@ from .figures import (
 from .statistics import (
     OutletData,
     OutletResult,
+    beck_series,
     mean_over_runs,
     outlet_statistics,
     statistics_of,
@@ -38,6 +39,7 @@ __all__ = [
     "OutletData",
     "OutletResult",
     "Row",
+    "beck_series",
     "beverloo_rows",
     "mean_over_runs",
     "outlet_statistics",

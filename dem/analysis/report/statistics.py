@@ -275,6 +275,19 @@ def _fit(tracks, notes: list, label: str, **options):
         return None
 
 
+def beck_series(tracks, reading, shortest: int = 8) -> list[np.ndarray]:
+    """The vertical increments of ``reading`` as Beck's series: one per stretch of consecutive
+    frames of a track, of at least ``shortest`` increments. A grain that leaves the window and
+    comes back, or an increment the reading drops, starts a new series: windows and lag-1
+    correlations must not join increments hundreds of frames apart."""
+    steps = increments(tracks)
+    track, frame = steps.track[reading.keep], steps.frame[reading.keep]
+    order = np.lexsort((frame, track))
+    values, track, frame = reading.displacement[order, 1], track[order], frame[order]
+    cuts = np.flatnonzero((np.diff(track) != 0) | (np.diff(frame) != 1)) + 1
+    return [piece for piece in np.split(values, cuts) if piece.size >= shortest]
+
+
 def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletResult:
     """Every statistic of one outlet's runs (the figures and the table are drawn from it)."""
     tracks, notes = data.tracks, []
@@ -335,13 +348,8 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
             fits_time[key] = _fit(corrected, notes, f"time clock, {key}",
                                   time_range=(low * interval, high * interval))  # fmt: skip
     # Beck's method on each track's vertical one-frame displacements (the primary reading)
-    primary = drifts[PRIMARY_READING]
-    track = increments(tracks).track[primary.keep]
-    order = np.argsort(track, kind="stable")
-    values, track = primary.displacement[order, 1], track[order]
-    series = [p for p in np.split(values, np.flatnonzero(np.diff(track)) + 1) if p.size >= 8]
     try:
-        superstatistics = superstatistics_from_series(series)
+        superstatistics = superstatistics_from_series(beck_series(tracks, drifts[PRIMARY_READING]))
     except InputError as error:
         superstatistics = None
         notes.append(f"Beck's method not applied: {error}")
