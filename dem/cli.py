@@ -392,7 +392,9 @@ def _add_track_commands(commands) -> None:
         help="+1 if y points up, -1 if down (image rows; default +1)",
     )
     analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
-    analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the Eq. 3.1 test's subsamples"
+    )
     analyze.add_argument("--json", action="store_true", help="print report.json to stdout")
     analyze.set_defaults(handler=_analyze_tracks)
     tracks = commands.add_parser("tracks", help="a run file's window tracks as a table")
@@ -487,7 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     analyze = commands.add_parser("analyze", help="the paper's figures and table from run files")
     analyze.add_argument("files", nargs="+", help="run files (any mix of outlets)")
     analyze.add_argument("--out", default="analysis", help="output folder (default analysis)")
-    analyze.add_argument("--seed", type=non_negative_int, default=0, help="bootstrap seed")
+    analyze.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the Eq. 3.1 test's subsamples"
+    )
     analyze.add_argument("--json", action="store_true", help="print report.json to stdout")
     analyze.set_defaults(handler=_analyze)
     _add_track_commands(commands)

@@ -404,7 +404,8 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
         lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", "",
                   "Closest approach to the paper's exponents (time clock): "
                   + (f"{approach:+.3f} in mean |alpha - paper|." if math.isfinite(approach)
-                     else "not measured (no level beside the first has every exponent)."),
+                     else "not measured (the first level, or every other, lacks an "
+                     "exponent)."),
                   ""]  # fmt: skip
     path = out / "fidelity.md"
     path.write_text("\n".join(lines))

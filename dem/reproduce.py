@@ -292,9 +292,9 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
     """The report's numbers that a sensitivity row shows, computed as
     :func:`dem.analysis.report.outlet_statistics` computes them (the same numbers), and
     nothing else: the other readings, the Eq. 3.1 tests, Beck's method and the other MSD fits
-    took three quarters of the time and are not in the table. Every interval here is over runs
-    (the jackknife; a profile likelihood for q below 3 runs) except the MSD fit of a single
-    run, a bootstrap seeded with 0."""
+    took three quarters of the time and are not in the table. Every interval here is a
+    jackknife over runs (over tracks for the MSD fit of a single run), or a profile likelihood
+    for q below 3 runs."""
     from superstat.fit import fit_qgaussian
 
     from .analysis import frame_drift, increments, stage_average_velocity

@@ -120,9 +120,9 @@ class NonlinearDiffusionPDE(PDEBase):
         state (see :meth:`explicit_step_limit`; for nu < 1 a state with empty cells has none).
         Other solvers take py-pde's arguments unchanged. Whatever the solver, a result
         holding non-finite densities or densities below -1e-6 of its largest one raises
-        :class:`~nldiffusion.UnstableRunError` (naming dt for a fixed step), and a run that
-        ends farther than half the span from ``t_end`` (a step longer than the span)
-        ``ValueError``;
+        :class:`~nldiffusion.UnstableRunError` (naming dt for a fixed step); a fixed ``dt``
+        longer than the span, and a run that ends farther than half the span from ``t_end``
+        (py-pde's default step over a shorter span), raise ``ValueError``;
         trackers keep what they recorded. A span below 1e-4 gets ``dt`` = 1e-6 of it for
         py-pde's ``scipy`` solvers: py-pde's absolute time tolerances (1e-12 to end a run,
         1e-8 for trackers) are otherwise not small against it.
@@ -186,10 +186,16 @@ class NonlinearDiffusionPDE(PDEBase):
                 per_cell = 1e-10 * np.maximum(np.abs(data).ravel(), 1e-100 * peak)
                 kwargs["atol"] = per_cell if self.nu < 1 else 1e-12 * peak
         span = t_end - t_start
-        if fixed_step and (t_end - t_start) / step > 1e9:
+        if dt is not None and dt > span and solver != "scipy" and not adaptive:
+            # py-pde takes max(1, round(span/dt)) fixed steps: one step of dt, past t_end
+            raise InputError(
+                f"{where}: dt = {dt:g} is longer than the span {span:g} of t_range for the "
+                f"fixed-step {solver!r} solver: take dt <= {span:g}"
+            )
+        if fixed_step and span / step > 1e9:
             raise InputError(
                 f"{where}: the explicit {solver!r} solver would need "
-                f"{(t_end - t_start) / step:.3g} steps of dt = {step:g} (at most 1e9): take "
+                f"{span / step:.3g} steps of dt = {step:g} (at most 1e9): take "
                 "the default implicit solver"
             )
         if solver == "scipy" and dt is None:
@@ -205,7 +211,7 @@ class NonlinearDiffusionPDE(PDEBase):
             elif span < 1e-4:
                 dt = max(1e-6 * span, resolution)
         try:
-            final = super().solve(state, (t_start, t_end), dt, tracker, solver=solver, **kwargs)
+            result = super().solve(state, (t_start, t_end), dt, tracker, solver=solver, **kwargs)
         except UnstableRunError as error:
             if fixed_step:
                 raise type(error)(
@@ -213,8 +219,11 @@ class NonlinearDiffusionPDE(PDEBase):
                     "may be beyond stability; take a smaller dt or the default solver)"
                 ) from error
             raise
-        self._check_result(where, final, solver, step if fixed_step else None, t_end, span)
-        return final
+        # py-pde returns (state, info) with ret_info=True, and None on MPI worker nodes
+        final = result[0] if isinstance(result, tuple) else result
+        if final is not None:
+            self._check_result(where, final, solver, step if fixed_step else None, t_end, span)
+        return result
 
     def _check_result(self, where, final, solver, step, t_end, span) -> None:
         """Refuse what no solver may return silently: NaN, negative densities, a short run."""
@@ -251,6 +260,8 @@ class NonlinearDiffusionPDE(PDEBase):
         """
         conductance, inverse_volume = self._coefficients(state.grid)
         density = np.maximum(np.asarray(state.data, dtype=float), 0.0)
+        if not np.any(density > 0):
+            return math.inf  # nothing to diffuse: every step keeps p = 0
         # u'(0) is 0 for nu > 1 but unbounded for nu < 1: then no step is stable (returns 0)
         empty = 0.0 if self.nu > 1 else math.inf
         with np.errstate(divide="ignore"):
@@ -273,7 +284,8 @@ _EXPLICIT_STABILITY = {
     "rk45": 2.785 / 2.0,  # the explicit solver's scheme name for the same fixed-step RK4
     "adams-bashforth": 0.5,
 }
-# py-pde (0.59, PDEBase.solve) steps these adaptively when no dt is given
+# py-pde (0.59, PDEBase.solve) steps these adaptively when no dt is given (an older py-pde
+# that fixed their step would skip the stability check; the result check still holds)
 _ADAPTIVE_WITHOUT_DT = {"euler", "explicit", "explicit_mpi", "runge-kutta"}
 
 

@@ -165,9 +165,11 @@ def scaling_check(
     q = 2.0 - nu
     domain = design_grid(nu, t0, t1, D, mass, dimension)
     outside = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=0)
-    if outside > _MASS_TRUNCATION_TARGET:
-        # only where design_grid stopped at _MAX_DOMAIN: near nu = (d - 2)/d the tails
-        # carry mass beyond any float64 grid, and the walls would reflect it
+    sigma1 = float(exact.barenblatt_scale(t1, nu, D, mass, dimension))
+    if outside > _MASS_TRUNCATION_TARGET and domain.half_width > 0.999 * _MAX_DOMAIN * sigma1:
+        # design_grid stopped at _MAX_DOMAIN (elsewhere it meets the target by brentq, to
+        # rounding): near nu = (d - 2)/d the tails carry mass beyond any float64 grid, and
+        # the walls would reflect it
         raise InputError(
             f"{where}: at nu = {nu} in d = {dimension}, {outside:.2g} of the mass lies beyond "
             f"the widest domain ({_MAX_DOMAIN:.0e} sigma(t1)) at t1 (at most "

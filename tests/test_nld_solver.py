@@ -373,8 +373,22 @@ def test_a_span_shorter_than_py_pde_time_tolerances_is_solved():
         fast.solve(state, 5e-14, solver="euler", tracker=None)
     coarse, _ = line_grid(4.0, 8)  # h = 1: dt = 0.2 is within Euler's limit h^2/2
     start = ScalarField(coarse, np.exp(-(coarse.axes_coords[0] ** 2)))
-    with pytest.raises(ValueError, match=r"ended at t = 0.2, not at t_end = 0.05"):
-        NonlinearDiffusionPDE(1.0).solve(start, 0.05, dt=0.2, solver="euler", tracker=None)
+    for span in (0.05, 0.15):  # py-pde took one step of 0.2 for either and stopped at 0.2
+        with pytest.raises(ValueError, match=rf"dt = 0.2 is longer than the span {span:g}"):
+            NonlinearDiffusionPDE(1.0).solve(start, span, dt=0.2, solver="euler", tracker=None)
+
+
+def test_solve_returns_py_pde_info_and_keeps_zero_states_for_every_solver():
+    grid, _ = line_grid(4.0, 16)
+    start = ScalarField(grid, np.exp(-(grid.axes_coords[0] ** 2)))
+    final, info = NonlinearDiffusionPDE(2.0).solve(start, 0.01, tracker=None, ret_info=True)
+    assert isinstance(final, ScalarField) and info["controller"]["t_final"] == 0.01
+    # nothing to diffuse has no stability limit, even for nu < 1 (where empty cells have none)
+    zero = ScalarField(grid, 0.0)
+    assert NonlinearDiffusionPDE(0.5).explicit_step_limit(zero) == np.inf
+    for solver in ("euler", "runge-kutta"):
+        final = NonlinearDiffusionPDE(0.5).solve(zero, 1.0, dt=1e-3, solver=solver, tracker=None)
+        assert np.all(final.data == 0.0)
 
 
 def test_too_many_explicit_steps_are_refused():
@@ -417,6 +431,21 @@ def test_a_result_no_solver_may_return_is_refused(value, message):
         NonlinearDiffusionPDE(2.0).solve(
             state, 0.1, solver="misbehaving-test-solver", value=value, tracker=None
         )
+
+
+def test_scaling_check_refuses_only_a_domain_at_its_cap(monkeypatch):
+    # design_grid meets its 1e-8 target by brentq, so the share outside can sit a rounding
+    # above it (nu = 0.419..., 3D, half-width 2.9e18 sigma): that grid holds the solution
+    reached = []
+
+    def stop(self, *args, **kwargs):
+        reached.append(self.nu)
+        raise StopIteration
+
+    monkeypatch.setattr(NonlinearDiffusionPDE, "solve", stop)
+    with pytest.raises(StopIteration):
+        scaling_check(0.4190516536534167, dimension=3)
+    assert reached == [0.4190516536534167]
 
 
 def test_scaling_check_refuses_tails_beyond_any_domain():

@@ -17,8 +17,9 @@ TINY = load_scene(str(Path(__file__).parent / "data" / "tiny_silo.toml"))
 
 
 def _outlet(seed: int, tracks: int) -> OutletData:
-    """Tracks of one run (the MSD interval is then a bootstrap: it draws from the
-    generator) with Student-t steps, the q = 3/2 q-Gaussian."""
+    """Tracks of one run with Student-t steps, the q = 3/2 q-Gaussian; from 135 tracks on
+    they hold more than the Eq. 3.1 test's 20000 increments, and its subsample draws from
+    the outlet's generator."""
     rng = np.random.default_rng(seed)
     positions = [np.cumsum(np.column_stack([rng.standard_t(3, 150), rng.standard_t(3, 150)]),
                            axis=0) for _ in range(tracks)]  # fmt: skip
@@ -29,14 +30,15 @@ def _outlet(seed: int, tracks: int) -> OutletData:
 
 
 def _numbers(result) -> list:
-    """What the outlet's generator moves (the MSD bootstrap) and what it does not (q)."""
+    """What the outlet's generator moves (the Eq. 3.1 p-values of a subsample) and what it
+    does not (q, the MSD fit)."""
     fit = result.msd_fit
     return [list(fit.exponent), [list(i) for i in fit.interval],
             *[(r.q, r.q_interval, r.pvalue) for r in result.readings.values()]]  # fmt: skip
 
 
 def test_each_outlet_draws_its_own_stream_whatever_the_workers(one_numba_thread):
-    outlets = [_outlet(1, 30), _outlet(2, 40), _outlet(3, 35)]
+    outlets = [_outlet(1, 30), _outlet(2, 140), _outlet(3, 35)]
     streams = np.random.SeedSequence(7).spawn(3)
     # the reference: each outlet alone, on the stream of its place
     expected = [_numbers(outlet_statistics(o, rng=np.random.default_rng(s)))
@@ -46,10 +48,11 @@ def test_each_outlet_draws_its_own_stream_whatever_the_workers(one_numba_thread)
     assert [_numbers(r) for r in serial] == expected
     assert [_numbers(r) for r in pooled] == expected
     assert all(r.data is o for r, o in zip(pooled, outlets, strict=True))
-    # another first outlet (other sizes, so other draws) leaves the second one's numbers
-    other = statistics_of([_outlet(4, 60), outlets[1]], seed=7, workers=1)
+    # another first outlet that draws too (other sizes, so other draws) leaves the second
+    # one's numbers
+    other = statistics_of([_outlet(4, 150), outlets[1]], seed=7, workers=1)
     assert _numbers(other[1]) == expected[1]
-    # the bootstrap does move with the stream: the test above can fail
+    # the subsample does move with the stream: the test above can fail
     assert _numbers(outlet_statistics(outlets[1], rng=np.random.default_rng(7))) != expected[1]
 
 

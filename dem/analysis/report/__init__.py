@@ -57,7 +57,8 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
     """Statistics, figures, ``report.md`` and ``report.json`` in ``out``; returns the JSON.
 
     ``outlets``: one :class:`OutletData` per scene (in the order of the table); ``seed``:
-    the bootstrap's and subsamples' generators (one stream per outlet, :func:`statistics_of`);
+    the generators of the Eq. 3.1 test's subsamples (one stream per outlet,
+    :func:`statistics_of`);
     ``skipped``: names of inputs left out, listed; ``progress``: a bar over the outlets'
     statistics on stderr, then a line for the figures; ``workers``: processes for the
     statistics (default: the cores, at most one per outlet).
