@@ -163,6 +163,24 @@ def _irregular_times(rng, frames):
     return np.cumsum(rng.exponential(1.0, frames)) + 3.0
 
 
+def test_frame_times_of_one_run_are_refused_for_several():
+    # run 1's frame labels are shifted by the frames per run: a shared frame_times gave its
+    # pairs the times of frames it never had (mean lag 12 for two identical runs whose lag
+    # is 7; issue 16 review). The tracks' own times are right for every run
+    times = np.cumsum(np.arange(1, 101.0))
+    track = np.column_stack([np.arange(5.0), np.zeros(5)])
+    tracks = Tracks.from_arrays([track, track], frame_times=times, runs=[0, 1])
+    one = Tracks.from_arrays([track], frame_times=times)
+    lags = mean_squared_displacement(tracks, lag_edges=[0.5, 1000.0]).lags
+    assert lags == pytest.approx([7.0]) and lags == pytest.approx(
+        mean_squared_displacement(one, lag_edges=[0.5, 1000.0], frame_times=times).lags
+    )
+    with pytest.raises(ValueError, match=r"frame_times labels the frames of one run; .* 2 runs"):
+        mean_squared_displacement(tracks, lag_edges=[0.5, 1000.0], frame_times=times)
+    with pytest.raises(ValueError, match=r"frame_times labels the frames of one run"):
+        fit_msd_exponent(tracks, time_range=(1.0, 10.0), frame_times=times)
+
+
 def test_time_clock_brownian_is_two_d_tau():
     rng = np.random.default_rng(31)
     diffusion, frame_times = 0.25, _irregular_times(rng, 400)

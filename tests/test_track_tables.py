@@ -96,6 +96,9 @@ def test_to_dataframe_round_trip():
         (lambda t: t.assign(s=-t["frame"]), {"time": "s"}, "must increase with the frame"),
         (lambda t: t.iloc[:0], {}, "the table has no rows"),
         (lambda t: t[t["particle"] == "c"], {}, "no particle is seen in two frames"),
+        # every other video frame kept: every step a gap, no one-frame displacement
+        (lambda t: t.assign(frame=2 * t["frame"]), {},
+         "no particle is seen in two consecutive frames (column 'frame' steps by 2 or more"),
         (lambda t: t, {"up": 0}, "up must be 1 or -1"),
         (lambda t: t, {"length_unit": 0.0}, "length_unit must be finite and > 0"),
     ],

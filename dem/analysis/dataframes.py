@@ -97,6 +97,15 @@ def tracks_from_dataframe(df, *, x: str = "x", y: str = "y", frame: str = "frame
     keep = np.repeat(lengths >= 2, lengths)  # one detection has no displacement
     if not np.any(keep):
         raise InputError(f"{where}: no particle is seen in two frames: nothing to track")
+    steps = np.diff(local_frame)[~new_track[1:]]
+    if not np.any(steps == 1):
+        # every step a gap: no one-frame displacement, which every reading needs
+        every = int(np.gcd.reduce(steps))
+        raise InputError(
+            f"{where}: no particle is seen in two consecutive frames (column {frame!r} steps "
+            f"by {every} or more along every track): renumber the frames (frame // {every}, "
+            "and divide fps by it) if every frame of the video was not kept"
+        )
     lengths = lengths[lengths >= 2]
     local_frame, run_code, sample_time = local_frame[keep], run_code[keep], sample_time[keep]
     position = position[keep] / length_unit

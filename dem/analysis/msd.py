@@ -233,6 +233,15 @@ def _sample_times(where: str, tracks: Tracks, frame_times) -> np.ndarray:
         if not np.all(np.isfinite(times)):
             raise checks.InputError(f"{where}: the tracks' sample times must be finite")
     else:
+        if np.unique(tracks.run).size > 1:
+            # labels are made unique across runs (run k's frame f is f + k F): one array of
+            # times per label would have to restart at each run, and a shared one's entries
+            # beyond the first run's labels belong to no frame of those runs
+            raise checks.InputError(
+                f"{where}: frame_times labels the frames of one run; these tracks come from "
+                f"{np.unique(tracks.run).size} runs: give each run's times with the tracks "
+                "(Tracks.from_arrays(frame_times=...) per run, or a time column)"
+            )
         times = checks.real_array(where, "frame_times", frame_times, (-1,))
         need = int(tracks.frame.max()) + 1
         if times.size < need:

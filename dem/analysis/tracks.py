@@ -117,7 +117,9 @@ class Tracks:
         along every track (default: the frame number). Positions become ``x / length_unit``
         and ``z = up * y / length_unit``: ``length_unit`` is the grain diameter in the
         table's unit (pixels per diameter for an image), ``up`` is +1 if ``y`` points up
-        and -1 if it points down (image rows). A missed frame is a gap in the track; a
+        and -1 if it points down (image rows). Frame numbers count every frame (a table
+        that kept every other frame of a video must be renumbered, or every step is a gap:
+        refused). A missed frame is a gap in the track; a
         particle seen in one frame only has no displacement and is left out. Tracks are
         ordered by run, then particle label; samples by frame.
         """

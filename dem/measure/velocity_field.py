@@ -132,8 +132,9 @@ def velocity_from(density, momentum, *, min_density: float) -> np.ndarray:
     """Coarse-grained velocity momentum / density, (nz, nx, 2).
 
     Where density < ``min_density`` the velocity is NaN, deliberately: it marks "no material
-    here" (outside the packing, beyond the kernel's reach), the one place this library
-    returns NaN on purpose. ``min_density`` must be finite and > 0, in the units of density
+    here" (outside the packing, beyond the kernel's reach), as the MSD's NaN marks a lag no
+    pair reaches and a window observable's NaN an empty window (each documented where it is
+    made). ``min_density`` must be finite and > 0, in the units of density
     (mass per area); a sensible choice is a small fraction of the bulk density.
     """
     density = np.asarray(density, dtype=np.float64)
