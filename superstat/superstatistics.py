@@ -66,6 +66,8 @@ _LOG_ABS_GAUSSIAN_VARIANCE = math.pi**2 / 8
 # cut-off), zero beyond: exact within a window and between neighbouring windows. Each series
 # costs L gap samples more.
 _SUPPORT = 4
+# the largest share of the surrogates' circulant spectrum that may be negative (and cut to 0)
+_CLIPPED_SPECTRUM = 1e-3
 # Bootstrap segments of the time scales are at least this many correlation cut-offs long.
 _SEGMENT_CUTOFFS = 5
 # |u| below this (in units of the pooled std) is floored before ln|u| (exact zeros).
@@ -323,23 +325,18 @@ def _surrogate_variances(pieces, window, starts, cut_u, surrogates, rng):
     pieces' pooled autocovariance (kept to lag L) and the same windows (docstring, step 4)."""
     longest = max(p.size for p in pieces)
     support = min(longest - 1, _SUPPORT * max(window, int(cut_u), 1))
-    total = sum(p.size for p in pieces)
-    gamma = np.zeros(support + 1)
-    for values in pieces:  # divided by all samples, not by the pairs: positive definite
-        size = fft.next_fast_len(values.size + support + 1, real=True)
-        spectrum = fft.rfft(values, size)
-        lags = min(support + 1, values.size)
-        gamma[:lags] += fft.irfft(spectrum * spectrum.conj(), size)[:lags]
-    gamma /= total
-    # pieces sit on a circle with gaps of `support` samples: zero covariance between them.
-    # Cutting gamma at the support can make the circulant's spectrum dip below 0 (at most
-    # 0.6 % of its mass for the AR(1) series of the tests): those parts are set to 0.
-    offsets = np.cumsum([0] + [p.size + support for p in pieces[:-1]])
-    size = fft.next_fast_len(max(int(offsets[-1]) + pieces[-1].size + support, 2 * support + 1))
-    row = np.zeros(size)
-    row[: support + 1] = gamma
-    row[size - support :] = gamma[:0:-1]
-    amplitude = np.sqrt(np.clip(fft.fft(row).real, 0.0, None) / size)
+    while True:
+        amplitude, offsets, clipped = _circulant_amplitude(pieces, support)
+        # Cutting the autocovariance at the support can make the circulant's spectrum dip
+        # below 0; its negative part is set to 0, which roughens the surrogates (12.8 % of
+        # the mass for an AR(1) of phi = 0.99 at L = 400: lag-1 correlation 0.956, not 0.999,
+        # and constant-beta data read as "resolved" 6 times in 10). So the support grows
+        # until that part is negligible; with every lag kept it is the pooled periodogram,
+        # which is never negative.
+        if clipped <= _CLIPPED_SPECTRUM or support == longest - 1:
+            break
+        support = min(longest - 1, 2 * support)
+    size = amplitude.size
     packed_starts = np.concatenate([o + s for o, s in zip(offsets, starts, strict=True)])
     variances, shapes = np.empty(surrogates), np.empty(surrogates)
     for k in range(0, surrogates, 2):
@@ -352,6 +349,28 @@ def _surrogate_variances(pieces, window, starts, cut_u, surrogates, rng):
         variances[k : k + 2] = np.var(log_m2, axis=1, ddof=1)
         shapes[k : k + 2] = _gamma_shape(np.log(np.mean(1.0 / m2, axis=1)) + log_m2.mean(axis=1))
     return variances, shapes
+
+
+def _circulant_amplitude(pieces, support):
+    """sqrt(eigenvalue / size) of the circulant holding the pieces' pooled autocovariance to
+    lag ``support`` (the pieces on one circle, ``support`` zeros apart: independent), their
+    offsets on it, and the share of the spectrum's mass that was negative (set to 0)."""
+    total = sum(p.size for p in pieces)
+    gamma = np.zeros(support + 1)
+    for values in pieces:  # divided by all samples, not by the pairs: positive definite
+        size = fft.next_fast_len(values.size + support + 1, real=True)
+        spectrum = fft.rfft(values, size)
+        lags = min(support + 1, values.size)
+        gamma[:lags] += fft.irfft(spectrum * spectrum.conj(), size)[:lags]
+    gamma /= total
+    offsets = np.cumsum([0] + [p.size + support for p in pieces[:-1]])
+    size = fft.next_fast_len(max(int(offsets[-1]) + pieces[-1].size + support, 2 * support + 1))
+    row = np.zeros(size)
+    row[: support + 1] = gamma
+    row[size - support :] = gamma[:0:-1]
+    eigenvalues = fft.fft(row).real
+    clipped = float(-eigenvalues[eigenvalues < 0].sum() / eigenvalues[eigenvalues > 0].sum())
+    return np.sqrt(np.clip(eigenvalues, 0.0, None) / size), offsets, clipped
 
 
 def _check_settings(confidence, surrogates, resamples, seed):

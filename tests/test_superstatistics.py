@@ -89,6 +89,22 @@ def test_fluctuation_test_keeps_its_level_for_constant_precision(phi):
     assert sum(resolved) <= 4
 
 
+def test_fluctuation_test_keeps_its_level_for_a_persistent_series():
+    # AR(1) of phi = 0.99 in windows of 100: the autocovariance cut at 4 x its correlation
+    # cut-off made the surrogates' circulant spectrum 3-8 % negative, set to 0; they came out
+    # rougher than the data and constant precision read as resolved in most series (issue 16
+    # review: 6 of 10). The support now grows until that part is below 1e-3. Binomial(20,
+    # 0.05): P(>= 5) = 0.0026.
+    resolved = [
+        superstatistics_from_series(
+            _ar1(0.99, 20_000, np.random.default_rng([34, i])), window=100, surrogates=19,
+            resamples=40, seed=i,
+        ).fluctuation_resolved
+        for i in range(20)
+    ]  # fmt: skip
+    assert sum(resolved) <= 4
+
+
 @pytest.mark.parametrize("block", [50, 200])
 def test_gamma_blocks_resolve_the_fluctuation(block):
     rng = np.random.default_rng(34 + block)
