@@ -141,8 +141,32 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
         points=points[(points >= _LOG_SMALLEST - centre) & (points <= _LOG_LARGEST - centre)],
     )
     density, mass = density[:-1] * math.sqrt(median), density[-1]
-    error = error * math.sqrt(median) + abs(mass - 1.0) * float(np.max(density, initial=0.0))
+    # beyond the float64 range of beta the integrand is cut, not integrated; where it still
+    # weighs there (sqrt(beta) g(beta) beta ~ beta^-a with a small: the inverse chi-squared
+    # class near n = 1, whose p(0) is infinite for n <= 1) that tail is part of the error
+    cut = sum(_edge_tail(integrand, edge - centre, inward)[:-1]
+              for edge, inward in ((_LOG_LARGEST, -1.0), (_LOG_SMALLEST, 1.0)))  # fmt: skip
+    error = (error + float(np.max(cut, initial=0.0))) * math.sqrt(median) + abs(mass - 1.0) * float(
+        np.max(density, initial=0.0)
+    )
     return MarginalEstimate(density.reshape(u.shape), float(error))
+
+
+def _edge_tail(integrand, edge: float, inward: float) -> np.ndarray:
+    """A bound on the integral of ``integrand`` beyond ``edge`` (a log ratio), from its decay
+    over the outermost e-fold inside where it is not 0 (a law's logpdf may fail a few e-folds
+    short of the float64 edge): v/a for v ~ exp(-a |x|), counting what lies between that
+    point and the edge twice; inf where it does not decay."""
+    for step in range(1, 30):
+        outer = integrand(edge + step * inward)
+        if np.any(outer[:-1] > 0):
+            break
+    else:
+        return np.zeros(outer.size)
+    inner = integrand(edge + (step + 1) * inward)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = np.log(inner / outer)
+        return np.where(outer > 0, np.where(rate > 0, outer / rate, np.inf), 0.0)
 
 
 def _check_beta_distribution(beta_distribution, where: str) -> None:

@@ -122,3 +122,25 @@ def test_marginal_error_covers_an_inexact_law(c):
     estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 1.0 / c))
     expected = mixtures.chi_squared_marginal(c, 1.0 / c).pdf(u)
     assert np.max(np.abs(estimate.density - expected)) <= estimate.error
+
+
+@pytest.mark.parametrize("n", [0.5, 1.0, 1.001, 1.01, 1.05, 2.0])
+def test_the_error_covers_a_density_beyond_the_float64_range_of_beta(n):
+    # p(0) = E[sqrt(beta / (2 pi))], beta ~ InvGamma(n/2, scale n/2): (n/2)^(1/2)
+    # Gamma(n/2 - 1/2)/Gamma(n/2)/sqrt(2 pi), infinite for n <= 1. The integral over ln beta
+    # stops at beta ~ 1e308, where this integrand decays as beta^-((n - 1)/2): p(0) at
+    # n = 1.001 came out 95.1 for 318.7, with an error of 1e-9 (issue 16 review)
+    import mpmath as mp
+
+    estimate = mixtures.marginal_pdf(
+        np.array([0.0, 1.0]), mixtures.inverse_chi_squared_beta(n, 1.0)
+    )
+    if n <= 1:
+        assert estimate.error == np.inf
+        return
+    half = mp.mpf(n) / 2
+    exact = float(mp.sqrt(half) * mp.gamma(half - mp.mpf(1) / 2) / mp.gamma(half)
+                  / mp.sqrt(2 * mp.pi))  # fmt: skip
+    assert abs(estimate.density[0] - exact) <= estimate.error
+    if n >= 2:
+        assert estimate.error < 1e-9  # the bound stays tight where nothing is cut
