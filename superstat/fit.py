@@ -291,7 +291,7 @@ def fit_qgaussian(
     (Wilks), found by brentq. Where the profile never falls that far before the search box's
     edge, the interval is open on that side and says so: its bound is the end of the
     parameter's range, -inf or 3 for q (q < 3 for a normalisable law), 0 or inf for the scale
-    (before, the box's edge, -10 or 2.95, read like a measured bound).
+    (the box's edge, -10 or 2.95, would read like a measured bound).
     They are asymptotic; their measured coverage is in docs/superstat.md. With
     ``intervals=False`` only the estimates are computed (the profile searches are most of the
     cost: a jackknife or bootstrap of q needs the estimates alone) and both intervals are NaN.
@@ -372,7 +372,7 @@ def fit_qgaussian(
         )
     # a search that reached its box edge found no bound there: the interval is open
     (q_low, q_high), (log_scale_low, log_scale_high) = (
-        (-math.inf if low == edges[0] else low, ends[1] if high == edges[1] else high)
+        (ends[0] if low == edges[0] else low, ends[1] if high == edges[1] else high)
         for (low, high), edges, ends in zip(
             bounds,
             ((Q_MIN, Q_MAX), (theta[1] - 20.0, theta[1] + 20.0)),
