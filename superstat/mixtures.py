@@ -146,9 +146,8 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     # class near n = 1, whose p(0) is infinite for n <= 1) that tail is part of the error
     cut = sum(_edge_tail(integrand, edge - centre, inward)[:-1]
               for edge, inward in ((_LOG_LARGEST, -1.0), (_LOG_SMALLEST, 1.0)))  # fmt: skip
-    error = (error + float(np.max(cut, initial=0.0))) * math.sqrt(median) + abs(mass - 1.0) * float(
-        np.max(density, initial=0.0)
-    )
+    error = (error + float(np.max(cut, initial=0.0))) * math.sqrt(median)
+    error += abs(mass - 1.0) * float(np.max(density, initial=0.0))
     return MarginalEstimate(density.reshape(u.shape), float(error))
 
 

@@ -37,7 +37,6 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_POOLS.clear)
 # p = 1/(q - 1) or m = 1/(1 - q) whose density needs no log and exp (_log_density_block).
 _RATIONAL_POWERS = (1.0, 2.0, 3.0, 4.0)
-_LOG_LARGEST = math.log(np.finfo(float).max)  # exp beyond it overflows
 
 
 def _valid_q(q):
@@ -86,7 +85,7 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
     with np.errstate(over="ignore"):
         np.multiply(y, y, out=out)
     # 1/(Z scale) itself must be finite (not for a scale below ~1e-308)
-    rational = exponentiate and exponent in _RATIONAL_POWERS and -offset < _LOG_LARGEST
+    rational = exponentiate and exponent in _RATIONAL_POWERS and -offset < _LOG_FLOAT_MAX
     if regime == _kernels.NORMAL:
         out *= -0.5
     elif regime == _kernels.HEAVY:

@@ -325,16 +325,19 @@ def _surrogate_variances(pieces, window, starts, cut_u, surrogates, rng):
     pieces' pooled autocovariance (kept to lag L) and the same windows (docstring, step 4)."""
     longest = max(p.size for p in pieces)
     support = min(longest - 1, _SUPPORT * max(window, int(cut_u), 1))
+    gamma = _pooled_autocovariance(pieces, support)
     while True:
-        amplitude, offsets, clipped = _circulant_amplitude(pieces, support)
+        amplitude, offsets, clipped = _circulant_amplitude(pieces, gamma[: support + 1])
         # Cutting the autocovariance at the support can make the circulant's spectrum dip
-        # below 0; its negative part is set to 0, which roughens the surrogates (12.8 % of
-        # the mass for an AR(1) of phi = 0.99 at L = 400: lag-1 correlation 0.956, not 0.999,
+        # below 0; its negative part is set to 0, which roughens the surrogates (2-3 % of the
+        # mass for an AR(1) of phi = 0.99 in windows of 100 at the first support, L = 2388,
         # and constant-beta data read as "resolved" 6 times in 10). So the support grows
         # until that part is negligible; with every lag kept it is the pooled periodogram,
         # which is never negative.
         if clipped <= _CLIPPED_SPECTRUM or support == longest - 1:
             break
+        if gamma.size < longest:  # every lag, once: each longer support is a prefix
+            gamma = _pooled_autocovariance(pieces, longest - 1)
         support = min(longest - 1, 2 * support)
     size = amplitude.size
     packed_starts = np.concatenate([o + s for o, s in zip(offsets, starts, strict=True)])
@@ -351,18 +354,23 @@ def _surrogate_variances(pieces, window, starts, cut_u, surrogates, rng):
     return variances, shapes
 
 
-def _circulant_amplitude(pieces, support):
-    """sqrt(eigenvalue / size) of the circulant holding the pieces' pooled autocovariance to
-    lag ``support`` (the pieces on one circle, ``support`` zeros apart: independent), their
-    offsets on it, and the share of the spectrum's mass that was negative (set to 0)."""
-    total = sum(p.size for p in pieces)
-    gamma = np.zeros(support + 1)
-    for values in pieces:  # divided by all samples, not by the pairs: positive definite
-        size = fft.next_fast_len(values.size + support + 1, real=True)
+def _pooled_autocovariance(pieces, lags: int) -> np.ndarray:
+    """The pieces' pooled sample autocovariance at lags 0..``lags``, divided by all samples
+    (not by the pairs: positive definite)."""
+    gamma = np.zeros(lags + 1)
+    for values in pieces:
+        size = fft.next_fast_len(values.size + lags + 1, real=True)
         spectrum = fft.rfft(values, size)
-        lags = min(support + 1, values.size)
-        gamma[:lags] += fft.irfft(spectrum * spectrum.conj(), size)[:lags]
-    gamma /= total
+        kept = min(lags + 1, values.size)
+        gamma[:kept] += fft.irfft(spectrum * spectrum.conj(), size)[:kept]
+    return gamma / sum(p.size for p in pieces)
+
+
+def _circulant_amplitude(pieces, gamma):
+    """sqrt(eigenvalue / size) of the circulant holding the autocovariance ``gamma`` (to lag
+    L = its length - 1; the pieces on one circle, L zeros apart: independent), the pieces'
+    offsets on it, and the share of the spectrum's mass that was negative (set to 0)."""
+    support = gamma.size - 1
     offsets = np.cumsum([0] + [p.size + support for p in pieces[:-1]])
     size = fft.next_fast_len(max(int(offsets[-1]) + pieces[-1].size + support, 2 * support + 1))
     row = np.zeros(size)

@@ -91,7 +91,7 @@ def test_fluctuation_test_keeps_its_level_for_constant_precision(phi):
 
 def test_fluctuation_test_keeps_its_level_for_a_persistent_series():
     # AR(1) of phi = 0.99 in windows of 100: the autocovariance cut at 4 x its correlation
-    # cut-off made the surrogates' circulant spectrum 3-8 % negative, set to 0; they came out
+    # cut-off made the surrogates' circulant spectrum 2-3 % negative, set to 0; they came out
     # rougher than the data and constant precision read as resolved in most series (issue 16
     # review: 6 of 10). The support now grows until that part is below 1e-3. Binomial(20,
     # 0.05): P(>= 5) = 0.0026.
