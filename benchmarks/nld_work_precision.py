@@ -120,17 +120,17 @@ def sweep(nu, budget):
     print(f"\n# nu = {nu}: {'method':39s} {'L1 error':>10s} {'alpha err':>10s} {'wall [s]':>9s}")
     for cells in (200, 400, 800, 1600):
         grid, stretch = line_grid(half_width, cells, stretch_length=sigma0)
-        add(f"stretched N={cells} banded-lsoda rtol=1e-8", grid, stretch, "banded-lsoda")
+        add(f"stretched N={cells} banded-bdf rtol=1e-8", grid, stretch, "banded-bdf")
     for cells in (400, 1600):
         grid, stretch = line_grid(uniform_width, cells)
-        add(f"uniform L={uniform_width:.0f} N={cells} banded-lsoda", grid, stretch, "banded-lsoda")
+        add(f"uniform L={uniform_width:.0f} N={cells} banded-bdf", grid, stretch, "banded-bdf")
     grid, stretch = designed.grid, designed.stretch
     cells = grid.shape[0]
-    for rtol in (1e-5, 1e-6, 1e-8, 1e-10):
+    for rtol in (1e-5, 1e-6, 1e-10):
         add(
             f"designed N={cells} banded-bdf rtol={rtol:.0e}", grid, stretch, "banded-bdf", rtol=rtol
         )
-    for rtol in (1e-6, 1e-10):
+    for rtol in (1e-6, 1e-8, 1e-10):
         add(
             f"designed N={cells} banded-lsoda rtol={rtol:.0e}",
             grid,
@@ -138,7 +138,7 @@ def sweep(nu, budget):
             "banded-lsoda",
             rtol=rtol,
         )
-    add(f"designed N={cells} banded-lsoda rtol=1e-8 DEFAULT", grid, stretch, "banded-lsoda")
+    add(f"designed N={cells} banded-bdf rtol=1e-8 DEFAULT", grid, stretch, "banded-bdf")
     sparsity = NonlinearDiffusionPDE(nu).jacobian_sparsity(ScalarField(grid))
     add(
         f"designed N={cells} scipy Radau + band",

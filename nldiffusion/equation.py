@@ -36,9 +36,9 @@ class NonlinearDiffusionPDE(PDEBase):
 
     The right-hand side is compiled once per grid by numba (``make_evolution_rate``) and works
     with every py-pde solver, tracker and storage. :meth:`solve` also accepts
-    ``solver="banded-lsoda"`` (its default) and ``"banded-bdf"``: scipy's LSODA or BDF through
-    py-pde's ``scipy`` solver, told that the Jacobian is tridiagonal; the default was chosen
-    from the work-precision measurements in ``docs/nldiffusion.md``.
+    ``solver="banded-bdf"`` (its default) and ``"banded-lsoda"``: scipy's BDF or LSODA through
+    py-pde's ``scipy`` solver, given the exact tridiagonal Jacobian; the default was chosen
+    from the measurements in ``docs/nldiffusion.md``.
     """
 
     explicit_time_dependence = False
@@ -92,6 +92,49 @@ class NonlinearDiffusionPDE(PDEBase):
         n = state.data.size
         return sparse.diags_array([1.0, 1.0, 1.0], offsets=[-1, 0, 1], shape=(n, n), format="csr")
 
+    def jacobian_bands(self, state: ScalarField) -> np.ndarray:
+        """d(rate)/dp in LAPACK's banded layout: row 0 the superdiagonal, 1 the diagonal, 2 the
+        subdiagonal (``bands[1 + i - j, j] = d rate_i / d p_j``).
+
+        Exact: ``G u'_j / V_i`` off the diagonal and ``-(G_left + G_right) u'_j / V_j`` on it,
+        with ``u' = nu p^(nu - 1)`` (1 for nu = 1) where p > 0 and 0 where p <= 0 (the flux
+        uses max(p, 0)^nu). Given to the banded solvers because their finite-difference
+        Jacobian fails where fast-diffusion tails span hundreds of decades: on radial grids
+        at nu = 0.37-0.41 in 3D, LSODA stopped with repeated convergence failures, and BDF
+        took 2-3 s or more than 12 s instead of 1-2 s (docs/nldiffusion.md).
+        """
+        conductance, inverse_volume = self._coefficients(state.grid)
+        bands = np.empty((3, state.data.size))
+        _flux_jacobian_bands(
+            np.ascontiguousarray(state.data, dtype=float).ravel(),
+            self.nu,
+            conductance,
+            inverse_volume,
+            bands,
+        )
+        return bands
+
+    def _jacobian_function(self, state: ScalarField, solver: str):
+        """jac(t, y) for scipy: packed bands for LSODA, a sparse matrix for BDF."""
+        conductance, inverse_volume = self._coefficients(state.grid)
+        nu, n = self.nu, state.data.size
+
+        def bands(y):
+            out = np.empty((3, n))
+            _flux_jacobian_bands(y, nu, conductance, inverse_volume, out)
+            return out
+
+        if solver == "banded-lsoda":
+            return lambda t, y: bands(y)
+
+        def matrix(t, y):
+            upper, diagonal, lower = bands(y)
+            return sparse.diags_array(
+                [lower[:-1], diagonal, upper[1:]], offsets=[-1, 0, 1], shape=(n, n), format="csc"
+            )
+
+        return matrix
+
     def solve(
         self,
         state: ScalarField,
@@ -99,14 +142,17 @@ class NonlinearDiffusionPDE(PDEBase):
         dt: float | None = None,
         tracker="auto",
         *,
-        solver="banded-lsoda",
+        solver="banded-bdf",
         **kwargs,
     ) -> ScalarField:
         """py-pde's solve, plus two banded implicit solvers through py-pde's ``scipy`` solver.
 
-        ``"banded-lsoda"`` (the default): scipy's LSODA told the Jacobian is tridiagonal
-        (``lband = uband = 1``); ``"banded-bdf"``: scipy's BDF with the tridiagonal
-        ``jac_sparsity``. Both get ``rtol`` (default 1e-8) and ``atol``.
+        ``"banded-bdf"`` (the default): scipy's BDF with the tridiagonal ``jac_sparsity``;
+        ``"banded-lsoda"``: scipy's LSODA told the Jacobian is tridiagonal (``lband = uband
+        = 1``), often faster, but it restarts in its non-stiff mode at every tracker
+        interrupt and can crawl there (measured: 3D fast diffusion at nu = 0.4 stalled for
+        minutes; BDF took 1 s). Both get ``rtol`` (default 1e-8), ``atol`` and the exact
+        Jacobian (:meth:`jacobian_bands`) unless ``jac`` is given.
         The default ``atol`` is 1e-12 times the initial maximum of p for nu >= 1 and, for
         fast diffusion (nu < 1), per cell: 1e-10 times the initial density there. A single
         absolute tolerance would let the solver ignore the far tails (densities of 1e-40 at
@@ -176,6 +222,7 @@ class NonlinearDiffusionPDE(PDEBase):
                 kwargs.update(method="LSODA", lband=1, uband=1)
             else:
                 kwargs.update(method="BDF", jac_sparsity=self.jacobian_sparsity(state))
+            kwargs.setdefault("jac", self._jacobian_function(state, solver))
             solver = "scipy"
             kwargs.setdefault("rtol", 1e-8)
             if "atol" not in kwargs and peak == 0:
@@ -327,3 +374,23 @@ def _flux_divergence(density, nu, conductance, inverse_volume, rate):
         flux_left = flux_right
         u_left = u_right
     rate[n - 1] = flux_left * inverse_volume[n - 1]
+
+
+@numba.njit(cache=True)
+def _flux_jacobian_bands(density, nu, conductance, inverse_volume, bands):
+    """The exact tridiagonal d rate_i / d p_j of ``_flux_divergence``, column by column."""
+    n = density.size
+    for j in range(n):
+        p = density[j]
+        if p <= 0.0:
+            slope = 0.0
+        elif nu == 1.0:
+            slope = 1.0
+        else:
+            slope = nu * p ** (nu - 1.0)
+        left = conductance[j - 1] if j > 0 else 0.0
+        right = conductance[j] if j < n - 1 else 0.0
+        # (G / V) before the slope: for nu near 0 the slope alone reaches ~1e300
+        bands[1, j] = -((left + right) * inverse_volume[j]) * slope
+        bands[0, j] = (conductance[j - 1] * inverse_volume[j - 1]) * slope if j > 0 else 0.0
+        bands[2, j] = (conductance[j] * inverse_volume[j + 1]) * slope if j < n - 1 else 0.0

@@ -138,7 +138,7 @@ def scaling_check(
     """Solve from the exact profile at t0 to t1 and check <x^2> ~ t^(2/(3 - q)), q = 2 - nu.
 
     In ``dimension`` 2 or 3 the radial problem checks ``<r^2> ~ t^(2/(d (nu - 1) + 2))``.
-    The default method (scipy LSODA with the tridiagonal Jacobian, on a sinh-stretched grid
+    The default method (scipy BDF with the exact tridiagonal Jacobian, on a sinh-stretched grid
     from :func:`design_grid`) tracks <x^2> at ``samples`` log-spaced times with a py-pde
     tracker and fits the exponent against absolute time (the source acts at t = 0). The L1
     error is against the exact cell averages at t1, relative to the mass. For nu <= 1/3
@@ -305,11 +305,14 @@ def relaxation_check(
     from pde.trackers import CallbackTracker
 
     # The start has no fat tail to protect: an absolute tolerance suffices (L1 is measured).
+    # With it LSODA is 2-6x faster than the default BDF here (measured: 1.0-1.5 s against
+    # 2.7-6.8 s at nu = 0.5 and 2, docs/nldiffusion.md) and the distances agree to 1e-8.
     try:
         equation.solve(
             state,
             t_range=(0.0, t1),
             tracker=[CallbackTracker(record, FixedInterrupts(times))],
+            solver="banded-lsoda",
             atol=1e-12 * float(state.data.max()),
         )
     except ScipySolverError as error:

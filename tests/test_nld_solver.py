@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import sympy
+from deadline import run_with_deadline
 from pde import FixedInterrupts, MemoryStorage, ScalarField
 from pde.solvers.base import SolverBase
 from scipy import optimize
@@ -16,6 +17,7 @@ from nldiffusion import (
     exact,
     interpret_msd_exponent,
     line_grid,
+    radial_grid,
     relaxation_check,
     scaling_check,
 )
@@ -38,6 +40,56 @@ def test_radial_scaling(nu, dimension):
     assert abs(result.alpha_relative_error) <= 1e-4
     assert result.l1_error <= 2e-4
     assert result.mass_error <= 1e-10
+
+
+def test_radial_fast_diffusion_whose_tails_span_hundreds_of_decades_is_solved():
+    # 3D, nu = 0.4: densities from 1e-7 to 1e-104 on 2278 cells out to 7e30. The default
+    # LSODA with its finite-difference Jacobian crawled for minutes after a tracker's restart
+    # (48000 right-hand sides in 10 s of one interval); at 0.39 and 0.41 it failed
+    outcome, result = run_with_deadline(lambda: scaling_check(0.4, dimension=3), 60.0)
+    assert outcome == "returned", (outcome, result)
+    assert not result.second_moment_finite  # nu <= d/(d + 2) = 3/5
+    assert result.l1_error <= 3e-4  # the 2278-cell grid's spatial error, as at nu = 0.5
+    assert result.mass_error <= 1e-12
+    assert result.truncation <= 1e-8  # the mass beyond the domain, as designed
+    for nu in (0.39, 0.41):
+        assert scaling_check(nu, dimension=3, samples=4).mass_error <= 1e-12
+
+
+@pytest.mark.parametrize(("nu", "dimension"), [(0.4, 3), (0.7, 1), (1.0, 2), (2.5, 1)])
+def test_exact_jacobian_matches_central_differences(nu, dimension):
+    if dimension == 1:
+        grid, stretch = line_grid(50.0, 40, stretch_length=1.0)
+    else:
+        grid, stretch = radial_grid(50.0, 40, dimension, stretch_length=1.0)
+    equation = NonlinearDiffusionPDE(nu, 0.7, stretch=stretch)
+    rng = np.random.default_rng(3)
+    density = np.exp(rng.uniform(-3.0, 0.0, grid.shape[0]))  # differences lose no digits
+    density[[5, 17]] = 0.0  # empty cells: max(p, 0)^nu is flat for p < 0, slope 0 taken
+    state = ScalarField(grid, density)
+    bands = equation.jacobian_bands(state)
+    full = np.zeros((density.size, density.size))
+    for j in range(density.size):
+        if density[j] == 0.0:
+            continue
+        step = 1e-4 * density[j]  # truncation error ~1e-9 relative, rounding below it
+        plus, minus = density.copy(), density.copy()
+        plus[j] += step
+        minus[j] -= step
+        difference = equation.evolution_rate(ScalarField(grid, plus)).data
+        difference -= equation.evolution_rate(ScalarField(grid, minus)).data
+        full[:, j] = difference / (2.0 * step)
+    for offset, row in ((1, 0), (0, 1), (-1, 2)):  # LAPACK's layout: bands[1 + i - j, j]
+        exact_band = bands[row, max(offset, 0) : density.size + min(offset, 0)]
+        np.testing.assert_allclose(
+            exact_band, np.diagonal(full, offset), rtol=1e-6, atol=1e-9 * np.abs(full).max()
+        )
+    assert np.all(bands[:, [5, 17]] == 0.0)
+    assert bands[0, 0] == 0.0 and bands[2, -1] == 0.0  # outside the matrix
+    matrix = equation._jacobian_function(state, "banded-bdf")(0.0, density).toarray()
+    for offset, row in ((1, 0), (0, 1), (-1, 2)):
+        band = bands[row, max(offset, 0) : density.size + min(offset, 0)]
+        np.testing.assert_array_equal(np.diagonal(matrix, offset), band)
 
 
 def test_continuity_through_nu_equal_one():
