@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from dem.analysis.report import Row, mean_over_runs, verdict
@@ -18,10 +19,18 @@ from dem.analysis.report import Row, mean_over_runs, verdict
         (1.5, 1.49, (1.485, 1.495), "differs"),
         # inside and precise enough to have disagreed
         (1.5, 1.52, (1.45, 1.59), "agrees"),
-        # "at most": a half-width of exactly 10 % of 2.5 (0.25, exact in binary) agrees
+        # "at most": an interval reaching exactly 10 % of 2.5 (0.25, exact in binary) agrees
         (2.5, 2.5, (2.25, 2.75), "agrees"),
         (2.0, 2.0, (1.75, 2.25), "inconclusive"),
         (2.0, 2.0, (1.8125, 2.1875), "agrees"),
+        # narrow enough, but reaching beyond the band on one side: every value up to 1.78
+        # (infinite variance beyond 5/3) is allowed, so it does not agree with 3/2
+        (1.5, 1.64, (1.50, 1.78), "inconclusive"),
+        (1.51, 1.486, (1.348, 1.624), "inconclusive"),
+        (1.5, 1.44, (1.31, 1.571), "inconclusive"),
+        (1.5, 1.453, (1.364, 1.543), "agrees"),
+        # an estimate outside its own interval is not judged
+        (1.5, 3.0, (1.45, 1.55), "inconclusive"),
     ],
 )
 def test_verdict_words(paper, value, interval, word):
@@ -126,3 +135,34 @@ def test_a_shared_fill_is_split_among_the_runs_that_used_it():
     line = _outlet_line(narrow, a)
     assert line.startswith("- D = 3.8 d (quick-3.8d): 2 runs (2 complete), 200 exits, 7 window")
     assert "run wall time 130 s (fill 110 s, discharge 20 s; 2 runs share their fill" in line
+
+
+def test_intervals_over_dependent_units_give_no_verdict(one_numba_thread):
+    # one run: q has only its profile interval (82 % "differs" at the true q = 3/2, by a
+    # review's count) and the MSD a jackknife over tracks sharing one flow (80 % coverage
+    # under a shared, changing diffusivity): shown, not judged. Over 3 runs both are judged.
+    from dem.analysis.report import OutletData, outlet_statistics, table_rows
+    from dem.analysis.report.table import NOT_JUDGED_PROFILE, NOT_JUDGED_TRACKS
+    from dem.analysis.tracks import Tracks
+
+    rng = np.random.default_rng(5)
+    positions = np.cumsum(0.01 * rng.standard_t(3, size=(60, 120, 2)), axis=1)
+
+    def rows(runs):
+        tracks = Tracks.from_arrays(list(positions), runs=runs)
+        data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
+                          paper_case="3.8 d", summaries=None, tracks=tracks, resolution=None,
+                          time_unit=None)  # fmt: skip
+        return table_rows([outlet_statistics(data, rng=np.random.default_rng(0))])
+
+    def kinds(table):
+        pdf = [r for r in table if " PDF, reading " in r.quantity]
+        msd = [r for r in table if r.quantity.startswith(("MSD exponent", "q from alpha", "c ="))]
+        return pdf, msd
+
+    pdf, msd = kinds(rows(None))
+    assert len(pdf) >= 6 and all(r.label == NOT_JUDGED_PROFILE for r in pdf)
+    assert len(msd) >= 4 and all(r.label.startswith(NOT_JUDGED_TRACKS) for r in msd)
+    assert all(r.verdict is None and r.interval is not None for r in pdf + msd)
+    pdf, msd = kinds(rows(np.arange(60) % 3))
+    assert all(r.verdict is not None for r in pdf + msd)

@@ -28,10 +28,13 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
 
     The label starts with one of three words:
 
-    * ``agrees``: the interval contains ``paper`` and its half-width is at most
-      ``tolerance * |paper|``: precise enough that it could have disagreed;
-    * ``inconclusive``: the interval contains ``paper`` but is wider than that (or open on
-      one side: a profile that never closed), or there is no finite estimate or interval;
+    * ``agrees``: the whole interval lies within ``paper +- tolerance * |paper|`` (an
+      equivalence test): every value it allows is within the tolerance of the paper's, and
+      it is precise enough that it could have disagreed;
+    * ``inconclusive``: the interval contains ``paper`` but reaches beyond that band (wider
+      than it, or off-centre: an interval (1.50, 1.78) around 1.64 reaches 1.78 > 5/3 and
+      does not agree with 1.5), or is open on one side (a profile that never closed), or
+      there is no finite estimate or interval;
     * ``differs``: the interval excludes ``paper``, even one open on its other side; the
       label gives the signed relative difference of ``value`` from it, e.g.
       ``differs (-9.9 %)``.
@@ -50,12 +53,18 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
         raise InputError(
             f"verdict: paper and tolerance must be finite (tolerance > 0), got {paper}, {tolerance}"
         )
+    if not low <= value <= high:  # a bootstrap percentile interval of a biased estimate
+        return f"inconclusive (the estimate {value:.3g} lies outside its own interval)"
     if low <= paper <= high:
         half_width = 0.5 * (high - low)
         share = f"{100 * tolerance:g} % of the paper's"
-        if half_width <= tolerance * abs(paper):
-            return f"agrees (half-width {half_width:.3g} <= {share})"
-        return f"inconclusive (half-width {half_width:.3g} > {share})"
+        band = tolerance * abs(paper)
+        if half_width > band:
+            return f"inconclusive (half-width {half_width:.3g} > {share})"
+        reach = max(paper - low, high - paper)  # the farthest value the interval allows
+        if reach <= band:
+            return f"agrees (within {100 * reach / abs(paper):.1f} % <= {share})"
+        return f"inconclusive (reaches {100 * reach / abs(paper):.1f} % > {share})"
     return f"differs ({100 * (value - paper) / abs(paper):+.1f} %)"
 
 
@@ -102,16 +111,38 @@ def _number(value) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
+#: why a row is not judged where its interval's units are not independent
+NOT_JUDGED_PROFILE = (
+    "- (not judged: with fewer than 3 runs q has only the profile interval, which treats "
+    "every increment as independent and is far too narrow)"
+)
+NOT_JUDGED_TRACKS = (
+    "- (not judged: the interval is a jackknife over one run's tracks, which share its "
+    "flow and are not independent)"
+)
+
+
+def _not_judged(fit) -> str:
+    return NOT_JUDGED_TRACKS if fit.unit == "tracks" else ""
+
+
 def _fmt_interval(value, interval) -> str:
     return f"{value:.3f} [{interval[0]:.3f}, {interval[1]:.3f}]"
 
 
 def compared(outlet: str, quantity: str, paper: float | None, value: float, interval, *,
              paper_text: str | None = None, text: str | None = None, pvalue=None, n=None,
-             note: str = "") -> Row:  # fmt: skip
-    """A row judged by :func:`verdict` (``paper`` None: no paper value, no verdict)."""
+             note: str = "", not_judged: str = "") -> Row:  # fmt: skip
+    """A row judged by :func:`verdict` (``paper`` None: no paper value, no verdict).
+
+    ``not_judged``: why the interval, shown, gives no verdict (:data:`NOT_JUDGED_PROFILE`,
+    :data:`NOT_JUDGED_TRACKS`): its units are not independent, so it covers less than its
+    nominal 95 % (docs/analysis.md)."""
     interval = (float(interval[0]), float(interval[1]))
-    label = "-" if paper is None else verdict(paper, value, interval)
+    if paper is None:
+        label = "-"
+    else:
+        label = not_judged or verdict(paper, value, interval)
     return Row(
         outlet, quantity, paper_text or ("-" if paper is None else f"{paper:g}"),
         text or _fmt_interval(value, interval), label + note, _number(value),
@@ -150,11 +181,14 @@ def theory_rows(result: OutletResult) -> list[Row]:
         paper_alpha = _paper(result, f"alpha_{axis}")
         q_paper = None if paper_alpha is None else maps.q_from_msd_exponent(paper_alpha)
         if not 0 < low_alpha <= alpha <= high_alpha < 3:
+            reason = (
+                "- (no interval)" if math.isnan(low_alpha) or math.isnan(high_alpha)
+                else "- (the interval leaves 0 < alpha < 3, where q is defined)"
+            )  # fmt: skip
             rows.append(Row(D, f"q from alpha_{axis} = 2/(3-q)",
                             "-" if q_paper is None else f"{q_paper:.3f}",
                             f"alpha = {_fmt_interval(alpha, (low_alpha, high_alpha))}",
-                            "- (the interval leaves 0 < alpha < 3, where q is defined)",
-                            _number(alpha)))  # fmt: skip
+                            reason, _number(alpha)))  # fmt: skip
             continue
         q = maps.q_from_msd_exponent(alpha)
         low, high = (maps.q_from_msd_exponent(a) for a in (low_alpha, high_alpha))
@@ -165,7 +199,7 @@ def theory_rows(result: OutletResult) -> list[Row]:
             note = "; the interval reaches q = 5/3, where the variance stops being finite"
         rows.append(compared(D, f"q from alpha_{axis} = 2/(3-q)", q_paper, q, (low, high),
                              paper_text=None if q_paper is None else f"{q_paper:.3f}",
-                             note=note))  # fmt: skip
+                             note=note, not_judged=_not_judged(fit)))  # fmt: skip
         if q >= 5 / 3:
             continue
         check = scaling_check(2.0 - q)
@@ -184,6 +218,7 @@ def theory_rows(result: OutletResult) -> list[Row]:
                 D, f"c = 1/(q-1) - 1/2 from alpha_{axis} (n = 2c)", PAPER_C, c, c_interval,
                 paper_text="1.5 (n = 3, from q = 3/2)",
                 text=f"{_fmt_interval(c, c_interval)} (n = {2 * c:.2f})",
+                not_judged=_not_judged(fit),
             ))  # fmt: skip
     return rows
 
@@ -207,7 +242,7 @@ def _msd_rows(result: OutletResult) -> list[Row]:
             rows.append(compared(
                 result.label, f"MSD exponent alpha_{axis} ({label})",
                 _paper(result, f"alpha_{axis}"), float(fit.exponent[component]),
-                fit.interval[component],
+                fit.interval[component], not_judged=_not_judged(fit),
             ))  # fmt: skip
     return rows
 
@@ -244,6 +279,8 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                          f"{reading.q_profile_interval[component][1]:.3f}]);"
                          f" Eq. 3.1 p {p_text}", pvalue=p,
                     n=reading.sample_size[component],
+                    not_judged=NOT_JUDGED_PROFILE
+                    if reading.q_interval_method == "profile likelihood" else "",
                 ))  # fmt: skip
         rows += _msd_rows(r)
         rows += theory_rows(r)

@@ -169,10 +169,13 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
     lines += ["", "## Readings", "",
               f"Primary reading: **({PRIMARY_READING})**. {READING_TEXT}", "",
               *(f"- ({key}) {name.split(': ', 1)[1]}" for key, (name, _) in READINGS.items()),
-              "", "Verdicts: *agrees* = the paper's value is inside our 95 % interval and the "
-              "interval's half-width is at most 10 % of it; *inconclusive* = inside, but the "
-              "interval is wider than that; *differs* = outside, with our signed relative "
-              "difference. Rows without an interval compare orders and give no verdict.",
+              "", "Verdicts: *agrees* = our whole 95 % interval lies within 10 % of the "
+              "paper's value; *inconclusive* = it holds the paper's value but reaches beyond "
+              "10 % of it; *differs* = it excludes it, with our signed relative difference. "
+              "Rows without an interval compare orders and give no verdict; rows whose "
+              "interval's units are not independent give none either. Several rows judge one "
+              "paper value (readings, clocks, lag ranges): read them together, not as "
+              "independent tests.",
               ""]  # fmt: skip
     lines += ["| quantity | paper | ours | verdict |", "|---|---|---|---|"]
     lines += ["| " + " | ".join(row.cells) + " |" for row in rows]
