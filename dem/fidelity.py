@@ -323,40 +323,30 @@ def _paper(outlet: str, name: str) -> float:
 
 def conclusion(rows: list[LevelResult]) -> str:
     """One line: each level's shift of the key numbers from the factor's reference level,
-    starred where the two intervals do not overlap."""
+    starred where the two intervals do not overlap, "(no interval)" where either lacks one
+    (not judged), and the key numbers either level lacks listed as not measured."""
     reference = {r.outlet: r for r in rows if r.level == rows[0].level}
     parts = []
     for row in rows:
         if row.level == rows[0].level:
             continue
         base = reference[row.outlet]
-        shifts = []
+        shifts, missing = [], []
         for name in KEY_NUMBERS:
             mine, theirs = row.numbers.get(name), base.numbers.get(name)
             if mine is None or theirs is None or not math.isfinite(mine.value - theirs.value):
+                missing.append(NUMBERS[name][0])
                 continue
-            star = "*" if mine.separated_from(theirs) else ""
-            shifts.append(f"{NUMBERS[name][0]} {mine.value - theirs.value:+.3f}{star}")
+            bounds = (mine.low, mine.high, theirs.low, theirs.high)
+            if all(math.isfinite(v) for v in bounds):
+                mark = "*" if mine.separated_from(theirs) else ""
+            else:
+                mark = " (no interval)"
+            shifts.append(f"{NUMBERS[name][0]} {mine.value - theirs.value:+.3f}{mark}")
+        if missing:
+            shifts.append("not measured: " + ", ".join(missing))
         parts.append(f"{row.level} ({row.outlet}): " + ", ".join(shifts))
     return "; ".join(parts)
-
-
-def toward_paper(rows: list[LevelResult]) -> float:
-    """The largest reduction, over this factor's levels, of the mean distance of the two
-    time-clock exponents from the paper's (both outlets): positive = closer to the paper.
-
-    Only levels with every exponent of every outlet measured are compared (a mean over fewer
-    numbers is another quantity); nan if the first level or all others lack one."""
-
-    def distance(level: str) -> float:
-        gaps = [abs(r.numbers[n].value - _paper(r.outlet, n)) if n in r.numbers else math.nan
-                for r in rows if r.level == level
-                for n in ("alpha_x_time", "alpha_z_time")]  # fmt: skip
-        return float(np.mean(gaps)) if gaps and np.all(np.isfinite(gaps)) else math.nan
-
-    levels = list(dict.fromkeys(r.level for r in rows))  # in the rows' order, not a set's
-    gains = [distance(levels[0]) - distance(level) for level in levels[1:]]
-    return max((g for g in gains if math.isfinite(g)), default=math.nan)
 
 
 def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: str, runs: int,
@@ -400,13 +390,7 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
             pooled = [q for q in EXPONENTS if q.startswith("q_")]
             lines += _table(group, [f"{q}_pooled" for q in pooled])
             lines += _table(group, [f"{q}_profile" for q in pooled])
-        approach = toward_paper(group)
-        lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", "",
-                  "Closest approach to the paper's exponents (time clock): "
-                  + (f"{approach:+.3f} in mean |alpha - paper|." if math.isfinite(approach)
-                     else "not measured (the first level, or every other, lacks an "
-                     "exponent)."),
-                  ""]  # fmt: skip
+        lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", ""]
     path = out / "fidelity.md"
     path.write_text("\n".join(lines))
     return path

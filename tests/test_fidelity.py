@@ -12,13 +12,11 @@ from dem.fidelity import (
     FACTOR_NAMES,
     Estimate,
     LevelResult,
-    _paper,
     conclusion,
     factors,
     fidelity,
     level_scene,
     study,
-    toward_paper,
 )
 from dem.runfile import read_summary
 from dem.scenes.silo import PRESETS, load_scene
@@ -51,28 +49,13 @@ def test_a_shift_is_starred_only_when_the_intervals_part():
         LevelResult("f", "preset", "11 d", 6, 6, {"phi": a}, (1.0, 1.0)),
         LevelResult("f", "other", "11 d", 6, 6, {"phi": b}, (1.0, 1.0)),
     ]
-    assert conclusion(rows) == "other (11 d): phi +0.300*"
+    unmeasured = "not measured: alpha_x time, alpha_z time, q_z (b)"
+    assert conclusion(rows) == f"other (11 d): phi +0.300*, {unmeasured}"
     rows[1].numbers["phi"] = Estimate(1.2, 1.05, 1.35)
-    assert conclusion(rows) == "other (11 d): phi +0.200"
-
-
-def test_closest_approach_compares_only_levels_with_every_exponent():
-    # a level missing an exponent made the mean nan, and max() over a set of level names
-    # then returned nan or a number depending on PYTHONHASHSEED (issue 16 review)
-    def level(name, shift):  # both exponents of both outlets at the paper's value + shift
-        return [LevelResult("f", name, outlet, 2, 2,
-                            {n: Estimate(_paper(outlet, n) + shift)
-                             for n in ("alpha_x_time", "alpha_z_time")}, (1.0, 1.0))
-                for outlet in ("3.8 d", "11 d")]  # fmt: skip
-
-    preset, others = level("preset", 0.3), [level("a", -0.1), level("b", math.nan), level("c", 0.2)]
-    # mean |alpha - paper|: 0.3 at the preset, 0.1 at a (the closest), 0.2 at c; b unmeasured
-    for order in (others, others[::-1], [others[1], others[0], others[2]]):
-        rows = preset + [r for group in order for r in group]
-        assert toward_paper(rows) == pytest.approx(0.2)
-    assert math.isnan(toward_paper(preset + others[1]))
-    del others[0][1].numbers["alpha_z_time"]  # a fit that failed: level a is left out
-    assert toward_paper(preset + [r for group in others for r in group]) == pytest.approx(0.1)
+    assert conclusion(rows) == f"other (11 d): phi +0.200, {unmeasured}"
+    # a missing interval is not judged, and says so (it read as a judged null)
+    rows[1].numbers["phi"] = Estimate(1.9)
+    assert conclusion(rows) == f"other (11 d): phi +0.900 (no interval), {unmeasured}"
 
 
 def test_bad_arguments_are_named(tmp_path):
