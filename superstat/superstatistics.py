@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from numbers import Real
 
 import numpy as np
+from numba import njit
 from scipy import fft, special, stats
 
 from ._checks import InputError, InputTypeError
@@ -162,26 +163,80 @@ def _as_series(series) -> list[np.ndarray]:
     return out
 
 
-def _mean_kurtosis(
-    power_sums: np.ndarray, changes: np.ndarray, sizes: np.ndarray, window: int
-) -> float:
+@njit(cache=True)
+def _mean_kurtosis(joined, sizes, changes, window):
     """Mean of m4/m2^2 (local mean removed) over all windows of ``window`` samples that lie
-    inside one series and are not constant; ``power_sums``: cumulative sums of x^1..4 of the
-    concatenated series, each with a leading 0, (4, n + 1); ``changes[j]``: how many of
-    x[1..j] differ from their predecessor.
+    inside one series and are not constant; ``joined``: the series concatenated, ``sizes``
+    their lengths; ``changes[j]``: how many of x[1..j] differ from their predecessor.
 
-    A constant window has no kurtosis; the difference of cumulative sums would give it a
-    variance of rounding size, of either sign, so it is recognised exactly by ``changes``.
+    Each window's moments come from its own samples only, about its own mean: the series is
+    cut into blocks of ``window`` samples, a window is the tail of one block and the head of
+    the next, each accumulated by Welford's updates and the two merged (Pebay 2008).
+    Differences of running power sums over the whole series lost every digit of a window
+    after one large value, or wherever the window's mean dwarfs its spread (at q = 2.4 the
+    mean kurtosis of 4-sample windows came out -1e16 instead of 1.80). A constant window
+    has no kurtosis and is recognised exactly by ``changes``.
     """
-    ends = np.cumsum(sizes)
-    starts = np.concatenate(
-        [np.arange(end - size, end - window + 1) for end, size in zip(ends, sizes, strict=True)]
+    head = np.empty((4, joined.size))  # mean, M2, M3, M4 from a block's start to j
+    tail = np.empty((4, joined.size))  # from j to the block's end
+    total, count, offset = 0.0, 0, 0
+    for size in sizes:
+        end = offset + size
+        for first in range(offset, end, window):
+            last = min(first + window, end)
+            moments = np.zeros(4)
+            for j in range(first, last):
+                _welford_add(moments, j - first, joined[j])
+                head[:, j] = moments
+            moments[:] = 0.0
+            for j in range(last - 1, first - 1, -1):
+                _welford_add(moments, last - 1 - j, joined[j])
+                tail[:, j] = moments
+        for start in range(offset, end - window + 1):
+            stop = start + window - 1
+            if changes[stop] <= changes[start]:
+                continue
+            in_tail = window - (start - offset) % window  # samples of the first block
+            if in_tail == window:  # the window is one block
+                m2, m4 = tail[1, start], tail[3, start]
+            else:
+                m2, m4 = _merged_m2_m4(tail[:, start], in_tail, head[:, stop], window - in_tail)
+            if m2 > 0.0:
+                total += window * m4 / (m2 * m2)
+                count += 1
+        offset = end
+    return total / count if count else math.nan
+
+
+@njit(cache=True, inline="always")
+def _welford_add(moments, n_before, x):
+    """Add x to (mean, M2, M3, M4) of n_before samples (the M are sums of powers of
+    deviations from the mean)."""
+    mean, m2, m3 = moments[0], moments[1], moments[2]
+    n = n_before + 1
+    delta = x - mean
+    delta_n = delta / n
+    term = delta * delta_n * n_before
+    moments[0] = mean + delta_n
+    moments[3] += term * delta_n**2 * (n * n - 3 * n + 3) + 6 * delta_n**2 * m2 - 4 * delta_n * m3
+    moments[2] = m3 + term * delta_n * (n - 2) - 3 * delta_n * m2
+    moments[1] = m2 + term
+
+
+@njit(cache=True, inline="always")
+def _merged_m2_m4(a, na, b, nb):
+    """M2 and M4 of two samples' union from their (mean, M2, M3, M4)."""
+    n = na + nb
+    delta = b[0] - a[0]
+    m2 = a[1] + b[1] + delta**2 * na * nb / n
+    m4 = (
+        a[3]
+        + b[3]
+        + delta**4 * na * nb * (na * na - na * nb + nb * nb) / n**3
+        + 6 * delta**2 * (na * na * b[1] + nb * nb * a[1]) / n**2
+        + 4 * delta * (na * b[2] - nb * a[2]) / n
     )
-    s1, s2, s3, s4 = (power_sums[:, starts + window] - power_sums[:, starts]) / window
-    m2 = s2 - s1**2
-    m4 = s4 - 4 * s1 * s3 + 6 * s1**2 * s2 - 3 * s1**4
-    ok = (changes[starts + window - 1] > changes[starts]) & (m2 > 0)
-    return float(np.mean(m4[ok] / m2[ok] ** 2)) if ok.any() else math.nan
+    return m2, m4
 
 
 def _window_variances(packed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
@@ -447,10 +502,9 @@ def superstatistics_from_series(
     largest = max(SHORTEST_WINDOW + 1, longest // 20)  # >= 20 windows in the longest series
     windows = np.unique(np.round(np.geomspace(SHORTEST_WINDOW, largest, 40)).astype(np.int64))
     joined = np.concatenate(standard)
-    power_sums = np.pad(np.cumsum(joined ** np.arange(1, 5)[:, None], axis=1), [(0, 0), (1, 0)])
     changes = np.concatenate([[0], np.cumsum(joined[1:] != joined[:-1])])
     sizes = np.array([p.size for p in standard])
-    kurtosis = np.array([_mean_kurtosis(power_sums, changes, sizes, int(t)) for t in windows])
+    kurtosis = np.array([_mean_kurtosis(joined, sizes, changes, int(t)) for t in windows])
     if window is None:
         above = np.flatnonzero(kurtosis >= 3.0)
         if above.size and above[0] > 0:

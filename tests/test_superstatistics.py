@@ -175,6 +175,22 @@ def test_windows_never_straddle_two_series():
     assert np.all(near_one | near_sixteenth) and near_one.sum() == 100
 
 
+def test_local_kurtosis_of_heavy_tails_is_each_window_s_own():
+    # q = 2.43 (c = 0.2): precisions over 30 decades. Differences of running power sums gave
+    # the short windows a mean kurtosis of -1e16 and chose the longest window (c = 0.12)
+    rng = np.random.default_rng(0)
+    beta = rng.gamma(0.2, 5.0, size=400)
+    series = (rng.standard_normal((400, 100)) / np.sqrt(beta)[:, None]).ravel()
+    result = superstatistics_from_series(series, surrogates=19, resamples=40)
+    for window, kurtosis in zip(result.windows[:8], result.mean_kurtosis[:8], strict=True):
+        frames = np.lib.stride_tricks.sliding_window_view(series, window)
+        deviations = frames - frames.mean(axis=1, keepdims=True)
+        m2 = np.mean(deviations**2, axis=1)
+        direct = np.mean(np.mean(deviations**4, axis=1) / m2**2)
+        assert kurtosis == pytest.approx(direct, rel=1e-10)
+    assert result.window_from_kurtosis and result.window <= 50
+
+
 def test_log_normal_precision_prefers_the_log_normal_class():
     rng = np.random.default_rng(35)
     beta = np.repeat(np.exp(rng.normal(0.0, 1.0, 1000)), 100)
