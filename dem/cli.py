@@ -9,7 +9,8 @@ dem info FILE [--json]         summary of a run file
 dem ensemble PRESET... --runs N [--seed0 N] [--workers N | --scheduler ADDRESS] [--threads N]
              [--out DIR]
 dem analyze RUNFILES... [--out DIR] [--json]   Figs. 1-3 and report.md from run files
-dem analyze-tracks FILE... --diameter D [--fps F | --time COL] [--up +1|-1] [--out DIR] [--json]
+dem analyze-tracks FILE... --diameter D [--fps F | --time COL] [--run COL] [--up +1|-1] [--out DIR]
+                   [--json]
                                the same report from CSV/Parquet tracks in trackpy's layout
 dem tracks RUNFILE --csv|--parquet --out FILE   a run's window tracks in trackpy's layout
 dem reproduce [--scale quick|paper] [--runs N] [--workers N | --scheduler ADDRESS] [--threads N]
@@ -347,7 +348,8 @@ def _analyze_tracks(args) -> int:
 
     summary = analyze_tracks(
         args.files, args.out, diameter=args.diameter, fps=args.fps, time=args.time, x=args.x,
-        y=args.y, frame=args.frame, particle=args.particle, up=args.up, seed=args.seed,
+        y=args.y, frame=args.frame, particle=args.particle, run=args.run, up=args.up,
+        seed=args.seed,
     )  # fmt: skip
     _print_report(summary, args)
     return 0
@@ -384,6 +386,9 @@ def _add_track_commands(commands) -> None:
     for name in ("x", "y", "frame", "particle"):
         analyze.add_argument(f"--{name}", default=name, metavar="COL",
                              help=f"the {name} column (default {name})")  # fmt: skip
+    analyze.add_argument("--run", metavar="COL",
+                         help="a column whose values are separate runs (default: each file "
+                              "one run)")  # fmt: skip
     analyze.add_argument(
         "--up",
         type=_up,

@@ -38,6 +38,16 @@ def require_folder(out: str | os.PathLike, what: str) -> Path:
     return out
 
 
+def require_other_file(out: str | os.PathLike, source: str | os.PathLike, what: str) -> None:
+    """:class:`InputError` if ``out`` is the input file ``source`` (the same path, or a link
+    to the same file): the output would replace the input."""
+    out, source = Path(out), Path(source)
+    same = out.resolve() == source.resolve()
+    if same or (out.exists() and source.exists() and os.path.samefile(out, source)):
+        raise InputError(f"{what}: --out {str(out)!r} is the input file {str(source)!r}: "
+                         "writing it would replace the run file")  # fmt: skip
+
+
 @contextmanager
 def atomic_output(out: str | os.PathLike, what: str) -> Iterator[Path]:
     """A temporary path beside ``out`` (same suffix, so writers that go by the name pick the
@@ -151,6 +161,7 @@ def export(runfile: str | os.PathLike, out: str | os.PathLike, fmt: str, every: 
         raise InputError(f"export: format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt == "gsd":
         _gsd()  # the missing extra is named before any work
+    require_other_file(out, runfile, "export")
     require_folder(out, "export")
     snapshots = read_snapshots(runfile)
     _frames(snapshots, every)

@@ -1,22 +1,23 @@
 """Tables of tracks in trackpy's layout, in and out (``dem analyze-tracks``, ``dem tracks``).
 
-In: CSV or Parquet files of detections (one row per particle per frame), each file one run,
-through :meth:`Tracks.from_dataframe` into the report of ``dem analyze``, without the rows
-that need a silo. Out: the window tracks of a run file as such a table. pandas (and pyarrow
-for Parquet) are the ``tracks`` extra.
+In: CSV or Parquet files of detections (one row per particle per frame), each file one run
+(or each value of a run column), through :meth:`Tracks.from_dataframe` into the report of
+``dem analyze``, without the rows that need a silo. Out: the window tracks of a finished run
+file as such a table. pandas (and pyarrow for Parquet) are the ``tracks`` extra.
 """
 
 import dataclasses
+import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
 
 from .analysis import Tracks
-from .analysis.dataframes import EXTRA, MissingExtra, pandas
+from .analysis.dataframes import EXTRA, MissingExtra, _plain, pandas
 from .analysis.report import OutletData, write_report
 from .analysis.tracks import build_tracks
-from .checks import InputError, choice, positive
+from .checks import InputError, choice, output_folder, positive
 
 #: file suffixes read and written, and the format each means
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
@@ -67,26 +68,46 @@ def write_table(df, path: str | os.PathLike, kind: str) -> Path:
 
 
 def join_runs(runs: list[Tracks]) -> Tracks:
-    """One :class:`Tracks` of several runs (one each): run index = position in ``runs``,
-    frame labels shifted so that they stay unique across runs."""
-    shift, frames = 0, []
+    """One :class:`Tracks` of several tables (one or more runs each): runs numbered in the
+    order of ``runs`` (a table's own runs kept apart), frame labels shifted so that they stay
+    unique across tables."""
+    shift, first, frames, run = 0, 0, [], []
     for tracks in runs:
         frames.append(tracks.frame - tracks.frame.min() + shift)
         shift = int(frames[-1].max()) + 1
+        run.append(tracks.run + first)
+        first = int(run[-1].max()) + 1
     lengths = np.concatenate([t.lengths for t in runs])
     return build_tracks(
         np.concatenate([t.positions for t in runs]),
         np.concatenate([[0], np.cumsum(lengths)]),
         np.concatenate(frames),
         np.concatenate([t.time for t in runs]),
-        np.concatenate([np.full(t.count, k) for k, t in enumerate(runs)]),
+        np.concatenate(run),
     )
+
+
+def _run_digests(tracks: Tracks) -> dict[int, str]:
+    """A digest of each run's tracks (track lengths, frames counted from the run's first,
+    positions): two copies of the same detections agree, whatever their file, row order or
+    frame origin."""
+    digests = {}
+    for r in np.unique(tracks.run):
+        chosen = tracks.run == r
+        samples = np.repeat(chosen, tracks.lengths)
+        frame = tracks.frame[samples]
+        digest = hashlib.sha256()
+        for array in (tracks.lengths[chosen], frame - frame.min(), tracks.positions[samples]):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        digests[int(r)] = digest.hexdigest()
+    return digests
 
 
 def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, diameter: float,
                    fps: float | None = None, time: str | None = None, x: str = "x",
                    y: str = "y", frame: str = "frame", particle: str = "particle",
-                   up: int = +1, seed: int = 0, title: str = "") -> dict:  # fmt: skip
+                   run: str | None = None, up: int = +1, seed: int = 0,
+                   title: str = "") -> dict:  # fmt: skip
     """The report of ``dem analyze`` (figures, ``report.md``, ``report.json`` in ``out``)
     from tables of tracks in trackpy's layout, each file one run; returns the JSON.
 
@@ -95,50 +116,105 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
     ``fps`` (frames per second: t = frame / fps, in s) or ``time`` (a column of times, in
     its own unit), or neither (the frame is the only clock: no time-clock MSD). Rows that
     need a silo (flow rate, velocity stages, clogs, packing, contacts) are not made.
+    ``run``: a column whose distinct values are separate runs (default: each file one run; a
+    file with a column named ``run`` of more than one value is refused without it). A file
+    that is another's (a copy, a link) or holds the same tracks as another run is refused:
+    each run must count once.
     """
     where = "analyze-tracks"
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError(f"{where}: give at least one table of tracks")
-    if len({p.resolve() for p in paths}) < len(paths):
-        raise InputError(f"{where}: a file is given twice: each run must count once")
     diameter = positive(where, "diameter", diameter)
     if fps is not None and time is not None:
         raise InputError(f"{where}: give fps or a time column, not both")
     if fps is not None:
         fps = positive(where, "fps", fps)
-    runs = []
+    made = [p for p in (Path(out), *Path(out).parents) if not p.exists()]  # the leaf first
+    out = output_folder(where, "out", out)  # before reading and fitting, as dem analyze
+    try:
+        tracks = _read_runs(paths, where, diameter=diameter, fps=fps, time=time, x=x, y=y,
+                            frame=frame, particle=particle, run=run, up=up)  # fmt: skip
+        time_unit = "s" if fps is not None else (None if time is None else f"unit of {time!r}")
+        conversion = {"diameter": diameter, "up": up, "fps": fps, "time": time,
+                      "columns": {"x": x, "y": y, "frame": frame, "particle": particle,
+                                  "run": run}}  # fmt: skip
+        source = {"files": [str(p) for p in paths], "conversion": conversion}
+        data = OutletData(
+            label="tracks", outlet_width=None, scene_name=None, scene_key=None,
+            paper_case=None, summaries=None, tracks=tracks, resolution=None,
+            time_unit=time_unit, source=source,
+        )  # fmt: skip
+        return write_report([data], out, seed=seed,
+                            title=title or "Tracks: the paper's statistics")  # fmt: skip
+    except BaseException:
+        for folder in made:  # the folders made for this report: not left behind empty
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise
+
+
+def _read_runs(paths: list[Path], where: str, *, diameter: float, fps: float | None,
+               run: str | None, **columns) -> Tracks:  # fmt: skip
+    """Every table read and checked, as one :class:`Tracks` (:func:`join_runs`); a file
+    given twice (or a link to it), a column ``run`` of several values without ``run``, or a
+    run whose tracks are another's are refused."""
+    runs, seen, digests = [], [], {}
     for path in paths:  # every file is read and checked before anything is written
         df = read_table(path)
+        same = next((p for p in seen if os.path.samefile(p, path)), None)
+        if same is not None:
+            raise InputError(f"{where}: {same} and {path} are the same file: each run must "
+                             "count once")  # fmt: skip
+        seen.append(path)
+        if run is None and "run" in df.columns and df["run"].nunique(dropna=False) > 1:
+            raise InputError(
+                f"{where}: {path} has a column 'run' with {df['run'].nunique(dropna=False)} "
+                "values: give --run run to count each as a run (or drop the column if it "
+                "is not one)"
+            )
         try:
-            tracks = Tracks.from_dataframe(df, x=x, y=y, frame=frame, particle=particle,
-                                           time=time, length_unit=diameter, up=up)  # fmt: skip
+            tracks = Tracks.from_dataframe(df, length_unit=diameter, run=run, **columns)
         except InputError as error:
             raise type(error)(f"{path}: {error}") from None
+        labels = None if run is None else np.unique(df[run].to_numpy())
+        for code, digest in _run_digests(tracks).items():
+            name = str(path) if labels is None else f"{path} (run {_plain(labels[code])!r})"
+            if digest in digests:
+                raise InputError(f"{where}: {name} holds the same tracks as {digests[digest]}: "
+                                 "each run must count once")  # fmt: skip
+            digests[digest] = name
         if fps is not None:
             tracks = dataclasses.replace(tracks, time=tracks.time / fps)
         runs.append(tracks)
-    tracks = join_runs(runs)
-    time_unit = "s" if fps is not None else (None if time is None else f"unit of {time!r}")
-    conversion = {"diameter": diameter, "up": up, "fps": fps, "time": time,
-                  "columns": {"x": x, "y": y, "frame": frame, "particle": particle}}  # fmt: skip
-    source = {"files": [str(p) for p in paths], "conversion": conversion}
-    data = OutletData(
-        label="tracks", outlet_width=None, scene_name=None, scene_key=None, paper_case=None,
-        summaries=None, tracks=tracks, resolution=None, time_unit=time_unit, source=source,
-    )  # fmt: skip
-    return write_report([data], out, seed=seed,
-                        title=title or "Tracks: the paper's statistics")  # fmt: skip
+    return join_runs(runs)
 
 
 def export_tracks(run_file: str | os.PathLike, out: str | os.PathLike, kind: str) -> Path:
-    """The window tracks of one run file as a table in trackpy's layout
+    """The window tracks of one finished run file as a table in trackpy's layout
     (:meth:`Tracks.to_dataframe`: x, y = z in d with y up, frame, particle, time in tau,
-    run), CSV or Parquet; returns the path written."""
+    run), CSV or Parquet; returns the path written. ``out`` must end in one of the
+    :data:`SUFFIXES` of ``kind``, and must not be the run file."""
+    from .export import require_folder, require_other_file
     from .runfile import read_run, tracks_from
 
+    kind = choice("tracks", "kind", kind, ("csv", "parquet"))
+    require_other_file(out, run_file, "tracks")
+    out = require_folder(out, "tracks")
+    if SUFFIXES.get(out.suffix.lower()) != kind:
+        endings = " or ".join(s for s, k in SUFFIXES.items() if k == kind)
+        raise InputError(f"tracks: --out {str(out)!r} must end in {endings} for --{kind}, got "
+                         f"{out.suffix or 'no suffix'!r}")  # fmt: skip
     run = read_run(run_file)
     if run.tracking is None:
         raise InputError(f"{run_file}: no window tracks (status {run.summary.status}: the "
                          "discharge did not start)")  # fmt: skip
+    if not run.summary.finished:
+        raise InputError(
+            f"{run_file}: the run is not finished (status {run.summary.status}): its tracks "
+            "stop where it did, and dem analyze leaves such a run out (dem run --resume "
+            "continues an interrupted one)"
+        )
     return write_table(tracks_from([run.tracking]).to_dataframe(), out, kind)

@@ -1,5 +1,6 @@
 """MSD and its exponent against direct sums, trackpy, and exact synthetic tracks."""
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -408,6 +409,9 @@ def test_bad_time_clock_input_is_rejected():
         mean_squared_displacement(tracks, frame_times=times)
     with pytest.raises(ValueError, match="max_lag"):
         mean_squared_displacement(tracks, max_lag=2, lag_edges=[0.0, 1.0])
-    stalled = Tracks.from_arrays(tracks, frame_times=[0.0, 1.0, 1.0, 2.0, 3.0])
+    # from_arrays refuses such frame_times itself; tracks built otherwise meet the MSD's check
+    stalled = dataclasses.replace(
+        Tracks.from_arrays(tracks), time=np.array([0.0, 1.0, 1.0, 2.0, 3.0, 0.0, 1.0, 1.0])
+    )
     with pytest.raises(ValueError, match="sample times must increase strictly along each track"):
         mean_squared_displacement(stalled, lag_edges=[0.0, 1.0])

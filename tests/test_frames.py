@@ -2,6 +2,7 @@
 GIF through Pillow, MP4 through ffmpeg), their bad input, and the report's new figures."""
 
 import math
+import os
 import shutil
 import subprocess
 import time
@@ -191,6 +192,20 @@ def test_a_failing_export_leaves_no_partial_file(tiny_run, tmp_path, monkeypatch
         export_module.export(tiny_run, tmp_path / "a.xyz", "xyz")
     assert _listing(tmp_path) == ["a.xyz"]
     assert (tmp_path / "a.xyz").read_text() == "an older export"
+
+
+def test_export_refuses_to_overwrite_its_run_file(tiny_run, tmp_path, capsys):
+    run = tmp_path / "run.h5"
+    shutil.copy(tiny_run, run)
+    before = run.read_bytes()
+    (tmp_path / "link.h5").symlink_to(run)
+    os.link(run, tmp_path / "hard.h5")
+    for out in (run, tmp_path / "link.h5", tmp_path / "hard.h5"):
+        assert main(["export", str(run), "--format", "xyz", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"--out {str(out)!r} is the input file" in err
+        assert run.read_bytes() == before
+    assert _listing(tmp_path) == ["hard.h5", "link.h5", "run.h5"]
 
 
 # -- render -------------------------------------------------------------------------------------

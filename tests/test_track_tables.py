@@ -3,6 +3,8 @@ tables on disk (CSV, Parquet), ``dem analyze-tracks``, ``dem tracks`` and the ``
 report on stdout."""
 
 import json
+import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -17,7 +19,7 @@ from dem.analysis.synthetic import fractional_brownian_tracks
 from dem.checks import InputError
 from dem.cli import main
 from dem.scenes.silo import load_scene
-from dem.track_tables import read_table, write_table
+from dem.track_tables import join_runs, read_table, write_table
 
 TINY = load_scene(str(Path(__file__).parent / "data" / "tiny_silo.toml"))
 
@@ -108,6 +110,32 @@ def test_bad_tables_are_named(change, options, words):
         Tracks.from_dataframe(change(_detections()), **options)
     assert words in str(error.value)
     assert str(error.value).startswith("Tracks.from_dataframe: ")
+
+
+@pytest.mark.parametrize(
+    "frame_times",
+    [[0.0, 1.0, np.nan, 3.0, 4.0], [0.0, 1.0, 1.0, 2.0, 3.0], [4.0, 3.0, 2.0, 1.0, 0.0],
+     [0.0, 1.0, 2.0, np.inf, 5.0]],
+)  # fmt: skip
+def test_from_arrays_refuses_nan_or_non_increasing_frame_times(frame_times):
+    with pytest.raises(InputError, match=r"^Tracks\.from_arrays: frame_times must be finite "
+                                         "and strictly increasing"):  # fmt: skip
+        Tracks.from_arrays([np.zeros((5, 2))], frame_times=frame_times)
+
+
+def test_integer_frames_stay_exact_and_huge_float_frames_are_refused():
+    start = 2**53  # float64 counts by 2 from here: 2**53 + 1 is 2**53 as a float
+    table = pd.DataFrame({"x": [0.0, 1.0, 3.0], "y": 0.0, "particle": 1,
+                          "frame": np.array([0, 1, 2], dtype=np.int64) + start})  # fmt: skip
+    tracks = Tracks.from_dataframe(table)
+    np.testing.assert_array_equal(tracks.frame - start, [0, 1, 2])
+    np.testing.assert_array_equal(tracks.positions[:, 0], [0.0, 1.0, 3.0])
+    for frames in ([1e19, 1e19 + 2**12], [0.0, 2.0**53]):
+        with pytest.raises(InputError) as error:
+            Tracks.from_dataframe(table.iloc[:2].assign(frame=frames))
+        message = str(error.value)
+        assert "frames (column 'frame') held as floats (float64) must be below 2**53" in message
+        assert "-9223372036854775808" not in message
 
 
 def test_without_pandas_the_extra_is_named(monkeypatch):
@@ -262,7 +290,7 @@ def test_analyze_tracks_names_the_file(tmp_path, capsys):
 
 
 # -- our runs out: dem tracks; dem analyze --json ------------------------------------------------
-def _run_file(path, rng, grains=50, frames=120) -> np.ndarray:
+def _run_file(path, rng, grains=50, frames=120, status="complete") -> np.ndarray:
     """A finished run file in the documented layout (docs/data-format.md) whose window holds
     random walks; grain 4 misses frame 30. Returns the (frame, grain, xz) positions."""
     steps = 0.01 * rng.standard_t(3, size=(frames, grains, 2)) - [0.0, 0.01]
@@ -271,7 +299,7 @@ def _run_file(path, rng, grains=50, frames=120) -> np.ndarray:
     seen[30, 4] = False
     with h5py.File(path, "w") as f:
         f.attrs.update({"format": "silo-superstat run", "format_version": 1,
-                        "library_version": "test", "seed": 1, "status": "complete",
+                        "library_version": "test", "seed": 1, "status": status,
                         "chunks": 1, "scene": TINY.to_toml()})  # fmt: skip
         tracking = f.create_group("tracking")
         tracking["time"] = np.cumsum(rng.uniform(0.05, 0.1, frames))
@@ -312,6 +340,52 @@ def test_dem_tracks_writes_trackpy_layout(tmp_path, capsys):
                  str(tmp_path / "f.csv")]) == 2  # fmt: skip
     assert "no window tracks (status interrupted" in capsys.readouterr().err
     assert not (tmp_path / "f.csv").exists()
+
+
+def test_dem_tracks_refuses_to_overwrite_its_run_file(tmp_path, capsys):
+    run = tmp_path / "run.h5"
+    _run_file(run, np.random.default_rng(5))
+    before = run.read_bytes()
+    (tmp_path / "link.h5").symlink_to(run)
+    os.link(run, tmp_path / "hard.h5")
+    for out in (run, tmp_path / "link.h5", tmp_path / "hard.h5", tmp_path / "." / "run.h5"):
+        assert main(["tracks", str(run), "--csv", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"--out {str(out)!r} is the input file" in err
+        assert run.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hard.h5", "link.h5", "run.h5"]
+
+
+@pytest.mark.parametrize("status", ["interrupted", "failed", "running"])
+def test_dem_tracks_refuses_an_unfinished_run(status, tmp_path, capsys):
+    _run_file(tmp_path / "run.h5", np.random.default_rng(5), status=status)
+    out = tmp_path / "t.csv"
+    assert main(["tracks", str(tmp_path / "run.h5"), "--csv", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"the run is not finished (status {status})" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("flag", "name", "words"),
+    [
+        ("--parquet", "t.csv", "--out 'OUT/t.csv' must end in .parquet or .pq for --parquet, "
+                               "got '.csv'"),
+        ("--csv", "t.parquet", "--out 'OUT/t.parquet' must end in .csv for --csv, got "
+                               "'.parquet'"),
+        ("--csv", "t", "must end in .csv for --csv, got 'no suffix'"),
+        ("--csv", "folder", "--out 'OUT/folder' is a folder, not a file"),
+    ],
+)  # fmt: skip
+def test_dem_tracks_out_must_be_a_file_of_its_format(flag, name, words, tmp_path, capsys):
+    run = tmp_path / "run.h5"
+    _run_file(run, np.random.default_rng(5))
+    (tmp_path / "folder").mkdir()
+    assert main(["tracks", str(run), flag, "--out", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words.replace("OUT", str(tmp_path)) in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder", "run.h5"]
+    assert list((tmp_path / "folder").iterdir()) == []
 
 
 def test_analyze_json_and_our_tracks_through_analyze_tracks(tmp_path, capsys, one_numba_thread):
@@ -380,3 +454,105 @@ def test_a_report_that_fails_midway_leaves_nothing(tmp_path, monkeypatch, one_nu
     assert main(args) == 1
     assert [p.name for p in out.iterdir()] == ["report.md"]  # no staging folder, no figure
     assert (out / "report.md").read_text() == "the last report"
+
+
+def test_analyze_tracks_refuses_a_copy_a_link_or_the_same_tracks_twice(tmp_path, capsys):
+    take = tmp_path / "take.csv"
+    table = _experiment(np.random.default_rng(4), particles=30, frames=80)
+    table.to_csv(take, index=False)
+    shutil.copy(take, tmp_path / "copy.csv")
+    os.link(take, tmp_path / "hard.csv")
+    (tmp_path / "link.csv").symlink_to(take)
+    # the same detections, rows shuffled and columns reordered: the same run
+    table.sample(frac=1.0, random_state=1)[["particle", "frame", "y", "x"]].to_csv(
+        tmp_path / "shuffled.csv", index=False)  # fmt: skip
+    out = tmp_path / "report"
+    for other, words in (("copy.csv", "holds the same tracks as"),
+                         ("hard.csv", "are the same file"), ("link.csv", "are the same file"),
+                         ("shuffled.csv", "holds the same tracks as")):  # fmt: skip
+        assert main(["analyze-tracks", str(take), str(tmp_path / other), "--diameter", "20",
+                     "--out", str(out)]) == 2  # fmt: skip
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err and "each run must count once" in err
+        assert str(take) in err and str(tmp_path / other) in err
+        assert not out.exists()
+    # within one table: two values of its run column holding the same detections
+    twice = pd.concat([table.assign(take="a"), table.assign(take="b")])
+    twice.to_csv(tmp_path / "twice.csv", index=False)
+    assert main(["analyze-tracks", str(tmp_path / "twice.csv"), "--diameter", "20", "--run",
+                 "take", "--out", str(out)]) == 2  # fmt: skip
+    assert "(run 'b') holds the same tracks as " in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_join_runs_keeps_the_runs_within_each_table():
+    rng = np.random.default_rng(3)
+    tables = [Tracks.from_arrays([rng.normal(size=(5, 2)) for _ in range(4)], runs=runs)
+              for runs in ([0, 0, 1, 2], [0, 1, 1, 1])]  # fmt: skip
+    joined = join_runs(tables)
+    # 3 runs, then 2: five independent runs, in order, each track with its own
+    np.testing.assert_array_equal(joined.run, [0, 0, 1, 2, 3, 4, 4, 4])
+    labels = [set(joined.frame[np.repeat(joined.run == r, joined.lengths)]) for r in range(5)]
+    assert not any(a & b for k, a in enumerate(labels) for b in labels[k + 1 :])  # unique
+
+
+def test_analyze_tracks_reads_a_run_column_with_the_run_option(tmp_path, capsys,
+                                                               one_numba_thread):  # fmt: skip
+    rng = np.random.default_rng(4)
+    # as Tracks.to_dataframe writes several runs: particle labels unique across them
+    takes = [_experiment(rng, particles=30, frames=80).assign(run=k) for k in (3, 5, 8)]
+    for take in takes:
+        take["particle"] += 100 * take["run"]
+    table = tmp_path / "all.csv"
+    pd.concat(takes).to_csv(table, index=False)
+    out = tmp_path / "report"
+    assert main(["analyze-tracks", str(table), "--diameter", "20", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "has a column 'run' with 3 values: give --run run" in err
+    assert not out.exists()
+    assert main(["analyze-tracks", str(table), "--diameter", "20", "--run", "run", "--out",
+                 str(out), "--json"]) == 0  # fmt: skip
+    (scene,) = json.loads(capsys.readouterr().out)["scenes"]
+    assert scene["runs"] == len(takes)
+    assert scene["tracks"]["conversion"]["columns"]["run"] == "run"
+
+
+def test_analyze_tracks_checks_out_before_reading(tmp_path, capsys, monkeypatch):
+    import dem.track_tables
+
+    def unread(path):
+        raise AssertionError(f"{path} read before --out was checked")
+
+    monkeypatch.setattr(dem.track_tables, "read_table", unread)
+    table = tmp_path / "take.csv"
+    _detections().to_csv(table, index=False)
+    (tmp_path / "report").write_text("a file")
+    assert main(["analyze-tracks", str(table), "--diameter", "1", "--out",
+                 str(tmp_path / "report")]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a file, not a folder" in err
+    assert (tmp_path / "report").read_text() == "a file"
+
+
+def test_a_reused_out_folder_keeps_no_figure_of_an_earlier_report(tmp_path, capsys,
+                                                                   one_numba_thread):  # fmt: skip
+    table = tmp_path / "take.csv"
+    _experiment(np.random.default_rng(4), particles=30, frames=80).to_csv(table, index=False)
+    out = tmp_path / "report"
+    out.mkdir()
+    # an earlier report's files (with --fps: fig3_msd.png; of a silo: fig1, fig4) and the
+    # user's own, which stay
+    earlier = ["fig3_msd.png", "fig1_velocity_D3.png", "fig4_discharge.png", "report.md"]
+    mine = ["notes.txt", "my_fig3_msd.png", "fig3_msd.png.bak"]
+    for name in earlier + mine:
+        (out / name).write_text("earlier")
+    (out / "fig5_beverloo.png").mkdir()  # a folder is never removed
+    assert main(["analyze-tracks", str(table), "--diameter", "20", "--out", str(out),
+                 "--json"]) == 0  # fmt: skip
+    report = json.loads(capsys.readouterr().out)
+    assert "fig3_msd.png" not in report["figures"]  # no clock: no time-clock MSD
+    expected = [*report["figures"], "report.md", "report.json", *mine, "fig5_beverloo.png"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(expected)
+    for name in mine:
+        assert (out / name).read_text() == "earlier"
+    assert (out / "report.md").read_text() != "earlier"

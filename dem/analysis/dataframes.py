@@ -130,18 +130,33 @@ def _real(column, where: str, name: str) -> np.ndarray:
 
 
 def _frames(column, where: str, name: str) -> np.ndarray:
-    """Frame numbers as int64: integers, or floats with integer values (a CSV column with
-    a missing value is read as floats)."""
+    """Frame numbers as int64: integers (kept as they are), or floats with integer values
+    below 2**53, where floats still count by one (a CSV column with a missing value is read
+    as floats)."""
     pd = pandas(where)
-    integral = np.zeros(len(column), dtype=bool)  # a column of text: no frame is an integer
-    if pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column):
-        values = column.to_numpy(dtype=np.float64, na_value=np.nan)
-        integral = np.isfinite(values) & (values % 1 == 0)
-    if not np.all(integral):
-        shown = _plain(column.iloc[int(np.argmin(integral))])
-        raise InputError(f"{where}: frames (column {name!r}) must be integers, got "
-                         f"{column.dtype} values such as {shown!r}")  # fmt: skip
-    frames = values.astype(np.int64)
+    if pd.api.types.is_integer_dtype(column) and not column.isna().any():
+        frames = column.to_numpy()
+        if frames.dtype.kind == "u" and frames.max() > np.iinfo(np.int64).max:
+            raise InputError(f"{where}: frames (column {name!r}) must be below 2**63, got "
+                             f"{_plain(frames.max())}")  # fmt: skip
+        frames = frames.astype(np.int64)
+    else:
+        integral = np.zeros(len(column), dtype=bool)  # a column of text: no frame is an integer
+        if pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column):
+            values = column.to_numpy(dtype=np.float64, na_value=np.nan)
+            integral = np.isfinite(values) & (values % 1 == 0)
+        if not np.all(integral):
+            shown = _plain(column.iloc[int(np.argmin(integral))])
+            raise InputError(f"{where}: frames (column {name!r}) must be integers, got "
+                             f"{column.dtype} values such as {shown!r}")  # fmt: skip
+        large = np.abs(values) >= 2.0**53
+        if np.any(large):
+            raise InputError(
+                f"{where}: frames (column {name!r}) held as floats ({column.dtype}) must be "
+                f"below 2**53 in magnitude (where floats still count by one), got "
+                f"{values[np.argmax(large)]:g}: store them as integers"
+            )
+        frames = values.astype(np.int64)
     if frames.min() < 0:
         raise InputError(f"{where}: frames (column {name!r}) must be >= 0, got {frames.min()}")
     return frames

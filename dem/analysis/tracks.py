@@ -59,9 +59,10 @@ class Tracks:
         ``frames`` (a sequence of (n_i,) integer arrays, >= 0, increasing along each track)
         gives the frame of every sample, gaps allowed; without it each track is sampled in
         consecutive frames from ``first_frames`` (T,) (default 0: all tracks start
-        together). ``frame_times`` (F,) gives the time of each frame (default: the frame
-        index); ``runs`` (T,) the run of each track (default: all in run 0). With several
-        runs, frames are labelled per run and ``frame_times`` is shared.
+        together). ``frame_times`` (F,) gives the time of each frame (finite, strictly
+        increasing; default: the frame index); ``runs`` (T,) the run of each track (default:
+        all in run 0). With several runs, frames are labelled per run and ``frame_times`` is
+        shared.
         """
         arrays = [np.asarray(t, dtype=np.float64) for t in positions]
         if len(arrays) == 0:
@@ -95,6 +96,15 @@ class Tracks:
                 raise InputError(
                     "Tracks.from_arrays: frame_times must be 1-D and cover every frame "
                     f"(need {local_frame.max() + 1}, got shape {frame_times.shape})"
+                )
+            rising = np.append(True, np.diff(frame_times) > 0)  # NaN compares False
+            bad = np.flatnonzero(~np.isfinite(frame_times) | ~rising)
+            if bad.size:
+                k = int(bad[0])
+                raise InputError(
+                    "Tracks.from_arrays: frame_times must be finite and strictly increasing, "
+                    f"got {frame_times[k]:g} at frame {k}"
+                    + (f" after {frame_times[k - 1]:g}" if k else "")
                 )
             time = frame_times[local_frame]
         frames_per_run = int(local_frame.max()) + 1

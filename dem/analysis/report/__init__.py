@@ -7,6 +7,7 @@ rows and the one :func:`verdict`), :mod:`.figures` (Figs. 1-3) and :mod:`.writer
 grouping them by scene is the caller's (``dem.analyze``).
 """
 
+import fnmatch
 import os
 import shutil
 import sys
@@ -63,7 +64,9 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
     statistics on stderr, then a line for the figures; ``workers``: processes for the
     statistics (default: the cores, at most one per outlet).
     The files are written into a temporary folder inside ``out`` and moved into place at the
-    end: a report that fails midway leaves no partial files.
+    end: a report that fails midway leaves no partial files. Files of an earlier report in
+    ``out`` that this one does not write are removed then (only a report's own names,
+    :data:`REPORT_FILES` and Fig. 1's): no stale figure stays beside the new report.
     """
     out = Path(out)
     resolutions = {o.resolution for o in outlets}
@@ -85,7 +88,11 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         rows = table_rows(results)
         write_markdown(staging / "report.md", results, rows, figures, title, skipped)
         summary = write_json(staging / "report.json", results, rows, figures, title, skipped)
-        for name in [*figures, "report.md", "report.json"]:
+        written = [*figures, "report.md", "report.json"]
+        for old in _report_files(out):  # an earlier report's, which this one does not list
+            if old.name not in written:
+                old.unlink()
+        for name in written:
             os.replace(staging / name, out / name)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
@@ -94,6 +101,23 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         raise
     staging.rmdir()
     return summary
+
+
+#: every file a report writes in its folder (the figures only where it has their data);
+#: Fig. 1 is ``fig1_velocity_<outlet>.png``, one per outlet
+REPORT_FILES = (
+    "report.md", "report.json", "fig2_pdfs.png", "fig2s_pdfs_readings.png", "fig3_msd.png",
+    "fig3s_msd_frame.png", "fig3s_msd_distance.png", "fig4_discharge.png",
+    "fig5_beverloo.png", "packing_psi6.png",
+)  # fmt: skip
+
+
+def _report_files(out: Path) -> list[Path]:
+    """The files in ``out`` that a report writes (:data:`REPORT_FILES`, Fig. 1's), nothing
+    else."""
+    names = [p for p in out.iterdir() if p.name in REPORT_FILES
+             or fnmatch.fnmatchcase(p.name, "fig1_velocity_*.png")]  # fmt: skip
+    return [p for p in names if p.is_file()]  # a folder of that name is not the report's
 
 
 def _figures(results, out: Path, resolution: float | None) -> list[str]:
