@@ -13,6 +13,7 @@ from scipy import stats
 from dem import __version__
 from dem import reproduce as reproduce_module
 from dem.analysis.report import beverloo_rows
+from dem.analysis.report.table import beverloo_constants, beverloo_jackknife
 from dem.scenes.silo import load_scene
 
 TINY = load_scene(str(Path(__file__).parent / "data" / "tiny_silo.toml"))
@@ -24,8 +25,8 @@ def test_beverloo_solve_recovers_known_constants():
     rho = phi / (np.pi / 4)
 
     class Run:
-        def __init__(self, D):
-            self.flow_rate = C * rho * (D - k) ** 1.5
+        def __init__(self, D, seed=0):
+            self.flow_rate, self.seed = C * rho * (D - k) ** 1.5, seed
 
     class Outlet:
         def __init__(self, D):
@@ -33,7 +34,42 @@ def test_beverloo_solve_recovers_known_constants():
             self.runs = [Run(D)]
 
     rows = beverloo_rows([Outlet(3.8), Outlet(11.0)])
-    assert rows[-1].text == f"k = {k:.2f}, C = {C:.2f}"
+    assert (
+        rows[-1].text == f"k = {k:.2f}, C = {C:.2f} (no interval: 1 seed(s), a jackknife needs 3)"
+    )
+
+
+def test_beverloo_intervals_are_the_delta_method_s_for_small_noise():
+    # 12 seeds, 1 % noise per run, correlated between a seed's two outlets (one packing):
+    # the jackknife of a smooth function of two means is the delta method with the sample
+    # covariance, to first order in the noise
+    C, k, rho, seeds = 0.9, 1.4, 1.08, range(12)
+    rng = np.random.default_rng(8)
+    common = rng.normal(0.0, 0.01, 12)
+    rates = {
+        D: {s: C * rho * (D - k) ** 1.5 * (1 + common[s] + rng.normal(0.0, 0.01)) for s in seeds}
+        for D in (3.8, 11.0)
+    }
+    (k_hat, c_hat), halves, note = beverloo_jackknife([(D, rates[D], rho) for D in rates])
+    assert note == "jackknife over 12 seeds"
+    samples = np.array([[rates[D][s] for D in rates] for s in seeds])  # (seeds, outlets)
+    means = samples.mean(axis=0)
+
+    def constants(w):
+        return np.array(beverloo_constants((3.8, w[0], rho), (11.0, w[1], rho)))
+
+    assert constants(means) == pytest.approx([k_hat, c_hat], rel=1e-12)
+    gradient = np.empty((2, 2))  # d(k, C)/d(W1, W2), central differences
+    for j in range(2):
+        step = np.zeros(2)
+        step[j] = 1e-6 * means[j]
+        gradient[:, j] = (constants(means + step) - constants(means - step)) / (2 * step[j])
+    covariance = np.cov(samples, rowvar=False) / len(seeds)
+    delta = stats.t.ppf(0.975, 11) * np.sqrt(np.diag(gradient @ covariance @ gradient.T))
+    assert halves == pytest.approx(delta, rel=0.02)
+    # a seed's outlets move together: its packing is shared, so the pairing matters
+    unpaired = np.sqrt(np.diag(gradient @ np.diag(np.diag(covariance)) @ gradient.T))
+    assert not np.allclose(unpaired * stats.t.ppf(0.975, 11), halves, rtol=0.02)
 
 
 def test_reproduce_end_to_end_on_tiny_scenes(tmp_path, monkeypatch):

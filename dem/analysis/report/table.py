@@ -5,6 +5,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy import stats
 
 from superstat import maps
 
@@ -327,23 +328,65 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
 
 
 def beverloo_rows(results: list[OutletResult]) -> list[Row]:
-    """Flow rates and the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2)."""
-    rows, points = [], []
+    """Flow rates and the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2) through them,
+    with the 95 % intervals of :func:`beverloo_jackknife`."""
+    rows, outlets = [], []
     for r in results:
-        rates = [s.flow_rate for s in r.runs or () if s.flow_rate is not None]
+        rates = {s.seed: s.flow_rate for s in r.runs or () if s.flow_rate is not None}
         if rates:
-            mean, spread = float(np.mean(rates)), float(np.std(rates))
+            values = list(rates.values())
+            mean, spread = float(np.mean(values)), float(np.std(values))
             rows.append(Row(r.label, "flow rate W (grains/tau)", "-",
-                            f"{mean:.2f} +- {spread:.2f} ({len(rates)} runs)", "-", mean,
-                            n=len(rates)))  # fmt: skip
-            points.append((r.outlet, mean, r.packing_fraction / (math.pi / 4)))
-    if len(points) == 2:
-        solved = beverloo_constants(*points)
-        if solved is not None:
-            k, c = solved
-            rows.append(Row("", "Beverloo (2 outlets: solved, not fitted)", "k ~ 1-2, C ~ 1",
-                            f"k = {k:.2f}, C = {c:.2f}", "-"))  # fmt: skip
+                            f"{mean:.2f} +- {spread:.2f} ({len(values)} runs)", "-", mean,
+                            n=len(values)))  # fmt: skip
+            outlets.append((r.outlet, rates, r.packing_fraction / (math.pi / 4)))
+    if len(outlets) != 2:
+        return rows
+    solved, halves, note = beverloo_jackknife(outlets)
+    if solved is None:
+        return rows
+    (k, c), (dk, dc) = solved, halves
+    if math.isnan(dk):
+        text = f"k = {k:.2f}, C = {c:.2f} ({note})"
+    else:
+        text = (f"k = {k:.2f} [{k - dk:.2f}, {k + dk:.2f}], C = {c:.2f} "
+                f"[{c - dc:.2f}, {c + dc:.2f}] ({note})")  # fmt: skip
+    rows.append(Row("", "Beverloo (2 outlets: solved, not fitted)", "k ~ 1-2, C ~ 1", text,
+                    "-"))  # fmt: skip
     return rows
+
+
+def beverloo_jackknife(outlets: list) -> tuple:
+    """k and C of :func:`beverloo_constants` from two outlets' mean flow rates, and the
+    half-widths of their 95 % delete-one-seed jackknife t intervals (seeds - 1 degrees of
+    freedom; NaN with fewer than 3 seeds, or where a replicate has no solution).
+
+    ``outlets``: two (D, {seed: W}, rho). A seed's two outlets start from one packing, so a
+    seed is left out of both; rho is held at its mean (measured to 0.1 %). Returns
+    ((k, C) or None, (half_k, half_C), note)."""
+
+    def solve(leave_out=None):
+        points = []
+        for outlet, rates, rho in outlets:
+            kept = [w for seed, w in rates.items() if seed != leave_out]
+            if not kept:
+                return None
+            points.append((outlet, float(np.mean(kept)), rho))
+        return beverloo_constants(*points)
+
+    solved, none = solve(), (math.nan, math.nan)
+    seeds = sorted(set(outlets[0][1]) | set(outlets[1][1]))
+    if solved is None:
+        return None, none, "no k below both outlets"
+    if len(seeds) < 3:
+        return solved, none, f"no interval: {len(seeds)} seed(s), a jackknife needs 3"
+    replicates = [solve(seed) for seed in seeds]
+    if any(r is None for r in replicates):
+        return solved, none, "no interval: leaving a seed out leaves no k below both outlets"
+    n = len(seeds)
+    error = np.std(np.array(replicates), axis=0) * math.sqrt(n - 1)  # the jackknife's s.e.
+    half = stats.t.ppf(0.975, n - 1) * error
+    return solved, (float(half[0]), float(half[1])), f"jackknife over {n} seeds"
 
 
 def beverloo_constants(first: tuple, second: tuple) -> tuple[float, float] | None:
