@@ -565,7 +565,9 @@ def verification_table(*, progress: bool = False) -> list[dict]:
             trapped["expected"][1])  # fmt: skip
         rolling = rolling_on_incline()
         add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
-            rolling["momentum_balance"], "vs m g cos + m dv_n / T")  # fmt: skip
+            rolling["momentum_balance"],
+            "vs m g cos + m dv_n / T: the step's momentum bookkeeping (third law, kicks), "
+            "true for any contact law; the next row tests the contact")  # fmt: skip
         add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
             rolling["weight_normal"], "vs m g cos (hops)")  # fmt: skip
         next_scene("stability map")
