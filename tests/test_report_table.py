@@ -143,10 +143,13 @@ def test_intervals_over_dependent_units_give_no_verdict(one_numba_thread):
     # under a shared, changing diffusivity): shown, not judged. Over 3 runs both are judged.
     from dem.analysis.report import OutletData, outlet_statistics, table_rows
     from dem.analysis.report.table import NOT_JUDGED_PROFILE, NOT_JUDGED_TRACKS
+    from dem.analysis.synthetic import fractional_brownian_tracks
     from dem.analysis.tracks import Tracks
 
     rng = np.random.default_rng(5)
     positions = np.cumsum(0.01 * rng.standard_t(3, size=(60, 120, 2)), axis=1)
+    # x superdiffusive (alpha 1.4: q = 1.57, so a c row), z Student-t steps (q = 3/2)
+    positions[:, :, 0] = np.array(fractional_brownian_tracks([120] * 60, 1.4, rng))[:, :, 0]
 
     def rows(runs):
         tracks = Tracks.from_arrays(list(positions), runs=runs)
@@ -166,3 +169,6 @@ def test_intervals_over_dependent_units_give_no_verdict(one_numba_thread):
     assert all(r.verdict is None and r.interval is not None for r in pdf + msd)
     pdf, msd = kinds(rows(np.arange(60) % 3))
     assert all(r.verdict is not None for r in pdf + msd)
+    # c is judged against Eq. 3.1's 1.5; the paper's own exponent's c is given beside it
+    (c_x,) = [r for r in msd if r.quantity.startswith("c = 1/(q-1) - 1/2 from alpha_x")]
+    assert c_x.paper_text == "1.5 (n = 3, from q = 3/2; the paper's alpha_x = 1.33 gives 1.52)"

@@ -215,9 +215,15 @@ def theory_rows(result: OutletResult) -> list[Row]:
         if low > 1:  # c = 1/(q-1) - 1/2 falls with q: the interval's ends swap
             c = maps.c_from_q(q)
             c_interval = (maps.c_from_q(high), maps.c_from_q(low))
+            # judged against Eq. 3.1's c; the paper's own exponent gives another (1.00 at 11 d)
+            own = ""
+            if q_paper is not None and 1 < q_paper < 3:
+                c_paper = maps.c_from_q(q_paper)
+                own = f"; the paper's alpha_{axis} = {paper_alpha:g} gives {c_paper:.2f}"
+            paper_text = f"1.5 (n = 3, from q = 3/2{own})"
             rows.append(compared(
                 D, f"c = 1/(q-1) - 1/2 from alpha_{axis} (n = 2c)", PAPER_C, c, c_interval,
-                paper_text="1.5 (n = 3, from q = 3/2)",
+                paper_text=paper_text,
                 text=f"{_fmt_interval(c, c_interval)} (n = {2 * c:.2f})",
                 not_judged=_not_judged(fit),
             ))  # fmt: skip
