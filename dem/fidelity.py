@@ -85,6 +85,17 @@ class Estimate:
         return self.low > other.high or self.high < other.low
 
 
+@dataclass(frozen=True)
+class PerSeed:
+    """A number's values by seed, for paired comparisons of levels that ran the same seeds:
+    ``kind`` "runs": each seed's own value (the number is their mean); "jackknife": the
+    number refitted without each seed (``value`` the fit on all)."""
+
+    kind: str
+    value: float
+    by_seed: dict  # seed -> float
+
+
 @dataclass
 class LevelResult:
     factor: str
@@ -94,6 +105,39 @@ class LevelResult:
     finished: int
     numbers: dict  # name -> Estimate
     wall_time: tuple[float, float]  # s of one core: median per run after the fill, and fill
+    per_seed: dict = field(default_factory=dict)  # name -> PerSeed
+
+
+def paired_shift(mine: PerSeed, theirs: PerSeed, confidence: float = 0.95):
+    """(shift, half-width of its interval) of ``mine`` from ``theirs`` over the seeds both
+    ran, or None with fewer than 3 (or a replicate missing).
+
+    "runs": the Student t interval of the per-seed differences (the paired t test's).
+    "jackknife": each seed left out of both levels in turn (a seed one level lacks leaves
+    its fit whole), the difference refitted, t on seeds - 1 degrees of freedom. Pairing
+    removes what the seeds share (the packing, the flow's history), which two separate
+    intervals count twice."""
+    from scipy import stats
+
+    level = 0.5 + 0.5 * confidence
+    if mine.kind == "runs":
+        common = sorted(set(mine.by_seed) & set(theirs.by_seed))
+        shifts = np.array([mine.by_seed[s] - theirs.by_seed[s] for s in common])
+        shifts = shifts[np.isfinite(shifts)]
+        if shifts.size < 3:
+            return None
+        error = float(np.std(shifts, ddof=1)) / math.sqrt(shifts.size)
+        return float(shifts.mean()), float(stats.t.ppf(level, shifts.size - 1)) * error
+    seeds = sorted(set(mine.by_seed) | set(theirs.by_seed))
+    if len(seeds) < 3 or not set(mine.by_seed) & set(theirs.by_seed):
+        return None
+    left_out = np.array([mine.by_seed.get(s, mine.value) - theirs.by_seed.get(s, theirs.value)
+                         for s in seeds])  # fmt: skip
+    if not np.all(np.isfinite(left_out)):
+        return None
+    n = len(seeds)
+    error = math.sqrt((n - 1) / n * float(np.sum((left_out - left_out.mean()) ** 2)))
+    return mine.value - theirs.value, float(stats.t.ppf(level, n - 1)) * error
 
 
 NUMBERS = {  # name -> (heading, digits)
@@ -107,6 +151,26 @@ NUMBERS = {  # name -> (heading, digits)
 }  # fmt: skip
 EXPONENTS = [k for k in NUMBERS if k.startswith(("alpha", "q_", "std"))]
 PACKING = [k for k in NUMBERS if k not in EXPONENTS]
+
+
+def _fit_per_seed(fit, seeds: list, prefix: str, suffix: str) -> dict:
+    """The jackknife replicates of an MSD fit over runs, by seed (run k is ``seeds[k]``)."""
+    if fit is None or fit.unit != "runs":
+        return {}
+    return {
+        f"{prefix}_{axis}_{suffix}": PerSeed("jackknife", float(fit.exponent[c]), {
+            seeds[int(label)]: float(fit.replicates[k, c])
+            for k, label in enumerate(fit.unit_labels)
+        })
+        for c, axis in enumerate("xz")
+    }  # fmt: skip
+
+
+def _runs_per_seed(values, seeds: list) -> PerSeed:
+    values = [math.nan if v is None else float(v) for v in values]
+    finite = [v for v in values if math.isfinite(v)]
+    mean = float(np.mean(finite)) if finite else math.nan
+    return PerSeed("runs", mean, dict(zip(seeds, values, strict=True)))
 
 
 def _fit_estimates(fit, prefix: str, suffix: str) -> dict:
@@ -128,9 +192,9 @@ def _mean(values) -> Estimate:
     return Estimate(m.mean, *m.interval)
 
 
-def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
-    """The study's numbers of one outlet's finished runs, and the clock/lag fits (for the
-    analysis-only factor)."""
+def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict, dict]:
+    """The study's numbers of one outlet's finished runs, the same by seed (:class:`PerSeed`,
+    for paired comparisons), and the clock/lag fits (for the analysis-only factor)."""
     from .analysis.drift import frame_drift, global_drift
     from .analysis.report.statistics import _early_mean, _fit, outlet_statistics
     from .analyze import outlet_data
@@ -138,27 +202,36 @@ def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
 
     data = outlet_data(runs, "", None)
     result = outlet_statistics(data, rng=rng)
-    numbers = {}
+    seeds = [r.summary.seed for r in runs]
+    numbers, per_seed = {}, {}
     numbers |= _fit_estimates(result.msd_fit, "alpha", "distance")
     numbers |= _fit_estimates(result.msd_fit_time, "alpha", "time")
+    per_seed |= _fit_per_seed(result.msd_fit, seeds, "alpha", "distance")
+    per_seed |= _fit_per_seed(result.msd_fit_time, seeds, "alpha", "time")
     for reading, function in (("a", global_drift), ("b", frame_drift)):
         r = result.readings[reading]
-        per_run = _q_per_run(function(data.tracks), rng)
+        labels, per_run = _q_per_run(function(data.tracks), rng)
         for c, axis in enumerate("xz"):
             numbers[f"q_{axis}_{reading}"] = _mean(per_run[:, c])
+            per_seed[f"q_{axis}_{reading}"] = _runs_per_seed(
+                per_run[:, c], [seeds[int(k)] for k in labels]
+            )
             numbers[f"q_{axis}_{reading}_pooled"] = Estimate(r.q[c], *r.q_interval[c])
             numbers[f"q_{axis}_{reading}_profile"] = Estimate(r.q[c], *r.q_profile_interval[c])
     stds = []
     for run in runs:  # the spread of the per-frame std over runs gives its interval
         reading = frame_drift(tracks_from([run.tracking]))
         stds.append(float(np.std(reading.displacement[:, 1], ddof=1)))
-    numbers["std_z"] = _mean(stds)
-    numbers["neighbours"] = _mean([_early_mean(o, "neighbours_window") for o in data.observables])
+    per_run = {"std_z": stds,
+               "neighbours": [_early_mean(o, "neighbours_window") for o in data.observables],
+               "flow_rate": [r.summary.flow_rate for r in runs]}  # fmt: skip
     packings = [r.summary.packing for r in runs]
     for key, name in (("phi", "packing_fraction"), ("psi6_local", "psi6_local"),
                       ("psi6_global", "psi6_global"), ("fill_height", "fill_height")):  # fmt: skip
-        numbers[key] = _mean([p.get(name, math.nan) for p in packings])
-    numbers["flow_rate"] = _mean([r.summary.flow_rate for r in runs])
+        per_run[key] = [p.get(name, math.nan) for p in packings]
+    for key, values in per_run.items():
+        numbers[key] = _mean(values)
+        per_seed[key] = _runs_per_seed(values, seeds)
     # the clock and lag-range factor: fits over fixed stretches of mean fall
     corrected = frame_drift(data.tracks).corrected_tracks()
     interval, per_frame = result.frame_interval, data.resolution
@@ -169,16 +242,16 @@ def level_numbers(runs: list, rng: np.random.Generator) -> tuple[dict, dict]:
         distance = _fit(corrected, notes, "", lag_range=lags)
         in_time = _fit(corrected, notes, "", time_range=(lags[0] * interval, lags[1] * interval))
         clocks[f"{low:g}-{high:g} d fallen"] = (distance, in_time)
-    return numbers, clocks
+    return numbers, per_seed, clocks
 
 
 Q_INCREMENTS = 20_000  # per run and component: the per-run fit's (random) share
 
 
-def _q_per_run(reading, rng: np.random.Generator) -> np.ndarray:
-    """q of each run's standardised increments, (runs, 2): their spread over runs is the
-    interval (the pooled fit's profile interval treats every increment as independent and
-    misses the run-to-run variation, see the noise row)."""
+def _q_per_run(reading, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The runs' labels and q of each run's standardised increments, (runs, 2): their spread
+    over runs is the interval (the pooled fit's profile interval treats every increment as
+    independent and misses the run-to-run variation, see the noise row)."""
     from superstat import fit_qgaussian
 
     from .analysis.tracks import increments
@@ -197,7 +270,7 @@ def _q_per_run(reading, rng: np.random.Generator) -> np.ndarray:
             except InputError:  # too few or constant increments in this run
                 row.append(math.nan)
         out.append(row)
-    return np.asarray(out, dtype=float).reshape(-1, 2)
+    return np.unique(run), np.asarray(out, dtype=float).reshape(-1, 2)
 
 
 def _wall_times(runs: list) -> tuple[float, float]:
@@ -285,13 +358,13 @@ def study(
         if key not in cache:
             paths = [run_path(runs_dir, scene, s) for s in range(level.seed0, level.seed0 + runs)]
             done = [r for r in (read_run(p) for p in paths if p.is_file()) if r.summary.finished]
-            numbers, fits = level_numbers(done, rng) if done else ({}, {})
-            cache[key] = (len(paths), done, numbers, fits)
-        count, done, numbers, fits = cache[key]
+            numbers, per_seed, fits = level_numbers(done, rng) if done else ({}, {}, {})
+            cache[key] = (len(paths), done, numbers, per_seed, fits)
+        count, done, numbers, per_seed, fits = cache[key]
         if not level.slug and not level.seed0:
             clocks[case] = fits
         rows.append(LevelResult(name, level.label, case, count, len(done), numbers,
-                                _wall_times(done)))  # fmt: skip
+                                _wall_times(done), per_seed))  # fmt: skip
     report = write_fidelity(out, rows, clocks, scale=scale, runs=runs,
                             ensemble_time=ensemble_time, failed=failed)  # fmt: skip
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
@@ -323,8 +396,12 @@ def _paper(outlet: str, name: str) -> float:
 
 def conclusion(rows: list[LevelResult]) -> str:
     """One line: each level's shift of the key numbers from the factor's reference level,
-    starred where the two intervals do not overlap, "(no interval)" where either lacks one
-    (not judged), and the key numbers either level lacks listed as not measured."""
+    starred where its 95 % interval excludes 0, "(no interval)" where there is none (not
+    judged), and the key numbers either level lacks listed as not measured.
+
+    Levels that ran the reference's seeds are compared seed by seed (:func:`paired_shift`);
+    others (the noise row's fresh seeds), or where fewer than 3 seeds pair, by whether the
+    two levels' own intervals fail to overlap."""
     reference = {r.outlet: r for r in rows if r.level == rows[0].level}
     parts = []
     for row in rows:
@@ -337,8 +414,13 @@ def conclusion(rows: list[LevelResult]) -> str:
             if mine is None or theirs is None or not math.isfinite(mine.value - theirs.value):
                 missing.append(NUMBERS[name][0])
                 continue
+            pair = None
+            if name in row.per_seed and name in base.per_seed:
+                pair = paired_shift(row.per_seed[name], base.per_seed[name])
             bounds = (mine.low, mine.high, theirs.low, theirs.high)
-            if all(math.isfinite(v) for v in bounds):
+            if pair is not None and math.isfinite(pair[1]):
+                mark = "*" if abs(pair[0]) > pair[1] else ""
+            elif pair is None and all(math.isfinite(v) for v in bounds):
                 mark = "*" if mine.separated_from(theirs) else ""
             else:
                 mark = " (no interval)"
@@ -365,7 +447,10 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
         "alpha on the distance clock (frames of equal mean fall) and the time clock (the "
         "paper's), over the default lags; q of the one-frame displacements, readings (a) one "
         "drift and one std and (b) the drift of each frame removed. In the conclusions a * "
-        "marks a shift whose two intervals do not overlap.", "",
+        "marks a shift whose 95 % interval excludes 0: paired seed by seed where a level "
+        "ran the reference's seeds (a t interval of the per-seed differences; for "
+        "exponents the delete-one-seed jackknife of the difference), else where the two "
+        "levels' intervals do not overlap (the noise row).", "",
         f"Ensemble wall time of this call {ensemble_time:.0f} s (finished runs are reused); "
         f"failed runs: {len(failed)}.",
         *[f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed], "",

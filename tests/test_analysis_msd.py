@@ -299,6 +299,9 @@ def test_interval_over_runs_is_the_delete_one_run_jackknife_t():
     half = stats.t.ppf(0.975, 5) * error
     np.testing.assert_allclose(fit.interval[:, 0], fit.exponent - half, rtol=1e-12)
     np.testing.assert_allclose(fit.interval[:, 1], fit.exponent + half, rtol=1e-12)
+    # the replicates themselves, by run label (paired comparisons use them)
+    np.testing.assert_allclose(fit.replicates, replicates, rtol=1e-12)
+    assert list(fit.unit_labels) == list(range(6))
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from dem.checks import InputError
 from dem.ensemble import run_path
@@ -12,10 +13,12 @@ from dem.fidelity import (
     FACTOR_NAMES,
     Estimate,
     LevelResult,
+    PerSeed,
     conclusion,
     factors,
     fidelity,
     level_scene,
+    paired_shift,
     study,
 )
 from dem.runfile import read_summary
@@ -56,6 +59,48 @@ def test_a_shift_is_starred_only_when_the_intervals_part():
     # a missing interval is not judged, and says so (it read as a judged null)
     rows[1].numbers["phi"] = Estimate(1.9)
     assert conclusion(rows) == f"other (11 d): phi +0.900 (no interval), {unmeasured}"
+
+
+def test_paired_shifts_are_the_paired_t_test_s():
+    rng = np.random.default_rng(11)
+    seeds = list(range(6))
+    shared = rng.normal(1.3, 0.25, 6)  # what a seed's runs share (packing, flow history)
+    level = shared + 0.15 + rng.normal(0.0, 0.03, 6)
+    preset = shared + rng.normal(0.0, 0.03, 6)
+    mine = PerSeed("runs", float(level.mean()), dict(zip(seeds, level, strict=True)))
+    theirs = PerSeed("runs", float(preset.mean()), dict(zip(seeds, preset, strict=True)))
+    shift, half = paired_shift(mine, theirs)
+    reference = stats.ttest_rel(level, preset).confidence_interval(0.95)
+    assert shift == pytest.approx(0.5 * (reference.low + reference.high), rel=1e-12)
+    assert half == pytest.approx(0.5 * (reference.high - reference.low), rel=1e-12)
+
+    # a seed's jackknife of the mean is the mean of the others: the same interval
+    def left_out(values):
+        return {s: float(np.delete(values, s).mean()) for s in seeds}
+
+    jackknifed = [PerSeed("jackknife", float(v.mean()), left_out(v)) for v in (level, preset)]
+    shift_j, half_j = paired_shift(*jackknifed)
+    assert (shift_j, half_j) == pytest.approx((shift, half), rel=1e-12)
+    # the review's case: a real shift of 0.15 under a run-to-run spread of 0.25; separate
+    # intervals overlap, the paired interval excludes 0, and the conclusion stars it
+    a = Estimate(*_t_interval(level))
+    b = Estimate(*_t_interval(preset))
+    assert not a.separated_from(b) and abs(shift) > half
+    rows = [
+        LevelResult("f", "preset", "11 d", 6, 6, {"phi": b}, (1.0, 1.0), {"phi": theirs}),
+        LevelResult("f", "other", "11 d", 6, 6, {"phi": a}, (1.0, 1.0), {"phi": mine}),
+    ]
+    assert conclusion(rows).startswith(f"other (11 d): phi {a.value - b.value:+.3f}*")
+    # fresh seeds pair with nothing: the overlap rule, no star
+    fresh = PerSeed("runs", mine.value, {s + 6: v for s, v in mine.by_seed.items()})
+    assert paired_shift(fresh, theirs) is None
+    rows[1].per_seed["phi"] = fresh
+    assert conclusion(rows).startswith(f"other (11 d): phi {a.value - b.value:+.3f},")
+
+
+def _t_interval(values):
+    half = stats.t.ppf(0.975, len(values) - 1) * np.std(values, ddof=1) / math.sqrt(len(values))
+    return float(np.mean(values)), float(np.mean(values) - half), float(np.mean(values) + half)
 
 
 def test_bad_arguments_are_named(tmp_path):

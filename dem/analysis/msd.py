@@ -27,7 +27,7 @@ One numba pass, O(N (B + 1)) for N samples and B bins, whatever the lags.
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -337,6 +337,10 @@ class MSDExponentFit:
     method: str  # "jackknife t": delete-one-unit jackknife, t quantile on units - 1 dof
     confidence: float
     note: str
+    # (units, 2): the exponent refitted without each unit (NaN where no interval was made),
+    # and that unit's run label (runs) or track index (tracks): for paired comparisons
+    replicates: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 2)))
+    unit_labels: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0, int))
 
 
 def default_fit_range(tracks: Tracks) -> tuple[int, int]:
@@ -414,9 +418,10 @@ def fit_msd_exponent(
     points = checks.integer(where, "points", points, 2)
     runs = np.unique(tracks.run)
     if runs.size > 1:
-        unit, label = "runs", np.searchsorted(runs, tracks.run)
+        unit, label, unit_labels = "runs", np.searchsorted(runs, tracks.run), runs
     else:
         unit, label = "tracks", np.arange(tracks.count)
+        unit_labels = label
     units = int(label.max()) + 1
     if time_range is None:
         if frame_times is not None:
@@ -459,6 +464,7 @@ def fit_msd_exponent(
         raise checks.InputError(f"{where}: fewer than 2 of the fitted lags have a pair of samples")
     notes = []
     exponent, prefactor, interval = np.full(2, np.nan), np.full(2, np.nan), np.full((2, 2), np.nan)
+    all_replicates = np.full((units, 2), np.nan)
     starts = tracks.offsets[:-1]
     for component, axis in enumerate("xz"):
         msd = sums[:, :, component]
@@ -479,6 +485,7 @@ def fit_msd_exponent(
         if not np.all(np.isfinite(replicates)):
             notes.append(f"{axis}: a fitted lag has pairs from one {unit[:-1]} only: no interval")
             continue
+        all_replicates[:, component] = replicates
         error = math.sqrt((units - 1) / units * np.sum((replicates - replicates.mean()) ** 2))
         half = stats.t.ppf(0.5 + 0.5 * confidence, units - 1) * error
         interval[component] = slope[0] - half, slope[0] + half
@@ -492,5 +499,7 @@ def fit_msd_exponent(
         method="jackknife t",
         confidence=confidence,
         note="; ".join(notes),
+        replicates=all_replicates,
+        unit_labels=np.asarray(unit_labels),
         **ranges,
     )
