@@ -88,19 +88,22 @@ def join_runs(runs: list[Tracks]) -> Tracks:
 
 
 def _run_digests(tracks: Tracks) -> dict[int, str]:
-    """A digest of each run's tracks (track lengths, frames counted from the run's first,
-    positions): two copies of the same detections agree, whatever their file, row order or
-    frame origin."""
-    digests = {}
-    for r in np.unique(tracks.run):
-        chosen = tracks.run == r
-        samples = np.repeat(chosen, tracks.lengths)
-        frame = tracks.frame[samples]
-        digest = hashlib.sha256()
-        for array in (tracks.lengths[chosen], frame - frame.min(), tracks.positions[samples]):
-            digest.update(np.ascontiguousarray(array).tobytes())
-        digests[int(r)] = digest.hexdigest()
-    return digests
+    """A digest of each run's tracks: of the sorted digests of its tracks (each: length,
+    frames counted from the run's first, positions). Two copies of the same detections agree,
+    whatever their file, row order, frame origin or particle labels."""
+    runs, run_of_sample = np.unique(np.repeat(tracks.run, tracks.lengths), return_inverse=True)
+    first = np.full(runs.size, np.iinfo(np.int64).max)
+    np.minimum.at(first, run_of_sample, tracks.frame)
+    first_frame = dict(zip(runs.tolist(), first.tolist(), strict=True))
+    per_run: dict[int, list[bytes]] = {}
+    starts = tracks.offsets[:-1]
+    for start, length, r in zip(starts, tracks.lengths, tracks.run, strict=True):
+        piece = slice(start, start + length)
+        digest = hashlib.sha256(np.int64(length).tobytes())
+        digest.update((tracks.frame[piece] - first_frame[int(r)]).astype(np.int64).tobytes())
+        digest.update(np.ascontiguousarray(tracks.positions[piece]).tobytes())
+        per_run.setdefault(int(r), []).append(digest.digest())
+    return {r: hashlib.sha256(b"".join(sorted(d))).hexdigest() for r, d in per_run.items()}
 
 
 def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, diameter: float,

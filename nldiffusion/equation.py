@@ -97,8 +97,10 @@ class NonlinearDiffusionPDE(PDEBase):
         subdiagonal (``bands[1 + i - j, j] = d rate_i / d p_j``).
 
         Exact: ``G u'_j / V_i`` off the diagonal and ``-(G_left + G_right) u'_j / V_j`` on it,
-        with ``u' = nu p^(nu - 1)`` (1 for nu = 1) where p > 0 and 0 where p <= 0 (the flux
-        uses max(p, 0)^nu). Given to the banded solvers because their finite-difference
+        with ``u' = nu p^(nu - 1)`` where p > 0 and 0 where p < 0 (the flux uses
+        max(p, 0)^nu); at p = 0 it is the slope for p -> 0+: 1 for nu = 1, 0 for nu > 1, and,
+        for nu < 1, where it is infinite, 0 (the solvers' error control then takes the
+        steps). Given to the banded solvers because their finite-difference
         Jacobian fails where fast-diffusion tails span hundreds of decades: on radial grids
         at nu = 0.37-0.41 in 3D, LSODA stopped with repeated convergence failures, and BDF
         took 2-3 s or more than 12 s instead of 1-2 s (docs/nldiffusion.md).
@@ -147,7 +149,8 @@ class NonlinearDiffusionPDE(PDEBase):
     ) -> ScalarField:
         """py-pde's solve, plus two banded implicit solvers through py-pde's ``scipy`` solver.
 
-        ``"banded-bdf"`` (the default): scipy's BDF with the tridiagonal ``jac_sparsity``;
+        ``"banded-bdf"`` (the default): scipy's BDF with the exact tridiagonal Jacobian as a
+        sparse matrix;
         ``"banded-lsoda"``: scipy's LSODA told the Jacobian is tridiagonal (``lband = uband
         = 1``), often faster, but it restarts in its non-stiff mode at every tracker
         interrupt and can crawl there (measured: 3D fast diffusion at nu = 0.4 stalled for
@@ -382,10 +385,10 @@ def _flux_jacobian_bands(density, nu, conductance, inverse_volume, bands):
     n = density.size
     for j in range(n):
         p = density[j]
-        if p <= 0.0:
-            slope = 0.0
-        elif nu == 1.0:
-            slope = 1.0
+        if nu == 1.0:
+            slope = 1.0 if p >= 0.0 else 0.0  # max(p, 0): diffusion into an empty cell
+        elif p <= 0.0:
+            slope = 0.0  # exact for nu > 1; for nu < 1 the slope at 0 is infinite
         else:
             slope = nu * p ** (nu - 1.0)
         left = conductance[j - 1] if j > 0 else 0.0

@@ -79,12 +79,30 @@ def test_exact_jacobian_matches_central_differences(nu, dimension):
         difference = equation.evolution_rate(ScalarField(grid, plus)).data
         difference -= equation.evolution_rate(ScalarField(grid, minus)).data
         full[:, j] = difference / (2.0 * step)
+    occupied = density > 0  # the central differences of empty cells are checked below
     for offset, row in ((1, 0), (0, 1), (-1, 2)):  # LAPACK's layout: bands[1 + i - j, j]
-        exact_band = bands[row, max(offset, 0) : density.size + min(offset, 0)]
+        columns = slice(max(offset, 0), density.size + min(offset, 0))
+        keep = occupied[columns]
         np.testing.assert_allclose(
-            exact_band, np.diagonal(full, offset), rtol=1e-6, atol=1e-9 * np.abs(full).max()
+            bands[row, columns][keep],
+            np.diagonal(full, offset)[keep],
+            rtol=1e-6,
+            atol=1e-9 * np.abs(full).max(),
         )
-    assert np.all(bands[:, [5, 17]] == 0.0)
+    # an empty cell's column: the slope of max(p, 0)^nu for p -> 0+ (1 at nu = 1, else 0)
+    empty_slope = 1.0 if nu == 1.0 else 0.0
+    for j in (5, 17):
+        assert np.all((bands[:, j] == 0.0) == (empty_slope == 0.0)), j
+    if nu == 1.0:  # one-sided: the right derivative, (rate(+h) - rate(0)) / h
+        step = 1e-6
+        plus = density.copy()
+        plus[5] = step
+        column = (
+            equation.evolution_rate(ScalarField(grid, plus)).data
+            - equation.evolution_rate(state).data
+        ) / step
+        np.testing.assert_allclose(bands[1, 5], column[5], rtol=1e-6)
+        np.testing.assert_allclose([bands[0, 5], bands[2, 5]], column[[4, 6]], rtol=1e-6)
     assert bands[0, 0] == 0.0 and bands[2, -1] == 0.0  # outside the matrix
     matrix = equation._jacobian_function(state, "banded-bdf")(0.0, density).toarray()
     for offset, row in ((1, 0), (0, 1), (-1, 2)):

@@ -29,8 +29,10 @@ from dem.analysis.report import Row, mean_over_runs, verdict
         (1.51, 1.486, (1.348, 1.624), "inconclusive"),
         (1.5, 1.44, (1.31, 1.571), "inconclusive"),
         (1.5, 1.453, (1.364, 1.543), "agrees"),
-        # an estimate outside its own interval is not judged
+        # an estimate outside its own interval is not judged where the interval holds the
+        # paper's value; an interval that excludes it still differs
         (1.5, 3.0, (1.45, 1.55), "inconclusive"),
+        (1.5, 0.30, (0.31, 0.63), "differs"),
     ],
 )
 def test_verdict_words(paper, value, interval, word):
@@ -172,3 +174,12 @@ def test_intervals_over_dependent_units_give_no_verdict(one_numba_thread):
     # c is judged against Eq. 3.1's 1.5; the paper's own exponent's c is given beside it
     (c_x,) = [r for r in msd if r.quantity.startswith("c = 1/(q-1) - 1/2 from alpha_x")]
     assert c_x.paper_text == "1.5 (n = 3, from q = 3/2; the paper's alpha_x = 1.33 gives 1.52)"
+
+
+def test_an_unjudged_row_without_an_interval_says_so():
+    from dem.analysis.report.table import NOT_JUDGED_PROFILE, compared
+
+    missing = compared("D", "q", 1.5, 1.4, (math.nan, math.nan), not_judged=NOT_JUDGED_PROFILE)
+    assert missing.label == "inconclusive (no finite estimate or interval)"
+    open_side = compared("D", "q", 1.5, 1.4, (-math.inf, 1.45), not_judged=NOT_JUDGED_PROFILE)
+    assert open_side.label == NOT_JUDGED_PROFILE  # open, and still over dependent units

@@ -50,6 +50,10 @@ def test_beverloo_intervals_are_the_delta_method_s_for_small_noise():
         D: {s: C * rho * (D - k) ** 1.5 * (1 + common[s] + rng.normal(0.0, 0.01)) for s in seeds}
         for D in (3.8, 11.0)
     }
+    one = {0: rates[3.8][0]}
+    assert beverloo_jackknife([(3.8, one, rho), (11.0, rates[11.0], rho)])[2] == (
+        "no interval: an outlet has one run, which a jackknife leaves out"
+    )
     (k_hat, c_hat), halves, note = beverloo_jackknife([(D, rates[D], rho) for D in rates])
     assert note == "jackknife over 12 seeds"
     samples = np.array([[rates[D][s] for D in rates] for s in seeds])  # (seeds, outlets)

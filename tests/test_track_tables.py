@@ -466,10 +466,14 @@ def test_analyze_tracks_refuses_a_copy_a_link_or_the_same_tracks_twice(tmp_path,
     # the same detections, rows shuffled and columns reordered: the same run
     table.sample(frac=1.0, random_state=1)[["particle", "frame", "y", "x"]].to_csv(
         tmp_path / "shuffled.csv", index=False)  # fmt: skip
+    # ... and with the particles numbered the other way round (a re-linked copy)
+    table.assign(particle=29 - table["particle"]).to_csv(tmp_path / "relabelled.csv",
+                                                          index=False)  # fmt: skip
     out = tmp_path / "report"
     for other, words in (("copy.csv", "holds the same tracks as"),
                          ("hard.csv", "are the same file"), ("link.csv", "are the same file"),
-                         ("shuffled.csv", "holds the same tracks as")):  # fmt: skip
+                         ("shuffled.csv", "holds the same tracks as"),
+                         ("relabelled.csv", "holds the same tracks as")):  # fmt: skip
         assert main(["analyze-tracks", str(take), str(tmp_path / other), "--diameter", "20",
                      "--out", str(out)]) == 2  # fmt: skip
         err = capsys.readouterr().err

@@ -89,11 +89,11 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         write_markdown(staging / "report.md", results, rows, figures, title, skipped)
         summary = write_json(staging / "report.json", results, rows, figures, title, skipped)
         written = [*figures, "report.md", "report.json"]
-        for old in _report_files(out):  # an earlier report's, which this one does not list
-            if old.name not in written:
-                old.unlink()
-        for name in written:
+        stale = [p for p in _report_files(out) if p.name not in written]
+        for name in written:  # first: a failure here has deleted nothing
             os.replace(staging / name, out / name)
+        for old in stale:  # an earlier report's, which this one does not list
+            old.unlink()
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         if created and not any(out.iterdir()):

@@ -29,16 +29,22 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
 
     The label starts with one of three words:
 
-    * ``agrees``: the whole interval lies within ``paper +- tolerance * |paper|`` (an
-      equivalence test): every value it allows is within the tolerance of the paper's, and
-      it is precise enough that it could have disagreed;
+    * ``agrees``: the interval contains ``paper`` and lies wholly within ``paper +-
+      tolerance * |paper|``: every value it allows is within the tolerance of the paper's,
+      and it is precise enough that it could have disagreed;
     * ``inconclusive``: the interval contains ``paper`` but reaches beyond that band (wider
       than it, or off-centre: an interval (1.50, 1.78) around 1.64 reaches 1.78 > 5/3 and
       does not agree with 1.5), or is open on one side (a profile that never closed), or
-      there is no finite estimate or interval;
+      there is no finite estimate or interval, or the estimate lies outside its own interval
+      (a biased bootstrap) while the interval holds ``paper``;
     * ``differs``: the interval excludes ``paper``, even one open on its other side; the
       label gives the signed relative difference of ``value`` from it, e.g.
-      ``differs (-9.9 %)``.
+      ``differs (-9.9 %)``. An interval that excludes ``paper`` is no less evidence where the
+      estimate lies outside it.
+
+    Not an equivalence test in the strict sense: an interval inside the band that misses
+    ``paper`` (1.53 [1.51, 1.55] against 1.5) differs; the tolerance says when an interval
+    holding the paper's value is precise enough to count as agreement.
     """
     low, high = (float(v) for v in interval)
     value = float(value)
@@ -54,19 +60,19 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
         raise InputError(
             f"verdict: paper and tolerance must be finite (tolerance > 0), got {paper}, {tolerance}"
         )
+    if not low <= paper <= high:
+        return f"differs ({100 * (value - paper) / abs(paper):+.1f} %)"
     if not low <= value <= high:  # a bootstrap percentile interval of a biased estimate
         return f"inconclusive (the estimate {value:.3g} lies outside its own interval)"
-    if low <= paper <= high:
-        half_width = 0.5 * (high - low)
-        share = f"{100 * tolerance:g} % of the paper's"
-        band = tolerance * abs(paper)
-        if half_width > band:
-            return f"inconclusive (half-width {half_width:.3g} > {share})"
-        reach = max(paper - low, high - paper)  # the farthest value the interval allows
-        if reach <= band:
-            return f"agrees (within {100 * reach / abs(paper):.1f} % <= {share})"
-        return f"inconclusive (reaches {100 * reach / abs(paper):.1f} % > {share})"
-    return f"differs ({100 * (value - paper) / abs(paper):+.1f} %)"
+    half_width = 0.5 * (high - low)
+    share = f"{100 * tolerance:g} % of the paper's"
+    band = tolerance * abs(paper)
+    if half_width > band:
+        return f"inconclusive (half-width {half_width:.3g} > {share})"
+    reach = max(paper - low, high - paper)  # the farthest value the interval allows
+    if reach <= band:
+        return f"agrees (within {100 * reach / abs(paper):.1f} % <= {share})"
+    return f"inconclusive (reaches {100 * reach / abs(paper):.1f} % > {share})"
 
 
 @dataclass(frozen=True)
@@ -142,8 +148,10 @@ def compared(outlet: str, quantity: str, paper: float | None, value: float, inte
     interval = (float(interval[0]), float(interval[1]))
     if paper is None:
         label = "-"
+    elif not_judged and math.isfinite(value) and not any(math.isnan(v) for v in interval):
+        label = not_judged  # an open side (a profile that never closed) is no better
     else:
-        label = not_judged or verdict(paper, value, interval)
+        label = verdict(paper, value, interval)
     return Row(
         outlet, quantity, paper_text or ("-" if paper is None else f"{paper:g}"),
         text or _fmt_interval(value, interval), label + note, _number(value),
@@ -386,6 +394,8 @@ def beverloo_jackknife(outlets: list) -> tuple:
         return None, none, "no k below both outlets"
     if len(seeds) < 3:
         return solved, none, f"no interval: {len(seeds)} seed(s), a jackknife needs 3"
+    if min(len(rates) for _, rates, _ in outlets) < 2:
+        return solved, none, "no interval: an outlet has one run, which a jackknife leaves out"
     replicates = [solve(seed) for seed in seeds]
     if any(r is None for r in replicates):
         return solved, none, "no interval: leaving a seed out leaves no k below both outlets"
