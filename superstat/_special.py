@@ -6,7 +6,8 @@ that call them can still be cached to disk: a ctypes pointer would make every ke
 
 The Gamma and digamma *differences* are written with Stirling series for large arguments:
 near q = 1 the q-Gaussian's normalisation is ``lgamma(p - 1/2) - lgamma(p)`` with
-``p = 1/(q - 1) ~ 1e12``, where the plain difference loses every digit.
+``p = 1/(q - 1) ~ 1e12``, where the plain difference loses every digit. Below the series
+range (an argument under 10) both are shifted up into it by the recurrence of Gamma.
 """
 
 import math
@@ -55,7 +56,11 @@ _DIGAMMA_SERIES = (
     1.0 / 12.0,
 )
 # At x >= 10 the first omitted Stirling term is below 4e-17: the series is exact in float64.
+# Below, both functions shift their arguments up into that range by the recurrence
+# Gamma(x + 1) = x Gamma(x) (psi(x + 1) = psi(x) + 1/x): at most 10 steps.
 _ASYMPTOTIC_FROM = 10.0
+_SMALLEST_NORMAL = 2.2250738585072014e-308
+_LARGEST = 1.7976931348623157e308
 
 
 @njit(cache=True)
@@ -72,14 +77,41 @@ def _lgamma_tail(x: float) -> float:
 
 
 @njit(cache=True)
-def _digamma_tail(x: float) -> float:
-    """Remainder ln x - psi(x) - 1/(2x), as its Bernoulli series."""
+def _log_ratio(num: float, den: float, diff: float) -> float:
+    """ln(num/den) for num = den + diff, both > 0: log1p(diff/den) where num is near den,
+    else the log of the ratio (log1p loses the digits of num/den when num << den)."""
+    r = diff / den
+    if -0.5 < r < 1.0:
+        return math.log1p(r)
+    ratio = num / den
+    if _SMALLEST_NORMAL <= ratio <= _LARGEST:
+        return math.log(ratio)
+    return math.log(num) - math.log(den)  # the ratio leaves the normal float64 range
+
+
+@njit(cache=True)
+def _stirling_ratio(x: float, a: float, x_plus_a: float) -> float:
+    """log_gamma_ratio for x, x + a >= 10, from the Stirling series of both."""
+    # (x + a - 1/2) ln(x + a) - (x - 1/2) ln x - a - a ln x, regrouped to keep log1p's accuracy.
+    return (
+        (x_plus_a - 0.5) * _log_ratio(x_plus_a, x, a) - a + _lgamma_tail(x_plus_a) - _lgamma_tail(x)
+    )
+
+
+@njit(cache=True)
+def _digamma_series_difference(x: float, a: float) -> float:
+    """digamma_difference for x >= 10, a > 0, from psi(y) = ln y - 1/(2y) - tail(y)."""
+    log_ratio = math.log1p(a / x)  # ln(x + a) - ln x
+    total = log_ratio + 0.5 * (a / (x + a)) / x  # 1/(2x) - 1/(2(x + a))
+    # tail(x) - tail(x + a) = sum_k c_k x^-2k (1 - (1 + a/x)^-2k), each term exact by expm1
+    # (the plain difference of the two tails keeps no digit of it for a << x)
     inv2 = 1.0 / (x * x)
-    total = 0.0
     power = inv2
+    order = 2.0
     for c in _DIGAMMA_SERIES:
-        total += c * power
+        total -= c * power * math.expm1(-order * log_ratio)
         power *= inv2
+        order += 2.0
     return total
 
 
@@ -90,18 +122,40 @@ def log_gamma_ratio(x: float, a: float, x_plus_a: float) -> float:
     For x -> inf the value goes to 0 like a(a - 1)/(2x), so it is the quantity to compute:
     the plain ``lgamma`` difference would carry an absolute error of ``eps * x ln x``.
     ``x_plus_a`` is passed by the caller, who can often form it without the rounding of
-    ``x + a`` (which matters where x + a is near 0).
+    ``x + a`` (which matters where x + a is near 0). Where x or x + a is below 10, both are
+    shifted up by k = ceil(10 - min(x, x + a)) <= 10 steps of Gamma(x + 1) = x Gamma(x).
+    Measured against mpmath: an absolute error below 1.5 eps (1 + |a| + |value|); the eps |a|
+    is the series' own (x = 1e12, a = 1e6: 7e-11 on a value of 0.5), and below the series
+    range the error is under 4 eps (1 + |value|).
     """
-    if x_plus_a < _ASYMPTOTIC_FROM:
+    smaller = min(x, x_plus_a)
+    if smaller >= _ASYMPTOTIC_FROM:
+        return _stirling_ratio(x, a, x_plus_a)
+    if not smaller > 0.0:  # outside the domain (or nan): the plain difference, as it always was
         return math.lgamma(x_plus_a) - math.lgamma(x) - a * math.log(x)
-    # (x + a - 1/2) ln(x + a) - (x - 1/2) ln x - a - a ln x, regrouped to keep log1p's accuracy.
-    return (x + a - 0.5) * math.log1p(a / x) - a + _lgamma_tail(x_plus_a) - _lgamma_tail(x)
+    steps = math.ceil(_ASYMPTOTIC_FROM - smaller)
+    # ln Gamma(z) = ln Gamma(z + k) - sum_j ln(z + j); a ln((x + k)/x) moves a ln x to x + k
+    shift = math.log1p(steps / x) if x > 1.0 else math.log(x + steps) - math.log(x)
+    total = _stirling_ratio(x + steps, a, x_plus_a + steps) + a * shift
+    for j in range(steps):
+        total -= _log_ratio(x_plus_a + j, x + j, a)
+    return total
 
 
 @njit(cache=True)
 def digamma_difference(x: float, a: float) -> float:
-    """psi(x + a) - psi(x) for a > 0, accurate relative to itself for all x > 0."""
-    if x < _ASYMPTOTIC_FROM:
+    """psi(x + a) - psi(x) for a > 0, accurate relative to itself for all x > 0.
+
+    Below x = 10, psi(x) = psi(x + k) - sum_j 1/(x + j) shifts x into the series range: the
+    difference is then a sum of positive terms, a/((x + j)(x + j + a)), with no cancellation.
+    """
+    if x >= _ASYMPTOTIC_FROM:
+        return _digamma_series_difference(x, a)
+    if not x > 0.0:  # outside the domain (or nan): the plain difference, as it always was
         return psi(x + a) - psi(x)
-    # psi(y) = ln y - 1/(2y) - tail(y); each difference below is of its own small size.
-    return math.log1p(a / x) + 0.5 * a / (x * (x + a)) - (_digamma_tail(x + a) - _digamma_tail(x))
+    steps = math.ceil(_ASYMPTOTIC_FROM - x)
+    total = _digamma_series_difference(x + steps, a)
+    for j in range(steps):
+        shifted = x + j
+        total += (a / (shifted + a)) / shifted
+    return total

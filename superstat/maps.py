@@ -22,6 +22,23 @@ FINITE_VARIANCE_LIMIT = 5.0 / 3.0
 _LARGEST = sys.float_info.max
 
 
+# The largest arguments whose q is above 1 in float64: beyond them q rounds to 1, outside the
+# superstatistical range 1 < q < 3 (and c_from_q would refuse it). tests/test_maps.py checks
+# that each is the last float64 with q > 1.
+LARGEST_C = 9007199254740990.0  # q = 1 + 1/(c + 1/2): c + 1/2 below 2^53
+LARGEST_SQUARED_GAUSSIANS = 1.801439850948198e16  # q = 1 + 2/(n + 1): n + 1 below 2^54
+LARGEST_STUDENT_DOF = 3.6028797018963964e16  # q = (dof + 3)/(dof + 1)
+
+
+def _check_above_one(q: float, where: str, name: str, value: float, largest: float) -> None:
+    """Refuse an argument so large that its q rounds to 1 in float64."""
+    if not q > 1.0:
+        raise InputError(
+            f"{where}: {name} must be at most {largest!r} (beyond, q rounds to 1 in float64, "
+            f"outside 1 < q < 3), got {value!r}"
+        )
+
+
 def _check_q(q: float, where: str) -> float:
     return _checks.in_range(where, "q", q, -math.inf, 3.0, note="for a normalisable q-Gaussian")
 
@@ -31,18 +48,23 @@ def _check_q_superstatistical(q: float, where: str) -> float:
 
 
 def c_from_q(q: float) -> float:
-    """Chi-squared shape c of Eq. 4.3 from q: c = 1/(q - 1) - 1/2 (Eq. 4.7)."""
+    """Chi-squared shape c of Eq. 4.3 from q: c = 1/(q - 1) - 1/2 (Eq. 4.7).
+
+    Written (3 - q)/(2 (q - 1)): both differences are exact in float64 for 1 < q < 3, so c is
+    correctly rounded; ``1/(q - 1) - 1/2`` cancels near q = 3 (5e-9 relative at 3 - 1e-8).
+    """
     q = _check_q_superstatistical(q, "c_from_q")
-    return 1.0 / (q - 1.0) - 0.5
+    return (3.0 - q) / (2.0 * (q - 1.0))
 
 
 def q_from_c(c: float) -> float:
-    """q from the chi-squared shape: q = 1 + 1/(c + 1/2) (Eq. 4.7)."""
+    """q from the chi-squared shape: q = 1 + 1/(c + 1/2) (Eq. 4.7), for 0 < c <= LARGEST_C."""
     c = _checks.positive("q_from_c", "c", c)
     q = 1.0 + 1.0 / (c + 0.5)
     # c below ~1e-16 gives c + 1/2 = 1/2 in float: q would round to 3, outside q < 3.
     if not q < 3.0:
         raise InputError(f"q_from_c: c = {c!r} is too small to resolve q < 3 in float64")
+    _check_above_one(q, "q_from_c", "c", c, LARGEST_C)
     return q
 
 
@@ -52,13 +74,15 @@ def squared_gaussians_from_q(q: float) -> float:
 
 
 def q_from_squared_gaussians(n: float) -> float:
-    """q from the number n = 2c of squared Gaussians: q = 1 + 2/(n + 1)."""
+    """q from the number n = 2c of squared Gaussians: q = 1 + 2/(n + 1), for
+    0 < n <= LARGEST_SQUARED_GAUSSIANS."""
     n = _checks.positive("q_from_squared_gaussians", "n", n)
     q = 1.0 + 2.0 / (n + 1.0)
     if not q < 3.0:  # n below ~2e-16: q rounds to 3, outside q < 3
         raise InputError(
             f"q_from_squared_gaussians: n = {n!r} is too small to resolve q < 3 in float64"
         )
+    _check_above_one(q, "q_from_squared_gaussians", "n", n, LARGEST_SQUARED_GAUSSIANS)
     return q
 
 
@@ -69,13 +93,15 @@ def student_dof_from_q(q: float) -> float:
 
 
 def q_from_student_dof(dof: float) -> float:
-    """q from Student-t degrees of freedom: q = (dof + 3)/(dof + 1)."""
+    """q from Student-t degrees of freedom: q = (dof + 3)/(dof + 1), for
+    0 < dof <= LARGEST_STUDENT_DOF."""
     dof = _checks.positive("q_from_student_dof", "dof", dof)
     q = (dof + 3.0) / (dof + 1.0)
     if not q < 3.0:  # dof below ~1e-16: q rounds to 3, outside q < 3
         raise InputError(
             f"q_from_student_dof: dof = {dof!r} is too small to resolve q < 3 in float64"
         )
+    _check_above_one(q, "q_from_student_dof", "dof", dof, LARGEST_STUDENT_DOF)
     return q
 
 

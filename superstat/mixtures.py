@@ -64,7 +64,10 @@ def chi_squared_marginal(c: float, b: float):
 
 _LOG_SMALLEST = math.log(np.finfo(float).tiny)
 _LOG_LARGEST = math.log(np.finfo(float).max)
+_SMALLEST_NORMAL = float(np.finfo(float).tiny)
+_LARGEST = float(np.finfo(float).max)
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
+_LOG_SQRT_2PI = math.log(_SQRT_2PI)
 _TAIL_PROBABILITIES = np.array([1e-15, 1e-10, 1e-6, 1e-3, 0.05, 0.25, 0.5])
 
 
@@ -76,58 +79,166 @@ class MarginalEstimate:
     error: float
 
 
-def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
-    """p(u) = int g(beta) f_B(u | beta) d beta (Eq. 4.2) by adaptive quadrature.
+@dataclass(frozen=True)
+class _Standardised:
+    """A law of beta as ``beta = low + scale Z``, where Z >= 0 is the law's standard variable
+    (loc 0, scale 1, shifted to start at 0), and ``ln Z = centre + width t`` is the variable
+    of integration: t has the log-density ``log_density(t, ln Z, Z)``."""
 
-    The integral runs over ln beta on the whole real line (scipy's ``quad_vec``, all u at
-    once), where the integrand is smooth and decays on both sides for the three classes, with
-    breakpoints at quantiles of g. ``error`` is quad_vec's estimate of the absolute error
-    (max-norm over u) plus ``|int g - 1|`` times the largest density: the density is only as
-    exact as g's own logpdf (scipy's gamma at shape c loses ~1e-16 c of it: 3e-3 at c = 1e12),
-    and that shows in the integral of g.
+    low: float
+    scale: float
+    median: float  # of Z
+    centre: float
+    width: float
+    log_density: object
+    points: np.ndarray  # breakpoints in t
+    name: str
+    outside: float  # the law's mass where Z is not a normal float64, from its cdf
+
+
+def _standardised(beta_distribution, where: str) -> _Standardised:
+    """The variable marginal_pdf integrates over, free of the law's loc and scale.
+
+    Integrating over ln Z rather than ln beta keeps a scale of 1e200 (or 1e-13) out of the
+    law's logpdf, whose (beta - loc)/scale would under- or overflow, and turns a pdf singular
+    at the support's lower end (Gamma shape < 1, or any such law shifted by loc) into the
+    finite density Z g(Z) of ln Z. The log-normal law has the exact density of ln Z = s N,
+    a normal one, whatever its width s (a width of 1e-300 leaves Z = 1 in float64).
     """
-    rtol = _checks.in_range("marginal_pdf", "rtol", rtol, 0.0, 1.0)
-    _check_beta_distribution(beta_distribution, "marginal_pdf")
-    u = _checks.real_array("marginal_pdf", "u", u)
-    half_u2 = 0.5 * u.ravel() ** 2
-    median = float(beta_distribution.median())
+    law = beta_distribution.dist
+    name = law.name
+    shapes, loc, scale = law._parse_args(*beta_distribution.args, **beta_distribution.kwds)
+    scale = float(scale)
+    start = float(beta_distribution.a)  # the standard law's support starts here
+    low = float(loc) + scale * start
+    if isinstance(law, type(stats.lognorm)):  # Z = exp(s N), N standard normal
+        width = float(shapes[0])
+        points = stats.norm.ppf(_TAIL_PROBABILITIES)
+        points = np.unique(np.concatenate([points, -points]))
+        with np.errstate(divide="ignore", over="ignore"):  # a width of 1e-310: +-inf
+            outside = stats.norm.cdf(_LOG_SMALLEST / width) + stats.norm.sf(_LOG_LARGEST / width)
+        return _Standardised(
+            low, scale, 1.0, 0.0, width, _normal_log_density, points, name, float(outside)
+        )
+    standard = law(*shapes)
+    median = float(standard.median()) - start
     if not 0.0 < median < math.inf:
         raise InputError(
-            f"marginal_pdf: beta_distribution's median must be a positive float64 (the "
-            f"integral is centred there), got {median!r} for {beta_distribution.dist.name}"
+            f"{where}: beta_distribution's median must be a positive float64 (the integral is "
+            f"centred there; in units of its scale, above its support's lower end), got "
+            f"{median!r} for {name}"
         )
-    centre = math.log(median)
-    # ln(beta/median) at quantiles of g far into both tails and at the support's ends: the
+    # ln(Z/median) at quantiles of g far into both tails and at the support's ends: the
     # breakpoints by which quad_vec finds a narrow g (chi-squared c = 1e8) and its edges
-    quantiles = np.concatenate(
-        [
-            beta_distribution.ppf(_TAIL_PROBABILITIES),
-            beta_distribution.isf(_TAIL_PROBABILITIES),
-            beta_distribution.support(),
-        ]
-    )
+    with np.errstate(over="ignore", invalid="ignore"):
+        quantiles = np.concatenate(
+            [
+                standard.ppf(_TAIL_PROBABILITIES),
+                standard.isf(_TAIL_PROBABILITIES),
+                np.asarray(standard.support(), dtype=float),
+            ]
+        )
+    quantiles = quantiles - start
     quantiles = quantiles[(quantiles > 0) & np.isfinite(quantiles)]
     with np.errstate(divide="ignore"):  # a quantile below 1e-16 median: -inf, dropped
         points = np.unique(np.log1p((quantiles - median) / median))
 
-    def integrand(log_ratio):
-        log_beta = centre + log_ratio
-        # beta must be a normal float64; g's mass beyond shows in |int g - 1| (``error``)
-        if not _LOG_SMALLEST <= log_beta <= _LOG_LARGEST:
-            return np.zeros(half_u2.size + 1)
-        beta = math.exp(log_beta)
-        # g(beta) beta, the density of ln beta; nan where scipy's (beta - loc)/scale
-        # overflowed, far in the tail, where it is 0 in float64
-        with np.errstate(over="ignore", invalid="ignore"):
-            log_weight = float(beta_distribution.logpdf(beta)) + log_beta
-        if not log_weight > _LOG_SMALLEST:
-            return np.zeros(half_u2.size + 1)
-        # sqrt(beta/(2 pi)) = sqrt(median) sqrt(ratio/(2 pi)): sqrt(median) is applied after,
-        # so the integrand stays in float64 for a median of 1e300 (or 1e-300); the last
-        # component integrates g itself, to 1 where its logpdf is exact
-        gaussian = math.exp(log_weight + 0.5 * log_ratio) / _SQRT_2PI * np.exp(-beta * half_u2)
+    def log_density(t, log_z, z):  # of ln Z: Z g(Z)
+        return float(standard.logpdf(start + z)) + log_z
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        outside = float(standard.cdf(start + _SMALLEST_NORMAL) + standard.sf(start + _LARGEST))
+    return _Standardised(
+        low,
+        scale,
+        median,
+        math.log(median),
+        1.0,
+        log_density,
+        points[np.isfinite(points)],
+        name,
+        outside,
+    )
+
+
+def _normal_log_density(t, log_z, z):
+    return -0.5 * t * t - _LOG_SQRT_2PI
+
+
+def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
+    """p(u) = int g(beta) f_B(u | beta) d beta (Eq. 4.2) by adaptive quadrature.
+
+    The law is written ``beta = low + scale Z`` with Z its standard variable (loc 0, scale 1,
+    starting at 0), and the integral runs over ln Z on the whole real line (scipy's
+    ``quad_vec``, all u at once), where the integrand is smooth and decays on both sides for
+    the three classes, with breakpoints at quantiles of g. For a pure scale family (low = 0:
+    the three classes) this is ``p(u) = sqrt(scale) p_Z(u sqrt(scale))``, so that any scale
+    in float64 gives the same accuracy. ``error`` is quad_vec's estimate of the absolute error
+    (max-norm over u), plus a bound on what lies beyond the float64 range of Z, plus
+    ``|int g - 1|`` times the largest density: the density is only as exact as g's own logpdf
+    (scipy's gamma at shape c loses ~1e-16 c of it: 3e-3 at c = 1e12), and that shows in the
+    integral of g. It is ``inf`` where no bound holds (an integrand that does not decay at the
+    edge of float64). Refused rather than returned: a law whose pdf integrates to more than
+    1/2 away from its own cdf over the float64 range of Z (a logpdf too inexact to integrate:
+    scipy's gamma at shape 1e20), or whose density of ln Z exceeds float64, and a density
+    that is not finite.
+    """
+    rtol = _checks.in_range("marginal_pdf", "rtol", rtol, 0.0, 1.0)
+    _check_beta_distribution(beta_distribution, "marginal_pdf")
+    u = _checks.real_array("marginal_pdf", "u", u)
+    law = _standardised(beta_distribution, "marginal_pdf")
+    flat_u = u.ravel()
+    # f_B(u | beta) with beta = low + scale Z: exp(-low u^2/2) sqrt(beta/(2 pi)) exp(-Z v^2/2),
+    # v = u sqrt(scale); sqrt(beta) = sqrt(M) sqrt(beta/M) with M = low + scale median, so
+    # that the integrand stays in float64 for a median beta of 1e300 (or 1e-300)
+    with np.errstate(over="ignore"):  # u^2 beyond float64: inf, and exp(-inf) = 0
+        half_v2 = 0.5 * (flat_u * math.sqrt(law.scale)) ** 2
+        half_low_u2 = 0.5 * law.low * flat_u**2 if law.low > 0 else np.zeros(flat_u.size)
+        offset = law.low / law.scale  # low/scale: inf for a law far narrower than its loc
+    if offset < math.inf:
+        sqrt_m = math.sqrt(law.scale) * math.sqrt(offset + law.median)
+    else:
+        sqrt_m = math.sqrt(law.low)
+    log_z_range = (_LOG_SMALLEST, _LOG_LARGEST)
+
+    def integrand(t):
+        log_z = law.centre + law.width * t
+        # Z must be a normal float64; g's mass beyond shows in |int g - 1| and the edge terms
+        if not log_z_range[0] <= log_z <= log_z_range[1]:
+            return np.zeros(flat_u.size + 1)
+        z = math.exp(log_z)
+        # the density of t; nan or -inf far in a tail, where it is 0 in float64, and +inf
+        # only where start + Z rounds onto a singular lower end of the support: 0 too
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            log_weight = law.log_density(t, log_z, z)
+        if not _LOG_SMALLEST < log_weight < math.inf:
+            return np.zeros(flat_u.size + 1)
+        if log_weight > _LOG_LARGEST:
+            raise InputError(
+                f"marginal_pdf: beta_distribution's logpdf must give a density of ln beta "
+                f"below float64's largest, got e^{log_weight:.4g} at beta = "
+                f"{law.low + law.scale * z:.6g} for {law.name} (its logpdf is not accurate "
+                "there: scipy's gamma and invgamma lose ~1e-16 a of it at shape a)"
+            )
+        if offset == 0.0:
+            half_log_ratio = 0.5 * (log_z - law.centre)  # ln sqrt(Z/median)
+        elif offset < math.inf:
+            half_log_ratio = 0.5 * math.log((offset + z) / (offset + law.median))
+        else:
+            half_log_ratio = 0.0
+        gaussian = (
+            math.exp(log_weight + half_log_ratio) / _SQRT_2PI * np.exp(-(half_low_u2 + z * half_v2))
+        )
+        # the last component integrates g itself, to 1 where its logpdf is exact
         return np.append(gaussian, math.exp(log_weight))
 
+    # the range of t over which Z is a normal float64, and one e-fold of Z in t
+    if law.width > 0:
+        edges = tuple((edge - law.centre) / law.width for edge in log_z_range)
+        e_fold = 1.0 / law.width
+    else:
+        edges, e_fold = (-math.inf, math.inf), 1.0
+    points = law.points[(law.points >= edges[0]) & (law.points <= edges[1])]
     density, error = integrate.quad_vec(
         integrand,
         -np.inf,
@@ -138,33 +249,52 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
         # a smooth integrand converges in ~20 intervals; a law with a noisy logpdf (a narrow
         # g) never meets rtol, and more intervals only cost time
         limit=200,
-        points=points[(points >= _LOG_SMALLEST - centre) & (points <= _LOG_LARGEST - centre)],
+        points=points,
     )
-    density, mass = density[:-1] * math.sqrt(median), density[-1]
-    # beyond the float64 range of beta the integrand is cut, not integrated; where it still
+    density, mass = density[:-1] * sqrt_m, density[-1]
+    # the integral of g against its own cdf: a logpdf too inexact to integrate (scipy's gamma
+    # at shape 1e20 is off by e^25; at 1e40 it is 0 everywhere, and so were density and bound)
+    if not abs(mass - (1.0 - law.outside)) <= 0.5:
+        raise InputError(
+            f"marginal_pdf: beta_distribution's pdf must integrate to its cdf's "
+            f"{1.0 - law.outside:.6g} over the float64 range, got {mass:.6g} for {law.name}: "
+            "its logpdf is not accurate enough to integrate (scipy's gamma and invgamma lose "
+            "~1e-16 a of it at shape a)"
+        )
+    # beyond the float64 range of Z the integrand is cut, not integrated; where it still
     # weighs there (sqrt(beta) g(beta) beta ~ beta^-a with a small: the inverse chi-squared
     # class near n = 1, whose p(0) is infinite for n <= 1) that tail is part of the error
-    cut = sum(_edge_tail(integrand, edge - centre, inward)[:-1]
-              for edge, inward in ((_LOG_LARGEST, -1.0), (_LOG_SMALLEST, 1.0)))  # fmt: skip
-    error = (error + float(np.max(cut, initial=0.0))) * math.sqrt(median)
+    cut = sum(
+        _edge_tail(integrand, edge, inward, e_fold)[:-1]
+        for edge, inward in ((edges[1], -1.0), (edges[0], 1.0))
+        if math.isfinite(edge)
+    )
+    error = (error + float(np.max(cut, initial=0.0))) * sqrt_m
     error += abs(mass - 1.0) * float(np.max(density, initial=0.0))
+    if not (np.all(np.isfinite(density)) and error >= 0.0):
+        raise InputError(
+            f"marginal_pdf: the quadrature of Eq. 4.2 must be finite, got densities "
+            f"{density[:3]!r} and error {error!r} for {law.name} (a law whose integrand "
+            "leaves float64)"
+        )
     return MarginalEstimate(density.reshape(u.shape), float(error))
 
 
-def _edge_tail(integrand, edge: float, inward: float) -> np.ndarray:
-    """A bound on the integral of ``integrand`` beyond ``edge`` (a log ratio), from its decay
-    over the outermost e-fold inside where it is not 0 (a law's logpdf may fail a few e-folds
-    short of the float64 edge): v/a for v ~ exp(-a |x|), counting what lies between that
-    point and the edge twice; inf where it does not decay."""
+def _edge_tail(integrand, edge: float, inward: float, e_fold: float = 1.0) -> np.ndarray:
+    """A bound on the integral of ``integrand`` beyond ``edge``, from its decay over the
+    outermost e-fold of Z (``e_fold`` in the variable of integration) inside where it is not
+    0 (a law's logpdf may fail a few e-folds short of the float64 edge): v/a for
+    v ~ exp(-a |x|), counting what lies between that point and the edge twice; inf where it
+    does not decay."""
     for step in range(1, 30):
-        outer = integrand(edge + step * inward)
+        outer = integrand(edge + step * e_fold * inward)
         if np.any(outer[:-1] > 0):
             break
     else:
         return np.zeros(outer.size)
-    inner = integrand(edge + (step + 1) * inward)
+    inner = integrand(edge + (step + 1) * e_fold * inward)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rate = np.log(inner / outer)
+        rate = np.log(inner / outer) / e_fold
         return np.where(outer > 0, np.where(rate > 0, outer / rate, np.inf), 0.0)
 
 
@@ -193,7 +323,19 @@ def _check_beta_distribution(beta_distribution, where: str) -> None:
 def sample_superstatistics(
     beta_distribution, size: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Draw beta from g, then u | beta from Eq. 4.1; returns (u, beta)."""
+    """Draw beta from g, then u | beta from Eq. 4.1; returns (u, beta).
+
+    u = xi/sqrt(beta), xi standard normal. A Gamma law (the chi-squared class) of small shape
+    c draws beta below the normal float64 range (below 2.2e-308: 8e-4 of the draws at
+    c = 0.01, b = 1, and half of them at c = 0.001), where beta rounds to 0 or a subnormal and
+    xi/sqrt(beta) would be inf or inexact. Those draws are drawn again, in logarithms, from g
+    conditioned on beta < 2.2e-308 (after all the others, which stay the draws of
+    ``beta_distribution.rvs`` and ``rng.standard_normal``, unchanged), and get
+    ``u = xi exp(-ln(beta)/2)``: exact, and +-inf only where ``|u|`` itself exceeds float64's
+    largest (c below ~0.01: 24% of the draws at c = 0.001, b = 1). Their beta is returned as
+    its float64 rounding, 0 or a subnormal. Any other law that draws beta below the normal
+    float64 range is refused.
+    """
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(
             f"sample_superstatistics: rng must be a numpy.random.Generator, got {rng!r:.40}"
@@ -201,4 +343,43 @@ def sample_superstatistics(
     _check_beta_distribution(beta_distribution, "sample_superstatistics")
     size = _checks.integer("sample_superstatistics", "size", size, 1)
     beta = beta_distribution.rvs(size=size, random_state=rng)
-    return rng.standard_normal(size) / np.sqrt(beta), beta
+    xi = rng.standard_normal(size)
+    below = ~(beta >= _SMALLEST_NORMAL)  # 0 or a subnormal
+    if not below.any():
+        return xi / np.sqrt(beta), beta
+    law = beta_distribution.dist
+    shapes, loc, scale = law._parse_args(*beta_distribution.args, **beta_distribution.kwds)
+    count = int(below.sum())
+    if not (isinstance(law, type(stats.gamma)) and loc == 0 and scale >= _SMALLEST_NORMAL):
+        raise InputError(
+            f"sample_superstatistics: beta_distribution must draw beta in the normal float64 "
+            f"range (>= 2.2e-308; only a Gamma law of loc 0 and a normal scale is redrawn in "
+            f"logarithms there), got {count} of {size} draws below it from {law.name}"
+        )
+    shape, scale = float(shapes[0]), float(scale)
+    # X = beta/scale ~ Gamma(shape) conditioned on X < tiny/scale <= 1
+    log_x = _gamma_log_below(shape, _LOG_SMALLEST - math.log(scale), count, rng)
+    log_beta = log_x + math.log(scale)
+    u = xi / np.sqrt(beta, where=~below, out=np.ones(size))
+    with np.errstate(divide="ignore", over="ignore"):  # xi = 0: ln 0; |u| beyond float64: inf
+        u[below] = np.copysign(np.exp(np.log(np.abs(xi[below])) - 0.5 * log_beta), xi[below])
+    beta = beta.copy()
+    beta[below] = np.exp(log_beta)
+    return u, beta
+
+
+def _gamma_log_below(shape: float, log_limit: float, count: int, rng) -> np.ndarray:
+    """``count`` draws of ln X, X ~ Gamma(shape) conditioned on X < e^log_limit <= 1.
+
+    By rejection: X = limit V^(1/shape), V uniform on (0, 1], has the density x^(shape - 1)
+    on (0, limit); accepting it with probability e^-X (>= 1/e) leaves x^(shape - 1) e^-x.
+    """
+    out = np.empty(count)
+    filled = 0
+    while filled < count:
+        need = count - filled
+        log_x = log_limit + np.log1p(-rng.random(need)) / shape
+        taken = log_x[np.exp(log_x) <= rng.standard_exponential(need)]
+        out[filled : filled + taken.size] = taken
+        filled += taken.size
+    return out

@@ -53,7 +53,7 @@ from scipy import fft, special, stats
 
 from ._checks import InputError, InputTypeError
 from .fit import _non_negative_int, _positive_int
-from .maps import q_from_c
+from .maps import LARGEST_C, q_from_c
 from .mixtures import chi_squared_beta, inverse_chi_squared_beta, log_normal_beta
 
 # The theory needs beta to vary much more slowly than u decorrelates: the separation holds
@@ -237,6 +237,12 @@ def _merged_m2_m4(a, na, b, nb):
         + 4 * delta * (na * b[2] - nb * a[2]) / n
     )
     return m2, m4
+
+
+def _q_of_c(c: float) -> float:
+    """q = 1 + 1/(c + 1/2), and 1.0 where c is beyond maps.LARGEST_C (q - 1 below float64's
+    resolution there; an interval's open end is c = inf)."""
+    return 1.0 if c > LARGEST_C else q_from_c(c)
 
 
 def _window_variances(packed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
@@ -626,8 +632,8 @@ def superstatistics_from_series(
     b_interval = tuple(float(v) * unit for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
     _check_units(b_interval, spread_data, scale_of_beta)
     q_interval = (
-        1.0 if math.isinf(c_interval[1]) else q_from_c(c_interval[1]),
-        q_from_c(c_interval[0]),
+        _q_of_c(c_interval[1]),
+        _q_of_c(c_interval[0]),
     )
 
     # the verdicts, in words
@@ -651,7 +657,7 @@ def superstatistics_from_series(
             f"(lower bound < {SEPARATION_RATIO:g})"
         )
     statement += (
-        f"; c = {c:.3g} [{c_interval[0]:.3g}, {c_interval[1]:.3g}], q = {q_from_c(c):.3g} "
+        f"; c = {c:.3g} [{c_interval[0]:.3g}, {c_interval[1]:.3g}], q = {_q_of_c(c):.3g} "
         f"(a constant beta gives c = {float(np.median(null_shapes)):.3g} at this T)."
     )
     reasons = []
@@ -681,7 +687,7 @@ def superstatistics_from_series(
         c_noise_free=c_noise_free,
         b=b * unit,
         b_interval=b_interval,
-        q=q_from_c(c),
+        q=_q_of_c(c),
         q_interval=q_interval,
         confidence=confidence,
         classes=classes,

@@ -1,6 +1,7 @@
 """The q <-> c <-> n <-> dof <-> nu <-> alpha maps: round trips, paper values, domains."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -101,10 +102,11 @@ def test_maps_just_inside_float64_against_mpmath():
     import mpmath as mp
 
     with mp.workdps(40):
-        for dof in (1e-15, 1e-10, 1e300):
+        # (dof and n of 1e300 gave q = 1.0, outside 1 < q < 3: now refused, tested below)
+        for dof in (1e-15, 1e-10, 1e16, maps.LARGEST_STUDENT_DOF):
             exact = (mp.mpf(dof) + 3) / (mp.mpf(dof) + 1)
             assert maps.q_from_student_dof(dof) == pytest.approx(float(exact), rel=1e-15)
-        for n in (1e-15, 1e300):
+        for n in (1e-15, 1e15, maps.LARGEST_SQUARED_GAUSSIANS):
             exact = 1 + 2 / (mp.mpf(n) + 1)
             assert maps.q_from_squared_gaussians(n) == pytest.approx(float(exact), rel=1e-15)
         for alpha in (1e-300, 2.3e-308, 1e15):
@@ -138,3 +140,50 @@ def test_moment_condition_for_huge_orders_against_mpmath():
             with mp.workdps(400):
                 exact = mp.mpf(q) < 1 + 2 / (mp.mpf(order) + 1)
             assert maps.moment_is_finite(q, order) == bool(exact), (q, order)
+
+
+# Review: 1/(q - 1) - 1/2 cancels near q = 3 (5e-9 relative at q = 3 - 1e-8). (3 - q) and
+# (q - 1) are exact in float64 for 1 < q < 3, so c is one division: correctly rounded.
+@pytest.mark.parametrize(
+    "q",
+    [3.0 - 1e-8, 3.0 - 1e-12, float(np.nextafter(3.0, 0.0)), 2.999, 2.5, 1.5, 1.1, 1 + 1e-9,
+     1 + 2**-52],
+)  # fmt: skip
+def test_c_from_q_is_correctly_rounded(q):
+    from fractions import Fraction
+
+    exact = 1 / (Fraction(q) - 1) - Fraction(1, 2)
+    assert maps.c_from_q(q) == float(exact)
+    assert maps.squared_gaussians_from_q(q) == float(2 * exact)
+
+
+@given(superstatistical_q)
+def test_c_from_q_against_exact_rationals(q):
+    from fractions import Fraction
+
+    assert maps.c_from_q(q) == float(1 / (Fraction(q) - 1) - Fraction(1, 2))
+
+
+# Review: q_from_c, q_from_student_dof and q_from_squared_gaussians returned q = 1.0 from 1e17
+# on, outside the 1 < q < 3 they promise (then c_from_q(q_from_c(1e17)) raised).
+@pytest.mark.parametrize(
+    ("function", "name", "largest", "exact"),
+    [
+        (maps.q_from_c, "c", maps.LARGEST_C, lambda c: 1 + 1 / (c + 0.5)),
+        (maps.q_from_squared_gaussians, "n", maps.LARGEST_SQUARED_GAUSSIANS,
+         lambda n: 1 + 2 / (n + 1)),
+        (maps.q_from_student_dof, "dof", maps.LARGEST_STUDENT_DOF, lambda d: (d + 3) / (d + 1)),
+    ],
+)  # fmt: skip
+def test_maps_refuse_arguments_whose_q_rounds_to_one(function, name, largest, exact):
+    import mpmath as mp
+
+    # the largest allowed argument is the last float64 whose q comes out above 1: 1 + 2^-52,
+    # within an ulp of the exact q
+    assert function(largest) == float(np.nextafter(1.0, 2.0))
+    with mp.workdps(40):
+        assert abs(mp.mpf(function(largest)) - exact(mp.mpf(largest))) <= 2.0**-52
+    assert 1 < maps.q_from_c(maps.c_from_q(function(largest))) < 3
+    for too_large in (float(np.nextafter(largest, np.inf)), 1e17, 1e300):
+        with pytest.raises(ValueError, match=f"{name} must be at most {re.escape(repr(largest))} "):
+            function(too_large)

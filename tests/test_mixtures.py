@@ -144,3 +144,151 @@ def test_the_error_covers_a_density_beyond_the_float64_range_of_beta(n):
     assert abs(estimate.density[0] - exact) <= estimate.error
     if n >= 2:
         assert estimate.error < 1e-9  # the bound stays tight where nothing is cut
+
+
+_LOG_LARGEST = np.log(np.finfo(float).max)
+
+
+def _log_abs_u_cdf(c, b, log_abs_u):
+    """P(ln|u| <= l) of Eq. 4.4: |u| is |T_2c|/sqrt(b c), so P(|u| > x) = I_w(c, 1/2) with
+    w = 1/(1 + b x^2/2); below w = e^-600 the leading term w^c/(c B(c, 1/2)) of the series."""
+    from scipy import special
+
+    log_w = -np.logaddexp(0.0, 2.0 * np.asarray(log_abs_u, dtype=float) + np.log(b / 2))
+    with np.errstate(under="ignore"):
+        tail = np.where(
+            log_w > -600,
+            special.betainc(c, 0.5, np.exp(np.maximum(log_w, -600))),
+            np.exp(c * log_w - np.log(c) - special.betaln(c, 0.5)),
+        )
+    return 1.0 - tail
+
+
+# Review: Gamma draws of shape c underflowed to beta = 0, and u = xi/sqrt(0) was inf: 71 of
+# 1e5 at c = 0.01, 47284 at c = 0.001. |u| beyond float64's largest is inf, as it should be:
+# P(|u| > 1.8e308) is 7e-7 at c = 0.01, 1.4% at 0.003, 24% at 0.001.
+@pytest.mark.parametrize("c", [0.01, 0.003, 0.001])
+def test_sampler_at_small_shape_draws_the_closed_form_marginal(c):
+    u, _ = mixtures.sample_superstatistics(
+        mixtures.chi_squared_beta(c, 1.0), 40_000, np.random.default_rng(0)
+    )
+    inside = float(_log_abs_u_cdf(c, 1.0, _LOG_LARGEST))
+    beyond = int(np.sum(~np.isfinite(u)))
+    expected, spread = u.size * (1 - inside), np.sqrt(u.size * inside * (1 - inside))
+    assert abs(beyond - expected) <= 5 * spread + 1  # c = 0.01: none (the old sampler: ~30)
+    finite = np.log(np.abs(u[np.isfinite(u)]))
+    assert stats.kstest(finite, lambda x: _log_abs_u_cdf(c, 1.0, x) / inside).pvalue > 1e-3
+
+
+def test_sampler_keeps_the_draws_of_the_law_and_the_normal():
+    # u = xi/sqrt(beta) from beta_distribution.rvs, then rng.standard_normal, bit for bit;
+    # only the draws below the normal float64 range (here 0.08%) are drawn again, after them
+    g = mixtures.chi_squared_beta(0.01, 1.0)
+    u, beta = mixtures.sample_superstatistics(g, 100_000, np.random.default_rng(3))
+    rng = np.random.default_rng(3)
+    plain_beta = g.rvs(size=100_000, random_state=rng)
+    xi = rng.standard_normal(100_000)
+    normal = plain_beta >= np.finfo(float).tiny
+    assert 0 < np.sum(~normal) < 200
+    np.testing.assert_array_equal(beta[normal], plain_beta[normal])
+    np.testing.assert_array_equal(u[normal], xi[normal] / np.sqrt(plain_beta[normal]))
+    assert np.all(np.isfinite(u)) and np.all(beta[~normal] < np.finfo(float).tiny)
+
+
+def test_sampler_refuses_another_law_that_draws_beta_below_float64():
+    # beta ~ Beta(0.001, 1) = U^1000: half of the draws below 2.2e-308, which only the Gamma
+    # law can draw again in logarithms; u was inf (or inexact) there
+    with pytest.raises(ValueError, match="beta_distribution must draw beta in the normal"):
+        mixtures.sample_superstatistics(stats.beta(0.001, 1.0), 1000, np.random.default_rng(0))
+
+
+def _eq_4_4(u, c, b):
+    import mpmath as mp
+
+    with mp.workdps(30):
+        c, b = mp.mpf(c), mp.mpf(b)
+        norm = mp.sqrt(b / (2 * mp.pi)) * mp.exp(mp.loggamma(c + 0.5) - mp.loggamma(c))
+        return np.array([float(norm * (1 + b * mp.mpf(x) ** 2 / 2) ** -(c + 0.5)) for x in u])
+
+
+# Review: for c < 1 and b from 1e17 on, beta/b underflowed in the law's logpdf (+inf at 0):
+# the bound was inf and the densities inf or nan. The integral now runs over beta/b.
+@pytest.mark.parametrize("c", [0.5, 0.9])
+@pytest.mark.parametrize("b", [1e17, 1e50, 1e200, 1e300])
+def test_marginal_of_a_huge_scale_at_small_shape_is_eq_4_4(c, b):
+    u = np.array([0.0, 0.5, 1.0, 3.0]) / np.sqrt(b)
+    estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, b))
+    exact = _eq_4_4(u, c, b)
+    assert np.max(np.abs(estimate.density - exact)) <= estimate.error < 1e-9 * exact.max()
+    np.testing.assert_allclose(estimate.density, exact, rtol=1e-12)
+
+
+# Review: at beta0 = 1e-13 the law's logpdf failed (beta/scale overflowed) over the last 30
+# e-folds below 1e308, and the bound of the cut tail was 2.7e-17 for an error of 4.3e-9.
+@pytest.mark.parametrize("beta0", [1e-13, 1e-100, 1e100])
+def test_the_cut_tail_is_bounded_at_every_scale_of_the_inverse_chi_squared_class(beta0):
+    import mpmath as mp
+
+    n = 1.02
+    estimate = mixtures.marginal_pdf(np.array([0.0]), mixtures.inverse_chi_squared_beta(n, beta0))
+    with mp.workdps(30):
+        half, scale = mp.mpf(n) / 2, mp.mpf(n) * mp.mpf(beta0) / 2  # p(0) = E sqrt(beta/2pi)
+        exact = float(mp.sqrt(scale) * mp.gamma(half - 0.5) / mp.gamma(half) / mp.sqrt(2 * mp.pi))
+    assert abs(estimate.density[0] - exact) <= estimate.error <= 0.01 * exact
+
+
+# Review: log_width 1e-17 gave densities 0 (bound inf), 1e-100 inf (bound nan), 1e-300 0 with
+# a bound of 0. ln(beta/median) = s N is integrated over N: the law below float64's resolution
+# of beta is the Gaussian at its median, to O(s^2).
+@pytest.mark.parametrize("log_width", [1e-8, 1e-17, 1e-100, 1e-300])
+@pytest.mark.parametrize("median", [1.0, 1e-200])
+def test_marginal_of_a_log_normal_narrower_than_float64_is_the_gaussian(log_width, median):
+    u = np.array([0.0, 0.5, 1.0, 3.0]) / np.sqrt(median)
+    estimate = mixtures.marginal_pdf(u, mixtures.log_normal_beta(median, log_width))
+    exact = np.sqrt(median / (2 * np.pi)) * np.exp(-median * u**2 / 2)
+    assert np.max(np.abs(estimate.density - exact)) <= estimate.error < 1e-9 * exact.max()
+    np.testing.assert_allclose(estimate.density, exact, rtol=1e-14)
+
+
+def _shifted_gamma_marginal(u, shape, loc, scale):
+    """Eq. 4.2 for beta = loc + scale X, X ~ Gamma(shape), in mpmath over y = ln X."""
+    import mpmath as mp
+
+    with mp.workdps(30):
+        a, loc, scale = mp.mpf(shape), mp.mpf(loc), mp.mpf(scale)
+        exact = []
+        for x in (mp.mpf(v) for v in u):
+
+            def integrand(y, x=x):
+                beta = loc + scale * mp.exp(y)
+                weight = mp.exp(a * y - mp.exp(y) - mp.loggamma(a))
+                return weight * mp.sqrt(beta / (2 * mp.pi)) * mp.exp(-beta * x * x / 2)
+
+            exact.append(float(mp.quad(integrand, [-300, -50, -10, -3, 0, 2, 4, 7])))
+    return np.array(exact)
+
+
+# Review: a law whose pdf is singular at a positive lower end of its support gave inf/nan:
+# beta - loc rounded to 0 there. The integral runs over ln((beta - loc)/scale).
+@pytest.mark.parametrize("shape", [0.5, 0.9])
+def test_marginal_of_a_law_singular_at_a_positive_edge(shape):
+    u = np.array([0.0, 0.5, 1.0, 3.0])
+    estimate = mixtures.marginal_pdf(u, stats.gamma(shape, loc=1.0, scale=2.0))
+    exact = _shifted_gamma_marginal(u, shape, 1.0, 2.0)
+    assert np.max(np.abs(estimate.density - exact)) <= estimate.error < 1e-9
+    np.testing.assert_allclose(estimate.density, exact, rtol=1e-12)
+
+
+def test_marginal_of_a_law_too_narrow_for_its_logpdf_is_bounded_or_refused():
+    # scipy's gamma logpdf loses ~1e-16 c: at c = 1e14 (b = 1/c) the integral of g is off by
+    # 0.6 and the bound says so; at 1e20 ln(density) went past 709 (a raw OverflowError); at
+    # 1e40 the logpdf is -inf everywhere and the density came out 0 with a bound of 0; at
+    # invgamma shape 5e17 the logpdf gives a density of ln beta of e^1687
+    u = np.array([0.0, 1.0])
+    estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(1e14, 1e-14))
+    assert np.max(np.abs(estimate.density - _eq_4_4(u, 1e14, 1e-14))) <= estimate.error
+    for c in (1e20, 1e40):
+        with pytest.raises(ValueError, match="pdf must integrate to its cdf's 1 over the float"):
+            mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 1.0 / c))
+    with pytest.raises(ValueError, match="logpdf must give a density of ln beta below"):
+        mixtures.marginal_pdf(u, mixtures.inverse_chi_squared_beta(1e18, 1.0))

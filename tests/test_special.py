@@ -95,3 +95,44 @@ def test_public_home_of_log_gamma_ratio_is_callable_from_numba():
         reference = mp.loggamma(mp.mpf(3.5)) - mp.loggamma(mp.mpf(2)) - mp.mpf(1.5) * mp.log(2)
     assert inside_a_kernel(2.0) == pytest.approx(float(reference), rel=1e-14)
     assert log_gamma_ratio(2.0, 1.5, 3.5) == pytest.approx(float(reference), rel=1e-14)
+
+
+# Review: the Stirling series was used where x + a >= 10 alone, so that a small x with a large
+# x + a came out wrong: (0.5, 9.5) gave -30.14 for 18.81, (2^-10, 20) -6.4e36 for 170.6, (1, 9)
+# was off by 5e-3. Dyadic x and a, so that x + a is exact and the reference is that of the call.
+@pytest.mark.parametrize(
+    ("x", "a"),
+    [
+        (0.5, 9.5),
+        (2.0**-10, 20.0),
+        (1.0, 9.0),
+        (2.0, 8.5),
+        (5.0, 5.0),
+        (9.5, 0.5),
+        (9.75, 0.5),
+        (0.25, 1e4),
+        (3.0, 2.0**20),
+        (2.0**-40, 1.5),
+        (1e-300, 1.5),
+        (1e15, 0.5 - 1e15),  # x + a = 1/2, far below the series range, x far above it
+        (1e6, 10.5 - 1e6),
+    ],
+)
+def test_log_gamma_ratio_with_one_argument_below_the_stirling_range(x, a):
+    with mp.workdps(60):
+        mx, ma = mp.mpf(x), mp.mpf(a)
+        assert mx + ma == mp.mpf(x + a)  # the call's x_plus_a is exact
+        reference = mp.loggamma(mx + ma) - mp.loggamma(mx) - ma * mp.log(mx)
+    value = _special.log_gamma_ratio(x, a, x + a)
+    assert abs(value - float(reference)) <= 8 * np.finfo(float).eps * (1.0 + abs(float(reference)))
+
+
+# Review: psi(x + a) - psi(x) was a plain difference below x = 10 (1.4e-3 relative at x = 9.9,
+# a = 1e-12), and above it the difference of the two Stirling tails lost the same digits.
+@pytest.mark.parametrize("x", [1e-3, 0.1, 1.0, 5.0, 9.9, 10.0, 10.5, 20.0, 100.0, 1e6])
+@pytest.mark.parametrize("a", [1e-15, 1e-12, 1e-6, 1e-3, 5.0])
+def test_digamma_difference_is_relatively_exact_for_small_a(x, a):
+    with mp.workdps(80):
+        reference = mp.digamma(mp.mpf(x) + mp.mpf(a)) - mp.digamma(mp.mpf(x))
+    value = _special.digamma_difference(x, a)
+    assert value == pytest.approx(float(reference), rel=8 * np.finfo(float).eps, abs=0.0)
