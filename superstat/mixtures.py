@@ -344,21 +344,28 @@ def sample_superstatistics(
     size = _checks.integer("sample_superstatistics", "size", size, 1)
     beta = beta_distribution.rvs(size=size, random_state=rng)
     xi = rng.standard_normal(size)
-    below = ~(beta >= _SMALLEST_NORMAL)  # 0 or a subnormal
-    if not below.any():
-        return xi / np.sqrt(beta), beta
     law = beta_distribution.dist
     shapes, loc, scale = law._parse_args(*beta_distribution.args, **beta_distribution.kwds)
+    scale = float(scale)
+    redrawn = isinstance(law, type(stats.gamma)) and loc == 0 and scale >= _SMALLEST_NORMAL
+    # scipy draws the standard Gamma X, then beta = scale X: X itself must be a normal float64
+    # (a subnormal X carries up to 1e-6 relative error into a normal beta when scale > 1, and
+    # X = 0 is not "below tiny/scale" when that is below the subnormals)
+    floor = _SMALLEST_NORMAL * max(scale, 1.0) if redrawn else _SMALLEST_NORMAL
+    below = ~(beta >= floor)  # 0, a subnormal, or from a subnormal X
+    if not below.any():
+        return xi / np.sqrt(beta), beta
     count = int(below.sum())
-    if not (isinstance(law, type(stats.gamma)) and loc == 0 and scale >= _SMALLEST_NORMAL):
+    if not redrawn:
         raise InputError(
             f"sample_superstatistics: beta_distribution must draw beta in the normal float64 "
             f"range (>= 2.2e-308; only a Gamma law of loc 0 and a normal scale is redrawn in "
             f"logarithms there), got {count} of {size} draws below it from {law.name}"
         )
-    shape, scale = float(shapes[0]), float(scale)
-    # X = beta/scale ~ Gamma(shape) conditioned on X < tiny/scale <= 1
-    log_x = _gamma_log_below(shape, _LOG_SMALLEST - math.log(scale), count, rng)
+    shape = float(shapes[0])
+    # X = beta/scale ~ Gamma(shape) conditioned on X < max(tiny, tiny/scale) <= 1
+    log_limit = _LOG_SMALLEST + max(0.0, -math.log(scale))
+    log_x = _gamma_log_below(shape, log_limit, count, rng)
     log_beta = log_x + math.log(scale)
     u = xi / np.sqrt(beta, where=~below, out=np.ones(size))
     with np.errstate(divide="ignore", over="ignore"):  # xi = 0: ln 0; |u| beyond float64: inf

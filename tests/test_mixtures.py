@@ -167,17 +167,22 @@ def _log_abs_u_cdf(c, b, log_abs_u):
 # Review: Gamma draws of shape c underflowed to beta = 0, and u = xi/sqrt(0) was inf: 71 of
 # 1e5 at c = 0.01, 47284 at c = 0.001. |u| beyond float64's largest is inf, as it should be:
 # P(|u| > 1.8e308) is 7e-7 at c = 0.01, 1.4% at 0.003, 24% at 0.001.
-@pytest.mark.parametrize("c", [0.01, 0.003, 0.001])
-def test_sampler_at_small_shape_draws_the_closed_form_marginal(c):
+# A second review: with b > 1, scipy's standard Gamma draw X underflows before beta = b X
+# does; flagging beta < tiny redrew X = 0 from X < tiny/b (b = 1e100: P(ln|u sqrt b| > 600)
+# 47 % too high), and a subnormal X left up to 1e-6 of error in a normal beta.
+@pytest.mark.parametrize(
+    ("c", "b"), [(0.01, 1.0), (0.003, 1.0), (0.001, 1.0), (0.002, 1e30), (0.002, 1e100)]
+)
+def test_sampler_at_small_shape_draws_the_closed_form_marginal(c, b):
     u, _ = mixtures.sample_superstatistics(
-        mixtures.chi_squared_beta(c, 1.0), 40_000, np.random.default_rng(0)
+        mixtures.chi_squared_beta(c, b), 40_000, np.random.default_rng(0)
     )
-    inside = float(_log_abs_u_cdf(c, 1.0, _LOG_LARGEST))
+    inside = float(_log_abs_u_cdf(c, b, _LOG_LARGEST))
     beyond = int(np.sum(~np.isfinite(u)))
     expected, spread = u.size * (1 - inside), np.sqrt(u.size * inside * (1 - inside))
     assert abs(beyond - expected) <= 5 * spread + 1  # c = 0.01: none (the old sampler: ~30)
     finite = np.log(np.abs(u[np.isfinite(u)]))
-    assert stats.kstest(finite, lambda x: _log_abs_u_cdf(c, 1.0, x) / inside).pvalue > 1e-3
+    assert stats.kstest(finite, lambda x: _log_abs_u_cdf(c, b, x) / inside).pvalue > 1e-3
 
 
 def test_sampler_keeps_the_draws_of_the_law_and_the_normal():

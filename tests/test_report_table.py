@@ -33,10 +33,18 @@ from dem.analysis.report import Row, mean_over_runs, verdict
         # paper's value; an interval that excludes it still differs
         (1.5, 3.0, (1.45, 1.55), "inconclusive"),
         (1.5, 0.30, (0.31, 0.63), "differs"),
+        (1.5, 1.45, (1.52, 1.7), "differs"),
     ],
 )
 def test_verdict_words(paper, value, interval, word):
     assert verdict(paper, value, interval).split(" ", 1)[0] == word
+
+
+def test_an_estimate_outside_its_interval_takes_the_interval_s_side():
+    assert verdict(1.5, 1.45, (1.52, 1.7)) == (
+        "differs (the interval lies above; the estimate 1.45 outside it)"
+    )
+    assert verdict(1.5, 1.60, (1.2, 1.45)).startswith("differs (the interval lies below")
 
 
 def test_verdict_gives_the_signed_relative_difference():

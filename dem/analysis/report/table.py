@@ -40,7 +40,8 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
     * ``differs``: the interval excludes ``paper``, even one open on its other side; the
       label gives the signed relative difference of ``value`` from it, e.g.
       ``differs (-9.9 %)``. An interval that excludes ``paper`` is no less evidence where the
-      estimate lies outside it.
+      estimate lies outside it; the label then names the interval's side instead, which the
+      estimate's sign could contradict.
 
     Not an equivalence test in the strict sense: an interval inside the band that misses
     ``paper`` (1.53 [1.51, 1.55] against 1.5) differs; the tolerance says when an interval
@@ -61,7 +62,10 @@ def verdict(paper: float, value: float, interval, tolerance: float = TOLERANCE) 
             f"verdict: paper and tolerance must be finite (tolerance > 0), got {paper}, {tolerance}"
         )
     if not low <= paper <= high:
-        return f"differs ({100 * (value - paper) / abs(paper):+.1f} %)"
+        if low <= value <= high:
+            return f"differs ({100 * (value - paper) / abs(paper):+.1f} %)"
+        side = "above" if low > paper else "below"  # the estimate's sign could say otherwise
+        return f"differs (the interval lies {side}; the estimate {value:.3g} outside it)"
     if not low <= value <= high:  # a bootstrap percentile interval of a biased estimate
         return f"inconclusive (the estimate {value:.3g} lies outside its own interval)"
     half_width = 0.5 * (high - low)
