@@ -117,27 +117,22 @@ def paired_shift(mine: PerSeed, theirs: PerSeed, confidence: float = 0.95):
     its fit whole), the difference refitted, t on seeds - 1 degrees of freedom. Pairing
     removes what the seeds share (the packing, the flow's history), which two separate
     intervals count twice."""
-    from scipy import stats
+    from .analysis.report.statistics import jackknife_half_width, mean_over_runs
 
-    level = 0.5 + 0.5 * confidence
     if mine.kind == "runs":
-        common = sorted(set(mine.by_seed) & set(theirs.by_seed))
-        shifts = np.array([mine.by_seed[s] - theirs.by_seed[s] for s in common])
-        shifts = shifts[np.isfinite(shifts)]
-        if shifts.size < 3:
+        common = set(mine.by_seed) & set(theirs.by_seed)
+        shifts = mean_over_runs([mine.by_seed[s] - theirs.by_seed[s] for s in common], confidence)
+        if shifts.runs < 3:
             return None
-        error = float(np.std(shifts, ddof=1)) / math.sqrt(shifts.size)
-        return float(shifts.mean()), float(stats.t.ppf(level, shifts.size - 1)) * error
+        return shifts.mean, shifts.interval[1] - shifts.mean
     seeds = sorted(set(mine.by_seed) | set(theirs.by_seed))
     if len(seeds) < 3 or not set(mine.by_seed) & set(theirs.by_seed):
         return None
-    left_out = np.array([mine.by_seed.get(s, mine.value) - theirs.by_seed.get(s, theirs.value)
-                         for s in seeds])  # fmt: skip
+    left_out = [mine.by_seed.get(s, mine.value) - theirs.by_seed.get(s, theirs.value)
+                for s in seeds]  # fmt: skip
     if not np.all(np.isfinite(left_out)):
         return None
-    n = len(seeds)
-    error = math.sqrt((n - 1) / n * float(np.sum((left_out - left_out.mean()) ** 2)))
-    return mine.value - theirs.value, float(stats.t.ppf(level, n - 1)) * error
+    return mine.value - theirs.value, float(jackknife_half_width(left_out, confidence))
 
 
 NUMBERS = {  # name -> (heading, digits)

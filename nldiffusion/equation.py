@@ -105,16 +105,8 @@ class NonlinearDiffusionPDE(PDEBase):
         at nu = 0.37-0.41 in 3D, LSODA stopped with repeated convergence failures, and BDF
         took 2-3 s or more than 12 s instead of 1-2 s (docs/nldiffusion.md).
         """
-        conductance, inverse_volume = self._coefficients(state.grid)
-        bands = np.empty((3, state.data.size))
-        _flux_jacobian_bands(
-            np.ascontiguousarray(state.data, dtype=float).ravel(),
-            self.nu,
-            conductance,
-            inverse_volume,
-            bands,
-        )
-        return bands
+        jacobian = self._jacobian_function(state, "banded-lsoda")
+        return jacobian(0.0, np.ascontiguousarray(state.data, dtype=float).ravel())
 
     def _jacobian_function(self, state: ScalarField, solver: str):
         """jac(t, y) for scipy: packed bands for LSODA, a sparse matrix for BDF."""
@@ -224,8 +216,11 @@ class NonlinearDiffusionPDE(PDEBase):
             if solver == "banded-lsoda":
                 kwargs.update(method="LSODA", lband=1, uband=1)
             else:
-                kwargs.update(method="BDF", jac_sparsity=self.jacobian_sparsity(state))
+                kwargs.update(method="BDF")
             kwargs.setdefault("jac", self._jacobian_function(state, solver))
+            if kwargs["jac"] is None and kwargs["method"] == "BDF":
+                # scipy's finite differences, told the band (it ignores it beside a jac)
+                kwargs["jac_sparsity"] = self.jacobian_sparsity(state)
             solver = "scipy"
             kwargs.setdefault("rtol", 1e-8)
             if "atol" not in kwargs and peak == 0:

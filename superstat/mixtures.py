@@ -21,6 +21,7 @@ from scipy import integrate, stats
 
 from . import _checks
 from ._checks import InputError, InputTypeError
+from ._special import _LARGEST, _SMALLEST_NORMAL
 from .maps import q_from_c, qgaussian_scale_from_chi_squared
 from .qgaussian import qgaussian
 
@@ -64,8 +65,6 @@ def chi_squared_marginal(c: float, b: float):
 
 _LOG_SMALLEST = math.log(np.finfo(float).tiny)
 _LOG_LARGEST = math.log(np.finfo(float).max)
-_SMALLEST_NORMAL = float(np.finfo(float).tiny)
-_LARGEST = float(np.finfo(float).max)
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
 _LOG_SQRT_2PI = math.log(_SQRT_2PI)
 _TAIL_PROBABILITIES = np.array([1e-15, 1e-10, 1e-6, 1e-3, 0.05, 0.25, 0.5])

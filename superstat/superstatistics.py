@@ -180,11 +180,12 @@ def _mean_kurtosis(joined, sizes, changes, window):
     head = np.empty((4, joined.size))  # mean, M2, M3, M4 from a block's start to j
     tail = np.empty((4, joined.size))  # from j to the block's end
     total, count, offset = 0.0, 0, 0
+    moments = np.empty(4)
     for size in sizes:
         end = offset + size
         for first in range(offset, end, window):
             last = min(first + window, end)
-            moments = np.zeros(4)
+            moments[:] = 0.0
             for j in range(first, last):
                 _welford_add(moments, j - first, joined[j])
                 head[:, j] = moments

@@ -104,10 +104,12 @@ def test_exact_jacobian_matches_central_differences(nu, dimension):
         np.testing.assert_allclose(bands[1, 5], column[5], rtol=1e-6)
         np.testing.assert_allclose([bands[0, 5], bands[2, 5]], column[[4, 6]], rtol=1e-6)
     assert bands[0, 0] == 0.0 and bands[2, -1] == 0.0  # outside the matrix
+    # BDF's sparse matrix against the central differences (occupied columns), zero off the band
     matrix = equation._jacobian_function(state, "banded-bdf")(0.0, density).toarray()
-    for offset, row in ((1, 0), (0, 1), (-1, 2)):
-        band = bands[row, max(offset, 0) : density.size + min(offset, 0)]
-        np.testing.assert_array_equal(np.diagonal(matrix, offset), band)
+    np.testing.assert_allclose(
+        matrix[:, occupied], full[:, occupied], rtol=1e-6, atol=1e-9 * np.abs(full).max()
+    )
+    assert np.all(np.triu(matrix, 2) == 0) and np.all(np.tril(matrix, -2) == 0)
 
 
 def test_continuity_through_nu_equal_one():

@@ -231,11 +231,17 @@ def _jackknife_q(values: np.ndarray, run: np.ndarray, runs: np.ndarray, q: float
             left_out.append(fit_qgaussian(values[run != label], loc=0.0, intervals=False).q)
         except InputError:  # the other runs' increments fit no q-Gaussian
             return [math.nan, math.nan]
-    left_out = np.asarray(left_out)
-    count = left_out.size
-    error = math.sqrt((count - 1) / count * float(np.sum((left_out - left_out.mean()) ** 2)))
-    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, count - 1)) * error
+    half = float(jackknife_half_width(left_out))
     return [q - half, q + half]
+
+
+def jackknife_half_width(left_out, confidence: float = CONFIDENCE):
+    """t_{n-1} times the jackknife standard error sqrt((n - 1)/n sum (x_i - mean)^2) of the
+    n leave-one-out replicates ``left_out`` (along the first axis: one per column)."""
+    left_out = np.asarray(left_out, dtype=float)
+    count = left_out.shape[0]
+    error = np.sqrt((count - 1) / count * np.sum((left_out - left_out.mean(axis=0)) ** 2, axis=0))
+    return stats.t.ppf(0.5 + confidence / 2, count - 1) * error
 
 
 def mean_over_runs(values: Sequence[float], confidence: float = CONFIDENCE) -> MeanOverRuns:

@@ -5,12 +5,11 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import stats
 
 from superstat import maps
 
 from ...checks import InputError
-from .statistics import LATE_FALL, PRIMARY_READING, OutletResult
+from .statistics import LATE_FALL, PRIMARY_READING, OutletResult, jackknife_half_width
 
 #: the paper's numbers for its two outlets (section 3 of the paper; ``docs/model.md``)
 PAPER = {
@@ -403,10 +402,8 @@ def beverloo_jackknife(outlets: list) -> tuple:
     replicates = [solve(seed) for seed in seeds]
     if any(r is None for r in replicates):
         return solved, none, "no interval: leaving a seed out leaves no k below both outlets"
-    n = len(seeds)
-    error = np.std(np.array(replicates), axis=0) * math.sqrt(n - 1)  # the jackknife's s.e.
-    half = stats.t.ppf(0.975, n - 1) * error
-    return solved, (float(half[0]), float(half[1])), f"jackknife over {n} seeds"
+    half = jackknife_half_width(replicates)
+    return solved, (float(half[0]), float(half[1])), f"jackknife over {len(seeds)} seeds"
 
 
 def beverloo_constants(first: tuple, second: tuple) -> tuple[float, float] | None:
