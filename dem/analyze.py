@@ -9,7 +9,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from .analysis.report import OutletData, write_report
-from .checks import InputError, integer, output_folder
+from .checks import InputError, integer, report_folder, same_file
 from .runfile import Run, read_run, stack_stages, tracks_from
 from .scenes.silo import PRESETS, SiloScene
 
@@ -60,42 +60,43 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: s
     if not paths:
         raise InputError("analyze: give at least one run file")
     seed = integer("analyze", "seed", seed, 0)
-    out = output_folder("analyze", "out", out)  # before minutes of reading and fitting
-    seen: dict = {}
-    for path in paths:
-        if path.resolve() in seen:
+    for i, path in enumerate(paths):
+        if any(same_file(path, other) for other in paths[:i]):
             raise InputError(f"analyze: {path} is given twice: each run must count once")
-        seen[path.resolve()] = path
-    groups: dict[str, list[Run]] = {}
-    runs_of: dict[tuple[str, int], Path] = {}
-    skipped = []
-    # shown after a second only: a bad first file's error stays the one line on stderr
-    reading = tqdm(paths, desc="reading run files", unit="file", delay=1.0, disable=not progress)
-    for path in reading:
-        run = read_run(path)
-        identity = (run.summary.scene.key(), run.summary.seed)
-        if identity in runs_of:  # a copy under another name: the same run twice
-            raise InputError(
-                f"analyze: {path} and {runs_of[identity]} hold the same scene and seed "
-                f"({run.summary.scene.name}, seed {run.summary.seed}): each run must count once"
-            )
-        runs_of[identity] = path
-        if not run.summary.finished or run.tracking is None:
-            skipped.append(f"{path} ({run.summary.status}: no finished discharge)")
-            continue
-        groups.setdefault(run.summary.scene.key(), []).append(run)
-    if not groups:
-        raise InputError("analyze: none of the run files holds a finished discharge")
-    ordered = sorted(groups.values(), key=lambda g: (g[0].summary.scene.silo.outlet_width,
-                                                     g[0].summary.scene.name))  # fmt: skip
-    widths = [g[0].summary.scene.silo.outlet_width for g in ordered]
-    outlets = []
-    for runs in ordered:
-        scene = runs[0].summary.scene
-        label = f"D = {scene.silo.outlet_width:g} d"
-        if widths.count(scene.silo.outlet_width) > 1:
-            label += f" ({scene.name})"
-        case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
-        outlets.append(outlet_data(runs, label, case))
-    return write_report(outlets, out, seed=seed, title=title, skipped=skipped,
-                        progress=progress, workers=workers)  # fmt: skip
+    with report_folder("analyze", "out", out) as out:  # before minutes of reading and fitting
+        groups: dict[str, list[Run]] = {}
+        runs_of: dict[tuple[str, int], Path] = {}
+        skipped = []
+        # shown after a second only: a bad first file's error stays the one line on stderr
+        reading = tqdm(
+            paths, desc="reading run files", unit="file", delay=1.0, disable=not progress
+        )
+        for path in reading:
+            run = read_run(path)
+            identity = (run.summary.scene.key(), run.summary.seed)
+            if identity in runs_of:  # a copy under another name: the same run twice
+                raise InputError(
+                    f"analyze: {path} and {runs_of[identity]} hold the same scene and seed "
+                    f"({run.summary.scene.name}, seed {run.summary.seed}): each run must "
+                    "count once"
+                )
+            runs_of[identity] = path
+            if not run.summary.finished or run.tracking is None:
+                skipped.append(f"{path} ({run.summary.status}: no finished discharge)")
+                continue
+            groups.setdefault(run.summary.scene.key(), []).append(run)
+        if not groups:
+            raise InputError("analyze: none of the run files holds a finished discharge")
+        ordered = sorted(groups.values(), key=lambda g: (g[0].summary.scene.silo.outlet_width,
+                                                         g[0].summary.scene.name))  # fmt: skip
+        widths = [g[0].summary.scene.silo.outlet_width for g in ordered]
+        outlets = []
+        for runs in ordered:
+            scene = runs[0].summary.scene
+            label = f"D = {scene.silo.outlet_width:g} d"
+            if widths.count(scene.silo.outlet_width) > 1:
+                label += f" ({scene.name})"
+            case = (paper_cases or {}).get(scene.key()) or paper_case(scene)
+            outlets.append(outlet_data(runs, label, case))
+        return write_report(outlets, out, seed=seed, title=title, skipped=skipped,
+                            progress=progress, workers=workers)  # fmt: skip

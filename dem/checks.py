@@ -2,10 +2,13 @@
 the three packages. Each error names the parameter (``where: name ...``), what it accepts and
 what it got; wrong types raise :class:`InputTypeError` (a TypeError), wrong values
 :class:`InputError` (a ValueError); both are InputError. :func:`output_folder` checks where
-results will go, before any compute."""
+results will go, before any compute; :func:`report_folder` also takes back the folders it
+made when the work fails; :func:`same_file` tells whether two paths name one file."""
 
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from superstat._checks import (
@@ -39,6 +42,8 @@ __all__ = [
     "real",
     "real_array",
     "real_values",
+    "report_folder",
+    "same_file",
 ]
 
 
@@ -59,3 +64,33 @@ def output_folder(where: str, name: str, value: str | os.PathLike) -> Path:
             f"{error.strerror or error}"
         ) from None
     return folder
+
+
+@contextmanager
+def report_folder(where: str, name: str, value: str | os.PathLike) -> Iterator[Path]:
+    """:func:`output_folder` for work that writes its results only at its end (a report):
+    if the block fails, the folders made for it are removed again while they are empty, so
+    a refused input leaves nothing behind; a folder that holds anything is kept."""
+    missing = [p for p in (Path(value), *Path(value).parents) if not p.exists()]  # leaf first
+    folder = output_folder(where, name, value)
+    try:
+        yield folder
+    except BaseException:
+        for made in missing:
+            try:
+                made.rmdir()
+            except OSError:  # not empty (or not ours to remove): kept, and its parents too
+                break
+        raise
+
+
+def same_file(first: str | os.PathLike, second: str | os.PathLike) -> bool:
+    """Whether two paths name one file: the same path, or a symbolic or hard link to it.
+    A path that does not exist is the other only if both resolve to the same place."""
+    first, second = Path(first), Path(second)
+    if first.resolve() == second.resolve():
+        return True
+    try:
+        return os.path.samefile(first, second)
+    except OSError:  # one of them does not exist
+        return False

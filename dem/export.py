@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .checks import InputError, integer
+from .checks import InputError, integer, same_file
 from .runfile import Snapshots, read_snapshots
 
 FORMATS = ("xyz", "gsd")
@@ -41,9 +41,7 @@ def require_folder(out: str | os.PathLike, what: str) -> Path:
 def require_other_file(out: str | os.PathLike, source: str | os.PathLike, what: str) -> None:
     """:class:`InputError` if ``out`` is the input file ``source`` (the same path, or a link
     to the same file): the output would replace the input."""
-    out, source = Path(out), Path(source)
-    same = out.resolve() == source.resolve()
-    if same or (out.exists() and source.exists() and os.path.samefile(out, source)):
+    if same_file(out, source):
         raise InputError(f"{what}: --out {str(out)!r} is the input file {str(source)!r}: "
                          "writing it would replace the run file")  # fmt: skip
 

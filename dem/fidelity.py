@@ -117,7 +117,7 @@ def paired_shift(mine: PerSeed, theirs: PerSeed, confidence: float = 0.95):
     its fit whole), the difference refitted, t on seeds - 1 degrees of freedom. Pairing
     removes what the seeds share (the packing, the flow's history), which two separate
     intervals count twice."""
-    from .analysis.report.statistics import jackknife_half_width, mean_over_runs
+    from .analysis.intervals import jackknife_half_width, mean_over_runs
 
     if mine.kind == "runs":
         common = set(mine.by_seed) & set(theirs.by_seed)
@@ -181,7 +181,7 @@ def _fit_estimates(fit, prefix: str, suffix: str) -> dict:
 
 
 def _mean(values) -> Estimate:
-    from .analysis.report.statistics import mean_over_runs
+    from .analysis.intervals import mean_over_runs
 
     m = mean_over_runs([float(v) if v is not None else math.nan for v in values])
     return Estimate(m.mean, *m.interval)

@@ -17,7 +17,7 @@ from .analysis import Tracks
 from .analysis.dataframes import EXTRA, MissingExtra, _plain, pandas
 from .analysis.report import OutletData, write_report
 from .analysis.tracks import build_tracks
-from .checks import InputError, choice, output_folder, positive
+from .checks import InputError, choice, positive, report_folder, same_file
 
 #: file suffixes read and written, and the format each means
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
@@ -133,9 +133,7 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
         raise InputError(f"{where}: give fps or a time column, not both")
     if fps is not None:
         fps = positive(where, "fps", fps)
-    made = [p for p in (Path(out), *Path(out).parents) if not p.exists()]  # the leaf first
-    out = output_folder(where, "out", out)  # before reading and fitting, as dem analyze
-    try:
+    with report_folder(where, "out", out) as out:  # before reading and fitting
         tracks = _read_runs(paths, where, diameter=diameter, fps=fps, time=time, x=x, y=y,
                             frame=frame, particle=particle, run=run, up=up)  # fmt: skip
         time_unit = "s" if fps is not None else (None if time is None else f"unit of {time!r}")
@@ -150,13 +148,6 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
         )  # fmt: skip
         return write_report([data], out, seed=seed,
                             title=title or "Tracks: the paper's statistics")  # fmt: skip
-    except BaseException:
-        for folder in made:  # the folders made for this report: not left behind empty
-            try:
-                folder.rmdir()
-            except OSError:
-                break
-        raise
 
 
 def _read_runs(paths: list[Path], where: str, *, diameter: float, fps: float | None,
@@ -167,7 +158,7 @@ def _read_runs(paths: list[Path], where: str, *, diameter: float, fps: float | N
     runs, seen, digests = [], [], {}
     for path in paths:  # every file is read and checked before anything is written
         df = read_table(path)
-        same = next((p for p in seen if os.path.samefile(p, path)), None)
+        same = next((p for p in seen if same_file(p, path)), None)
         if same is not None:
             raise InputError(f"{where}: {same} and {path} are the same file: each run must "
                              "count once")  # fmt: skip

@@ -46,6 +46,7 @@ class Domain:
     grid: object
     stretch: SinhStretch
     half_width: float  # half-width of the line, or radius of the disk / ball
+    capped: bool = False  # stopped at 1e30 sigma(t1) short of its tail-share target
 
 
 def design_grid(
@@ -60,6 +61,9 @@ def design_grid(
       <x^2> (1e-8 of the mass where <x^2> is infinite), found from the closed-form tail
       shares, at least 12 sigma(t1), at most 1e30 sigma(t1) and the front;
     * cells: ``ds = 0.03`` in the stretched coordinate, 400 to 6000 (600 on a front).
+
+    ``capped`` says that the half-width stopped at 1e30 sigma(t1) short of its target (near
+    nu = (d - 2)/d, where the tails hold mass beyond any float64 grid).
     """
     where = "design_grid"
     nu, D, mass, dimension = exact._check(where, nu, D, mass, dimension)
@@ -67,6 +71,7 @@ def design_grid(
     sigma0 = float(exact.barenblatt_scale(t0, nu, D, mass, dimension))
     sigma1 = float(exact.barenblatt_scale(t1, nu, D, mass, dimension))
     front = 1.1 * float(exact.front_position(t1, nu, D, mass, dimension))  # inf for nu <= 1
+    capped = False
     if front < 12.0 * sigma1:
         half_width, cells = front, 600  # porous medium: the support, on a fixed grid
     else:
@@ -82,7 +87,7 @@ def design_grid(
         if excess(low) <= 0:
             log_width = low
         elif excess(high) >= 0:
-            log_width = high
+            log_width, capped = high, sigma1 * _MAX_DOMAIN < front
         else:
             log_width = optimize.brentq(excess, low, high, xtol=1e-3)
         half_width = min(sigma1 * math.exp(log_width), front)
@@ -93,7 +98,7 @@ def design_grid(
         grid, stretch = line_grid(half_width, cells, stretch_length=sigma0)
     else:
         grid, stretch = radial_grid(half_width, cells, dimension, stretch_length=sigma0)
-    return Domain(grid, stretch, half_width)
+    return Domain(grid, stretch, half_width, capped)
 
 
 @dataclass(frozen=True)
@@ -164,15 +169,14 @@ def scaling_check(
     progress = _checks.flag(where, "progress", progress)
     q = 2.0 - nu
     domain = design_grid(nu, t0, t1, D, mass, dimension)
-    outside = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=0)
-    sigma1 = float(exact.barenblatt_scale(t1, nu, D, mass, dimension))
-    if outside > _MASS_TRUNCATION_TARGET and domain.half_width > 0.999 * _MAX_DOMAIN * sigma1:
-        # design_grid stopped at _MAX_DOMAIN (elsewhere it meets the target by brentq, to
-        # rounding): near nu = (d - 2)/d the tails carry mass beyond any float64 grid, and
-        # the walls would reflect it
+    mass_outside = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=0)
+    if domain.capped and mass_outside > _MASS_TRUNCATION_TARGET:
+        # elsewhere design_grid meets its target (by brentq, to rounding): near
+        # nu = (d - 2)/d the tails carry mass beyond any float64 grid, and the walls would
+        # reflect it
         raise InputError(
-            f"{where}: at nu = {nu} in d = {dimension}, {outside:.2g} of the mass lies beyond "
-            f"the widest domain ({_MAX_DOMAIN:.0e} sigma(t1)) at t1 (at most "
+            f"{where}: at nu = {nu} in d = {dimension}, {mass_outside:.2g} of the mass lies "
+            f"beyond the widest domain ({_MAX_DOMAIN:.0e} sigma(t1)) at t1 (at most "
             f"{_MASS_TRUNCATION_TARGET:g}): no grid holds this solution; take nu farther "
             f"from (d - 2)/d = {(dimension - 2) / dimension:.4g}"
         )
@@ -212,7 +216,7 @@ def scaling_check(
             )
     else:
         alpha = alpha_exact = q_from_alpha = math.nan
-        truncation = exact.share_beyond(domain.half_width, t1, nu, D, mass, dimension, order=0)
+        truncation = mass_outside
         edge = dimension / (dimension + 2)  # nu at which the r^2-weighted tail stops converging
         note = (
             f"<x^2> is infinite for nu <= d/(d + 2) = {edge:.6g} in d = {dimension} "

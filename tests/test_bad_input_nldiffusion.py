@@ -433,6 +433,19 @@ def test_scaling_check_needs_a_time_span_to_fit_an_exponent():
     assert check.alpha == pytest.approx(exact.msd_exponent(2.0), rel=1e-4)
 
 
+def test_scaling_check_refuses_mass_beyond_any_float64_grid():
+    # near nu = (d - 2)/d the tails hold mass beyond 1e30 sigma(t1): the exact share there
+    # (an incomplete beta function) is the reference
+    domain = nldiffusion.design_grid(0.34, 1.0, 10.0, dimension=3)
+    outside = exact.share_beyond(domain.half_width, 10.0, 0.34, dimension=3, order=0)
+    assert domain.capped and outside > 0.1
+    with pytest.raises(ValueError, match=r"scaling_check: at nu = 0.34 in d = 3, 0.13 of the "
+                       r"mass lies beyond the widest domain \(1e\+30 sigma\(t1\)\)"):  # fmt: skip
+        nldiffusion.scaling_check(0.34, dimension=3)
+    # farther from (d - 2)/d the domain meets its target and is not capped
+    assert not nldiffusion.design_grid(0.5, 1.0, 10.0, dimension=3).capped
+
+
 if __name__ == "__main__":
     # one line per case from index argv[1] on, so that a driver can restart after a crash
     import sys

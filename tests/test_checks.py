@@ -114,3 +114,35 @@ def test_arrays_keep_their_shape_and_become_contiguous_float64():
     np.testing.assert_array_equal(array, strided)
     assert checks.real_array("f", "t", 3.0).shape == ()  # a scalar stays 0-d
     assert checks.real_values("f", "x", np.nan).shape == ()  # nan allowed (scipy's contract)
+
+
+def test_same_file_sees_links_and_missing_paths(tmp_path):
+    first = tmp_path / "a.h5"
+    first.write_bytes(b"run")
+    (tmp_path / "hard.h5").hardlink_to(first)
+    (tmp_path / "soft.h5").symlink_to(first)
+    (tmp_path / "other.h5").write_bytes(b"run")
+    assert checks.same_file(first, tmp_path / "hard.h5")
+    assert checks.same_file(tmp_path / "soft.h5", first)
+    assert checks.same_file(first, tmp_path / "sub" / ".." / "a.h5")
+    assert not checks.same_file(first, tmp_path / "other.h5")  # equal bytes, another file
+    assert not checks.same_file(first, tmp_path / "missing.h5")
+    assert checks.same_file(tmp_path / "missing.h5", tmp_path / "missing.h5")
+
+
+def test_report_folder_takes_back_only_the_empty_folders_it_made(tmp_path):
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    with pytest.raises(RuntimeError), checks.report_folder("w", "out", kept / "a" / "b"):
+        raise RuntimeError
+    assert kept.is_dir() and not (kept / "a").exists()
+    with pytest.raises(RuntimeError), checks.report_folder("w", "out", kept / "c" / "d") as out:
+        (out.parent / "note.txt").write_text("kept")
+        raise RuntimeError
+    assert (kept / "c" / "note.txt").exists() and not (kept / "c" / "d").exists()
+    with checks.report_folder("w", "out", kept / "e") as out:
+        pass
+    assert out.is_dir()
+    with pytest.raises(InputError, match=r"w: out = .* is a file"):
+        with checks.report_folder("w", "out", kept / "c" / "note.txt"):
+            pass

@@ -482,10 +482,16 @@ def test_analyze_counts_each_run_once(tiny_run, tmp_path):
     path, _ = tiny_run
     with pytest.raises(ValueError, match="given twice"):
         analyze([path, path], tmp_path / "a")
+    hard = tmp_path / "hard.h5"
+    hard.hardlink_to(path)
+    with pytest.raises(ValueError, match="given twice"):
+        analyze([path, hard], tmp_path / "a")
     copy = tmp_path / "copy.h5"
     copy.write_bytes(path.read_bytes())
+    out = tmp_path / "b" / "report"
     with pytest.raises(ValueError, match="hold the same scene and seed"):
-        analyze([path, copy], tmp_path / "b")
+        analyze([path, copy], out)
+    assert not (tmp_path / "b").exists()  # the folders made for the report are taken back
 
 
 @pytest.mark.parametrize("series", ["tracking/id", "fill/kinetic_energy", "snapshots/id"])

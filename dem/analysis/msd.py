@@ -32,10 +32,11 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from scipy import fft, stats
+from scipy import fft
 
 from dem import checks
 
+from .intervals import jackknife_half_width
 from .tracks import Tracks, as_tracks
 
 # Samples per batched FFT: bounds the memory of one chunk (about 100 MB of complex values).
@@ -486,8 +487,7 @@ def fit_msd_exponent(
             notes.append(f"{axis}: a fitted lag has pairs from one {unit[:-1]} only: no interval")
             continue
         all_replicates[:, component] = replicates
-        error = math.sqrt((units - 1) / units * np.sum((replicates - replicates.mean()) ** 2))
-        half = stats.t.ppf(0.5 + 0.5 * confidence, units - 1) * error
+        half = jackknife_half_width(replicates, confidence)
         interval[component] = slope[0] - half, slope[0] + half
     return MSDExponentFit(
         exponent,

@@ -18,7 +18,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from superstat import InputError, superstatistics_from_series
 from superstat.fit import compare_to_equation_3_1, compare_with_gaussian, fit_qgaussian
@@ -37,6 +36,7 @@ from .. import (
     mean_squared_displacement,
     stage_average_velocity,
 )
+from ..intervals import MeanOverRuns, jackknife_half_width, mean_over_runs
 
 SUBSAMPLE = 20_000  # increments per component for the Eq. 3.1 test
 LOCAL_DRIFT_WIDTH = 1.0  # d: kernel of reading (d), the other grains' mean in the same frame
@@ -47,7 +47,6 @@ EARLY = 0.25  # "early in the discharge": the first quarter of each run's durati
 # superdiffusive regime holds until a grain has fallen about one diameter and beyond).
 LATE_FALL = (1.0, 2.0)
 LATE_TRACKS = 20  # tracks that must span a lag for the late fit to use it
-CONFIDENCE = 0.95
 JACKKNIFE_RUNS = 3  # runs needed for the q interval over runs (else the profile interval)
 
 #: the drift readings: (a) is the paper's words read literally, (b) the primary reading
@@ -124,16 +123,6 @@ class ReadingResult:
     q_profile_interval: list  # the profile-likelihood interval (increments independent)
     delta_aic: list  # Gaussian AIC - q-Gaussian AIC (> 0 favours the q-Gaussian)
     pdf: list = field(repr=False)  # DisplacementPDF of x, z
-
-
-@dataclass(frozen=True)
-class MeanOverRuns:
-    """A per-run quantity: the mean over runs, its t interval and the runs' spread."""
-
-    mean: float
-    interval: tuple[float, float]
-    spread: float  # standard deviation over runs
-    runs: int
 
 
 @dataclass
@@ -233,28 +222,6 @@ def _jackknife_q(values: np.ndarray, run: np.ndarray, runs: np.ndarray, q: float
             return [math.nan, math.nan]
     half = float(jackknife_half_width(left_out))
     return [q - half, q + half]
-
-
-def jackknife_half_width(left_out, confidence: float = CONFIDENCE):
-    """t_{n-1} times the jackknife standard error sqrt((n - 1)/n sum (x_i - mean)^2) of the
-    n leave-one-out replicates ``left_out`` (along the first axis: one per column)."""
-    left_out = np.asarray(left_out, dtype=float)
-    count = left_out.shape[0]
-    error = np.sqrt((count - 1) / count * np.sum((left_out - left_out.mean(axis=0)) ** 2, axis=0))
-    return stats.t.ppf(0.5 + confidence / 2, count - 1) * error
-
-
-def mean_over_runs(values: Sequence[float], confidence: float = CONFIDENCE) -> MeanOverRuns:
-    """The mean of per-run values with a Student t interval (runs are independent)."""
-    finite = np.asarray([v for v in values if math.isfinite(v)], dtype=float)
-    if finite.size == 0:
-        return MeanOverRuns(math.nan, (math.nan, math.nan), math.nan, 0)
-    mean = float(np.mean(finite))
-    if finite.size < 2:
-        return MeanOverRuns(mean, (math.nan, math.nan), math.nan, 1)
-    spread = float(np.std(finite, ddof=1))
-    half = stats.t.ppf(0.5 + confidence / 2, finite.size - 1) * spread / math.sqrt(finite.size)
-    return MeanOverRuns(mean, (mean - half, mean + half), spread, int(finite.size))
 
 
 def _early_mean(observables: dict, name: str) -> float:

@@ -9,7 +9,8 @@ import numpy as np
 from superstat import maps
 
 from ...checks import InputError
-from .statistics import LATE_FALL, PRIMARY_READING, OutletResult, jackknife_half_width
+from ..intervals import jackknife_half_width
+from .statistics import LATE_FALL, PRIMARY_READING, OutletResult
 
 #: the paper's numbers for its two outlets (section 3 of the paper; ``docs/model.md``)
 PAPER = {
