@@ -2,7 +2,8 @@
 
     python benchmarks/dem_work_precision.py [--plot docs/dem_work_precision.png]
 
-For dt = 1, 2, 4, 8 x the paper's 1.25e-4:
+For dt = 1/4, 1/2, 1, 2 x the paper's 1.25e-4 (the largest just below the paper's law's
+stability estimate for a dense pile, 2.8e-4):
 * elastic box (gamma_n = gamma_s = mu = 0): largest relative energy deviation, wall time;
 * head-on collision at V = 1 (paper's law): restitution error against the DOP853 reference,
   with the contact starting on a step and inside a step (gap 1e-3 d: the jump of Eq. 2.1 at
@@ -45,7 +46,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plot", type=Path, default=None)
     args = parser.parse_args()
-    dts = PAPER_TIME_STEP * np.array([1.0, 2.0, 4.0, 8.0])
+    dts = PAPER_TIME_STEP * np.array([0.25, 0.5, 1.0, 2.0])
     verify.elastic_energy((PAPER_TIME_STEP,), duration=0.01)  # compile outside the timing
     verify.collision(1.0)
     energy = verify.elastic_energy(tuple(dts))

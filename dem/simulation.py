@@ -32,18 +32,26 @@ STEP_LIMIT = 0.1
 
 
 class DEMError(RuntimeError):
-    """The run left the range where the integration is trustworthy; the state is kept."""
+    """The run left the range where the integration is trustworthy. The state is left as
+    the failing step found it: disks before the failing one (in the list's order) may
+    already have moved into that step, so it shows where the run went wrong, but is no
+    single instant to continue from (a protocol's run file keeps its last checkpoint)."""
 
 
 @dataclass(frozen=True)
 class StabilityEstimate:
-    """Largest stable dt of the explicit scheme, term by term (``limit`` is the smallest).
+    """Largest stable dt of the explicit scheme, term by term (``limit`` is the smallest),
+    for a triangular packing of equal disks of mass m: the densest, where each disk has six
+    contacts. Each term is 2/lambda, lambda the largest eigenvalue of the packing's
+    linearised equations of motion (a damping rate, or omega for the spring); a lone pair
+    would allow 4, 3 and sqrt(3) times longer steps, which a dense pile does not.
 
-    * ``spring``: 2/omega with omega^2 = k_eff (1/m_i + 1/m_j), the Hertz stiffness
-      k_eff = (3/2) k_n sqrt(xi) taken at the largest allowed overlap;
-    * ``normal_damping``: 2/(gamma_n (1/m_i + 1/m_j));
-    * ``tangential_damping``: 2/(gamma_s (1/m_i + 1/m_j + (a_i/2)^2/I_i + (a_j/2)^2/I_j)),
-      the stiff one: with both spins the effective inverse mass of two equal disks is 6/m.
+    * ``spring``: 2/omega with omega^2 = 6 k_eff/m, the Hertz stiffness
+      k_eff = (3/2) k_n sqrt(xi) taken at the largest allowed overlap (the pair: 2 k_eff/m);
+    * ``normal_damping``: 2/(6 gamma_n/m) (the pair: 2 gamma_n/m);
+    * ``tangential_damping``: 2/(24 gamma_s/m), the stiff one: every disk spinning alike
+      slides at all six contacts at once, and a spin's inverse inertia per contact is
+      (d/2)^2/I = 2/m (the pair with both spins: 6 gamma_s/m).
     """
 
     spring: float
@@ -58,8 +66,11 @@ class StabilityEstimate:
 def stability_estimate(
     law: ContactLaw, diameter: float = 1.0, overlap_fraction: float = OVERLAP_LIMIT
 ) -> StabilityEstimate:
-    """The three limits for two disks of ``diameter`` (the smallest in a system is the
-    stiffest) at an overlap of ``overlap_fraction`` of it (Eqs. 2.1-2.2 linearised)."""
+    """The three limits for a triangular packing of disks of ``diameter`` (the smallest in a
+    system is the stiffest) at an overlap of ``overlap_fraction`` of it (Eqs. 2.1-2.2
+    linearised). The eigenvalues are those of the infinite packing's Bloch modes (checked
+    against the engine's own force Jacobian in tests/test_dem_engine.py); settled piles,
+    monodisperse or polydisperse, measured below them."""
     if not isinstance(law, ContactLaw):
         raise InputTypeError(f"stability_estimate: law must be a ContactLaw, got {law!r}")
     diameter = checks.positive("stability_estimate", "diameter", diameter)
@@ -67,11 +78,10 @@ def stability_estimate(
         "stability_estimate", "overlap_fraction", overlap_fraction, 0.0, 0.5
     )
     mass = diameter**2
-    inverse_mass = 2.0 / mass
     stiffness = 1.5 * law.k_n * math.sqrt(overlap_fraction * diameter)
-    spring = 2.0 / math.sqrt(stiffness * inverse_mass)
-    normal = 2.0 / (law.gamma_n * inverse_mass) if law.gamma_n > 0 else math.inf
-    tangential = 2.0 / (law.gamma_s * 6.0 / mass) if law.frictional else math.inf
+    spring = 2.0 / math.sqrt(6.0 * stiffness / mass)
+    normal = 2.0 / (6.0 * law.gamma_n / mass) if law.gamma_n > 0 else math.inf
+    tangential = 2.0 / (24.0 * law.gamma_s / mass) if law.frictional else math.inf
     return StabilityEstimate(spring, normal, tangential)
 
 

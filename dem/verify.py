@@ -6,7 +6,8 @@
 * Elastic disks in a box: energy conservation, and its error against dt (second order).
 * A grain resting on a floor, a column of grains in a channel, a disk trapped in a hollow of
   a rough incline and one rolling down a steeper one: contact forces against the weight.
-* The time-step stability map against :func:`dem.simulation.stability_estimate`.
+* The time-step stability map and a dense pile's damping rates against
+  :func:`dem.simulation.stability_estimate`.
 
 Each scene returns plain numbers; ``dem verify`` prints them and the tests assert them.
 """
@@ -414,22 +415,77 @@ def rolling_on_incline(angle_degrees: float = 33.0, duration: float = 20.0) -> d
 
 
 # -- the time-step stability map ---------------------------------------------------------------
-def _settled_pile(law: ContactLaw, count: int = 30, seed: int = 3) -> State:
-    rng = np.random.default_rng(seed)
-    width = 8.0
-    box = State.concatenate(
-        wall_of_disks((0.0, 0.0), (width, 0.0)),
-        wall_of_disks((0.0, 1.0), (0.0, 12.0)),
-        wall_of_disks((width, 1.0), (width, 12.0)),
+def dense_pile(law: ContactLaw, polydispersity: float = 0.0, seed: int = 3) -> State:
+    """95 grains on a triangular lattice (rows of 10 and 9) in a box of touching wall disks
+    that fits the rows exactly, settled under gravity for 6 tau: the densest pile, whose
+    disks have six contacts each, as :func:`~dem.simulation.stability_estimate` assumes.
+    ``polydispersity``: diameters uniform in [1 - p, 1 + p] (seeded), on a lattice of
+    spacing 1 + p, which settles into a disordered pile."""
+    polydispersity = checks.in_range(
+        "dense_pile", "polydispersity", polydispersity, 0.0, 0.5, inclusive=(True, False)
     )
-    per_row = int(width - 2)
-    positions = [(1.5 + (k % per_row) + 0.1 * rng.random(), 1.5 + 1.05 * (k // per_row))
-                 for k in range(count)]  # fmt: skip
-    # settled at a safe step (the tangential damping limit / 10 of the stiffest law tested),
-    # serially: 30 grains are too few for threads (see trapped_on_incline)
-    simulation = Simulation(State.concatenate(disks(positions), box), law, dt=1e-4, chunks=1)
-    simulation.run(int(8.0 / simulation.dt))
+    rows, per_row, spacing = 10, 10, 1.0 + polydispersity
+    positions = [(1.0 + spacing * (c + 0.5 * (r % 2)), 0.5 + r * spacing * 0.999 * math.sqrt(0.75))
+                 for r in range(rows) for c in range(per_row - r % 2)]  # fmt: skip
+    width = per_row * spacing + 1.0
+    box = State.concatenate(
+        wall_of_disks((0.0, -0.5), (width, -0.5)),
+        wall_of_disks((0.0, 0.5), (0.0, rows * spacing + 3.0)),
+        wall_of_disks((width, 0.5), (width, rows * spacing + 3.0)),
+    )
+    diameters = np.random.default_rng(seed).uniform(
+        1.0 - polydispersity, 1.0 + polydispersity, len(positions)
+    )
+    grains = State.concatenate(*(disks([p], diameter=float(d))
+                                 for p, d in zip(positions, diameters, strict=True)))  # fmt: skip
+    # settled at a tenth of the stiffest tested law's tangential limit, serially: 95 grains
+    # are too few for threads (see trapped_on_incline)
+    simulation = Simulation(State.concatenate(grains, box), law, dt=2.5e-5, chunks=1)
+    simulation.run(int(6.0 / simulation.dt))
     return simulation.state
+
+
+def damping_rates(state: State, law: ContactLaw) -> tuple[float, float]:
+    """The largest eigenvalues of M^-1 C, C the Jacobian of the engine's contact forces in
+    the mobile disks' velocities and spins at ``state``: (normal damping alone, tangential
+    damping alone), each in the viscous regime (no Coulomb cap, no clip), where the forces
+    are linear in the velocities and the scheme's damping is stable for dt < 2/lambda."""
+    from . import integrator
+
+    if not isinstance(state, State):
+        raise InputTypeError(f"damping_rates: state must be a State, got {state!r}")
+    simulation = Simulation(state.copy(), law, dt=PAPER_TIME_STEP, chunks=1,
+                            allow_unstable_dt=True)  # fmt: skip
+    state = simulation.state  # in the neighbour list's order
+    mobile = np.flatnonzero(~state.fixed)
+    compute_forces = integrator.kernels(True, False)[0]
+    inverse = np.concatenate([1.0 / state.masses[mobile]] * 2 + [1.0 / state.inertias[mobile]])
+    rates = []
+    for gamma_n, gamma_s in ((law.gamma_n, 0.0), (0.0, law.gamma_s)):
+        # a friction coefficient this large never caps: the viscous regime
+        coefficients = np.array([law.k_n, gamma_n, gamma_s, 1e12])
+
+        def forces(velocities, spins, coefficients=coefficients):
+            f, t = np.zeros((state.n, 2)), np.zeros(state.n)
+            compute_forces(state.positions, velocities, spins, state.diameters,
+                           simulation._start, simulation._partners, coefficients, f, t,
+                           simulation.overlap_limit)  # fmt: skip
+            return np.concatenate([f[mobile, 0], f[mobile, 1], t[mobile]])
+
+        rest = forces(np.zeros((state.n, 2)), np.zeros(state.n))
+        jacobian = np.empty((3 * mobile.size, 3 * mobile.size))
+        for column in range(3 * mobile.size):  # linear: a unit velocity gives the column
+            velocities, spins = np.zeros((state.n, 2)), np.zeros(state.n)
+            disk = mobile[column % mobile.size]
+            if column < 2 * mobile.size:
+                velocities[disk, column // mobile.size] = 1.0
+            else:
+                spins[disk] = 1.0
+            jacobian[:, column] = forces(velocities, spins) - rest
+        # M^-1 C is similar to the symmetric M^-1/2 C M^-1/2: real eigenvalues
+        root = np.sqrt(inverse)
+        rates.append(float(np.linalg.eigvalsh(-(root[:, None] * jacobian * root[None, :])).max()))
+    return rates[0], rates[1]
 
 
 def is_stable(state: State, law: ContactLaw, dt: float, duration: float = 0.5) -> bool:
@@ -457,13 +513,13 @@ def largest_stable_dt(law: ContactLaw, low: float = 1e-5, high: float = 2e-2) ->
 
     ``low`` must be stable (NaN otherwise) and costs the most: every probe runs 0.5 tau, so
     0.5/low steps. The default bracket holds the estimates of :func:`stability_map`'s laws
-    (all 1.1e-3) with a factor 100 below and 18 above; 1e-5 is also a tenth of the paper's dt.
+    (all 2.8e-4) with a factor 28 below and 72 above; 1e-5 is also a tenth of the paper's dt.
     """
     low = checks.positive("largest_stable_dt", "low", low)
     high = checks.positive("largest_stable_dt", "high", high)
     if not low < high:
         raise InputError(f"largest_stable_dt: low must be < high, got {low} and {high}")
-    pile = _settled_pile(law)
+    pile = dense_pile(law)
     if not is_stable(pile, law, low):
         return math.nan
     while high / low > 1.05:
@@ -571,6 +627,14 @@ def verification_table(*, progress: bool = False) -> list[dict]:
         add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
             rolling["weight_normal"], "vs m g cos (hops)")  # fmt: skip
         next_scene("stability map")
+        law = ContactLaw()
+        estimate = stability_estimate(law)
+        normal, tangential = damping_rates(dense_pile(law), law)
+        add("triangular pile: largest normal damping rate", normal, 2.0 / estimate.normal_damping,
+            "vs the infinite packing's 6 gamma_n/m")  # fmt: skip
+        add("triangular pile: largest tangential damping rate", tangential,
+            2.0 / estimate.tangential_damping,
+            "vs the infinite packing's 24 gamma_s/m")  # fmt: skip
         for row in stability_map():
             add(f"largest stable dt, k_n = {row.k_n:.0e}", row.measured, row.estimate,
                 "vs min(spring, damping) estimate")  # fmt: skip

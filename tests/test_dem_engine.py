@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from scipy import integrate
 
 from dem import verify
 from dem.contact import (
@@ -108,14 +109,38 @@ def test_disk_on_a_rough_incline():
 
 def test_stability_estimate_names_the_tangential_damping_as_the_stiff_term():
     estimate = stability_estimate(ContactLaw())
-    assert estimate.limit == estimate.tangential_damping == pytest.approx(2 / 1800)
+    # 2/(24 gamma_s/m): a triangular packing's uniform spin, four times a lone pair's rate
+    assert estimate.limit == estimate.tangential_damping == pytest.approx(2 / 7200)
+    assert estimate.normal_damping == pytest.approx(2 / 600)
     # a frictionless law has no tangential limit
     assert stability_estimate(ContactLaw(mu=0.0)).tangential_damping == math.inf
 
 
-def test_measured_stability_is_within_a_factor_of_the_estimate():
+def test_the_estimate_bounds_a_dense_piles_damping_rates():
+    # the reference: the largest eigenvalues of M^-1 C from the engine's own force Jacobian
+    # in settled piles, against the infinite triangular packing's closed forms
+    # (6 gamma_n/m, 24 gamma_s/m), which a finite pile approaches from below
+    law = ContactLaw()
+    pile = verify.dense_pile(law)
+    normal, tangential = verify.damping_rates(pile, law)
+    estimate = stability_estimate(law)
+    assert 0.9 < normal * estimate.normal_damping / 2 <= 1.0
+    assert 0.85 < tangential * estimate.tangential_damping / 2 <= 1.0
+    assert tangential > 3.0 * law.gamma_s * 6.0  # far above a lone pair's 6 gamma_s/m
+    # disordered grains of 0.8-1.2 d: the estimate at the smallest diameter still holds
+    mixed = verify.dense_pile(law, polydispersity=0.2)
+    smallest = float(np.min(mixed.diameters[~mixed.fixed]))
+    estimate = stability_estimate(law, smallest)
+    normal, tangential = verify.damping_rates(mixed, law)
+    assert normal * estimate.normal_damping / 2 <= 1.0
+    assert tangential * estimate.tangential_damping / 2 <= 1.0
+
+
+def test_measured_stability_is_at_or_just_above_the_estimate():
+    # the dense pile heats (10x in 0.5 tau) beyond 3.5e-4 at the paper's law: the estimate
+    # must not let through a step that heats it, nor refuse far below the onset
     row = verify.stability_map((1.0,))[0]
-    assert row.estimate / 3 < row.measured < 3 * row.estimate
+    assert row.estimate <= row.measured < 1.5 * row.estimate
 
 
 def test_too_large_a_step_stops_with_a_clear_error():
@@ -131,7 +156,7 @@ def test_a_step_above_the_stability_estimate_is_refused_unless_allowed():
     floor = wall_of_disks((-2.0, 0.0), (3.0, 0.0))
     state = State.concatenate(disks([[0.5, math.sqrt(0.75)]], diameter=0.5), floor)
     limit = stability_estimate(ContactLaw(), 0.5, 0.1).limit  # the smallest disk binds
-    assert limit == pytest.approx(2 / (300 * 6 / 0.25))
+    assert limit == pytest.approx(2 / (300 * 24 / 0.25))
     Simulation(state.copy(), dt=0.99 * limit)
     with pytest.raises(ValueError, match=r"dt = .* exceeds the stability estimate .* tangential"):
         Simulation(state.copy(), dt=1.01 * limit)
@@ -545,3 +570,70 @@ def test_no_load_average_leaves_openmp_as_it_is(monkeypatch):
     monkeypatch.setattr(os, "getloadavg", unobtainable)
     _openmp.choose_wait_policy()
     assert "OMP_WAIT_POLICY" not in os.environ
+
+
+def _unequal_collision_ode(diameters, velocities, spins, fixed_partner, duration, law):
+    """Two disks of any diameters (or one against a fixed disk) from first principles: the
+    contact points' velocities v + omega x r, torques r x F, m = d^2, I = m d^2 / 8; the
+    contact law of Eqs. 2.1-2.3 written out here again. DOP853 to 1e-11."""
+    diameters = np.asarray(diameters, dtype=float)
+    mass = diameters**2
+    inertia = mass * diameters**2 / 8
+    reach = diameters.sum() / 2
+
+    def rhs(_t, y):
+        position, velocity, spin = y[:4].reshape(2, 2), y[4:8].reshape(2, 2), y[8:]
+        gap = position[0] - position[1]
+        distance = math.hypot(*gap)
+        if distance >= reach:
+            return np.concatenate([velocity.ravel(), np.zeros(6)])
+        normal = gap / distance
+        tangent = np.array([normal[1], -normal[0]])
+        arms = (-0.5 * diameters[0] * normal, 0.5 * diameters[1] * normal)
+        point_velocity = [velocity[k] + spin[k] * np.array([-arms[k][1], arms[k][0]])
+                          for k in range(2)]  # fmt: skip
+        slip = float((point_velocity[0] - point_velocity[1]) @ tangent)
+        separating = float((velocity[0] - velocity[1]) @ normal)
+        f_n = max(law.k_n * (reach - distance) ** 1.5 - law.gamma_n * separating, 0.0)
+        f_t = -math.copysign(min(law.mu * f_n, law.gamma_s * abs(slip)), slip)
+        force = f_n * normal + f_t * tangent
+        torque = [arms[0][0] * force[1] - arms[0][1] * force[0],  # r x F on disk 0
+                  arms[1][1] * force[0] - arms[1][0] * force[1]]  # r x (-F) on disk 1  # fmt: skip
+        accelerations = [force / mass[0], -force / mass[1]]
+        angular = [torque[0] / inertia[0], torque[1] / inertia[1]]
+        if fixed_partner:
+            accelerations[1], angular[1] = np.zeros(2), 0.0
+        return np.concatenate([velocity.ravel(), *accelerations, angular])
+
+    start = np.concatenate([[0.0, 0.0, reach, 0.0], np.ravel(velocities), spins])
+    solution = integrate.solve_ivp(rhs, (0.0, duration), start, method="DOP853", rtol=1e-11,
+                                   atol=1e-14, max_step=1e-3)  # fmt: skip
+    return solution.y[4:, -1]
+
+
+@pytest.mark.parametrize(
+    ("diameters", "velocities", "spins", "fixed_partner"),
+    [
+        ((0.6, 1.4), ((1.0, 0.0), (-0.5, 0.0)), (0.0, 0.0), False),
+        ((0.6, 1.4), ((1.0, 0.4), (-0.5, -0.3)), (3.0, -1.0), False),
+        ((0.6, 1.0), ((1.0, 0.3), (0.0, 0.0)), (2.0, 0.0), True),
+    ],
+    ids=["head-on", "oblique-spinning", "on-a-fixed-disk"],
+)
+def test_unequal_disks_collide_as_an_independent_ode_says(diameters, velocities, spins,
+                                                          fixed_partner):  # fmt: skip
+    law, duration = ContactLaw(), 0.6
+    reference = _unequal_collision_ode(diameters, velocities, spins, fixed_partner, duration, law)
+    errors = []
+    for dt in (6.25e-5, 1.5625e-5):
+        reach = sum(diameters) / 2
+        state = State([[0.0, 0.0], [reach - 1e-12, 0.0]], velocities, list(spins),
+                      list(diameters), [False, fixed_partner])  # fmt: skip
+        simulation = Simulation(state, law, dt=dt, gravity=(0.0, 0.0), skin=0.5, chunks=1)
+        simulation.run(round(duration / dt))
+        s = simulation.state
+        order = np.argsort(s.ids)
+        engine = np.concatenate([s.velocities[order].ravel(), s.spins[order]])
+        errors.append(float(np.max(np.abs(engine - reference))))
+    assert errors[0] < 1e-5
+    assert errors[0] / errors[1] > 10  # second order: 16 for a step four times shorter
