@@ -78,7 +78,8 @@ _SERIES_2 = tuple((-1.0) ** j * (j - 1) * (j - 2) / j for j in range(3, 13))
 def _block_terms(x, epsilon, log_scale, loc, free_loc, out):
     """Into ``out``: the sum over ``x`` of h = ln e_q(-y^2/2), y = (x - loc)/scale, with
     its gradient and Hessian in (q, ln scale, loc) (value, g_q, g_s, g_m, h_qq, h_qs, h_qm,
-    h_ss, h_sm, h_mm); False if a point lies outside a q < 1 support.
+    h_ss, h_sm, h_mm); False if a point lies outside a q < 1 support, or where its density
+    is 0 in float64 (q = 1 exactly, |y| beyond 1.3e154: y^2/2 overflows).
 
     With u = y^2/2, a = (q - 1) u: ``h = -ln(1 + a)/(q - 1)``, ``dh/du = -1/(1 + a)``,
     ``d2h/du2 = (q - 1)/(1 + a)^2``, ``d2h/dq du = u/(1 + a)^2`` and
@@ -101,6 +102,8 @@ def _block_terms(x, epsilon, log_scale, loc, free_loc, out):
             h_qs -= 2.0 / (epsilon * epsilon)
             continue
         u = 0.5 * y * y
+        if u == math.inf:  # q <= 1 (q > 1 took the branch above): ln L = -inf
+            return False
         a = epsilon * u
         w = 1.0 + a
         if w <= 0.0:
@@ -182,6 +185,11 @@ class _Likelihood:
     def __call__(self, theta):
         q, log_scale, loc = theta
         total, gradient, hessian = _terms(self.sample, q - 1.0, log_scale, loc, self.free_loc)
+        if not (np.isfinite(gradient).all() and np.isfinite(hessian).all()):
+            # q within ~1e-150 of 1 and a point beyond ~1e77 spreads: d ln L/dq ~ y^4/8
+            # overflows; no Newton step can be taken from here, so the point is refused as
+            # if outside the support (a step to it is declined, a start there skipped)
+            total = -math.inf
         if total == -math.inf:
             return total, gradient, hessian
         h = min(_Q_STEP, 0.5 * (3.0 - q))
@@ -318,11 +326,21 @@ def fit_qgaussian(
     if not _FITSTART_Q_RANGE[0] < start_q < _FITSTART_Q_RANGE[1]:
         # no q-Gaussian has the sample's quantile ratio (a bimodal body, say): that start can
         # lie far from the maximum (q = -6.7 where it is at 1.06: ln L lower by 4.5e4),
-        # so the Gaussian is a second start and the higher maximum is kept
-        starts.append(np.array([1.0, 0.0, 0.0]))
-    theta, log_l, hessian, on_bound = max(
-        (likelihood.maximise(start, free) for start in starts), key=lambda found: found[1]
-    )
+        # so the Gaussian and the Cauchy are further starts and the highest maximum is kept
+        # (a far outlier: the Gaussian's search ends on the scale bound, the Cauchy's finds
+        # the heavy tail)
+        starts += [np.array([1.0, 0.0, 0.0]), np.array([2.0, 0.0, 0.0])]
+    found = []
+    for start in starts:
+        try:
+            found.append(likelihood.maximise(start, free))
+        except InputError:  # no finite ln L there (see _Likelihood.__call__)
+            pass
+    if not found:
+        # a compact start whose support cannot reach a far point: the Cauchy's reaches
+        # every float64
+        found.append(likelihood.maximise(np.array([2.0, 0.0, 0.0]), free))
+    theta, log_l, hessian, on_bound = max(found, key=lambda result: result[1])
     if on_bound.any():
         if on_bound[0] and theta[0] <= Q_MIN:
             why = f"more uniform than the q = {Q_MIN:g} q-Gaussian (compact, flat-topped)"

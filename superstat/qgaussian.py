@@ -50,12 +50,19 @@ def _q_prime(q):
 
 
 def _q_log(u, q):
-    """ln_q(u) = (u^(1-q) - 1)/(1 - q), continuous through q = 1."""
+    """ln_q(u) = (u^(1-q) - 1)/(1 - q), continuous through q = 1 (inf where it overflows)."""
     one_minus_q = 1.0 - q
     log_u = np.log(u)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         scaled = np.expm1(one_minus_q * log_u) / one_minus_q
     return np.where(one_minus_q == 0.0, log_u, scaled)
+
+
+def _log_far_radius(u, q_prime):
+    """ln sqrt(-2 ln_q'(u)) where ln_q'(u) overflows (q' > 1, u tiny): the draw fits in
+    float64 long after the square of its radius does not (q >~ 2.8 reaches there)."""
+    exponent = (1.0 - q_prime) * np.log(u)  # > 709: u^(1 - q') - 1 = e^exponent to all digits
+    return 0.5 * (np.log(2.0 / (q_prime - 1.0)) + exponent)
 
 
 def _integer_power(values: np.ndarray, power: int) -> None:
@@ -248,11 +255,19 @@ class qgaussian_gen(stats.rv_continuous):
             # 1 - U lies in (0, 1]: ln_q' of it is finite.
             radius_u = 1.0 - random_state.random(part.size)
             angle_u = random_state.random(part.size)
-            radius = np.sqrt(-2.0 * _q_log(radius_u, _q_prime(part)))
+            q_prime = _q_prime(part)
+            radius = np.sqrt(-2.0 * _q_log(radius_u, q_prime))
             # Thistleton's variate has beta = 1/(3 - q); rescale to e_q(-x^2/2).
-            out[start : start + part.size] = (
-                radius * np.cos(2.0 * np.pi * angle_u) * np.sqrt(2.0 / (3.0 - part))
-            )
+            with np.errstate(over="ignore"):  # inf: a draw beyond float64 (q near 3)
+                draws = radius * np.cos(2.0 * np.pi * angle_u) * np.sqrt(2.0 / (3.0 - part))
+            far = np.isinf(radius)
+            if far.any():  # in logarithms: inf only where the draw itself is beyond float64
+                cosine = np.cos(2.0 * np.pi * angle_u[far])
+                log_size = (_log_far_radius(radius_u[far], q_prime[far]) + np.log(np.abs(cosine))
+                            + 0.5 * np.log(2.0 / (3.0 - part[far])))  # fmt: skip
+                with np.errstate(over="ignore"):
+                    draws[far] = np.copysign(np.exp(log_size), cosine)
+            out[start : start + part.size] = draws
         return out.reshape(q.shape)
 
     def _stats(self, q):

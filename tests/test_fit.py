@@ -183,6 +183,37 @@ def test_a_sample_no_q_gaussian_shapes_is_fitted_at_its_maximum():
     assert fit.q_interval[0] < fit.q < fit.q_interval[1]
 
 
+@pytest.mark.parametrize("far", [1e20, 1e80, 1e200])
+def test_one_far_value_beside_a_bimodal_body_is_fitted_at_its_maximum(far):
+    # the Gaussian start's search ended on the scale bound (1e20), its q-derivative overflowed
+    # to NaN steps (1e80), or q = 1 exactly divided by zero in the kernel (beyond 1.3e154)
+    rng = np.random.default_rng(2)
+    sample = rng.choice([-0.9, 0.9], 5000) + rng.normal(0.0, 0.2, 5000)
+    sample[0] = far
+    fit = fit_qgaussian(sample)
+
+    def minus_log_l(theta):
+        return -np.sum(qgaussian.logpdf(sample, theta[0], scale=math.exp(theta[1])))
+
+    generic = optimize.minimize(minus_log_l, [1.5, 0.0], method="Nelder-Mead",
+                                options={"xatol": 1e-8, "fatol": 1e-8})  # fmt: skip
+    assert fit.q == pytest.approx(generic.x[0], abs=1e-4)
+    assert fit.log_likelihood == pytest.approx(-minus_log_l([fit.q, math.log(fit.scale)]),
+                                               rel=1e-12)  # fmt: skip
+    assert fit.log_likelihood >= -generic.fun - 1e-6
+    assert fit.q_interval[0] < fit.q < fit.q_interval[1]
+
+
+def test_the_gaussian_gives_a_point_beyond_float_range_no_likelihood():
+    # y^2/2 overflows beyond 1.3e154: the density is 0 in float64, ln L = -inf (not an error
+    # raised inside the kernel, or the data terms silently dropped)
+    likelihood = _Likelihood(np.array([0.1, -0.3, 1e155]), free_loc=False)
+    assert likelihood(np.array([1.0, 0.0, 0.0]))[0] == -math.inf
+    assert stats.norm.logpdf(1e155) == -math.inf
+    value = likelihood(np.array([1.5, 0.0, 0.0]))[0]
+    assert value == pytest.approx(np.sum(qgaussian.logpdf([0.1, -0.3, 1e155], 1.5)), rel=1e-12)
+
+
 def test_a_profile_that_never_drops_is_a_clear_error():
     with pytest.raises(InputError, match="profile likelihood of q"):
         _crossing(lambda value: 1.0, 0.0, 0.1, 1.0, "q")

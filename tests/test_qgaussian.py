@@ -2,6 +2,7 @@
 
 import math
 import os
+import warnings
 
 import mpmath as mp
 import numpy as np
@@ -262,6 +263,21 @@ def test_sampler_matches_the_distribution(q):
     assert stats.kstest(sample, lambda v: qgaussian.cdf(np.asarray(v), q)).pvalue > 1e-3
     again = qgaussian.rvs(q, size=20_000, random_state=np.random.default_rng(20261212))
     np.testing.assert_array_equal(sample, again)
+
+
+@pytest.mark.parametrize("q", [2.95, 2.97])
+def test_sampler_reaches_the_far_tail_near_q_3(q):
+    # the square of the radius overflows beyond ~1e154 (q >~ 2.8): those draws were inf,
+    # now only those beyond float64 are; counts against the closed-form sf (Poisson, 5 sd)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sample = qgaussian.rvs(q, size=10**6, random_state=np.random.default_rng(7))
+    largest = np.finfo(float).max
+    for threshold, count in ((1e150, np.sum(np.abs(sample) > 1e150)),
+                             (largest, np.sum(np.isinf(sample)))):  # fmt: skip
+        expected = 2e6 * qgaussian.sf(threshold, q)
+        assert abs(count - expected) < 5 * math.sqrt(expected) + 1
+    assert np.sum(np.abs(sample) > 1e150) > 50  # the tail is there, not cut off
 
 
 unit_q = st.floats(-5.0, 2.99, allow_nan=False)
