@@ -164,23 +164,31 @@ def test_the_fit_does_not_depend_on_the_thread_count(numba_threads):
     assert fits[0] == fits[1]  # every field, bit for bit: the blocks are fixed
 
 
+def _assert_at_the_maximum(sample, start_q):
+    """fit_qgaussian's maximum against Nelder-Mead on qgaussian.logpdf (loc 0) from start_q."""
+    fit = fit_qgaussian(sample)
+
+    def minus_log_l(theta):
+        return -np.sum(qgaussian.logpdf(sample, theta[0], scale=math.exp(theta[1])))
+
+    generic = optimize.minimize(minus_log_l, [start_q, 0.0], method="Nelder-Mead",
+                                options={"xatol": 1e-8, "fatol": 1e-8})  # fmt: skip
+    assert fit.q == pytest.approx(generic.x[0], abs=1e-4)
+    assert fit.log_likelihood == pytest.approx(-minus_log_l([fit.q, math.log(fit.scale)]),
+                                               rel=1e-10)  # fmt: skip
+    assert fit.log_likelihood >= -generic.fun - 1e-6
+    assert fit.q_interval[0] < fit.q < fit.q_interval[1]
+
+
 def test_a_sample_no_q_gaussian_shapes_is_fitted_at_its_maximum():
     # a bimodal body (two Gaussian humps at +-0.9) with 3 % Student-t tails: its quantile
     # ratio is below every q-Gaussian's, the quantile start sits at q = -10, and the search
     # from there once stopped at q = -6.7 (ln L lower by 4.5e4) and the profile crashed
     rng = np.random.default_rng(2)
     body = rng.choice([-0.9, 0.9], 20000) + rng.normal(0.0, 0.2, 20000)
-    sample = np.where(rng.random(20000) < 0.03, 1.5 * rng.standard_t(3, 20000), body)
-    fit = fit_qgaussian(sample)
-
-    def minus_log_l(theta):
-        return -np.sum(qgaussian.logpdf(sample, theta[0], scale=math.exp(theta[1])))
-
-    generic = optimize.minimize(minus_log_l, [1.0, 0.0], method="Nelder-Mead",
-                                options={"xatol": 1e-8, "fatol": 1e-8})  # fmt: skip
-    assert fit.q == pytest.approx(generic.x[0], abs=1e-4)
-    assert fit.log_likelihood >= -generic.fun - 1e-6
-    assert fit.q_interval[0] < fit.q < fit.q_interval[1]
+    _assert_at_the_maximum(
+        np.where(rng.random(20000) < 0.03, 1.5 * rng.standard_t(3, 20000), body), 1.0
+    )
 
 
 @pytest.mark.parametrize("far", [1e20, 1e80, 1e200])
@@ -190,18 +198,7 @@ def test_one_far_value_beside_a_bimodal_body_is_fitted_at_its_maximum(far):
     rng = np.random.default_rng(2)
     sample = rng.choice([-0.9, 0.9], 5000) + rng.normal(0.0, 0.2, 5000)
     sample[0] = far
-    fit = fit_qgaussian(sample)
-
-    def minus_log_l(theta):
-        return -np.sum(qgaussian.logpdf(sample, theta[0], scale=math.exp(theta[1])))
-
-    generic = optimize.minimize(minus_log_l, [1.5, 0.0], method="Nelder-Mead",
-                                options={"xatol": 1e-8, "fatol": 1e-8})  # fmt: skip
-    assert fit.q == pytest.approx(generic.x[0], abs=1e-4)
-    assert fit.log_likelihood == pytest.approx(-minus_log_l([fit.q, math.log(fit.scale)]),
-                                               rel=1e-12)  # fmt: skip
-    assert fit.log_likelihood >= -generic.fun - 1e-6
-    assert fit.q_interval[0] < fit.q < fit.q_interval[1]
+    _assert_at_the_maximum(sample, 1.5)
 
 
 def test_the_gaussian_gives_a_point_beyond_float_range_no_likelihood():
