@@ -71,12 +71,16 @@ def report_folder(where: str, name: str, value: str | os.PathLike) -> Iterator[P
     """:func:`output_folder` for work that writes its results only at its end (a report):
     if the block fails, the folders made for it are removed again while they are empty, so
     a refused input leaves nothing behind; a folder that holds anything is kept."""
-    missing = [p for p in (Path(value), *Path(value).parents) if not p.exists()]  # leaf first
-    folder = output_folder(where, name, value)
+    # absolute and normalised: "x/../out" makes no x, and a block that changes the working
+    # folder does not move what is taken back
+    folder = Path(os.path.abspath(value))
+    missing = [p for p in (folder, *folder.parents) if not os.path.exists(p)]  # leaf first
     try:
-        yield folder
+        yield output_folder(where, name, folder)
     except BaseException:
         for made in missing:
+            if not os.path.isdir(made):  # never made (the failure came first)
+                continue
             try:
                 made.rmdir()
             except OSError:  # not empty (or not ours to remove): kept, and its parents too

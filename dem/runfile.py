@@ -372,7 +372,7 @@ def _summary(f: h5py.File, path) -> RunSummary:
     def attribute(key, convert, default=_REQUIRED):
         return _attribute(f, key, path, convert, default)
 
-    scene = SiloScene.from_toml(attribute("scene", _text), source=f"{path} (scene)")
+    scene = SiloScene.from_toml(attribute("scene", _text), source=f"{path} (scene)", recorded=True)
     phase = attribute("phase", _one_of(PHASES), "")
     opened = phase in OPENED
     if opened:  # a deleted dataset is damage, not an empty series (names only: cheap)
@@ -484,7 +484,9 @@ def read_snapshots(path: str | os.PathLike) -> Snapshots:
                 "recorded them, or stopped before the discharge): rerun the scene to get "
                 "frames to export or render"
             )
-        scene = SiloScene.from_toml(_attribute(f, "scene", path, _text), source=f"{path} (scene)")
+        scene = SiloScene.from_toml(
+            _attribute(f, "scene", path, _text), source=f"{path} (scene)", recorded=True
+        )
         columns = {name: _read(f, f"snapshots/{name}", path) for name in SNAPSHOT_COLUMNS}
         columns["fixed"] = columns["fixed"].astype(bool)
         window = tuple(float(v) for v in _dataset(f, "tracking", path).attrs.get("window", ()))

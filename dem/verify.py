@@ -417,8 +417,9 @@ def rolling_on_incline(angle_degrees: float = 33.0, duration: float = 20.0) -> d
 # -- the time-step stability map ---------------------------------------------------------------
 def dense_pile(law: ContactLaw, polydispersity: float = 0.0, seed: int = 3) -> State:
     """95 grains on a triangular lattice (rows of 10 and 9) in a box of touching wall disks
-    that fits the rows exactly, settled under gravity for 6 tau: the densest pile, whose
-    disks have six contacts each, as :func:`~dem.simulation.stability_estimate` assumes.
+    that fits the rows exactly, settled under gravity for 6 tau: the densest pile, the
+    packing :func:`~dem.simulation.stability_estimate` assumes (an inner disk has six
+    neighbours; settled, 4.1 contacts a disk on average).
     ``polydispersity``: diameters uniform in [1 - p, 1 + p] (seeded), on a lattice of
     spacing 1 + p, which settles into a disordered pile."""
     polydispersity = checks.in_range(

@@ -186,9 +186,10 @@ class _Likelihood:
         q, log_scale, loc = theta
         total, gradient, hessian = _terms(self.sample, q - 1.0, log_scale, loc, self.free_loc)
         if not (np.isfinite(gradient).all() and np.isfinite(hessian).all()):
-            # q within ~1e-150 of 1 and a point beyond ~1e77 spreads: d ln L/dq ~ y^4/8
-            # overflows; no Newton step can be taken from here, so the point is refused as
-            # if outside the support (a step to it is declined, a start there skipped)
+            # q = 1 exactly (its series branch) and a point beyond ~1e77 spreads: d ln L/dq
+            # ~ y^4/8 overflows (ln L itself may still be finite). No Newton step can be
+            # taken from here, so the point is refused as if outside the support (a step to
+            # it is declined, a start there skipped)
             total = -math.inf
         if total == -math.inf:
             return total, gradient, hessian

@@ -143,6 +143,17 @@ def test_report_folder_takes_back_only_the_empty_folders_it_made(tmp_path):
     with checks.report_folder("w", "out", kept / "e") as out:
         pass
     assert out.is_dir()
+    # ".." through a missing folder: the folder that existed stays, none is made beside it
+    empty = kept / "empty"
+    empty.mkdir()
+    with pytest.raises(RuntimeError), checks.report_folder("w", "out", kept / "x" / ".." / "empty"):
+        raise RuntimeError
+    assert empty.is_dir() and not (kept / "x").exists()
+    # a leaf the system refuses (its name too long) after its parents were made: taken back
+    with pytest.raises(InputError, match="cannot be an output folder"):
+        with checks.report_folder("w", "out", kept / "f" / ("n" * 300)):
+            pass
+    assert not (kept / "f").exists()
     with pytest.raises(InputError, match=r"w: out = .* is a file"):
         with checks.report_folder("w", "out", kept / "c" / "note.txt"):
             pass

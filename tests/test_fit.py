@@ -206,7 +206,8 @@ def test_the_gaussian_gives_a_point_beyond_float_range_no_likelihood():
     # raised inside the kernel, or the data terms silently dropped)
     likelihood = _Likelihood(np.array([0.1, -0.3, 1e155]), free_loc=False)
     assert likelihood(np.array([1.0, 0.0, 0.0]))[0] == -math.inf
-    assert stats.norm.logpdf(1e155) == -math.inf
+    with np.errstate(over="ignore"):
+        assert stats.norm.logpdf(1e155) == -math.inf
     value = likelihood(np.array([1.5, 0.0, 0.0]))[0]
     assert value == pytest.approx(np.sum(qgaussian.logpdf([0.1, -0.3, 1e155], 1.5)), rel=1e-12)
 

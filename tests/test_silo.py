@@ -476,6 +476,29 @@ def test_run_summary_is_read_once_typed(tiny_run):
     assert json.loads(json.dumps(summary.as_dict()))["outlet_gap"] == summary.outlet_gap
 
 
+def test_a_recorded_scene_reads_back_under_a_stricter_time_step_check(tiny_run, tmp_path):
+    # a run made when the stability estimate allowed its dt stays readable (its data are
+    # what they are), while a new scene, or a simulation of it, is refused that dt
+    from dem.runfile import read_summary
+    from dem.simulation import Simulation, stability_estimate
+
+    path, _ = tiny_run
+    copy = tmp_path / "older.h5"
+    copy.write_bytes(path.read_bytes())
+    scene = read_summary(path).scene
+    limit = stability_estimate(scene.law, scene.smallest_diameter,
+                               scene.integration.overlap_limit).limit  # fmt: skip
+    text = scene.to_toml().replace(f"dt = {scene.integration.dt!r}", f"dt = {2 * limit!r}")
+    assert f"dt = {2 * limit!r}" in text
+    with h5py.File(copy, "a") as f:
+        f.attrs["scene"] = text
+    assert read_summary(copy).scene.integration.dt == 2 * limit
+    with pytest.raises(ValueError, match=r"scene: dt = .* exceeds the stability estimate"):
+        SiloScene.from_toml(text)
+    with pytest.raises(ValueError, match=r"Simulation: dt = .* exceeds the stability estimate"):
+        Simulation(disks([[0.0, 0.0]]), scene.law, dt=2 * limit)
+
+
 def test_analyze_counts_each_run_once(tiny_run, tmp_path):
     from dem.analyze import analyze
 

@@ -16,6 +16,7 @@ of fixed disks falling at ``hopper_angle`` (degrees from the horizontal) from th
 width down to a mouth of clear width ``hopper_mouth``, just above the walls.
 """
 
+import contextvars
 import hashlib
 import inspect
 import math
@@ -31,6 +32,9 @@ from ..checks import InputError, InputTypeError
 from ..contact import ContactLaw
 from ..simulation import OVERLAP_LIMIT, Simulation, require_stable_dt
 from ..state import State, disks, wall_of_disks
+
+# True while a run file's scene is read back (SiloScene.from_toml(recorded=True)).
+_RECORDED = contextvars.ContextVar("recorded_scene", default=False)
 
 _SAFE_NAME = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,99}")
 
@@ -267,8 +271,9 @@ class SiloScene:
                 f"scene: lattice_spacing = {spacing:g} must be >= 1 + polydispersity = "
                 f"{1.0 + spread:g} (the largest diameter), or the starting lattice overlaps"
             )
-        require_stable_dt("scene", self.law, self.integration.dt, self.smallest_diameter,
-                          self.integration.overlap_limit)  # fmt: skip
+        if not _RECORDED.get():
+            require_stable_dt("scene", self.law, self.integration.dt, self.smallest_diameter,
+                              self.integration.overlap_limit)  # fmt: skip
 
     # -- derived -----------------------------------------------------------------------------
     @property
@@ -338,11 +343,14 @@ class SiloScene:
 
     # -- TOML --------------------------------------------------------------------------------
     @classmethod
-    def from_toml(cls, text: str, *, source: str = "scene") -> "SiloScene":
+    def from_toml(cls, text: str, *, source: str = "scene", recorded: bool = False) -> "SiloScene":
         """A scene from TOML text: sections as in :data:`SECTIONS` plus ``[scene]`` (name,
         description). Missing keys take the paper's defaults, or with a top-level
         ``extends = "PRESET"`` (before any section) the preset's: the file then states only
-        what it changes. ``[scene]`` is never inherited (name "custom", no description)."""
+        what it changes. ``[scene]`` is never inherited (name "custom", no description).
+        ``recorded``: the scene of a run file, read back without the time-step check (it
+        held when the run was made, and a stricter estimate since must not make the run's
+        data unreadable; a simulation of it, a resumed run, still checks dt)."""
         try:
             document = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:
@@ -377,7 +385,11 @@ class SiloScene:
                 values.update(content)
             else:
                 values[section] = replace(values[section], **content)
-        return cls(**values)
+        token = _RECORDED.set(bool(recorded))
+        try:
+            return cls(**values)
+        finally:
+            _RECORDED.reset(token)
 
     def to_toml(self, *, commented: bool = False) -> str:
         """The full scene as TOML (every field, so a run file is self-contained);
