@@ -314,7 +314,7 @@ def test_beverloo_figure_marks_an_out_of_sample_outlet(tmp_path):
 
     class Outlet:
         def __init__(self, D, case):
-            self.outlet, self.packing_fraction, self.label = D, phi, f"D = {D:g} d"
+            self.outlet, self.number_density, self.label = D, rho, f"D = {D:g} d"
             self.runs, self.data = [Run(D)], Data(case)
 
     outlets = [Outlet(3.8, "3.8 d"), Outlet(6.0, None), Outlet(11.0, "11 d")]

@@ -97,3 +97,18 @@ def test_a_polydisperse_run_records_its_diameters(tmp_path):
     grains = d[~fixed]
     assert grains.min() >= 0.8 and grains.max() < 1.2 and grains.std() > 0.05
     np.testing.assert_array_equal(d[fixed], 1.0)
+
+
+def test_the_mean_grain_area_is_the_drawn_diameters_mean_area():
+    # Beverloo's rho counts grains: packing fraction / mean grain area (1.3 % from pi/4 at
+    # p = 0.2); the reference: the integral of pi a^2/4 over the uniform law of a
+    from scipy import integrate
+
+    for p in (0.0, 0.2, 0.45):
+        scene = PRESETS["quick-11d"].replace(polydispersity=p, lattice_spacing=1.1 + p,
+                                             dt=6.25e-5)  # fmt: skip
+        if p == 0.0:
+            expected = math.pi / 4
+        else:
+            expected = integrate.quad(lambda a: math.pi * a * a / 4, 1 - p, 1 + p)[0] / (2 * p)
+        assert scene.mean_grain_area == pytest.approx(expected, rel=1e-14)

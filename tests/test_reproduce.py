@@ -30,7 +30,7 @@ def test_beverloo_solve_recovers_known_constants():
 
     class Outlet:
         def __init__(self, D):
-            self.outlet, self.packing_fraction, self.label = D, phi, f"D = {D:g} d"
+            self.outlet, self.number_density, self.label = D, rho, f"D = {D:g} d"
             self.runs = [Run(D)]
 
     rows = beverloo_rows([Outlet(3.8), Outlet(11.0)])

@@ -499,6 +499,26 @@ def test_a_recorded_scene_reads_back_under_a_stricter_time_step_check(tiny_run, 
         Simulation(disks([[0.0, 0.0]]), scene.law, dt=2 * limit)
 
 
+def test_reading_d_from_the_run_files_own_velocity_stages(tiny_run):
+    # the stages begin after the opening: the increments before the first stage (and any
+    # where the field has no material) are dropped, the others get the field's own value
+    from dem.analysis import increments, local_drift
+    from dem.runfile import read_local_velocity, read_tracks, read_velocity_stages
+
+    path, _ = tiny_run
+    tracks = read_tracks(path)
+    field = read_local_velocity(path, min_density=0.2)
+    reading = local_drift(tracks, velocity=field)
+    steps = increments(tracks)
+    first, last = read_velocity_stages(path).stage_time[0][[0, -1]]
+    before = steps.mid_time < first
+    assert before.any() and not reading.keep[before].any()
+    assert np.all(steps.mid_time[reading.keep] <= last) and reading.keep.sum() > 100
+    kept = reading.keep
+    expected = field(steps.midpoint[kept], steps.mid_time[kept]) * steps.duration[kept, None]
+    np.testing.assert_allclose(reading.drift, expected)
+
+
 def test_analyze_counts_each_run_once(tiny_run, tmp_path):
     from dem.analyze import analyze
 

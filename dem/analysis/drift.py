@@ -146,7 +146,8 @@ class GriddedVelocity:
 
     ``velocity`` is (K, nz, nx, 2) at ``times`` (K,), e.g. ``velocity_from`` of each stage of
     a run file's /velocity_field (``runfile.read_local_velocity``) or any user arrays. K = 1 is
-    a steady field. NaN cells (no material) are allowed; evaluating there is an error.
+    a steady field. NaN cells (no material) are allowed; calling the field there, or outside
+    its grid or time span, is an error (:meth:`values` gives NaN instead).
     """
 
     def __init__(self, x_centres, z_centres, times, velocity):
@@ -167,21 +168,30 @@ class GriddedVelocity:
         field = v[0] if t.size == 1 else v
         self.steady = t.size == 1
         self.interpolators = [
-            RegularGridInterpolator(axes, field[..., c], bounds_error=True) for c in range(2)
+            RegularGridInterpolator(axes, field[..., c], bounds_error=False, fill_value=np.nan)
+            for c in range(2)
         ]
+        self._low = np.array([a[0] for a in axes])
+        self._high = np.array([a[-1] for a in axes])
+
+    def _points(self, positions, times) -> np.ndarray:
+        points = np.asarray(positions, dtype=np.float64)[:, ::-1]
+        if not self.steady:
+            points = np.column_stack([np.asarray(times, dtype=np.float64), points])
+        return points
+
+    def values(self, positions, times) -> np.ndarray:
+        """Velocity (n, 2) at positions (n, 2) = (x, z) and times (n,); NaN outside the grid
+        or time span and in cells without material."""
+        points = self._points(positions, times)
+        return np.column_stack([f(points) for f in self.interpolators])
 
     def __call__(self, positions, times) -> np.ndarray:
         """Velocity (n, 2) at positions (n, 2) = (x, z) and times (n,)."""
-        positions = np.asarray(positions, dtype=np.float64)
-        points = positions[:, ::-1]
-        if not self.steady:
-            points = np.column_stack([np.asarray(times, dtype=np.float64), points])
-        try:
-            velocity = np.column_stack([f(points) for f in self.interpolators])
-        except ValueError as error:
-            raise InputError(
-                "GriddedVelocity: a grain lies outside the field's grid or time range"
-            ) from error
+        points = self._points(positions, times)
+        if np.any((points < self._low) | (points > self._high)):
+            raise InputError("GriddedVelocity: a grain lies outside the field's grid or time range")
+        velocity = np.column_stack([f(points) for f in self.interpolators])
         missing = int(np.sum(~np.isfinite(velocity).all(axis=1)))
         if missing:
             raise InputError(
@@ -232,7 +242,9 @@ def local_drift(
 
     Give exactly one source of the local mean:
     ``velocity``, a ``GriddedVelocity`` (or one per run, indexed by the tracks' run): the
-    drift of an increment is v(midpoint, mid-time) times its duration;
+    drift of an increment is v(midpoint, mid-time) times its duration; increments where the
+    field has no value are dropped (``keep``): outside its grid or time span (a run file's
+    stages begin at the first stage drop, after the opening) or in a cell without material;
     ``width``, a kernel width: the drift is the Gaussian-weighted (cut at 3 width) mean
     displacement of the *other* grains tracked in the same frame, at the grain's midpoint
     (leaving the grain out keeps its own fluctuation from being subtracted). Increments with
@@ -255,9 +267,11 @@ def local_drift(
         for index, field in enumerate(fields):  # one field per run
             rows = run == index
             drift[rows] = (
-                field(steps.midpoint[rows], steps.mid_time[rows]) * steps.duration[rows, None]
+                field.values(steps.midpoint[rows], steps.mid_time[rows])
+                * steps.duration[rows, None]
             )
-        keep = np.ones(drift.shape[0], dtype=bool)
+        keep = np.isfinite(drift).all(axis=1)
+        drift = drift[keep]
     else:
         width = positive("local_drift", "width", width)  # numpy scalars too
         order = np.argsort(steps.frame, kind="stable")

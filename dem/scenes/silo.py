@@ -289,11 +289,14 @@ class SiloScene:
         return 0.5 * self.silo.silo_width
 
     @property
+    def mean_grain_area(self) -> float:
+        """pi/4 (1 + p^2/3) d^2: the mean area of diameters uniform in [1 - p, 1 + p]."""
+        return (math.pi / 4) * (1.0 + self.silo.polydispersity**2 / 3.0)
+
+    @property
     def expected_fill_height(self) -> float:
-        """The fill height at packing fraction 0.85 (sets the wall height, with margin); the
-        mean grain area is pi/4 (1 + p^2/3) for diameters uniform in [1 - p, 1 + p]."""
-        mean_area = (math.pi / 4) * (1.0 + self.silo.polydispersity**2 / 3.0)
-        return self.silo.grains * mean_area / (0.85 * self.silo.silo_width)
+        """The fill height at packing fraction 0.85 (sets the wall height, with margin)."""
+        return self.silo.grains * self.mean_grain_area / (0.85 * self.silo.silo_width)
 
     @property
     def wall_height(self) -> float:

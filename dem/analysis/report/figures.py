@@ -361,13 +361,13 @@ def figure_discharge(results: list[OutletResult], path: Path) -> bool:
 
 def beverloo_points(results: list[OutletResult]) -> list[tuple]:
     """(result, D, mean W, std W, rho) of each outlet with flow rates; rho = the number
-    density of the settled packing, packing fraction / (pi/4)."""
+    density of the settled packing, packing fraction / the mean grain area."""
     points = []
     for r in results:
         rates = [s.flow_rate for s in r.runs or () if s.flow_rate is not None]
         if rates:
             points.append((r, r.outlet, float(np.mean(rates)), float(np.std(rates)),
-                           r.packing_fraction / (math.pi / 4)))  # fmt: skip
+                           r.number_density))  # fmt: skip
     return points
 
 

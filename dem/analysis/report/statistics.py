@@ -141,6 +141,7 @@ class OutletResult:
     neighbours_early: MeanOverRuns | None = None
     contacts_early: MeanOverRuns | None = None
     packing_fraction: float = math.nan
+    number_density: float = math.nan  # grains per d^2 of the settled packing (Beverloo's rho)
     packing_fraction_start: float = math.nan
     packing_fraction_end: float = math.nan
     packing_height: float = math.nan
@@ -349,6 +350,8 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         np.mean([p.get("packing_fraction", math.nan) for p in packings])
     )
     result.packing_height = float(np.mean([p.get("fill_height", math.nan) for p in packings]))
+    # grains, not mass, per area: the flow rate counts grains (their areas differ with p > 0)
+    result.number_density = result.packing_fraction / data.summaries[0].scene.mean_grain_area
     if stages is not None:
         result.packing_fraction_start = _bulk_fraction(stages, result.packing_height, 0)
         result.packing_fraction_end = _bulk_fraction(stages, result.packing_height, -1)

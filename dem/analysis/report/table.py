@@ -357,7 +357,7 @@ def beverloo_rows(results: list[OutletResult]) -> list[Row]:
             rows.append(Row(r.label, "flow rate W (grains/tau)", "-",
                             f"{mean:.2f} +- {spread:.2f} ({len(values)} runs)", "-", mean,
                             n=len(values)))  # fmt: skip
-            outlets.append((r.outlet, rates, r.packing_fraction / (math.pi / 4)))
+            outlets.append((r.outlet, rates, r.number_density))
     if len(outlets) != 2:
         return rows
     solved, halves, note = beverloo_jackknife(outlets)

@@ -22,7 +22,10 @@ READING_TEXT = (
     "the accelerating start-up a single drift (a) folds the acceleration into the spread. "
     "(c) standardises each frame (drift and std per frame); (d) removes the local mean of the "
     "other window grains within a 1 d kernel in the same frame. For x the drift is ~0, but "
-    "(b)-(d) still subtract per-frame or local means, so q_x moves between readings too."
+    "(b)-(d) still subtract per-frame or local means, so q_x moves between readings too. "
+    "(a)-(c) leave the mean flow's profile across the window (faster on the axis) in the "
+    "increments, which lowers q; (d) removes it but subtracts the neighbours' own motion, "
+    "noise included: no reading is the fluctuations alone (docs/analysis.md)."
 )
 
 
