@@ -276,7 +276,8 @@ def _info_lines(s) -> list[str]:
         f"status     {s.status}" + (f" ({s.message})" if s.message else ""),
         f"scene      {scene.name} (key {scene.key()}): {scene.silo.grains} grains, silo "
         f"{scene.silo.silo_width:g} d wide, outlet {scene.silo.outlet_width:g} d",
-        f"seed       {s.seed}, chunks {s.chunks}, library {s.library_version}",
+        f"seed       {s.seed}, chunks {s.chunks}, library {s.library_version}"
+        + (f" (source {s.source_digest})" if s.source_digest else ""),
         f"fill       settled at {number(s.settle_time, 'tau')}"
         + (" (packing reused)" if s.packing_reused else ""),
     ]

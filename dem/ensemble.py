@@ -84,7 +84,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
         packing = packing_path(Path(out), scene, seed) if reuse else None
         if packing is not None:
             packing.parent.mkdir(parents=True, exist_ok=True)
-        status, summary, note, kept = None, None, "", None
+        status, summary, note, kept, unreadable = None, None, "", None, ""
         if path.is_file():
             try:
                 summary = read_summary(path)
@@ -97,12 +97,23 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                         f"{path} holds another scene named {scene.name!r}: not overwritten",
                     ))  # fmt: skip
                     continue
-            except (ValueError, KeyError, OSError):
-                status = "unreadable"
+                if summary.seed != seed:  # a file copied or renamed into this seed's place
+                    results.append(EnsembleResult(
+                        scene.name, seed, str(path), "error",
+                        f"{path} holds seed {summary.seed}, not {seed}: not overwritten",
+                    ))  # fmt: skip
+                    continue
+            except (ValueError, KeyError, OSError) as error:
+                status, unreadable = "unreadable", f"{type(error).__name__}: {error}"
             if status in FINISHED:
                 results.append(EnsembleResult(scene.name, seed, str(path), status, skipped=True))
                 continue
             version = summary.library_version if summary is not None else _written_by(path)
+            what = f"run file of silo-superstat {version} ({status})"
+            if unreadable and (version is None or version == __version__):
+                # damaged, or written by a later commit of this version (a scene field this
+                # code lacks): not deleted either, but kept beside the seed's new run
+                version, what = "unreadable", f"run file that cannot be read ({unreadable})"
             if version is not None and version != __version__:
                 # not resumable here, and hours of another version's work: kept, not deleted
                 try:
@@ -111,17 +122,16 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                 except OSError as error:
                     results.append(EnsembleResult(
                         scene.name, seed, str(path), "error",
-                        f"{path}: a run file of silo-superstat {version} ({status}) that could "
-                        f"not be renamed ({error}): not overwritten",
+                        f"{path}: a {what} that could not be renamed ({error}): not overwritten",
                     ))  # fmt: skip
                     continue
-                note = (f"the run file of silo-superstat {version} ({status}) kept as "
-                        f"{kept.name}; the seed was started anew")  # fmt: skip
+                note = f"the {what} kept as {kept.name}; the seed was started anew"
                 status = None
         message = ""
         for attempt in range(2):
             try:
-                if attempt == 0 and status in ("running", "interrupted"):
+                if attempt == 0 and status in ("running", "interrupted", "failed"):
+                    # a failed run resumes from its last checkpoint too (the same steps)
                     run = SiloRun.resume(path)
                 else:
                     path.unlink(missing_ok=True)
@@ -130,6 +140,10 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                 message = run.record.attrs.get("message", "")
                 break
             except Exception as error:  # reported below, never dropped
+                if attempt == 0 and status in ("running", "interrupted", "failed"):
+                    note = "; ".join(filter(None, [note, f"the {status} run could not be "
+                                                   f"resumed ({type(error).__name__}: {error}) "
+                                                   "and was started anew"]))  # fmt: skip
                 status, message = "error", f"{type(error).__name__}: {error}"
         results.append(EnsembleResult(scene.name, seed, str(path), status,
                                       "; ".join(filter(None, [note, message])),
@@ -226,6 +240,8 @@ def run_ensemble(
     seed0 = integer("ensemble", "seed0", seed0, 0)
     if workers is not None and scheduler is not None:
         raise InputError("ensemble: give workers (a local cluster) or scheduler, not both")
+    workers = None if workers is None else integer("ensemble", "workers", workers, 1)
+    threads = None if threads is None else integer("ensemble", "threads", threads, 1)
     out = output_folder("ensemble", "out", out)  # before a worker starts
     cores = os.cpu_count() or 1
     if scheduler is None:

@@ -14,6 +14,7 @@ resumed run ends with the same data bit for bit.
 
 import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -25,7 +26,7 @@ from . import __version__, checks
 from .measure import discharge as measure
 from .measure.structure import packing_report
 from .measure.velocity_field import coarse_grained_fields
-from .runfile import RunRecord, check_writable, read_summary
+from .runfile import RunRecord, check_writable, read_summary, source_digest
 from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
 from .simulation import DEMError, Simulation, Writer
 from .state import State
@@ -153,11 +154,13 @@ class SiloRun:
         self.rng = np.random.default_rng(self.seed)
         self.record = RunRecord(
             {
-                "library_version": __version__, "seed": self.seed, "scene": scene.to_toml(),
+                "library_version": __version__, "source_digest": source_digest(),
+                "seed": self.seed, "scene": scene.to_toml(),
                 "scene_name": scene.name, "status": "running", "phase": "fill",
                 "chunks": self.chunks, "outlet_width": scene.silo.outlet_width,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                "packing_file": "" if packing is None else str(packing),
+                # absolute: a resume from another working folder finds the same file
+                "packing_file": "" if packing is None else os.path.abspath(packing),
                 "packing_reused": False,
             }
         )  # fmt: skip
@@ -177,7 +180,9 @@ class SiloRun:
         record = RunRecord.load(path)
         if record.checkpoint is None:
             raise checks.InputError(f"{path}: the run file has no checkpoint to resume from")
-        packing = record.attrs.get("packing_file") or None
+        # the packing matters only to a fill: past it, a resume neither reads nor writes it
+        in_fill = _checkpoint_progress(Path(path), record).phase == "fill"
+        packing = (record.attrs.get("packing_file") or None) if in_fill else None
         run = cls(summary.scene, summary.seed, path, chunks=summary.chunks, packing=packing,
                   progress=progress)  # fmt: skip
         run._restore(record)
@@ -196,6 +201,10 @@ class SiloRun:
         record.truncate(progress.lengths)
         record.attrs["status"] = "running"
         record.attrs.pop("message", None)
+        # resumed by other code of the same version: the file says that both made it
+        made_by = str(record.attrs.get("source_digest", ""))
+        if source_digest() not in made_by.split("+"):
+            record.attrs["source_digest"] = "+".join(filter(None, [made_by, source_digest()]))
         record.attrs.setdefault("packing_reused", False)
         self._last_good = (record.checkpoint, record.checkpoint_attrs)
         self.record, self.progress = record, progress

@@ -21,6 +21,8 @@ written before the checksums (same format version, see ``docs/data-format.md``) 
 unchecked. Every reader error names the file and the dataset or attribute.
 """
 
+import functools
+import hashlib
 import json
 import os
 from collections.abc import Sequence
@@ -226,6 +228,28 @@ def open_run(path: str | os.PathLike) -> h5py.File:
     return f
 
 
+def digest_of_sources(roots: Sequence[Path]) -> str:
+    """The first 16 hex digits of the SHA-256 of every ``*.py`` file under ``roots`` (their
+    paths relative to each root's parent, and their bytes), in sorted order."""
+    digest = hashlib.sha256()
+    for root in roots:
+        for path in sorted(Path(root).rglob("*.py")):
+            digest.update(path.relative_to(Path(root).parent).as_posix().encode() + b"\0")
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@functools.cache
+def source_digest() -> str:
+    """:func:`digest_of_sources` of the installed dem, superstat and nldiffusion: what a run
+    file records as ``source_digest``. The version string stays the same between releases;
+    two files with different digests were made by different code, equal ones by the same."""
+    import importlib.util
+
+    packages = ("dem", "superstat", "nldiffusion")  # found, not imported
+    return digest_of_sources([Path(importlib.util.find_spec(p).origin).parent for p in packages])
+
+
 # -- reading: a file read once -----------------------------------------------------------------
 def flow_rate(exit_times: np.ndarray) -> float | None:
     """Grains per tau: the least-squares slope of the cumulative exit count against time over
@@ -270,6 +294,7 @@ class RunSummary:
     wall_time_phases: dict = field(repr=False)
     packing_reused: bool
     packing_fill_wall_time: float | None  # s: the fill of a reused packing, where it was made
+    source_digest: str = ""  # source_digest() of the code that made it ("" before 2026-12-25)
 
     @property
     def finished(self) -> bool:
@@ -291,7 +316,8 @@ class RunSummary:
             "path": self.path, "status": self.status, "phase": self.phase,
             "message": self.message, "scene": self.scene.name, "scene_key": self.scene.key(),
             "scene_toml": self.scene.to_toml(), "seed": self.seed,
-            "library_version": self.library_version, "chunks": self.chunks,
+            "library_version": self.library_version, "source_digest": self.source_digest,
+            "chunks": self.chunks,
             "outlet_width": self.scene.silo.outlet_width, "outlet_gap": self.outlet_gap,
             "mobile_grains": self.mobile_grains, "duration": self.duration,
             "exits": self.exits, "flow_rate": self.flow_rate, "drop_time": self.drop_time,
@@ -383,6 +409,8 @@ def _summary(f: h5py.File, path) -> RunSummary:
         return _dataset(f, name, path).shape[0] if opened or name in f else 0
 
     exits = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)
+    if not np.all(np.isfinite(exits)):  # a rewritten dataset (checksums catch flipped bits)
+        raise InputError(f"{path}: damaged run file: exits/time holds non-finite times")
     return RunSummary(
         path=str(path), status=attribute("status", _one_of(STATUSES)), phase=phase,
         message=attribute("message", _text, ""), scene=scene, seed=attribute("seed", _integer),
@@ -398,6 +426,7 @@ def _summary(f: h5py.File, path) -> RunSummary:
         wall_time_phases=attribute("wall_time", _seconds, {}),
         packing_reused=attribute("packing_reused", _flag, False),
         packing_fill_wall_time=attribute("packing_fill_wall_time", _number, None),
+        source_digest=attribute("source_digest", _text, ""),
     )  # fmt: skip
 
 

@@ -91,6 +91,10 @@ def test_an_ensemble_with_a_count_per_scene(tmp_path):
         run_ensemble([TINY, wide], [2], out=tmp_path)
     with pytest.raises(InputError, match=r"ensemble: runs\[1\] must be an integer >= 1, got 0"):
         run_ensemble([TINY, wide], [2, 0], out=tmp_path)
+    # checked before a cluster starts (-1 workers once waited for ever)
+    for keyword, value in (("workers", -1), ("workers", 1.5), ("threads", 0), ("threads", "2")):
+        with pytest.raises(InputError, match=rf"ensemble: {keyword} must be an integer >= 1"):
+            run_ensemble([TINY, wide], [2, 1], out=tmp_path, **{keyword: value})
     results = run_ensemble([TINY, wide], [2, 1], out=tmp_path, workers=1, reuse_packing=True,
                            progress=False)  # fmt: skip
     assert [(r.scene, r.seed, r.status) for r in results] == [
@@ -175,13 +179,26 @@ def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_an
                                "could not be renamed ([Errno 13] Permission denied): not "
                                "overwritten")  # fmt: skip
     assert path.read_bytes() == damaged
-    # this version's own unreadable file is damage: replaced by a new run, as always
-    unreadable(__version__)
+    # this version's own unreadable file (damage, or a later commit's scene field under the
+    # same version string): kept as well, never deleted, and the seed runs anew
+    damaged = unreadable(__version__)
     [fourth] = _one_seed([TINY], 0, str(tmp_path), 1, False)
-    assert fourth.status == "complete" and not fourth.kept
+    assert fourth.status == "complete"
+    assert fourth.kept == str(path.with_name("seed_0000.h5.vunreadable-kept"))
+    assert fourth.message.startswith("the run file that cannot be read (InputError: ")
+    assert Path(fourth.kept).read_bytes() == damaged
     assert sorted(p.name for p in path.parent.iterdir()) == [
-        "seed_0000.h5", "seed_0000.h5.v0.0.1-kept", "seed_0000.h5.v0.0.1-kept2"]  # fmt: skip
+        "seed_0000.h5", "seed_0000.h5.v0.0.1-kept", "seed_0000.h5.v0.0.1-kept2",
+        "seed_0000.h5.vunreadable-kept"]  # fmt: skip
     np.testing.assert_array_equal(tracks(path), reference)
+    # a file of another seed copied into this seed's place is neither used nor overwritten
+    other = path.with_name("seed_0001.h5")
+    other.write_bytes(path.read_bytes())
+    [copied] = _one_seed([TINY], 1, str(tmp_path), 1, False)
+    assert (
+        copied.status == "error"
+        and copied.message == f"{other} holds seed 0, not 1: not overwritten"
+    )
     # the version is the file's text, not trusted as a file name
     assert _kept_path(path, "../9 x").name == "seed_0000.h5.v.._9_x-kept"
     assert _kept_path(path, "1" * 300).name == f"seed_0000.h5.v{'1' * 40}-kept"

@@ -222,6 +222,22 @@ def test_a_deleted_exits_time_is_a_missing_dataset_not_no_exits(runs, tmp_path, 
     assert f"{damaged}: damaged run file, missing dataset exits/time" in _one_line_error(capsys)
 
 
+def test_a_rewritten_exits_time_with_a_nan_is_named_not_a_linear_algebra_crash(
+    runs, tmp_path, capsys
+):
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    with h5py.File(damaged, "a") as f:
+        times = f["exits/time"][()]
+        times[len(times) // 2] = np.nan
+        del f["exits/time"]
+        f["exits/time"] = times
+    assert main(["info", str(damaged)]) == 2
+    assert f"{damaged}: damaged run file: exits/time holds non-finite times" in _one_line_error(
+        capsys
+    )
+
+
 # -- item 11: damaged files in info, analyze, resume --------------------------------------------
 @pytest.mark.parametrize(
     ("item", "words"),

@@ -34,8 +34,8 @@ TINY = Path(__file__).parent / "data" / "tiny_silo.toml"
 VOLATILE = {"wall_time", "created"}
 
 
-def _run_tiny(path, seed=3):
-    run = SiloRun(load_scene(str(TINY)), seed, path, chunks=1)
+def _run_tiny(path, seed=3, packing=None):
+    run = SiloRun(load_scene(str(TINY)), seed, path, chunks=1, packing=packing)
     return run.execute()
 
 
@@ -217,17 +217,17 @@ def _datasets(path):
     return out, attrs
 
 
-def _start_and_stop_in_the_discharge(path, stop_signal):
-    """Run the tiny scene in a subprocess and send it ``stop_signal`` once its file holds a
-    checkpoint inside the discharge."""
+def _start_and_stop_in_the_discharge(path, stop_signal, packing=None):
+    """Run the tiny scene in a subprocess (making ``packing``, if given) and send it
+    ``stop_signal`` once its file holds a checkpoint inside the discharge."""
     code = (  # a shell's background jobs ignore SIGINT: restore Python's Ctrl-C handler
         "import signal, sys, numba; signal.signal(signal.SIGINT, signal.default_int_handler);"
         "numba.set_num_threads(1); sys.path.insert(0, 'tests');"
-        "from test_silo import _run_tiny; _run_tiny(sys.argv[1])"
+        "from test_silo import _run_tiny; _run_tiny(sys.argv[1], packing=sys.argv[2] or None)"
     )
     process = subprocess.Popen(
-        [sys.executable, "-c", code, str(path)], cwd=Path(__file__).parents[1],
-        stderr=subprocess.DEVNULL,
+        [sys.executable, "-c", code, str(path), str(packing or "")],
+        cwd=Path(__file__).parents[1], stderr=subprocess.DEVNULL,
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and process.poll() is None:
@@ -264,6 +264,50 @@ def test_resume_after_a_stop_gives_the_same_data_bit_for_bit(
     assert {k: str(v) for k, v in our_attrs.items()} == {k: str(v) for k, v in their_attrs.items()}
     with pytest.raises(ValueError, match="the run is finished"):
         SiloRun.resume(path)
+
+
+def test_the_packing_is_recorded_absolute_and_a_discharge_resumes_without_it(
+    tiny_run, tmp_path, monkeypatch
+):
+    # resumed from another working folder, a relative packing path named another file; past
+    # the fill the packing is neither read nor written, so a resume there needs none
+    monkeypatch.chdir(tmp_path)
+    run = SiloRun(load_scene(str(TINY)), 3, "relative.h5", chunks=1, packing="packing.h5")
+    assert run.record.attrs["packing_file"] == str(tmp_path / "packing.h5")
+    reference, _ = tiny_run
+    path, packing = tmp_path / "stopped.h5", tmp_path / "gone" / "packing.h5"
+    packing.parent.mkdir()
+    _start_and_stop_in_the_discharge(path, signal.SIGINT, packing)
+    for item in packing.parent.iterdir():
+        item.unlink()
+    packing.parent.rmdir()
+    assert SiloRun.resume(path).execute() == "complete"
+    ours, _ = _datasets(path)
+    theirs, _ = _datasets(reference)
+    for name in theirs:
+        np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
+
+
+def test_a_run_file_records_the_digest_of_the_code_that_made_it(tiny_run, tmp_path, monkeypatch):
+    # the version string stays 0.1.0 between releases; the digest of the sources does not
+    import dem.protocol
+    from dem.runfile import digest_of_sources, read_summary, source_digest
+
+    reference, _ = tiny_run
+    assert read_summary(reference).source_digest == source_digest()
+    tree = tmp_path / "tree" / "pkg"
+    tree.mkdir(parents=True)
+    (tree / "a.py").write_text("x = 1\n")
+    before = digest_of_sources([tree])
+    assert digest_of_sources([tree]) == before and len(before) == 16
+    (tree / "a.py").write_text("x = 2\n")
+    assert digest_of_sources([tree]) != before
+    # resumed by other code: the file names both
+    path = tmp_path / "stopped.h5"
+    _start_and_stop_in_the_discharge(path, signal.SIGINT)
+    monkeypatch.setattr(dem.protocol, "source_digest", lambda: "0123456789abcdef")
+    assert SiloRun.resume(path).execute() == "complete"
+    assert read_summary(path).source_digest == f"{source_digest()}+0123456789abcdef"
 
 
 def _readers_take_an_unfinished_run(path, status, capsys):
