@@ -25,6 +25,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -211,7 +212,7 @@ def _presets(args) -> int:
 
 def _run(args) -> int:
     from .ensemble import run_path
-    from .protocol import RunFailed, RunInterrupted, SiloRun
+    from .protocol import RunFailed, RunInterrupted, SiloRun, Terminated
     from .scenes.silo import load_scene
 
     if args.resume:
@@ -236,11 +237,19 @@ def _run(args) -> int:
     _use_threads(args.threads, run.chunks)
     if not args.quiet:
         _say_if_compiling(run.scene.law, run.chunks)
+
+    def terminate(_signal, _frame):
+        raise Terminated
+
+    # a scheduler's SIGTERM stops the run as Ctrl-C does: saved, status "interrupted"
+    previous = signal.signal(signal.SIGTERM, terminate)
     try:
         status = run.execute()
     except (RunInterrupted, RunFailed) as error:
         print(f"dem: {error}", file=sys.stderr)
         return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f"{run.path}: {status}")
     return 0 if status in ("complete", "clogged") else 1
 

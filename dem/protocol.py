@@ -45,7 +45,12 @@ SNAPSHOT_SERIES = {
 
 
 class RunInterrupted(RuntimeError):
-    """The run was stopped (Ctrl-C); its file holds everything up to the stop."""
+    """The run was stopped (Ctrl-C, or SIGTERM under ``dem run``); its file holds everything
+    up to the stop."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch scheduler's stop) in ``dem run``: handled as a Ctrl-C is."""
 
 
 class RunFailed(RuntimeError):
@@ -234,8 +239,9 @@ class SiloRun:
                 self.open()
             if self.progress.phase == "discharge":
                 self.discharge()
-        except KeyboardInterrupt:
-            self._finish("interrupted", "stopped by the user (Ctrl-C); resume with --resume")
+        except KeyboardInterrupt as stop:
+            how = "by SIGTERM" if isinstance(stop, Terminated) else "by the user (Ctrl-C)"
+            self._finish("interrupted", f"stopped {how}; resume with --resume")
             raise RunInterrupted(
                 f"{self.path}: interrupted; resume with dem run --resume"
             ) from None

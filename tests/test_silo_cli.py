@@ -381,3 +381,31 @@ def test_ctrl_c_while_the_command_loads_is_one_line_and_130(monkeypatch, capsys)
     monkeypatch.setattr(sys, "meta_path", [CtrlC(), *sys.meta_path])
     assert dem.__main__.main(["presets"]) == 130
     assert capsys.readouterr().err == "dem: interrupted (Ctrl-C)\n"
+
+
+def test_sigterm_stops_dem_run_as_ctrl_c_does(tmp_path):
+    # batch schedulers stop jobs with SIGTERM: the file said "running" and nothing else
+    import signal
+    import time
+
+    out = tmp_path / "r.h5"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dem.cli", "run", TINY, "--seed", "3", "--threads", "1",
+         "--quiet", "--out", str(out)],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if out.is_file():
+            with h5py.File(out, "r") as f:  # written by rename: always a whole file
+                if "checkpoint/counters" in f and int(f["checkpoint/counters"][0]) > 0:
+                    break
+        time.sleep(0.02)
+    if process.poll() is not None:
+        pytest.skip("the run ended before it could be stopped (machine too fast for the test)")
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 1 and "interrupted; resume with dem run --resume" in err
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "interrupted"
+        assert f.attrs["message"] == "stopped by SIGTERM; resume with --resume"
