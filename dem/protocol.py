@@ -283,6 +283,8 @@ class SiloRun:
             )
         if packing.checkpoint_attrs.get("phase") != "open":
             raise checks.InputError(f"packing {self.packing}: not a settled packing")
+        # its checkpoint is what the discharge starts from: checked as a resume's, by name
+        _checkpoint_progress(self.packing, packing)
         return packing
 
     def _reuse_packing(self) -> None:

@@ -377,6 +377,14 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     # a finished run of the seed is no settled packing: its state is the discharge's end
     with pytest.raises(ValueError, match="not a settled packing"):
         SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=tmp_path / "first.h5")
+    # a damaged packing is named with what it lacks (it was a bare KeyError)
+    damaged = tmp_path / "damaged.h5"
+    damaged.write_bytes(packing.read_bytes())
+    with h5py.File(damaged, "a") as f:
+        del f["checkpoint/positions"]
+    with pytest.raises(ValueError, match=rf"{re.escape(str(damaged))}: damaged run file, "
+                       r"missing dataset checkpoint/positions"):  # fmt: skip
+        SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=damaged)
     # another library version's packing is not discharged by this one
     with h5py.File(packing, "a") as f:
         f.attrs["library_version"] = "0.0.1"
