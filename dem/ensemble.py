@@ -3,10 +3,12 @@
 Runs with seeds ``seed0 .. seed0 + runs - 1`` go to a ``LocalCluster`` (one single-threaded
 process per worker by default) or to an existing scheduler. Each task sets numba's thread
 count to its share of the cores, so workers x threads never oversubscribes the machine.
-A finished run file is skipped, an interrupted one resumed; a run that fails is retried once
-from scratch and then reported, never dropped. A run file of another library version is reused
-if finished; otherwise it cannot be continued here (:meth:`dem.protocol.SiloRun.resume`), so it
-is kept beside, renamed ``seed_NNNN.h5.v<version>-kept``, and the seed runs anew.
+A finished run file is skipped, an interrupted or failed one resumed; a run that raises is
+retried once from scratch and then reported, never dropped, except where the integration left
+its trustworthy range (DEMError: the same steps would fail again), which is reported at once.
+A run file of another library version is reused if finished; otherwise it cannot be continued
+here (:meth:`dem.protocol.SiloRun.resume`), so it is kept beside, renamed
+``seed_NNNN.h5.v<version>-kept``, and the seed runs anew.
 
 With ``reuse_packing`` one settled packing per seed serves every scene of the ensemble that
 has the same fill (all fill fields equal, e.g. ``paper-3.8d`` and ``paper-11d``): the fill,
@@ -25,6 +27,7 @@ from pathlib import Path
 from . import __version__
 from .checks import InputError, InputTypeError, integer, output_folder
 from .scenes.silo import RUN_SETTINGS, SiloScene
+from .simulation import DEMError
 
 
 @dataclass(frozen=True)
@@ -138,6 +141,9 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
                     run = SiloRun(scene, seed, path, packing=packing)
                 status = run.execute()
                 message = run.record.attrs.get("message", "")
+                break
+            except DEMError as error:  # the same steps fail again: no retry
+                status, message = "failed", f"{type(error).__name__}: {error}"
                 break
             except Exception as error:  # reported below, never dropped
                 if attempt == 0 and status in ("running", "interrupted", "failed"):

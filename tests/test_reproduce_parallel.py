@@ -202,3 +202,20 @@ def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_an
     # the version is the file's text, not trusted as a file name
     assert _kept_path(path, "../9 x").name == "seed_0000.h5.v.._9_x-kept"
     assert _kept_path(path, "1" * 300).name == f"seed_0000.h5.v{'1' * 40}-kept"
+
+
+def test_a_run_that_leaves_the_trustworthy_range_is_reported_failed_at_once(tmp_path):
+    # a DEMError is the run's own (the same steps fail again): not rerun from scratch twice;
+    # the failed file is resumed next time (here it failed before its first checkpoint)
+    from dem.ensemble import _one_seed
+
+    fragile = TINY.replace(name="fragile", overlap_limit=0.002)
+    [first] = _one_seed([fragile], 0, str(tmp_path), 1, False)
+    assert first.status == "failed" and first.message.startswith("DEMError: grains ")
+    assert read_summary(first.path).status == "failed"
+    [second] = _one_seed([fragile], 0, str(tmp_path), 1, False)
+    assert second.status == "failed"
+    assert (
+        second.message.startswith("the failed run could not be resumed (InputError: ")
+        and "no checkpoint to resume from" in second.message
+    )
