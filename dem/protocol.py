@@ -240,24 +240,24 @@ class SiloRun:
             if self.progress.phase == "discharge":
                 self.discharge()
         except KeyboardInterrupt as stop:
-            how = "by SIGTERM" if isinstance(stop, Terminated) else "by the user (Ctrl-C)"
-            self._finish("interrupted", f"stopped {how}; resume with --resume")
-            raise RunInterrupted(
-                f"{self.path}: interrupted; resume with dem run --resume"
-            ) from None
+            self._interrupted(stop)
         except DEMError as error:
             self._finish("failed", str(error))
             raise
         except Exception as error:
-            if _caused_by_ctrl_c(error):  # a library wrapped the KeyboardInterrupt
-                self._finish("interrupted", "stopped by the user (Ctrl-C); resume with --resume")
-                raise RunInterrupted(
-                    f"{self.path}: interrupted; resume with dem run --resume"
-                ) from None
+            stop = _caused_by_ctrl_c(error)
+            if stop is not None:  # a library wrapped the KeyboardInterrupt
+                self._interrupted(stop)
             message = f"{type(error).__name__}: {error}"
             self._finish("failed", message)
             raise RunFailed(f"{self.path}: {message}") from error
         return self.record.attrs["status"]
+
+    def _interrupted(self, stop: KeyboardInterrupt):
+        """Save the run as interrupted, saying by what, and raise RunInterrupted."""
+        how = "by SIGTERM" if isinstance(stop, Terminated) else "by the user (Ctrl-C)"
+        self._finish("interrupted", f"stopped {how}; resume with --resume")
+        raise RunInterrupted(f"{self.path}: interrupted; resume with dem run --resume") from None
 
     def _settings(self, phase: str) -> dict:
         integration = self.scene.integration
@@ -641,15 +641,16 @@ def _check_version(what: str, version: str, refusal: str) -> None:
         )
 
 
-def _caused_by_ctrl_c(error: BaseException) -> bool:
-    """Whether a KeyboardInterrupt is in the chain of causes of ``error``."""
+def _caused_by_ctrl_c(error: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (a Ctrl-C, or :class:`Terminated`) in the chain of causes of
+    ``error``, or None."""
     seen = set()
     while error is not None and id(error) not in seen:
         if isinstance(error, KeyboardInterrupt):
-            return True
+            return error
         seen.add(id(error))
         error = error.__cause__ or error.__context__
-    return False
+    return None
 
 
 #: the checkpoint's arrays: the simulation's (:meth:`Simulation.checkpoint`), and from the

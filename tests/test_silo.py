@@ -233,7 +233,9 @@ def _start_and_stop_in_the_discharge(path, stop_signal, packing=None):
     while time.monotonic() < deadline and process.poll() is None:
         if path.is_file():
             with h5py.File(path, "r") as f:  # written by rename: always a whole file
-                if f.attrs["phase"] == "discharge" and int(f["checkpoint/counters"][0]) > 0:
+                # a checkpoint with window frames in it (the damage tests cut them in half)
+                lengths = json.loads(f["checkpoint"].attrs["state"]).get("lengths", {})
+                if f.attrs["phase"] == "discharge" and lengths.get("tracking/id", 0) > 1:
                     break
         time.sleep(0.02)
     if process.poll() is not None:

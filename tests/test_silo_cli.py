@@ -409,3 +409,17 @@ def test_sigterm_stops_dem_run_as_ctrl_c_does(tmp_path):
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "interrupted"
         assert f.attrs["message"] == "stopped by SIGTERM; resume with --resume"
+
+
+def test_a_sigterm_wrapped_by_a_library_is_still_named():
+    # the signal can land inside h5py or numba, which wrap it: the run says SIGTERM anyway
+    from dem.protocol import Terminated, _caused_by_ctrl_c
+
+    try:
+        try:
+            raise Terminated
+        except KeyboardInterrupt as stop:
+            raise RuntimeError("a library's own error") from stop
+    except RuntimeError as error:
+        assert isinstance(_caused_by_ctrl_c(error), Terminated)
+    assert _caused_by_ctrl_c(RuntimeError("no stop")) is None
