@@ -679,6 +679,7 @@ def _checkpoint_progress(path: Path, record: RunRecord) -> Progress:
             f"{progress.phase!r} (one of {', '.join(phases)}) and lengths "
             f"{type(progress.lengths).__name__} (a JSON object); not resumed"
         )
+    _check_state_values(path, progress)
     if progress.phase != "done":
         needed = _SIMULATION_ARRAYS + (_SCANNER_ARRAYS if progress.phase == "discharge" else ())
         absent = [name for name in needed if name not in record.checkpoint]
@@ -688,6 +689,45 @@ def _checkpoint_progress(path: Path, record: RunRecord) -> Progress:
                 f"{', '.join('checkpoint/' + name for name in absent)}; not resumed"
             )
     return progress
+
+
+def _check_state_values(path: Path, progress: Progress) -> None:
+    """Refuse a checkpoint state whose values are not what a resume computes with (a
+    rewritten attribute: the state is JSON text, under no checksum)."""
+
+    def number(value) -> bool:
+        real = isinstance(value, int | float) and not isinstance(value, bool)
+        return real and math.isfinite(value)
+
+    def count(value) -> bool:
+        return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+    expected = {
+        "fill_time": "a finite number or null", "settle_time": "a finite number or null",
+        "drop_time": "a finite number or null", "duration": "a finite number or null",
+        "top0": "a finite number or null", "snapshot_next": "a finite number or null",
+        "window": "4 finite numbers or null", "stage": "an integer >= 0",
+        "frames": "an integer >= 0", "unclogs": "an integer >= 0",
+        "last_exit": "a finite number", "wall_time": "an object of numbers",
+        "lengths": "an object of integers >= 0",
+    }  # fmt: skip
+    valid = {
+        "window": lambda v: v is None or (isinstance(v, list) and len(v) == 4
+                                          and all(number(x) for x in v)),
+        "stage": count, "frames": count, "unclogs": count, "last_exit": number,
+        "wall_time": lambda v: isinstance(v, dict) and all(number(x) for x in v.values()),
+        "lengths": lambda v: isinstance(v, dict) and all(count(x) for x in v.values()),
+    }  # fmt: skip
+    for key, words in expected.items():
+        value = getattr(progress, key)
+        ok = valid[key](value) if key in valid else value is None or number(value)
+        if key in ("window", "top0") and progress.phase == "discharge":  # set at the opening
+            ok, words = ok and value is not None, words.replace(" or null", "")
+        if not ok:
+            raise checks.InputError(
+                f"{path}: damaged run file: the checkpoint's attribute 'state' has {key} = "
+                f"{value!r:.60}, expected {words}; not resumed"
+            )
 
 
 def _check_lengths(path: Path, record: RunRecord, lengths: dict[str, int]) -> None:

@@ -149,31 +149,41 @@ class RunRecord:
 
     # -- files ------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
-        """Write the whole record to ``path`` atomically (see the module docstring)."""
+        """Write the whole record to ``path`` atomically (see the module docstring). A save
+        that fails removes its partial file (a full disk keeps no half-written copy); one
+        that cannot even open it (another process writing it) leaves it alone."""
         path = Path(path)
         partial = path.with_name(path.name + ".partial")
-        with h5py.File(partial, "w") as f:
-            f.attrs["format"] = FORMAT
-            f.attrs["format_version"] = FORMAT_VERSION
-            for key, value in self.attrs.items():
-                f.attrs[key] = _attr(value)
-            for name, parts in self.series.items():
-                data = np.concatenate(parts) if len(parts) > 1 else parts[0]
-                create_dataset(f, name, data, appendable=True)
-            for name, data in self.arrays.items():
-                create_dataset(f, name, data)
-            for group, attrs in self.group_attrs.items():
-                g = f.require_group(group)
-                for key, value in attrs.items():
-                    g.attrs[key] = _attr(value)
-            if self.checkpoint is not None:
-                g = f.create_group("checkpoint")
-                for name, data in self.checkpoint.items():
-                    create_dataset(g, name, data)
-                g.attrs["state"] = json.dumps(self.checkpoint_attrs)
-            f.flush()
-            os.fsync(f.id.get_vfd_handle())
-        os.replace(partial, path)
+        handle = h5py.File(partial, "w")
+        try:
+            with handle as f:
+                self._write(f)
+            os.replace(partial, path)
+        except BaseException:
+            partial.unlink(missing_ok=True)
+            raise
+
+    def _write(self, f: h5py.File) -> None:
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        for key, value in self.attrs.items():
+            f.attrs[key] = _attr(value)
+        for name, parts in self.series.items():
+            data = np.concatenate(parts) if len(parts) > 1 else parts[0]
+            create_dataset(f, name, data, appendable=True)
+        for name, data in self.arrays.items():
+            create_dataset(f, name, data)
+        for group, attrs in self.group_attrs.items():
+            g = f.require_group(group)
+            for key, value in attrs.items():
+                g.attrs[key] = _attr(value)
+        if self.checkpoint is not None:
+            g = f.create_group("checkpoint")
+            for name, data in self.checkpoint.items():
+                create_dataset(g, name, data)
+            g.attrs["state"] = json.dumps(self.checkpoint_attrs)
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "RunRecord":

@@ -449,6 +449,26 @@ def test_the_scan_in_the_kernel_records_what_a_scan_every_4_steps_in_python_does
     np.testing.assert_array_equal(ours["tracking/position"], reference["tracking/position"])
 
 
+def test_a_failed_save_leaves_no_partial_file_and_the_old_file_whole(tmp_path, monkeypatch):
+    # a full disk mid-save: the partial file went on holding the space, the run file stays
+    import dem.runfile
+
+    record = RunRecord({"seed": 1})
+    record.append("a/b", [1.0, 2.0])
+    record.save(tmp_path / "r.h5")
+    before = (tmp_path / "r.h5").read_bytes()
+    record.append("a/b", [3.0])
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(dem.runfile, "create_dataset", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        record.save(tmp_path / "r.h5")
+    assert not (tmp_path / "r.h5.partial").exists()
+    assert (tmp_path / "r.h5").read_bytes() == before
+
+
 def test_run_record_round_trip(tmp_path):
     record = RunRecord({"seed": 1, "wall_time": {"fill": 1.5}})
     record.append("a/b", [1.0, 2.0])
@@ -589,6 +609,41 @@ def test_analyze_counts_each_run_once(tiny_run, tmp_path):
     with pytest.raises(ValueError, match="hold the same scene and seed"):
         analyze([path, copy], out)
     assert not (tmp_path / "b").exists()  # the folders made for the report are taken back
+
+
+@pytest.fixture(scope="module")
+def stopped_in_the_discharge(tmp_path_factory):
+    path = tmp_path_factory.mktemp("stopped") / "stopped.h5"
+    _start_and_stop_in_the_discharge(path, signal.SIGINT)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "words"),
+    [
+        ("frames", -1, "frames = -1, expected an integer >= 0"),
+        ("window", None, "window = None, expected 4 finite numbers"),
+        ("top0", "a", "top0 = 'a', expected a finite number"),
+        ("last_exit", float("nan"), "last_exit = nan, expected a finite number"),
+        ("lengths", {"tracking/id": 1.5}, "lengths = {'tracking/id': 1.5}, expected an object"),
+    ],
+)
+def test_resume_refuses_a_checkpoint_state_of_the_wrong_values(
+    stopped_in_the_discharge, tmp_path, key, value, words
+):
+    # the state is JSON text under no checksum: -1 frames was taken, a null window reached
+    # numba as a TypingError
+    path = tmp_path / "damaged.h5"
+    path.write_bytes(stopped_in_the_discharge.read_bytes())
+    with h5py.File(path, "a") as f:
+        state = json.loads(f["checkpoint"].attrs["state"])
+        state[key] = value
+        f["checkpoint"].attrs["state"] = json.dumps(state)
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match=re.escape(f"damaged run file: the checkpoint's "
+                                                   f"attribute 'state' has {words}")):  # fmt: skip
+        SiloRun.resume(path)
+    assert path.read_bytes() == before
 
 
 @pytest.mark.parametrize("series", ["tracking/id", "fill/kinetic_energy", "snapshots/id"])
