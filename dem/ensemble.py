@@ -92,8 +92,10 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
             try:
                 summary = read_summary(path)
                 status = summary.status
-                # the same run whatever its run settings (they change no bit)
+                # the same run whatever its run settings (they change no bit) and its
+                # description (free text)
                 settings = {key: scene.value(key) for _, key in RUN_SETTINGS}
+                settings["description"] = scene.description
                 if summary.scene.replace(**settings) != scene:
                     results.append(EnsembleResult(
                         scene.name, seed, str(path), "error",

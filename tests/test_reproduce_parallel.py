@@ -191,6 +191,10 @@ def test_another_versions_run_that_cannot_be_reused_is_kept_and_the_seed_runs_an
         "seed_0000.h5", "seed_0000.h5.v0.0.1-kept", "seed_0000.h5.v0.0.1-kept2",
         "seed_0000.h5.vunreadable-kept"]  # fmt: skip
     np.testing.assert_array_equal(tracks(path), reference)
+    # a description is free text: changed alone, the finished run is still this scene's
+    [described] = _one_seed([TINY.replace(description="other words")], 0, str(tmp_path), 1,
+                            False)  # fmt: skip
+    assert described.status == "complete" and described.skipped
     # a file of another seed copied into this seed's place is neither used nor overwritten
     other = path.with_name("seed_0001.h5")
     other.write_bytes(path.read_bytes())
