@@ -460,7 +460,8 @@ def _tracking(f: h5py.File, path) -> Tracking:
     )  # fmt: skip
     offset, frames = tracking.offset, tracking.time.size
     rows = tracking.id.size
-    if offset.shape != (frames + 1,) or offset[-1] != rows or tracking.position.shape[0] != rows:
+    if (offset.shape != (frames + 1,) or offset[0] != 0 or np.any(np.diff(offset) < 0)
+            or offset[-1] != rows or tracking.position.shape != (rows, 2)):  # fmt: skip
         raise InputError(f"{path}: /tracking offsets do not match id and position")
     return tracking
 
@@ -535,7 +536,8 @@ def read_snapshots(path: str | os.PathLike) -> Snapshots:
             _read(f, "snapshots/offset", path).astype(np.int64), window=window, **columns,
         )  # fmt: skip
     offset, rows = snapshots.offset, snapshots.id.size
-    if (offset.shape != (snapshots.frames + 1,) or offset[-1] != rows
+    if (offset.shape != (snapshots.frames + 1,) or offset[0] != 0
+            or np.any(np.diff(offset) < 0) or offset[-1] != rows
             or any(v.shape[0] != rows for v in columns.values())):  # fmt: skip
         raise InputError(f"{path}: /snapshots offsets do not match the per-disk arrays")
     return snapshots

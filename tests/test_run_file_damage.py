@@ -222,6 +222,19 @@ def test_a_deleted_exits_time_is_a_missing_dataset_not_no_exits(runs, tmp_path, 
     assert f"{damaged}: damaged run file, missing dataset exits/time" in _one_line_error(capsys)
 
 
+def test_rewritten_tracking_offsets_out_of_order_are_named(runs, tmp_path, capsys):
+    # the length and the last value were checked, not the order: a bare numpy ValueError
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    with h5py.File(damaged, "a") as f:
+        offset = f["tracking/offset"][()]
+        offset[1], offset[2] = offset[2], offset[1] - 1
+        del f["tracking/offset"]
+        f["tracking/offset"] = offset
+    assert main(["analyze", str(damaged), "--out", str(tmp_path / "report")]) == 2
+    assert f"{damaged}: /tracking offsets do not match id and position" in _one_line_error(capsys)
+
+
 def test_a_rewritten_exits_time_with_a_nan_is_named_not_a_linear_algebra_crash(
     runs, tmp_path, capsys
 ):
