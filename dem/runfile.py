@@ -394,6 +394,10 @@ def read_run(path: str | os.PathLike) -> Run:
         present = tuple(f["observables"]) if "observables" in f else ()
         names = dict.fromkeys((*OBSERVABLES, *present)) if opened else present
         observables = {name: _read(f, f"observables/{name}", path) for name in names}
+        lengths = {name: len(series) for name, series in observables.items()}
+        if len(set(lengths.values())) > 1:  # one row per observation in every series
+            raise InputError(f"{path}: damaged run file: the /observables series differ in "
+                             f"length ({lengths})")  # fmt: skip
         exit_times = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)
         settled = None
         if "snapshots/time" in f and f["snapshots/time"].size:

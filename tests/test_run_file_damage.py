@@ -222,6 +222,17 @@ def test_a_deleted_exits_time_is_a_missing_dataset_not_no_exits(runs, tmp_path, 
     assert f"{damaged}: damaged run file, missing dataset exits/time" in _one_line_error(capsys)
 
 
+def test_observables_of_different_lengths_are_named(runs, tmp_path, capsys):
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    with h5py.File(damaged, "a") as f:
+        f["observables/time"].resize(f["observables/time"].shape[0] - 1, axis=0)
+    assert main(["analyze", str(damaged), "--out", str(tmp_path / "report")]) == 2
+    assert f"{damaged}: damaged run file: the /observables series differ in length" in (
+        _one_line_error(capsys)
+    )
+
+
 def test_rewritten_tracking_offsets_out_of_order_are_named(runs, tmp_path, capsys):
     # the length and the last value were checked, not the order: a bare numpy ValueError
     _, finished = runs
