@@ -151,7 +151,10 @@ class RunRecord:
     def save(self, path: str | os.PathLike) -> None:
         """Write the whole record to ``path`` atomically (see the module docstring). A save
         that fails removes its partial file (a full disk keeps no half-written copy); one
-        that cannot even open it (another process writing it) leaves it alone."""
+        that cannot open it (HDF5's lock: another process writing it) leaves it alone. Two
+        writers of one run file are not supported: without HDF5 file locking
+        (``HDF5_USE_FILE_LOCKING=FALSE``) one can truncate or remove the other's partial
+        file, never the run file itself."""
         path = Path(path)
         partial = path.with_name(path.name + ".partial")
         handle = h5py.File(partial, "w")
@@ -395,7 +398,9 @@ def read_run(path: str | os.PathLike) -> Run:
         names = dict.fromkeys((*OBSERVABLES, *present)) if opened else present
         observables = {name: _read(f, f"observables/{name}", path) for name in names}
         lengths = {name: len(series) for name, series in observables.items()}
-        if len(set(lengths.values())) > 1:  # one row per observation in every series
+        # one row per observation in every series of a finished run (a stop can land
+        # between two series' appends: an unfinished file may be ragged, and is skipped)
+        if summary.finished and len(set(lengths.values())) > 1:
             raise InputError(f"{path}: damaged run file: the /observables series differ in "
                              f"length ({lengths})")  # fmt: skip
         exit_times = _read(f, "exits/time", path) if opened or "exits/time" in f else np.empty(0)

@@ -233,6 +233,25 @@ def test_observables_of_different_lengths_are_named(runs, tmp_path, capsys):
     )
 
 
+def test_an_interrupted_run_with_ragged_observables_is_skipped_not_refused(runs, tmp_path, capsys):
+    # a Ctrl-C can land between two series' appends: the interrupted file is left ragged,
+    # and dem analyze skips it (saying so) beside a finished run, as any unfinished run
+    interrupted, finished = runs
+    ragged = tmp_path / "ragged.h5"
+    ragged.write_bytes(interrupted.read_bytes())
+    with h5py.File(ragged, "a") as f:
+        f["observables/time"].resize(f["observables/time"].shape[0] - 1, axis=0)
+    other = tmp_path / "finished.h5"
+    other.write_bytes(finished.read_bytes())
+    with h5py.File(other, "a") as f:  # another seed: the same run twice is refused
+        f.attrs["seed"] = 4
+    assert main(["analyze", str(other), str(ragged), "--out", str(tmp_path / "report")]) == 0
+    assert (
+        f"{ragged} (interrupted: no finished discharge)"
+        in (tmp_path / "report" / "report.md").read_text()
+    )
+
+
 def test_rewritten_tracking_offsets_out_of_order_are_named(runs, tmp_path, capsys):
     # the length and the last value were checked, not the order: a bare numpy ValueError
     _, finished = runs
