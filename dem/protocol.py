@@ -186,15 +186,15 @@ class SiloRun:
         if record.checkpoint is None:
             raise checks.InputError(f"{path}: the run file has no checkpoint to resume from")
         # the packing matters only to a fill: past it, a resume neither reads nor writes it
-        in_fill = _checkpoint_progress(Path(path), record).phase == "fill"
-        packing = (record.attrs.get("packing_file") or None) if in_fill else None
+        checked = _checkpoint_progress(Path(path), record)
+        packing = (record.attrs.get("packing_file") or None) if checked.phase == "fill" else None
         run = cls(summary.scene, summary.seed, path, chunks=summary.chunks, packing=packing,
                   progress=progress)  # fmt: skip
-        run._restore(record)
+        run._restore(record, checked)
         return run
 
-    def _restore(self, record: RunRecord) -> None:
-        progress = _checkpoint_progress(self.path, record)
+    def _restore(self, record: RunRecord, progress: Progress) -> None:
+        """Continue from ``record``'s checkpoint, whose ``progress`` was checked."""
         if progress.phase == "done":
             raise checks.InputError(
                 f"{self.path}: the run is finished (status {record.attrs['status']}): "

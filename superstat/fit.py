@@ -64,6 +64,8 @@ _SERIES_BELOW = 1e-2
 _HUGE_Y = 1e150
 # Step of the central differences of ln Z_q in q (a scalar function, exact to ~1e-16).
 _Q_STEP = 1e-4
+# (q, ln scale, loc) of the heavy start that reaches any far value (see fit_qgaussian).
+_CAUCHY_START = np.array([2.0, 0.0, 0.0])
 # Damped Newton: the largest number of steps, and the Newton decrement where it stops.
 _NEWTON_STEPS = 200
 _NEWTON_DECREMENT = 1e-14
@@ -330,7 +332,7 @@ def fit_qgaussian(
         # so the Gaussian and the Cauchy are further starts and the highest maximum is kept
         # (a far outlier: the Gaussian's search ends on the scale bound, the Cauchy's finds
         # the heavy tail)
-        starts += [np.array([1.0, 0.0, 0.0]), np.array([2.0, 0.0, 0.0])]
+        starts += [np.array([1.0, 0.0, 0.0]), _CAUCHY_START]
     found = []
     for start in starts:
         try:
@@ -339,8 +341,8 @@ def fit_qgaussian(
             pass
     if not found:
         # a compact start whose support cannot reach a far point: the Cauchy's reaches
-        # every float64
-        found.append(likelihood.maximise(np.array([2.0, 0.0, 0.0]), free))
+        # every float64 (if it was among the starts, it raises here again: no fit)
+        found.append(likelihood.maximise(_CAUCHY_START, free))
     theta, log_l, hessian, on_bound = max(found, key=lambda result: result[1])
     if on_bound.any():
         if on_bound[0] and theta[0] <= Q_MIN:

@@ -191,7 +191,7 @@ class GriddedVelocity:
         points = self._points(positions, times)
         if np.any((points < self._low) | (points > self._high)):
             raise InputError("GriddedVelocity: a grain lies outside the field's grid or time range")
-        velocity = np.column_stack([f(points) for f in self.interpolators])
+        velocity = self.values(positions, times)
         missing = int(np.sum(~np.isfinite(velocity).all(axis=1)))
         if missing:
             raise InputError(
