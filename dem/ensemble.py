@@ -74,8 +74,7 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
     """Every scene of one seed, in sequence (a dask task); returns EnsembleResults."""
     import numba
 
-    from .protocol import SiloRun
-    from .runfile import FINISHED, read_summary
+    from .runfile import RunBusy, exclusive
 
     results = []
     for scene in scenes:
@@ -87,76 +86,87 @@ def _one_seed(scenes: list[SiloScene], seed: int, out: str, threads: int, reuse:
         packing = packing_path(Path(out), scene, seed) if reuse else None
         if packing is not None:
             packing.parent.mkdir(parents=True, exist_ok=True)
-        status, summary, note, kept, unreadable = None, None, "", None, ""
-        if path.is_file():
-            try:
-                summary = read_summary(path)
-                status = summary.status
-                # the same run whatever its run settings (they change no bit) and its
-                # description (free text)
-                settings = {key: scene.value(key) for _, key in RUN_SETTINGS}
-                settings["description"] = scene.description
-                if summary.scene.replace(**settings) != scene:
-                    results.append(EnsembleResult(
-                        scene.name, seed, str(path), "error",
-                        f"{path} holds another scene named {scene.name!r}: not overwritten",
-                    ))  # fmt: skip
-                    continue
-                if summary.seed != seed:  # a file copied or renamed into this seed's place
-                    results.append(EnsembleResult(
-                        scene.name, seed, str(path), "error",
-                        f"{path} holds seed {summary.seed}, not {seed}: not overwritten",
-                    ))  # fmt: skip
-                    continue
-            except (ValueError, KeyError, OSError) as error:
-                status, unreadable = "unreadable", f"{type(error).__name__}: {error}"
-            if status in FINISHED:
-                results.append(EnsembleResult(scene.name, seed, str(path), status, skipped=True))
-                continue
-            version = summary.library_version if summary is not None else _written_by(path)
-            what = f"run file of silo-superstat {version} ({status})"
-            if unreadable and (version is None or version == __version__):
-                # damaged, or written by a later commit of this version (a scene field this
-                # code lacks): not deleted either, but kept beside the seed's new run
-                version, what = "unreadable", f"run file that cannot be read ({unreadable})"
-            if version is not None and version != __version__:
-                # not resumable here, and hours of another version's work: kept, not deleted
-                try:
-                    kept = _kept_path(path, version)
-                    path.rename(kept)
-                except OSError as error:
-                    results.append(EnsembleResult(
-                        scene.name, seed, str(path), "error",
-                        f"{path}: a {what} that could not be renamed ({error}): not overwritten",
-                    ))  # fmt: skip
-                    continue
-                note = f"the {what} kept as {kept.name}; the seed was started anew"
-                status = None
-        message = ""
-        for attempt in range(2):
-            try:
-                if attempt == 0 and status in ("running", "interrupted", "failed"):
-                    # a failed run resumes from its last checkpoint too (the same steps)
-                    run = SiloRun.resume(path)
-                else:
-                    path.unlink(missing_ok=True)
-                    run = SiloRun(scene, seed, path, packing=packing)
-                status = run.execute()
-                message = run.record.attrs.get("message", "")
-                break
-            except DEMError as error:  # the same steps fail again: no retry
-                status, message = "failed", f"{type(error).__name__}: {error}"
-                break
-            except Exception as error:  # reported below, never dropped
-                if attempt == 0 and status in ("running", "interrupted", "failed"):
-                    note = "; ".join(filter(None, [note, f"the {status} run could not be "
-                                                   f"resumed ({type(error).__name__}: {error}) "
-                                                   "and was started anew"]))  # fmt: skip
-                status, message = "error", f"{type(error).__name__}: {error}"
-        results.append(EnsembleResult(scene.name, seed, str(path), status,
-                                      "; ".join(filter(None, [note, message])),
-                                      kept=str(kept or "")))  # fmt: skip
+        try:
+            with exclusive(path):  # read, kept, resumed or started anew by this process only
+                results.append(_one_run(scene, seed, path, packing))
+        except RunBusy as busy:  # another ensemble over this folder: its file, left alone
+            results.append(EnsembleResult(scene.name, seed, str(path), "error", str(busy)))
     return results
+
+
+def _one_run(scene: SiloScene, seed: int, path: Path, packing: Path | None) -> "EnsembleResult":
+    """One scene's run of one seed: skipped if finished, resumed if it stopped, run otherwise;
+    another version's or an unreadable file is kept beside it."""
+    from .protocol import SiloRun
+    from .runfile import FINISHED, RunBusy, read_summary
+
+    status, summary, note, kept, unreadable = None, None, "", None, ""
+    if path.is_file():
+        try:
+            summary = read_summary(path)
+            status = summary.status
+            # the same run whatever its run settings (they change no bit) and its
+            # description (free text)
+            settings = {key: scene.value(key) for _, key in RUN_SETTINGS}
+            settings["description"] = scene.description
+            if summary.scene.replace(**settings) != scene:
+                return EnsembleResult(
+                    scene.name, seed, str(path), "error",
+                    f"{path} holds another scene named {scene.name!r}: not overwritten",
+                )  # fmt: skip
+            if summary.seed != seed:  # a file copied or renamed into this seed's place
+                return EnsembleResult(
+                    scene.name, seed, str(path), "error",
+                    f"{path} holds seed {summary.seed}, not {seed}: not overwritten",
+                )  # fmt: skip
+        except (ValueError, KeyError, OSError) as error:
+            status, unreadable = "unreadable", f"{type(error).__name__}: {error}"
+        if status in FINISHED:
+            return EnsembleResult(scene.name, seed, str(path), status, skipped=True)
+        version = summary.library_version if summary is not None else _written_by(path)
+        what = f"run file of silo-superstat {version} ({status})"
+        if unreadable and (version is None or version == __version__):
+            # damaged, or written by a later commit of this version (a scene field this
+            # code lacks): not deleted either, but kept beside the seed's new run
+            version, what = "unreadable", f"run file that cannot be read ({unreadable})"
+        if version is not None and version != __version__:
+            # not resumable here, and hours of another version's work: kept, not deleted
+            try:
+                kept = _kept_path(path, version)
+                path.rename(kept)
+            except OSError as error:
+                return EnsembleResult(
+                    scene.name, seed, str(path), "error",
+                    f"{path}: a {what} that could not be renamed ({error}): not overwritten",
+                )  # fmt: skip
+            note = f"the {what} kept as {kept.name}; the seed was started anew"
+            status = None
+    message = ""
+    for attempt in range(2):
+        try:
+            if attempt == 0 and status in ("running", "interrupted", "failed"):
+                # a failed run resumes from its last checkpoint too (the same steps)
+                run = SiloRun.resume(path)
+            else:
+                path.unlink(missing_ok=True)
+                run = SiloRun(scene, seed, path, packing=packing)
+            status = run.execute()
+            message = run.record.attrs.get("message", "")
+            break
+        except DEMError as error:  # the same steps fail again: no retry
+            status, message = "failed", f"{type(error).__name__}: {error}"
+            break
+        except RunBusy as busy:  # another process fills this seed's packing
+            status, message = "error", str(busy)
+            break
+        except Exception as error:  # reported below, never dropped
+            if attempt == 0 and status in ("running", "interrupted", "failed"):
+                note = "; ".join(filter(None, [note, f"the {status} run could not be "
+                                               f"resumed ({type(error).__name__}: {error}) "
+                                               "and was started anew"]))  # fmt: skip
+            status, message = "error", f"{type(error).__name__}: {error}"
+    message = "; ".join(filter(None, [note, message]))
+    return EnsembleResult(scene.name, seed, str(path), status, message, kept=str(kept or ""))
 
 
 def _written_by(path: Path) -> str | None:

@@ -12,6 +12,7 @@ boundaries every ``checkpoint_interval``; each one re-sorts the neighbour list
 resumed run ends with the same data bit for bit.
 """
 
+import contextlib
 import json
 import math
 import os
@@ -26,7 +27,7 @@ from . import __version__, checks
 from .measure import discharge as measure
 from .measure.structure import packing_report
 from .measure.velocity_field import coarse_grained_fields
-from .runfile import RunRecord, check_writable, read_summary, source_digest
+from .runfile import RunRecord, check_writable, exclusive, read_summary, source_digest
 from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
 from .simulation import DEMError, Simulation, Writer
 from .state import State
@@ -231,7 +232,16 @@ class SiloRun:
 
     # -- the protocol ---------------------------------------------------------------------
     def execute(self) -> str:
-        """Run (or continue) to the end; returns the status written to the file."""
+        """Run (or continue) to the end; returns the status written to the file. The run file
+        (and a packing this run writes) is locked meanwhile: a second process that runs it
+        gets :class:`dem.runfile.RunBusy`, and the file is left to the first."""
+        with contextlib.ExitStack() as locks:
+            locks.enter_context(exclusive(self.path))
+            if self.packing is not None and self.progress.phase == "fill":
+                locks.enter_context(exclusive(self.packing))
+            return self._execute()
+
+    def _execute(self) -> str:
         try:
             if self.progress.phase == "fill":
                 self.fill()

@@ -21,11 +21,12 @@ written before the checksums (same format version, see ``docs/data-format.md``) 
 unchecked. Every reader error names the file and the dataset or attribute.
 """
 
+import contextlib
 import functools
 import hashlib
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -151,10 +152,9 @@ class RunRecord:
     def save(self, path: str | os.PathLike) -> None:
         """Write the whole record to ``path`` atomically (see the module docstring). A save
         that fails removes its partial file (a full disk keeps no half-written copy); one
-        that cannot open it (HDF5's lock: another process writing it) leaves it alone. Two
-        writers of one run file are not supported: without HDF5 file locking
-        (``HDF5_USE_FILE_LOCKING=FALSE``) one can truncate or remove the other's partial
-        file, never the run file itself."""
+        that cannot open it (HDF5's lock: another process writing it) leaves it alone. A run
+        holds its file's :func:`exclusive` lock while it saves, so that a second writer is
+        refused before it begins."""
         path = Path(path)
         partial = path.with_name(path.name + ".partial")
         handle = h5py.File(partial, "w")
@@ -213,6 +213,73 @@ class RunRecord:
                 record.checkpoint = {name: _read(g, name, path) for name in g}
                 record.checkpoint_attrs = _attribute(g, "state", path, _json_object)
         return record
+
+
+class RunBusy(InputError):
+    """Another process is running this run file (:func:`exclusive`)."""
+
+
+_HELD: set[str] = set()  # the lock files this process holds
+
+
+@contextlib.contextmanager
+def exclusive(path: str | os.PathLike) -> Iterator[None]:
+    """Hold ``NAME.lock`` beside the file ``path`` while the block runs, so that a second
+    process (a second ``dem run --resume``, a second ensemble over one folder) gets
+    :class:`RunBusy` at once instead of racing the first one's saves. The lock is fcntl's
+    advisory ``flock``: the system drops it when its process dies, so it is never stale, and
+    the lock file is removed on release. Re-entrant within a process. Where there is no
+    ``flock`` (Windows), or the folder cannot hold a lock file, no lock is taken."""
+    key = os.path.abspath(path)
+    if key in _HELD:
+        yield
+        return
+    lock = key + ".lock"
+    handle = _lock(lock, path)
+    if handle is None:
+        yield
+        return
+    _HELD.add(key)
+    try:
+        yield
+    finally:
+        _HELD.discard(key)
+        with contextlib.suppress(OSError):
+            os.unlink(lock)  # before the release: a process waiting on it opens a fresh one
+        os.close(handle)
+
+
+def _lock(lock: str, path) -> int | None:
+    """The descriptor of ``lock``, flocked; None where no lock can be taken."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+    while True:
+        try:
+            handle = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(handle, 32).decode(errors="replace").strip()
+            os.close(handle)
+            raise RunBusy(
+                f"{path}: another process{f' ({holder})' if holder else ''} is running this "
+                f"run (it holds {os.path.basename(lock)}): wait for it, or stop it and resume"
+            ) from None
+        except OSError:  # a file system without locks
+            os.close(handle)
+            return None
+        try:  # the previous holder may have removed the file between our open and our lock
+            if os.path.samestat(os.fstat(handle), os.stat(lock)):
+                os.ftruncate(handle, 0)
+                os.write(handle, f"pid {os.getpid()}".encode())
+                return handle
+        except FileNotFoundError:
+            pass
+        os.close(handle)
 
 
 def open_run(path: str | os.PathLike) -> h5py.File:
@@ -441,7 +508,8 @@ def _summary(f: h5py.File, path) -> RunSummary:
         clogs=rows("clogs/time"), unclogs=attribute("unclogs", _integer, 0),
         fill_time=attribute("fill_time", _number, None),
         settle_time=attribute("settle_time", _number, None),
-        packing=_packing(f, path) if "packing" in f else {}, frames=rows("tracking/time"),
+        packing=_packing(f, path) if opened or "packing" in f else {},
+        frames=rows("tracking/time"),
         wall_time_phases=attribute("wall_time", _seconds, {}),
         packing_reused=attribute("packing_reused", _flag, False),
         packing_fill_wall_time=attribute("packing_fill_wall_time", _number, None),
@@ -451,8 +519,8 @@ def _summary(f: h5py.File, path) -> RunSummary:
 
 def _packing(f: h5py.File, path) -> dict:
     """The settled packing's measures: numbers, null where not measured, and the ``note``
-    that says why."""
-    group = f["packing"]
+    that says why (the group is written at the opening: from then on, missing is damage)."""
+    group = _dataset(f, "packing", path)
     return {
         key: _attribute(group, key, path, _text if key == "note" else _number)
         for key in group.attrs
@@ -481,11 +549,21 @@ def _stages(f: h5py.File, path) -> VelocityStages:
     def read(name):
         return _read(f, f"velocity_field/{name}", path)
 
-    return VelocityStages(
+    stages = VelocityStages(
         read("x"), read("z"), read("stage_drop"), read("stage_time")[None],
         read("density")[None], read("momentum")[None],
         _attribute(group, "kernel_width", path, _number),
     )  # fmt: skip
+    grid = (stages.stage_drop.size, stages.z.size, stages.x.size)
+    shapes = {"stage_time": (grid[0],), "density": grid, "momentum": (*grid, 2)}
+    wrong = {name: getattr(stages, name).shape[1:] for name, shape in shapes.items()
+             if getattr(stages, name).shape[1:] != shape}  # fmt: skip
+    if wrong or stages.x.ndim != 1 or stages.z.ndim != 1 or stages.stage_drop.ndim != 1:
+        raise InputError(
+            f"{path}: damaged run file: /velocity_field shapes do not match its grid "
+            f"(stages, z, x) = {grid}: {wrong or 'x, z and stage_drop must be 1-D'}"
+        )
+    return stages
 
 
 @dataclass(frozen=True)

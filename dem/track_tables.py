@@ -87,23 +87,39 @@ def join_runs(runs: list[Tracks]) -> Tracks:
     )
 
 
+def _mixed(values: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser, elementwise on uint64 (wrapping): every input bit moves about
+    half the output bits, so that sums of mixed values tell multisets apart."""
+    values = (values ^ (values >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    values = (values ^ (values >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return values ^ (values >> np.uint64(31))
+
+
 def _run_digests(tracks: Tracks) -> dict[int, str]:
-    """A digest of each run's tracks: of the sorted digests of its tracks (each: length,
-    frames counted from the run's first, positions). Two copies of the same detections agree,
-    whatever their file, row order, frame origin or particle labels."""
-    runs, run_of_sample = np.unique(np.repeat(tracks.run, tracks.lengths), return_inverse=True)
-    first = np.full(runs.size, np.iinfo(np.int64).max)
-    np.minimum.at(first, run_of_sample, tracks.frame)
-    first_frame = dict(zip(runs.tolist(), first.tolist(), strict=True))
-    per_run: dict[int, list[bytes]] = {}
-    starts = tracks.offsets[:-1]
-    for start, length, r in zip(starts, tracks.lengths, tracks.run, strict=True):
-        piece = slice(start, start + length)
-        digest = hashlib.sha256(np.int64(length).tobytes())
-        digest.update((tracks.frame[piece] - first_frame[int(r)]).astype(np.int64).tobytes())
-        digest.update(np.ascontiguousarray(tracks.positions[piece]).tobytes())
-        per_run.setdefault(int(r), []).append(digest.digest())
-    return {r: hashlib.sha256(b"".join(sorted(d))).hexdigest() for r, d in per_run.items()}
+    """A digest of each run's tracks: of the sorted 64-bit hashes of its tracks (each of its
+    length and its samples' positions, to the bit, and frames counted from the run's first,
+    in order). Two copies of the same detections agree, whatever their file, row order,
+    frame origin or particle labels; two different runs collide with odds of about one in
+    2**64 per pair of tracks."""
+    lengths = tracks.lengths
+    codes, run_of_track = np.unique(tracks.run, return_inverse=True)
+    first = np.full(codes.size, np.iinfo(np.int64).max)  # frames increase along a track
+    np.minimum.at(first, run_of_track, tracks.frame[tracks.offsets[:-1]])
+    frame = (tracks.frame - np.repeat(first[run_of_track], lengths)).astype(np.uint64)
+    step = (np.arange(tracks.frame.size) - np.repeat(tracks.offsets[:-1], lengths)).astype(
+        np.uint64
+    )
+    bits = np.ascontiguousarray(tracks.positions, dtype=np.float64).view(np.uint64)
+    sample = _mixed(bits[:, 0] ^ _mixed(bits[:, 1] ^ _mixed(frame ^ _mixed(step))))
+    summed = np.concatenate([[np.uint64(0)], np.cumsum(sample, dtype=np.uint64)])
+    per_track = _mixed((summed[tracks.offsets[1:]] - summed[tracks.offsets[:-1]])
+                       ^ _mixed(lengths.astype(np.uint64)))  # fmt: skip
+    order = np.lexsort((per_track, run_of_track))
+    bounds = np.searchsorted(run_of_track[order], np.arange(codes.size + 1))
+    return {
+        int(code): hashlib.sha256(per_track[order[bounds[k] : bounds[k + 1]]].tobytes()).hexdigest()
+        for k, code in enumerate(codes.tolist())
+    }
 
 
 def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, diameter: float,

@@ -12,6 +12,7 @@
 Each scene returns plain numbers; ``dem verify`` prints them and the tests assert them.
 """
 
+import functools
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -425,6 +426,12 @@ def dense_pile(law: ContactLaw, polydispersity: float = 0.0, seed: int = 3) -> S
     polydispersity = checks.in_range(
         "dense_pile", "polydispersity", polydispersity, 0.0, 0.5, inclusive=(True, False)
     )
+    seed = checks.integer("dense_pile", "seed", seed, 0)
+    return _settled_pile(law, polydispersity, seed).copy()  # the cached one stays as settled
+
+
+@functools.lru_cache(maxsize=4)  # dem verify table and the stability map settle one pile each
+def _settled_pile(law: ContactLaw, polydispersity: float, seed: int) -> State:
     rows, per_row, spacing = 10, 10, 1.0 + polydispersity
     positions = [(1.0 + spacing * (c + 0.5 * (r % 2)), 0.5 + r * spacing * 0.999 * math.sqrt(0.75))
                  for r in range(rows) for c in range(per_row - r % 2)]  # fmt: skip

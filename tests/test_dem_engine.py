@@ -136,6 +136,16 @@ def test_the_estimate_bounds_a_dense_piles_damping_rates():
     assert tangential * estimate.tangential_damping / 2 <= 1.0
 
 
+def test_a_dense_pile_is_settled_once_and_handed_out_as_copies():
+    law = ContactLaw()
+    first = verify.dense_pile(law)
+    first.positions[:] = 0.0  # a caller's change reaches no later caller
+    second = verify.dense_pile(law)
+    settled = verify._settled_pile.__wrapped__(law, 0.0, 3)  # settled anew, uncached
+    np.testing.assert_array_equal(second.positions, settled.positions)
+    np.testing.assert_array_equal(second.velocities, settled.velocities)
+
+
 def test_measured_stability_is_at_or_just_above_the_estimate():
     # the dense pile heats (10x in 0.5 tau) beyond 3.5e-4 at the paper's law: the estimate
     # must not let through a step that heats it, nor refuse far below the onset

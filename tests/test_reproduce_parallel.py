@@ -223,3 +223,32 @@ def test_a_run_that_leaves_the_trustworthy_range_is_reported_failed_at_once(tmp_
         second.message.startswith("the failed run could not be resumed (InputError: ")
         and "no checkpoint to resume from" in second.message
     )
+
+
+def test_an_ensemble_leaves_a_seed_another_process_runs_alone(tmp_path):
+    # a second ensemble over one folder: the first one's files are neither resumed, nor
+    # deleted, nor started anew, and the seed is reported
+    import subprocess
+    import sys
+
+    from dem.ensemble import _one_seed
+
+    path = run_path(tmp_path, TINY, 0)
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"a run file another process is writing")
+    code = ("import sys, time\nfrom dem.runfile import exclusive\n"
+            "with exclusive(sys.argv[1]):\n    print('held', flush=True)\n"
+            "    time.sleep(600)\n")  # fmt: skip
+    holder = subprocess.Popen([sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE,
+                              text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline() == "held\n"
+        [busy] = _one_seed([TINY], 0, str(tmp_path), 1, False)
+        listed = sorted(p.name for p in path.parent.iterdir())
+        assert listed == ["seed_0000.h5", "seed_0000.h5.lock"]
+    finally:
+        holder.kill()
+        holder.wait()
+    assert busy.status == "error"
+    assert busy.message.startswith(f"{path}: another process (pid {holder.pid}) is running")
+    assert path.read_bytes() == b"a run file another process is writing"

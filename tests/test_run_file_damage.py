@@ -4,6 +4,7 @@ file and the dataset or attribute (or the output), in one line, before any compu
 import dataclasses
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
+from dem.checks import InputError
 from dem.cli import main
 from dem.protocol import RunInterrupted, SiloRun
 from dem.runfile import (
@@ -252,6 +254,23 @@ def test_an_interrupted_run_with_ragged_observables_is_skipped_not_refused(runs,
     )
 
 
+@pytest.mark.parametrize("item", ["velocity_field/x", "velocity_field/stage_time"])
+def test_a_rewritten_velocity_grid_that_does_not_match_its_fields_is_named(
+    runs, tmp_path, item, capsys
+):
+    _, finished = runs
+    damaged = _copy(finished, tmp_path)
+    with h5py.File(damaged, "a") as f:
+        shorter = f[item][:-1]
+        del f[item]
+        f[item] = shorter
+    assert main(["analyze", str(damaged), "--out", str(tmp_path / "report")]) == 2
+    err = _one_line_error(capsys)
+    assert f"{damaged}: damaged run file: /velocity_field shapes do not match its grid" in err
+    with pytest.raises(InputError, match="velocity_field shapes"):
+        read_velocity_stages([damaged])
+
+
 def test_rewritten_tracking_offsets_out_of_order_are_named(runs, tmp_path, capsys):
     # the length and the last value were checked, not the order: a bare numpy ValueError
     _, finished = runs
@@ -288,6 +307,7 @@ def test_a_rewritten_exits_time_with_a_nan_is_named_not_a_linear_algebra_crash(
         ("tracking/position", "missing dataset tracking/position"),
         ("velocity_field", "missing dataset velocity_field/x"),
         ("observables/neighbours_window", "missing dataset observables/neighbours_window"),
+        ("packing", "missing group packing"),  # not "not measured"
     ],
 )
 def test_a_deleted_dataset_names_file_and_dataset_in_info_and_analyze(
@@ -312,6 +332,7 @@ def test_a_deleted_dataset_names_file_and_dataset_in_info_and_analyze(
         ("observables/neighbours_window", "missing dataset observables/neighbours_window"),
         ("checkpoint/positions", "missing dataset checkpoint/positions"),
         ("tracking.window", "missing attribute 'window' of tracking"),
+        ("packing", "missing group packing"),
     ],
 )
 def test_deleted_data_refuses_the_resume(runs, tmp_path, item, words, capsys):
@@ -528,3 +549,55 @@ def test_an_unreachable_scheduler_fails_fast_in_one_line(tmp_path, capsys, monke
     assert main([command, *args, "--scheduler", "x"]) == 2
     err = capsys.readouterr().err.splitlines()[-1]
     assert "scheduler = 'x' is not a dask scheduler address" in err
+
+
+# -- two processes, one run file ---------------------------------------------------------------
+@pytest.fixture
+def held(tmp_path):
+    """A function that makes another process hold the lock of a file until the test ends."""
+    import subprocess
+    import sys
+
+    holders = []
+
+    def hold(path: Path) -> subprocess.Popen:
+        code = ("import sys, time\nfrom dem.runfile import exclusive\n"
+                "with exclusive(sys.argv[1]):\n    print('held', flush=True)\n"
+                "    time.sleep(600)\n")  # fmt: skip
+        holder = subprocess.Popen([sys.executable, "-c", code, str(path)],
+                                  stdout=subprocess.PIPE, text=True)  # fmt: skip
+        holders.append(holder)
+        assert holder.stdout.readline() == "held\n"
+        return holder
+
+    yield hold
+    for holder in holders:
+        holder.kill()
+        holder.wait()
+
+
+def test_a_file_another_process_runs_is_busy_until_that_process_dies(tmp_path, held):
+    from dem.runfile import RunBusy, exclusive
+
+    path = tmp_path / "run.h5"
+    holder = held(path)
+    with pytest.raises(RunBusy, match=rf"{path}: another process \(pid {holder.pid}\) is "
+                                      r"running this run \(it holds run.h5.lock\)"):  # fmt: skip
+        with exclusive(path):
+            pass
+    holder.kill()  # killed, not released: the system drops its lock, which is never stale
+    holder.wait()
+    with exclusive(path), exclusive(path):  # re-entrant within a process
+        assert (tmp_path / "run.h5.lock").read_text() == f"pid {os.getpid()}"
+    assert not (tmp_path / "run.h5.lock").exists()
+
+
+def test_a_resume_of_a_run_another_process_runs_is_refused_untouched(runs, tmp_path, held,
+                                                                      capsys):  # fmt: skip
+    interrupted, _ = runs
+    copy = _copy(interrupted, tmp_path)
+    before = copy.read_bytes()
+    held(copy)
+    assert main(["run", "--resume", str(copy), "--quiet"]) == 2
+    assert f"{copy}: another process (pid " in _one_line_error(capsys)
+    assert copy.read_bytes() == before

@@ -2,6 +2,7 @@
 tables on disk (CSV, Parquet), ``dem analyze-tracks``, ``dem tracks`` and the ``--json``
 report on stdout."""
 
+import dataclasses
 import json
 import os
 import shutil
@@ -560,3 +561,37 @@ def test_a_reused_out_folder_keeps_no_figure_of_an_earlier_report(tmp_path, caps
     for name in mine:
         assert (out / name).read_text() == "earlier"
     assert (out / "report.md").read_text() != "earlier"
+
+
+def test_a_runs_digest_is_its_detections_whatever_their_order_origin_or_labels():
+    from dem.track_tables import _run_digests
+
+    rng = np.random.default_rng(8)
+    pieces = [rng.normal(size=(int(n), 2)) for n in rng.integers(2, 9, 40)]
+    starts = rng.integers(0, 30, len(pieces))
+
+    def tracks(pieces, starts, run=0):
+        offsets = np.cumsum([0] + [len(p) for p in pieces])
+        frames = np.concatenate([s + np.arange(len(p))
+                                 for p, s in zip(pieces, starts, strict=True)])  # fmt: skip
+        return Tracks(np.concatenate(pieces), offsets, frames, frames.astype(float),
+                      np.full(len(pieces), run))  # fmt: skip
+
+    [digest] = _run_digests(tracks(pieces, starts)).values()
+    order = rng.permutation(len(pieces))
+    assert _run_digests(tracks([pieces[k] for k in order], starts[order] + 1000)) == {0: digest}
+    assert _run_digests(tracks(pieces, starts, run=7)) == {7: digest}
+    moved = [p.copy() for p in pieces]
+    moved[5][1, 0] = np.nextafter(moved[5][1, 0], np.inf)  # one ulp of one sample
+    swapped = [p.copy() for p in pieces]
+    swapped[5][[0, 1]] = swapped[5][[1, 0]]  # two samples of one track in the other order
+    split = [*pieces[:5], pieces[5][:1], pieces[5][1:], *pieces[6:]]  # one track cut in two
+    later = starts + np.eye(len(pieces), dtype=int)[3]  # one track a frame later
+    for other, at in ((moved, starts), (swapped, starts), (pieces, later),
+                      (split, np.insert(starts, 6, starts[5] + 1))):  # fmt: skip
+        assert _run_digests(tracks(other, at))[0] != digest
+    # runs apart within one set of tracks, each with its own digest
+    both = tracks(pieces + pieces[:10], np.concatenate([starts, starts[:10]]))
+    both = dataclasses.replace(both, run=np.repeat([0, 1], [len(pieces), 10]))
+    digests = _run_digests(both)
+    assert digests[0] == digest and digests[1] != digest
