@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from .analysis.report import OutletData, write_report
+from .analysis.report import PAPER, OutletData, write_report
 from .checks import InputError, integer, report_folder, same_file
 from .runfile import Run, read_run, stack_stages, tracks_from
 from .scenes.silo import PRESETS, SiloScene
@@ -60,6 +60,10 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: s
     if not paths:
         raise InputError("analyze: give at least one run file")
     seed = integer("analyze", "seed", seed, 0)
+    for key, case in (paper_cases or {}).items():  # before minutes of statistics
+        if case not in PAPER:
+            raise InputError(f"analyze: paper_cases[{key!r}] must be one of the paper's "
+                             f"outlets {list(PAPER)}, got {case!r}")  # fmt: skip
     for i, path in enumerate(paths):
         if any(same_file(path, other) for other in paths[:i]):
             raise InputError(f"analyze: {path} is given twice: each run must count once")

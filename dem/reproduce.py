@@ -298,7 +298,13 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
     from superstat.fit import fit_qgaussian
 
     from .analysis import frame_drift, increments, stage_average_velocity
-    from .analysis.report.statistics import JACKKNIFE_RUNS, MIN_DENSITY, _fit, _jackknife_q
+    from .analysis.report.statistics import (
+        JACKKNIFE_RUNS,
+        MIN_DENSITY,
+        _fit,
+        _jackknife_q,
+        reading_std,
+    )
 
     reading = frame_drift(data.tracks)
     values = reading.standardised[:, 1]
@@ -316,7 +322,7 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
     stages = data.stages
     velocity = (None if stages is None else stage_average_velocity(
         stages.density, stages.momentum, min_density=MIN_DENSITY)[-1, ..., 1])  # fmt: skip
-    return SensitivityNumbers(float(np.std(reading.displacement[:, 1], ddof=1)), q, interval,
+    return SensitivityNumbers(reading_std(reading, 1), q, interval,
                               msd_fit, float(np.mean(rates)), velocity)  # fmt: skip
 
 

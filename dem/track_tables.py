@@ -17,7 +17,7 @@ from .analysis import Tracks
 from .analysis.dataframes import EXTRA, MissingExtra, _plain, pandas
 from .analysis.report import OutletData, write_report
 from .analysis.tracks import build_tracks
-from .checks import InputError, choice, positive, report_folder, same_file
+from .checks import InputError, choice, integer, positive, report_folder, same_file
 
 #: file suffixes read and written, and the format each means
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
@@ -145,6 +145,7 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
     if not paths:
         raise InputError(f"{where}: give at least one table of tracks")
     diameter = positive(where, "diameter", diameter)
+    seed = integer(where, "seed", seed, 0)
     if fps is not None and time is not None:
         raise InputError(f"{where}: give fps or a time column, not both")
     if fps is not None:

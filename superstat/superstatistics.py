@@ -40,6 +40,11 @@ variance beta that changes slowly compared with the time u takes to decorrelate.
 
 Several independent series (tracks) are pooled: windows, segments and surrogates never
 straddle two series, and the surrogates share one autocovariance (one constant beta for all).
+Series that are not independent of each other (the tracks of one silo run share its flow)
+make the block bootstrap's c and b intervals too narrow: given ``groups`` (a label per series,
+e.g. its run) with at least 3 groups, those intervals are delete-one-group jackknife t
+intervals instead (groups - 1 degrees of freedom), refitted at the same window T and noise
+level: the lower end of c's from the ML c, the upper from ``c_noise_free``, as above.
 """
 
 import math
@@ -101,10 +106,12 @@ class SuperstatisticsEstimate:
     mean_kurtosis: np.ndarray  # mean local kurtosis at each candidate
     beta: np.ndarray  # local inverse variances, one per disjoint window
     c: float  # maximum likelihood
-    c_interval: tuple[float, float]  # bootstrap, bracketing the window noise (docstring)
+    c_interval: tuple[float, float]  # bracketing the window noise (module docstring)
     c_noise_free: float  # c with the window variances' own noise removed (inf: none left)
     b: float
-    b_interval: tuple[float, float]  # bootstrap percentile interval of the ML b
+    b_interval: tuple[float, float]  # of the ML b
+    # how the c and b intervals were made: "block bootstrap" or "jackknife over N groups"
+    interval_method: str
     q: float
     q_interval: tuple[float, float]
     confidence: float
@@ -465,6 +472,42 @@ def _check_settings(confidence, surrogates, resamples, seed):
     return float(confidence), surrogates, resamples, _non_negative_int(seed, "seed", where)
 
 
+def _group_labels(groups, count: int) -> np.ndarray | None:
+    if groups is None:
+        return None
+    labels = np.asarray(groups)
+    if labels.shape != (count,) or labels.dtype.kind not in "iuUS":
+        raise InputError(
+            f"superstatistics_from_series: groups must be one integer or string label per "
+            f"series ({count}), got {labels.dtype} of shape {labels.shape}"
+        )
+    return labels
+
+
+def _group_jackknife(beta, group_of_window, noise: float, whole, confidence: float):
+    """c's and b's intervals from the delete-one-group jackknife of their logarithms (both
+    are positive; t on groups - 1 degrees of freedom): ((c_low, c_high), (b_low, b_high)),
+    c_low from the ML c, c_high from the noise-free c; the noise level is the full fit's.
+    None where leaving a group out leaves fewer than 10 windows."""
+    replicates = []
+    for label in np.unique(group_of_window):
+        kept = beta[group_of_window != label]
+        if kept.size < 10:
+            return None
+        c_left, b_left = _gamma_mle(kept)
+        excess = float(np.var(np.log(kept), ddof=1)) - noise
+        free = float(_trigamma_inverse(excess)) if excess > 0 else math.inf
+        replicates.append((c_left, free, b_left))
+    logs = np.log(np.array(replicates))
+    groups = len(logs)
+    t = stats.t.ppf(0.5 + 0.5 * confidence, groups - 1)
+    with np.errstate(invalid="ignore"):  # an infinite noise-free c: an open upper end
+        half = t * np.sqrt((groups - 1) / groups * np.sum((logs - logs.mean(axis=0)) ** 2, 0))
+    c, free, b = whole
+    high = free * math.exp(half[1]) if math.isfinite(free * math.exp(half[1])) else math.inf
+    return (c * math.exp(-half[0]), high), (b * math.exp(-half[2]), b * math.exp(half[2]))
+
+
 def superstatistics_from_series(
     series,
     *,
@@ -473,11 +516,14 @@ def superstatistics_from_series(
     surrogates: int = 199,
     resamples: int = 1000,
     seed: int = 0,
+    groups: Sequence | None = None,
 ) -> SuperstatisticsEstimate:
     """Beck's superstatistics of one series or several independent ones (module docstring).
 
     ``series``: a 1-D array (or a list of numbers), or a sequence of 1-D arrays (e.g. the
-    increments of each track).
+    increments of each track). ``groups``: one label per series (e.g. the run of each
+    track) where series within a group are not independent; with >= 3 groups the c and b
+    intervals are jackknifed over them (module docstring), with fewer the bootstrap's.
     ``window``: T in samples; by default where the mean local kurtosis crosses 3.
     ``surrogates``: constant-beta Gaussian series of the fluctuation test (p-value floor
     1/(surrogates + 1)); ``resamples``: block-bootstrap resamples of every interval; ``seed``
@@ -487,6 +533,7 @@ def superstatistics_from_series(
     confidence, surrogates, resamples, seed = _check_settings(
         confidence, surrogates, resamples, seed
     )
+    group_of_series = _group_labels(groups, len(pieces))
     rng = np.random.default_rng(seed)
     level = 1.0 - confidence
     longest = max(p.size for p in pieces)
@@ -631,6 +678,18 @@ def superstatistics_from_series(
         float(np.quantile(free_star, 1 - level / 2, method="inverted_cdf")),  # may be inf
     )
     b_interval = tuple(float(v) * unit for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
+    interval_method = "block bootstrap"
+    if group_of_series is not None and np.unique(group_of_series).size >= 3:
+        group_of_window = np.repeat(group_of_series, [s.size for s in starts])
+        jackknifed = _group_jackknife(
+            beta, group_of_window, noise, (c, c_noise_free, b), confidence
+        )
+        if jackknifed is None:
+            interval_method += " (a group holds all but 10 windows: no jackknife over groups)"
+        else:
+            c_interval, (low, high) = jackknifed
+            b_interval = (low * unit, high * unit)
+            interval_method = f"jackknife over {np.unique(group_of_series).size} groups"
     _check_units(b_interval, spread_data, scale_of_beta)
     q_interval = (
         _q_of_c(c_interval[1]),
@@ -658,7 +717,8 @@ def superstatistics_from_series(
             f"(lower bound < {SEPARATION_RATIO:g})"
         )
     statement += (
-        f"; c = {c:.3g} [{c_interval[0]:.3g}, {c_interval[1]:.3g}], q = {_q_of_c(c):.3g} "
+        f"; c = {c:.3g} [{c_interval[0]:.3g}, {c_interval[1]:.3g}] ({interval_method}), "
+        f"q = {_q_of_c(c):.3g} "
         f"(a constant beta gives c = {float(np.median(null_shapes)):.3g} at this T)."
     )
     reasons = []
@@ -688,6 +748,7 @@ def superstatistics_from_series(
         c_noise_free=c_noise_free,
         b=b * unit,
         b_interval=b_interval,
+        interval_method=interval_method,
         q=_q_of_c(c),
         q_interval=q_interval,
         confidence=confidence,

@@ -1,6 +1,8 @@
 """The report's q interval over runs: as wide as the profile interval when runs are alike,
 wider when they are not (the runs, not the increments, are the independent units)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -68,11 +70,52 @@ def test_becks_series_end_at_a_gap_and_at_a_dropped_increment():
     frames = [np.r_[np.arange(50), np.arange(500, 550)], np.r_[np.arange(30), np.arange(31, 50)],
               np.arange(500, 550)]  # fmt: skip
     positions = [np.cumsum(rng.normal(size=(f.size, 2)), axis=0) for f in frames]
-    tracks = Tracks.from_arrays(positions, frames=frames)
+    # and a second run (9) of two tracks seen in frames 0-49
+    frames += [np.arange(50)] * 2
+    positions += [np.cumsum(rng.normal(size=(50, 2)), axis=0) for _ in range(2)]
+    tracks = Tracks.from_arrays(positions, frames=frames, runs=[4, 4, 4, 9, 9])
     reading = frame_drift(tracks)
-    series = beck_series(tracks, reading)
+    series, runs = beck_series(tracks, reading)
     # tracks 0 and 1: increments from frames 0-28 and 31-48; track 0 and 2: 500-548
-    assert sorted(len(p) for p in series) == [18, 18, 29, 29, 49, 49]
+    by_run = sorted((int(r), len(p)) for p, r in zip(series, runs, strict=True))
+    assert [length for run, length in by_run if run == 4] == [18, 18, 29, 29, 49, 49]
+    assert [length for run, length in by_run if run == 9] == [49, 49]
+    assert runs.size == len(series) and set(runs.tolist()) == {4, 9}
     assert sum(len(p) for p in series) == reading.displacement.shape[0]  # all >= 8 long
     # before, a series ended only where the track changed: track 0 was one of 96
-    assert [len(p) for p in beck_series(tracks, reading, shortest=50)] == []
+    assert beck_series(tracks, reading, shortest=50)[0] == []
+
+
+def test_a_readings_std_counts_the_degrees_of_freedom_its_drift_took():
+    # 6 tracers a frame with unit-variance steps: reading b removes one mean a frame, so the
+    # residuals' plain std is sqrt(5/6) of the step's (0.913); the reading's spread is 1
+    from dem.analysis import Tracks
+    from dem.analysis.drift import frame_drift
+    from dem.analysis.report.statistics import _reading
+
+    rng = np.random.default_rng(1)
+    positions = np.cumsum(rng.standard_normal((6, 4001, 2)), axis=1)
+    reading = frame_drift(Tracks.from_arrays(list(positions)))
+    result = _reading("b", reading, np.random.default_rng(0))
+    error = 1 / math.sqrt(2 * (24000 - 4000))  # the std's standard error
+    assert result.std == pytest.approx([1.0, 1.0], abs=4 * error)
+    assert np.std(reading.displacement, axis=0, ddof=1) == pytest.approx(
+        [math.sqrt(5 / 6)] * 2, abs=4 * error
+    )
+
+
+def test_a_q_rows_n_is_every_increment_q_was_fitted_on(monkeypatch):
+    # the Eq. 3.1 test takes a subsample (its own size beside), q every increment
+    from dem.analysis import Tracks
+    from dem.analysis.report import OutletData, outlet_statistics, statistics, table_rows
+
+    monkeypatch.setattr(statistics, "SUBSAMPLE", 1000)
+    rng = np.random.default_rng(5)
+    positions = np.cumsum(rng.standard_t(3, size=(40, 101, 2)), axis=1)
+    data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
+                      paper_case=None, summaries=None, tracks=Tracks.from_arrays(list(positions)),
+                      resolution=None, time_unit=None)  # fmt: skip
+    result = outlet_statistics(data, rng=np.random.default_rng(0))
+    rows = [r for r in table_rows([result]) if " PDF, reading a" in r.quantity]
+    assert [(r.n, r.pvalue_n) for r in rows] == [(4000, 1000)] * 2
+    assert result.readings["a"].increments == 4000

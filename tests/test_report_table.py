@@ -173,11 +173,20 @@ def test_intervals_over_dependent_units_give_no_verdict(one_numba_thread):
         msd = [r for r in table if r.quantity.startswith(("MSD exponent", "q from alpha", "c ="))]
         return pdf, msd
 
-    pdf, msd = kinds(rows(None))
+    one, three = rows(None), rows(np.arange(60) % 3)
+    pdf, msd = kinds(one)
     assert len(pdf) >= 6 and all(r.label == NOT_JUDGED_PROFILE for r in pdf)
     assert len(msd) >= 4 and all(r.label.startswith(NOT_JUDGED_TRACKS) for r in msd)
     assert all(r.verdict is None and r.interval is not None for r in pdf + msd)
-    pdf, msd = kinds(rows(np.arange(60) % 3))
+    # Beck's c: its bootstrap over windows of one run's tracks is no verdict either; over 3
+    # runs it is jackknifed, and judged where c means superstatistics (here it does not)
+    (beck,) = [r for r in one if r.quantity.startswith("Gamma shape c")]
+    assert beck.verdict is None and beck.label.startswith("- (not judged: ")
+    assert beck.text.endswith("; block bootstrap)")
+    (beck,) = [r for r in three if r.quantity.startswith("Gamma shape c")]
+    assert beck.text.endswith("; jackknife over 3 runs)")
+    assert beck.verdict is None and beck.label.startswith("- (not judged: NOT superstatistics")
+    pdf, msd = kinds(three)
     assert all(r.verdict is not None for r in pdf + msd)
     # c is judged against Eq. 3.1's 1.5; the paper's own exponent's c is given beside it
     (c_x,) = [r for r in msd if r.quantity.startswith("c = 1/(q-1) - 1/2 from alpha_x")]
@@ -191,3 +200,81 @@ def test_an_unjudged_row_without_an_interval_says_so():
     assert missing.label == "inconclusive (no finite estimate or interval)"
     open_side = compared("D", "q", 1.5, 1.4, (-math.inf, 1.45), not_judged=NOT_JUDGED_PROFILE)
     assert open_side.label == NOT_JUDGED_PROFILE  # open, and still over dependent units
+
+
+def test_a_q_from_alpha_row_without_a_usable_interval_holds_q_not_alpha():
+    from types import SimpleNamespace
+
+    from dem.analysis.report.table import theory_rows
+
+    fit = SimpleNamespace(exponent=np.array([1.9, 0.62]), unit="runs",
+                          interval=np.array([[1.2, 3.4], [math.nan, math.nan]]))  # fmt: skip
+    result = SimpleNamespace(msd_fit_time_late=None, msd_fit_time=fit, msd_fit=None,
+                             label="D = 3.8 d",
+                             data=SimpleNamespace(resolution=0.01, paper_case="3.8 d"))  # fmt: skip
+    x, z = (r for r in theory_rows(result) if r.quantity.startswith("q from"))
+    assert x.value == pytest.approx(3 - 2 / 1.9) and z.value == pytest.approx(3 - 2 / 0.62)
+    assert x.paper == pytest.approx(3 - 2 / 1.33) and z.paper == pytest.approx(3 - 2 / 1.37)
+    assert x.text == "alpha = 1.900 [1.200, 3.400], q = 1.947"
+    assert z.text == "alpha = 0.620 (no interval), q = -0.226" and "nan" not in z.text
+    assert x.verdict is None and z.verdict is None
+
+
+@pytest.mark.parametrize(
+    ("superstatistical", "method", "interval", "label"),
+    [
+        (True, "jackknife over 6 groups", (1.45, 1.6), "agrees"),
+        (True, "jackknife over 6 groups", (0.6, 0.9), "differs"),
+        (True, "block bootstrap", (0.6, 0.9), "- (not judged: with fewer than 3 runs"),
+        (False, "jackknife over 6 groups", (0.6, 0.9), "- (not judged: NOT superstatistics: "),
+    ],
+)
+def test_becks_c_is_judged_only_as_superstatistics_over_independent_runs(
+    superstatistical, method, interval, label
+):
+    from types import SimpleNamespace
+
+    from dem.analysis.report.table import beck_row
+
+    s = SimpleNamespace(c=float(np.mean(interval)), c_interval=interval, window=40,
+                        interval_method=method, superstatistical=superstatistical,
+                        caveat="the window variances spread no more than noise")  # fmt: skip
+    row = beck_row("D = 11 d", s)
+    assert row.label.startswith(label)
+    assert row.text.endswith(f"(T = 40; {method.replace('groups', 'runs')})")
+
+
+@pytest.mark.parametrize("cases", [("3.8 d", None, "11 d"), (None, None, None)])
+def test_beverloo_is_solved_through_the_same_two_outlets_in_the_table_and_the_figure(
+    tmp_path, monkeypatch, cases
+):
+    from types import SimpleNamespace
+
+    from dem.analysis.report import figures, table
+    from dem.analysis.report.table import beverloo_constants, beverloo_rows
+
+    def outlet(width, rates, case):
+        return SimpleNamespace(label=f"D = {width} d", outlet=width, number_density=1.05,
+                               runs=[SimpleNamespace(seed=s, flow_rate=w)
+                                     for s, w in enumerate(rates)],
+                               data=SimpleNamespace(paper_case=case))  # fmt: skip
+
+    results = [outlet(3.8, [4.7, 4.9, 4.6], cases[0]), outlet(7.0, [15.1, 15.6, 14.9], cases[1]),
+               outlet(11.0, [31.0, 32.5, 30.8], cases[2])]  # fmt: skip
+    # the two outlets' own means through the closed form, as the figure's legend gives them
+    k, c = beverloo_constants((3.8, np.mean([4.7, 4.9, 4.6]), 1.05),
+                              (11.0, np.mean([31.0, 32.5, 30.8]), 1.05))  # fmt: skip
+    *rates, beverloo = beverloo_rows(results)
+    assert [r.quantity for r in rates] == ["flow rate W (grains/tau)"] * 3
+    assert beverloo.text.startswith(f"k = {k:.2f} [") and f"C = {c:.2f} [" in beverloo.text
+    assert beverloo.text.endswith("; through D = 3.8 d and D = 11.0 d")
+    assert rates[0].text == f"4.73 +- {np.std([4.7, 4.9, 4.6], ddof=1):.2f} (3 runs)"
+    drawn = []
+
+    def solve(*points):
+        drawn.append(points)
+        return beverloo_constants(*points)
+
+    monkeypatch.setattr(table, "beverloo_constants", solve)
+    assert figures.figure_beverloo(results, tmp_path / "beverloo.png")
+    assert [p[0] for p in drawn[0]] == [3.8, 11.0]

@@ -31,7 +31,7 @@ def test_beverloo_solve_recovers_known_constants():
     class Outlet:
         def __init__(self, D):
             self.outlet, self.number_density, self.label = D, rho, f"D = {D:g} d"
-            self.runs = [Run(D)]
+            self.runs, self.data = [Run(D)], SimpleNamespace(paper_case=None)
 
     rows = beverloo_rows([Outlet(3.8), Outlet(11.0)])
     assert (

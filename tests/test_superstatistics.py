@@ -8,7 +8,7 @@ from scipy import special, stats
 from scipy.signal import lfilter
 
 from dem.analysis.synthetic import gamma_precision_series
-from superstat import superstatistics_from_series
+from superstat import InputError, superstatistics_from_series
 from superstat.superstatistics import SEPARATION_RATIO, _gamma_mle, _trigamma_inverse
 
 
@@ -334,3 +334,53 @@ def test_a_list_of_numbers_is_one_series():
     ours = superstatistics_from_series(list(u), **kwargs)
     reference = superstatistics_from_series(np.asarray(u), **kwargs)
     assert ours.c == reference.c and ours.c_interval == reference.c_interval
+
+
+def test_grouped_intervals_are_the_jackknife_of_the_fits_without_each_group():
+    # the reference replicates: the whole method run on the series without each group
+    rng = np.random.default_rng(41)
+    groups = np.repeat(np.arange(5), 12)
+    tracks = [rng.standard_normal(300) / math.sqrt(rng.gamma(1.5, 2 / 3)) for _ in groups]
+    options = {"window": 30, "surrogates": 19, "resamples": 100}
+    whole = superstatistics_from_series(tracks, groups=groups, **options)
+    assert whole.interval_method == "jackknife over 5 groups"
+    left = [superstatistics_from_series([t for t, g in zip(tracks, groups, strict=True)
+                                         if g != k], **options) for k in range(5)]  # fmt: skip
+    t = stats.t.ppf(0.975, 4)
+
+    def half(values):  # of the logarithms: c and b are positive
+        logs = np.log(values)
+        return t * math.sqrt(4 / 5 * np.sum((logs - logs.mean()) ** 2))
+
+    assert whole.c_interval[0] == pytest.approx(whole.c * math.exp(-half([r.c for r in left])))
+    spread = math.exp(half([r.b for r in left]))
+    assert whole.b_interval == pytest.approx((whole.b / spread, whole.b * spread))
+    assert whole.c_interval[1] > whole.c_noise_free > whole.c_interval[0]
+    # fewer than 3 groups: the bootstrap's intervals, as without groups
+    two = superstatistics_from_series(tracks, groups=groups % 2, **options)
+    alone = superstatistics_from_series(tracks, **options)
+    assert two.interval_method == "block bootstrap" and two.c_interval == alone.c_interval
+    with pytest.raises(InputError, match="groups must be one integer or string label per series"):
+        superstatistics_from_series(tracks, groups=groups[:-1], **options)
+
+
+def test_tracks_that_share_their_runs_flow_need_the_jackknife_over_runs():
+    # each run's tracks share its precision level (its flow): the bootstrap over blocks of
+    # windows takes them as independent, and its c interval is too narrow for the spread of
+    # c from one set of runs to the next; the jackknife over runs is not
+    rng = np.random.default_rng(42)
+    estimates, bootstrap, jackknife = [], [], []
+    groups = np.repeat(np.arange(6), 20)
+    for _ in range(12):
+        levels = np.exp(rng.normal(0.0, 0.6, 6))
+        tracks = [rng.standard_normal(200) / math.sqrt(levels[g] * rng.gamma(1.5, 2 / 3))
+                  for g in groups]  # fmt: skip
+        options = {"window": 25, "surrogates": 19, "resamples": 200}
+        free = superstatistics_from_series(tracks, **options)
+        runs = superstatistics_from_series(tracks, groups=groups, **options)
+        assert runs.c == free.c
+        estimates.append(free.c)
+        bootstrap.append(free.c - free.c_interval[0])
+        jackknife.append(runs.c - runs.c_interval[0])
+    spread = np.std(estimates, ddof=1)  # a 95 % lower end lies about 2 spreads below
+    assert np.mean(bootstrap) < 1.4 * spread < 1.7 * spread < np.mean(jackknife)

@@ -94,7 +94,10 @@ def test_to_dataframe_round_trip():
          "1 rows have a NaN or infinite position (columns 'x', 'y'), the first is row 4"),
         (lambda t: t.assign(particle="a"), {}, "particle 'a' appears twice in frame 0"),
         (lambda t: t.assign(y=t["y"].where(t.index != 2)), {}, "1 rows have a NaN or infinite"),
-        (lambda t: t.assign(x="left"), {}, "column 'x' must hold numbers"),
+        (lambda t: t.assign(x="left"), {}, "column 'x' must hold real numbers"),
+        (lambda t: t.assign(x=t["x"] + 0j), {}, "column 'x' must hold real numbers"),
+        (lambda t: pd.concat([t, t[["x"]]], axis=1), {},
+         "the table has more than one column x='x': rename or drop the others"),
         (lambda t: t.assign(particle=t["particle"].where(t.index != 1)), {}, "missing labels"),
         (lambda t: t.assign(s=-t["frame"]), {"time": "s"}, "must increase with the frame"),
         (lambda t: t.iloc[:0], {}, "the table has no rows"),
@@ -522,6 +525,23 @@ def test_analyze_tracks_reads_a_run_column_with_the_run_option(tmp_path, capsys,
     assert scene["tracks"]["conversion"]["columns"]["run"] == "run"
 
 
+@pytest.mark.parametrize("seed", [-1, 1.5, "3"])
+def test_a_bad_seed_is_named_before_any_table_is_read(tmp_path, monkeypatch, seed):
+    import dem.track_tables
+    from dem.analysis.report import write_report
+
+    def unread(path):
+        raise AssertionError(f"{path} read before the seed was checked")
+
+    monkeypatch.setattr(dem.track_tables, "read_table", unread)
+    with pytest.raises(InputError, match="analyze-tracks: seed must be an integer >= 0"):
+        dem.track_tables.analyze_tracks([tmp_path / "t.csv"], tmp_path / "out", diameter=1.0,
+                                        seed=seed)  # fmt: skip
+    with pytest.raises(InputError, match="report: seed must be an integer >= 0"):
+        write_report([], tmp_path / "out", seed=seed)
+    assert not (tmp_path / "out").exists()
+
+
 def test_analyze_tracks_checks_out_before_reading(tmp_path, capsys, monkeypatch):
     import dem.track_tables
 
@@ -595,3 +615,57 @@ def test_a_runs_digest_is_its_detections_whatever_their_order_origin_or_labels()
     both = dataclasses.replace(both, run=np.repeat([0, 1], [len(pieces), 10]))
     digests = _run_digests(both)
     assert digests[0] == digest and digests[1] != digest
+
+
+def test_a_report_is_moved_into_place_all_or_none(tmp_path, monkeypatch):
+    from dem.analysis import report
+
+    def folders(old: dict, new: dict):
+        out, staging = tmp_path / "out", tmp_path / "out" / ".report-x"
+        shutil.rmtree(out, ignore_errors=True)
+        staging.mkdir(parents=True)
+        for folder, files in ((out, old), (staging, new)):
+            for name, text in files.items():
+                (folder / name).write_text(text)
+        return out, staging
+
+    def contents(out):
+        return {p.name: p.read_text() for p in out.iterdir() if p.is_file()}
+
+    old = {"report.md": "old md", "fig2_pdfs.png": "old fig2"}
+    new = {"fig2_pdfs.png": "new fig2", "fig3_msd.png": "new fig3", "report.md": "new md",
+           "report.json": "new json"}  # fmt: skip
+    names = list(new)
+    # a folder in the place of a file: refused before anything moves
+    out, staging = folders(old, new)
+    (out / "report.json").mkdir()
+    with pytest.raises(InputError, match=r"report: .*report.json is not a file"):
+        report._move_into_place(staging, out, names)
+    assert contents(out) == old
+    # a move that fails midway: the earlier files are put back, the new ones taken out
+    out, staging = folders(old, new)
+    calls, replace = [], os.replace
+
+    def failing(source, target):
+        calls.append(1)
+        if len(calls) == 4:  # after fig2 (set aside, placed) and fig3 (placed)
+            raise OSError("disk trouble")
+        replace(source, target)
+
+    monkeypatch.setattr(report.os, "replace", failing)
+    with pytest.raises(OSError, match="disk trouble"):
+        report._move_into_place(staging, out, names)
+    monkeypatch.undo()
+    assert contents(out) == old
+    out, staging = folders(old, new)
+    report._move_into_place(staging, out, names)  # and without the trouble it goes through
+    assert contents(out) == new
+
+
+def test_a_paper_case_that_is_not_one_of_the_papers_outlets_is_named_before_reading(tmp_path):
+    from dem.analyze import analyze
+
+    words = r"analyze: paper_cases\['k'\] must be one of the paper's outlets \['3.8 d', '11 d'\]"
+    with pytest.raises(InputError, match=words + ", got '3.8'"):
+        analyze([tmp_path / "absent.h5"], tmp_path / "out", paper_cases={"k": "3.8"})
+    assert not (tmp_path / "out").exists()

@@ -54,6 +54,11 @@ def tracks_from_dataframe(df, *, x: str = "x", y: str = "y", frame: str = "frame
             f"{where}: the table has no column {', '.join(missing)}; its columns are "
             f"{[str(c) for c in df.columns]}"
         )
+    twice = [f"{key}={name!r}" for key, name in names.items()
+             if name is not None and int(np.sum(df.columns == name)) > 1]  # fmt: skip
+    if twice:
+        raise InputError(f"{where}: the table has more than one column {', '.join(twice)}: "
+                         "rename or drop the others")  # fmt: skip
     if len(df) == 0:
         raise InputError(f"{where}: the table has no rows")
     position = np.column_stack([_real(df[x], where, x), _real(df[y], where, y)])
@@ -124,8 +129,9 @@ def _plain(value):
 def _real(column, where: str, name: str) -> np.ndarray:
     """A numeric column as float64, missing values (NaN, pandas' NA) as NaN."""
     pd = pandas(where)
-    if not pd.api.types.is_numeric_dtype(column) or pd.api.types.is_bool_dtype(column):
-        raise InputError(f"{where}: column {name!r} must hold numbers, got {column.dtype}")
+    if (not pd.api.types.is_numeric_dtype(column) or pd.api.types.is_bool_dtype(column)
+            or pd.api.types.is_complex_dtype(column)):  # fmt: skip
+        raise InputError(f"{where}: column {name!r} must hold real numbers, got {column.dtype}")
     return column.to_numpy(dtype=np.float64, na_value=np.nan)
 
 

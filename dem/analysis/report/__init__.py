@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ...checks import InputError
+from ...checks import InputError, integer
 from .figures import (
     figure_beverloo,
     figure_discharge,
@@ -64,11 +64,13 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
     statistics on stderr, then a line for the figures; ``workers``: processes for the
     statistics (default: the cores, at most one per outlet).
     The files are written into a temporary folder inside ``out`` and moved into place at the
-    end: a report that fails midway leaves no partial files. Files of an earlier report in
+    end, all or none: a report that fails midway leaves no partial files, and one whose move
+    fails puts the earlier report's files back. Files of an earlier report in
     ``out`` that this one does not write are removed then (only a report's own names,
     :data:`REPORT_FILES` and Fig. 1's): no stale figure stays beside the new report.
     """
     out = Path(out)
+    seed = integer("report", "seed", seed, 0)
     resolutions = {o.resolution for o in outlets}
     if None in resolutions and len(resolutions) > 1:
         raise InputError(
@@ -90,8 +92,7 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         summary = write_json(staging / "report.json", results, rows, figures, title, skipped)
         written = [*figures, "report.md", "report.json"]
         stale = [p for p in _report_files(out) if p.name not in written]
-        for name in written:  # first: a failure here has deleted nothing
-            os.replace(staging / name, out / name)
+        _move_into_place(staging, out, written)  # all or none
         for old in stale:  # an earlier report's, which this one does not list
             old.unlink()
     except BaseException:
@@ -99,8 +100,34 @@ def write_report(outlets: list[OutletData], out: str | Path, *, seed: int = 0,
         if created and not any(out.iterdir()):
             out.rmdir()
         raise
-    staging.rmdir()
+    shutil.rmtree(staging)  # empty but for the earlier report's replaced files
     return summary
+
+
+def _move_into_place(staging: Path, out: Path, names: list[str]) -> None:
+    """Move ``names`` from ``staging`` into ``out``, replacing an earlier report's files, all
+    or none: a failure midway puts the earlier files back (set aside in ``staging`` first)
+    and takes the new ones out."""
+    for name in names:
+        if (out / name).exists() and not (out / name).is_file():
+            raise InputError(f"report: {out / name} is not a file: the report is not written")
+    earlier = staging / ".earlier"
+    earlier.mkdir()
+    set_aside, placed = [], []
+    try:
+        for name in names:
+            if (out / name).exists():
+                os.replace(out / name, earlier / name)
+                set_aside.append(name)
+            os.replace(staging / name, out / name)
+            placed.append(name)
+    except BaseException:
+        for name in placed:
+            if name not in set_aside:
+                (out / name).unlink(missing_ok=True)
+        for name in set_aside:
+            os.replace(earlier / name, out / name)
+        raise
 
 
 #: every file a report writes in its folder (the figures only where it has their data);

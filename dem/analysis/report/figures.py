@@ -362,11 +362,13 @@ def figure_discharge(results: list[OutletResult], path: Path) -> bool:
 def beverloo_points(results: list[OutletResult]) -> list[tuple]:
     """(result, D, mean W, std W, rho) of each outlet with flow rates; rho = the number
     density of the settled packing, packing fraction / the mean grain area."""
+    from .table import _flow_rates, _spread
+
     points = []
     for r in results:
-        rates = [s.flow_rate for s in r.runs or () if s.flow_rate is not None]
+        rates = list(_flow_rates(r).values())
         if rates:
-            points.append((r, r.outlet, float(np.mean(rates)), float(np.std(rates)),
+            points.append((r, r.outlet, float(np.mean(rates)), _spread(rates),
                            r.number_density))  # fmt: skip
     return points
 
@@ -376,14 +378,13 @@ def figure_beverloo(results: list[OutletResult], path: Path) -> bool:
     solved through two outlets (the paper's two where both were run, else the narrowest and
     the widest); any other outlet is an out-of-sample point, labelled with its difference from
     the curve at its own rho. False (and no file) with fewer than two outlets."""
-    from .table import beverloo_constants
+    from .table import beverloo_basis, beverloo_constants
 
     points = beverloo_points(results)
     if len(points) < 2:
         return False
-    paper = [p for p in points if p[0].data.paper_case is not None]
-    basis = paper if len(paper) == 2 else [min(points, key=lambda p: p[1]),
-                                           max(points, key=lambda p: p[1])]  # fmt: skip
+    chosen = beverloo_basis(results)
+    basis = [p for p in points if any(p[0] is r for r in chosen)]
     solved = beverloo_constants(*[(d, w, rho) for _, d, w, _, rho in basis])
     plt = _plots()
     fig, ax = plt.subplots(figsize=(4.6, 3.6))

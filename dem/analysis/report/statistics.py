@@ -111,7 +111,7 @@ class ReadingResult:
 
     name: str
     increments: int
-    std: list  # (x, z) in d, before rescaling
+    std: list  # (x, z) in d, before rescaling: the reading's own spread, where it has one
     pvalue: list  # calibrated Eq. 3.1 p-values (subsample)
     pvalue_error: list  # their Monte Carlo standard errors
     pvalue_floor: list  # the smallest p-value the null's draws can give, 1/(draws + 1)
@@ -172,6 +172,16 @@ def _subsample(values: np.ndarray, rng: np.random.Generator, size: int) -> np.nd
     return values[rng.choice(values.size, size, replace=False)]
 
 
+def reading_std(reading, component: int) -> float:
+    """The std of a reading's increments about its drift, d: the reading's own spread, which
+    counts the degrees of freedom its drift took (one a frame in reading b); for a reading
+    with a spread per frame (c), the residuals' std (ddof 1)."""
+    spread = reading.spread[:, component]
+    if spread.size and np.all(spread == spread[0]):
+        return float(spread[0])
+    return float(np.std(reading.displacement[:, component], ddof=1))
+
+
 def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
     """The x and z statistics of one drift reading (a ``DriftReading``)."""
     keys = ("pvalue", "pvalue_error", "pvalue_floor", "statistic", "sample_size", "q",
@@ -184,7 +194,7 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
               else "profile likelihood")  # fmt: skip
     for component in range(2):
         values = reading.standardised[:, component]
-        stds.append(float(np.std(reading.displacement[:, component], ddof=1)))
+        stds.append(reading_std(reading, component))
         pdfs.append(displacement_pdf(values))
         sample = _subsample(values, rng, SUBSAMPLE)
         test = compare_to_equation_3_1(sample, seed=0)  # the shared, calibrated null
@@ -249,17 +259,21 @@ def _fit(tracks, notes: list, label: str, **options):
         return None
 
 
-def beck_series(tracks, reading, shortest: int = 8) -> list[np.ndarray]:
-    """The vertical increments of ``reading`` as Beck's series: one per stretch of consecutive
-    frames of a track, of at least ``shortest`` increments. A grain that leaves the window and
-    comes back, or an increment the reading drops, starts a new series: windows and lag-1
-    correlations must not join increments hundreds of frames apart."""
+def beck_series(tracks, reading, shortest: int = 8) -> tuple[list[np.ndarray], np.ndarray]:
+    """The vertical increments of ``reading`` as Beck's series, and the run of each: one
+    series per stretch of consecutive frames of a track, of at least ``shortest``
+    increments. A grain that leaves the window and comes back, or an increment the reading
+    drops, starts a new series: windows and lag-1 correlations must not join increments
+    hundreds of frames apart."""
     steps = increments(tracks)
     track, frame = steps.track[reading.keep], steps.frame[reading.keep]
     order = np.lexsort((frame, track))
     values, track, frame = reading.displacement[order, 1], track[order], frame[order]
     cuts = np.flatnonzero((np.diff(track) != 0) | (np.diff(frame) != 1)) + 1
-    return [piece for piece in np.split(values, cuts) if piece.size >= shortest]
+    pieces, first = np.split(values, cuts), np.concatenate([[0], cuts]).astype(np.int64)
+    long = [k for k, piece in enumerate(pieces) if piece.size >= shortest]
+    runs = tracks.run[track[first[long]]] if values.size else np.empty(0, np.int64)
+    return [pieces[k] for k in long], runs
 
 
 def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletResult:
@@ -321,9 +335,11 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
         for key, (low, high) in stretches.items():
             fits_time[key] = _fit(corrected, notes, f"time clock, {key}",
                                   time_range=(low * interval, high * interval))  # fmt: skip
-    # Beck's method on each track's vertical one-frame displacements (the primary reading)
+    # Beck's method on each track's vertical one-frame displacements (the primary reading);
+    # a run's tracks share its flow: the intervals are jackknifed over runs where there are 3
     try:
-        superstatistics = superstatistics_from_series(beck_series(tracks, drifts[PRIMARY_READING]))
+        series, runs = beck_series(tracks, drifts[PRIMARY_READING])
+        superstatistics = superstatistics_from_series(series, groups=runs)
     except InputError as error:
         superstatistics = None
         notes.append(f"Beck's method not applied: {error}")

@@ -99,6 +99,7 @@ class Row:
     paper: float | None = None
     pvalue: float | None = None
     n: int | None = None
+    pvalue_n: int | None = None  # the Eq. 3.1 test's subsample, where smaller than n
 
     @property
     def verdict(self) -> str | None:
@@ -132,6 +133,11 @@ NOT_JUDGED_TRACKS = (
     "flow and are not independent)"
 )
 
+NOT_JUDGED_BECK = (
+    "- (not judged: with fewer than 3 runs c has only the block bootstrap over windows of "
+    "tracks, which share their run's flow and are not independent)"
+)
+
 
 def _not_judged(fit) -> str:
     return NOT_JUDGED_TRACKS if fit.unit == "tracks" else ""
@@ -143,7 +149,7 @@ def _fmt_interval(value, interval) -> str:
 
 def compared(outlet: str, quantity: str, paper: float | None, value: float, interval, *,
              paper_text: str | None = None, text: str | None = None, pvalue=None, n=None,
-             note: str = "", not_judged: str = "") -> Row:  # fmt: skip
+             pvalue_n=None, note: str = "", not_judged: str = "") -> Row:  # fmt: skip
     """A row judged by :func:`verdict` (``paper`` None: no paper value, no verdict).
 
     ``not_judged``: why the interval, shown, gives no verdict (:data:`NOT_JUDGED_PROFILE`,
@@ -159,7 +165,7 @@ def compared(outlet: str, quantity: str, paper: float | None, value: float, inte
     return Row(
         outlet, quantity, paper_text or ("-" if paper is None else f"{paper:g}"),
         text or _fmt_interval(value, interval), label + note, _number(value),
-        interval, paper, _number(pvalue), n,
+        interval, paper, _number(pvalue), n, pvalue_n,
     )  # fmt: skip
 
 
@@ -194,14 +200,23 @@ def theory_rows(result: OutletResult) -> list[Row]:
         paper_alpha = _paper(result, f"alpha_{axis}")
         q_paper = None if paper_alpha is None else maps.q_from_msd_exponent(paper_alpha)
         if not 0 < low_alpha <= alpha <= high_alpha < 3:
+            open_interval = math.isnan(low_alpha) or math.isnan(high_alpha)
             reason = (
-                "- (no interval)" if math.isnan(low_alpha) or math.isnan(high_alpha)
+                "- (no interval)"
+                if open_interval
                 else "- (the interval leaves 0 < alpha < 3, where q is defined)"
-            )  # fmt: skip
+            )
+            shown = (
+                f"{alpha:.3f} (no interval)"
+                if open_interval
+                else _fmt_interval(alpha, (low_alpha, high_alpha))
+            )
+            # the row's number is q, as its name says (alpha is in its text)
+            q = 3.0 - 2.0 / alpha if 1e-300 < alpha < math.inf else None
             rows.append(Row(D, f"q from alpha_{axis} = 2/(3-q)",
                             "-" if q_paper is None else f"{q_paper:.3f}",
-                            f"alpha = {_fmt_interval(alpha, (low_alpha, high_alpha))}",
-                            reason, _number(alpha)))  # fmt: skip
+                            f"alpha = {shown}" + ("" if q is None else f", q = {q:.3f}"),
+                            reason, _number(q), paper=q_paper))  # fmt: skip
             continue
         q = maps.q_from_msd_exponent(alpha)
         low, high = (maps.q_from_msd_exponent(a) for a in (low_alpha, high_alpha))
@@ -297,21 +312,14 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                          f"profile [{reading.q_profile_interval[component][0]:.3f}, "
                          f"{reading.q_profile_interval[component][1]:.3f}]);"
                          f" Eq. 3.1 p {p_text}", pvalue=p,
-                    n=reading.sample_size[component],
+                    n=reading.increments, pvalue_n=reading.sample_size[component],
                     not_judged=NOT_JUDGED_PROFILE
                     if reading.q_interval_method == "profile likelihood" else "",
                 ))  # fmt: skip
         rows += _msd_rows(r)
         rows += theory_rows(r)
-        s = r.superstatistics
-        if s is not None:
-            caveat = "" if s.superstatistical else f"; NOT superstatistics: {s.caveat}"
-            rows.append(compared(
-                D, f"Gamma shape c from Beck's method (z, reading {PRIMARY_READING})", PAPER_C,
-                s.c, s.c_interval,
-                text=f"{s.c:.2f} [{s.c_interval[0]:.2f}, {s.c_interval[1]:.2f}] "
-                     f"(T = {s.window})", note=caveat,
-            ))  # fmt: skip
+        if r.superstatistics is not None:
+            rows.append(beck_row(D, r.superstatistics))
         for name, measured, words in (
             ("neighbours", r.neighbours_early, "gap < 0.1 d"),
             ("contacts", r.contacts_early, "overlap > 0"),
@@ -345,21 +353,39 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
     return rows
 
 
+def beck_row(outlet: str, s) -> Row:
+    """Beck's c (a :class:`superstat.SuperstatisticsEstimate`) against Eq. 3.1's 1.5: judged
+    only where c means superstatistics and its interval's units (runs) are independent."""
+    not_judged = ""
+    if not s.superstatistical:
+        not_judged = f"- (not judged: NOT superstatistics: {s.caveat})"
+    elif not s.interval_method.startswith("jackknife"):
+        not_judged = NOT_JUDGED_BECK
+    return compared(
+        outlet, f"Gamma shape c from Beck's method (z, reading {PRIMARY_READING})", PAPER_C,
+        s.c, s.c_interval,
+        text=f"{s.c:.2f} [{s.c_interval[0]:.2f}, {s.c_interval[1]:.2f}] "
+             f"(T = {s.window}; {s.interval_method.replace('groups', 'runs')})",
+        not_judged=not_judged,
+    )  # fmt: skip
+
+
 def beverloo_rows(results: list[OutletResult]) -> list[Row]:
     """Flow rates and the 2D Beverloo form W = C rho sqrt(g) (D - k d)^(3/2) through them,
     with the 95 % intervals of :func:`beverloo_jackknife`."""
-    rows, outlets = [], []
+    rows = []
     for r in results:
-        rates = {s.seed: s.flow_rate for s in r.runs or () if s.flow_rate is not None}
+        rates = _flow_rates(r)
         if rates:
             values = list(rates.values())
-            mean, spread = float(np.mean(values)), float(np.std(values))
+            mean, spread = float(np.mean(values)), _spread(values)
             rows.append(Row(r.label, "flow rate W (grains/tau)", "-",
                             f"{mean:.2f} +- {spread:.2f} ({len(values)} runs)", "-", mean,
                             n=len(values)))  # fmt: skip
-            outlets.append((r.outlet, rates, r.number_density))
-    if len(outlets) != 2:
+    basis = beverloo_basis(results)
+    if basis is None:
         return rows
+    outlets = [(r.outlet, _flow_rates(r), r.number_density) for r in basis]
     solved, halves, note = beverloo_jackknife(outlets)
     if solved is None:
         return rows
@@ -369,9 +395,33 @@ def beverloo_rows(results: list[OutletResult]) -> list[Row]:
     else:
         text = (f"k = {k:.2f} [{k - dk:.2f}, {k + dk:.2f}], C = {c:.2f} "
                 f"[{c - dc:.2f}, {c + dc:.2f}] ({note})")  # fmt: skip
+    if sum(1 for r in results if _flow_rates(r)) > 2:  # which two, as the figure's
+        text += f"; through {' and '.join(r.label for r in basis)}"
     rows.append(Row("", "Beverloo (2 outlets: solved, not fitted)", "k ~ 1-2, C ~ 1", text,
                     "-"))  # fmt: skip
     return rows
+
+
+def _flow_rates(result: OutletResult) -> dict:
+    return {s.seed: s.flow_rate for s in result.runs or () if s.flow_rate is not None}
+
+
+def _spread(values) -> float:
+    """The standard deviation over runs (ddof 1, as every interval's); 0 for one run."""
+    return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+
+
+def beverloo_basis(results: list[OutletResult]) -> tuple | None:
+    """The two outlets Beverloo's k and C are solved through, in the table and the figure:
+    the paper's two where both ran, else the narrowest and the widest with flow rates; None
+    with fewer than two."""
+    flowing = [r for r in results if _flow_rates(r)]
+    if len(flowing) < 2:
+        return None
+    paper = [r for r in flowing if r.data.paper_case is not None]
+    if len(paper) == 2:
+        return tuple(paper)
+    return min(flowing, key=lambda r: r.outlet), max(flowing, key=lambda r: r.outlet)
 
 
 def beverloo_jackknife(outlets: list) -> tuple:
