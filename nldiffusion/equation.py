@@ -244,15 +244,17 @@ class NonlinearDiffusionPDE(PDEBase):
                 "the default implicit solver"
             )
         if solver == "scipy" and dt is None:
-            # Unless dt is given, py-pde ends a run within an absolute 1e-12 of t_end and fires
-            # trackers within 1e-8 of their times. Beyond t ~ 1e7 the latter is below float
-            # resolution (scipy is then called on an empty interval: AttributeError); over a
-            # span below 1e-12 the run ends before its first step. dt sets both tolerances
-            # (1e-6 dt and dt/2); for scipy it is only the first step of each interval, which
-            # the adaptive integrator corrects.
+            # Unless dt is given, py-pde ends a run within an absolute 1e-12 of t_end, fires
+            # trackers when t > t_next - 1e-8 (strictly) and, at t_end, when t > t_next -
+            # 1e-12. Beyond t ~ 300 the last is below float resolution: t_end - 1e-12 rounds
+            # to t_end, and a tracker's sample at t_end was lost (from t_end ~ 1.6e4); beyond
+            # t ~ 1e7 the second is too (scipy is then called on an empty interval:
+            # AttributeError); over a span below 1e-12 the run ends before its first step.
+            # dt sets the three tolerances (1e-6 dt, dt/2, 1e-6 dt); for scipy it is only
+            # the first step of each interval, which the adaptive integrator corrects.
             resolution = 16 * np.finfo(float).eps * max(abs(t_start), abs(t_end))
-            if resolution > 1e-8:
-                dt = resolution
+            if resolution > 1e-12:
+                dt = min(1e6 * resolution, 0.5 * span)
             elif span < 1e-4:
                 dt = max(1e-6 * span, resolution)
         try:

@@ -197,6 +197,7 @@ def scaling_check(
             f"t = {tracker.times[-1] if tracker.times else t0:.6g})"
         ) from error
     wall = time.perf_counter() - start
+    _check_recorded("scaling_check", len(tracker.times), samples)
     reference = exact.cell_masses(geometry.faces, t1, nu, D, mass, dimension) / geometry.volumes
     l1 = float(np.dot(np.abs(final.data - reference), geometry.volumes)) / mass
     masses = np.array(tracker.masses)
@@ -275,14 +276,19 @@ def relaxation_check(
     width = _checks.positive(where, "width", width)
     t1 = _checks.positive(where, "t1", t1)
     samples = _checks.integer(where, "samples", samples, 2)
-    t_first = t1 * 1e-3
+    # The equation holds t only as D t: it is solved on the clock tau = D t (with D = 1), so
+    # that D and t trade exactly (before, LSODA failed at D = 1e-4 where it worked at 1).
+    tau1 = D * t1
+    tau_first = tau1 * 1e-3
     tiny = np.finfo(float).tiny
-    if not width**2 >= tiny:  # the grid resolves the start at t0 = width^2
+    if not width**2 >= tiny:  # the grid resolves the start at tau0 = width^2
         raise InputError(f"{where}: width must be >= {math.sqrt(tiny):.3g}, got {width!r}")
-    if not t_first >= tiny:
-        raise InputError(f"{where}: t1 must be >= {tiny / 1e-3:.3g}, got {t1!r}")
-    domain = design_grid(nu, min(t_first, width**2), t1, D)
-    equation = NonlinearDiffusionPDE(nu, D, stretch=domain.stretch)
+    if not tiny <= tau_first < math.inf:
+        raise InputError(
+            f"{where}: D t1 must be finite and >= {tiny / 1e-3:.3g}, got D = {D!r}, t1 = {t1!r}"
+        )
+    domain = design_grid(nu, min(tau_first, width**2), tau1, 1.0)
+    equation = NonlinearDiffusionPDE(nu, 1.0, stretch=domain.stretch)
     geometry = equation.geometry(domain.grid)
     faces = geometry.faces
     if start == "gaussian":
@@ -299,12 +305,13 @@ def relaxation_check(
             f"mass beyond it (at most {_START_OUTSIDE:g} allowed)"
         )
     state = ScalarField(domain.grid, masses / geometry.volumes)
-    times = np.geomspace(t_first, t1, samples)
-    distances = []
+    taus = np.geomspace(tau_first, tau1, samples)
+    recorded, distances = [], []
 
-    def record(field_state, t):
-        reference = exact.cell_masses(faces, t, nu, D) / geometry.volumes
+    def record(field_state, tau):
+        reference = exact.cell_masses(faces, tau, nu, 1.0) / geometry.volumes
         distances.append(float(np.dot(np.abs(field_state.data - reference), geometry.volumes)))
+        recorded.append(tau / D)
 
     from pde.trackers import CallbackTracker
 
@@ -314,8 +321,8 @@ def relaxation_check(
     try:
         equation.solve(
             state,
-            t_range=(0.0, t1),
-            tracker=[CallbackTracker(record, FixedInterrupts(times))],
+            t_range=(0.0, tau1),
+            tracker=[CallbackTracker(record, FixedInterrupts(taus))],
             solver="banded-lsoda",
             atol=1e-12 * float(state.data.max()),
         )
@@ -324,7 +331,15 @@ def relaxation_check(
             f"{where}: the solver failed on the {start} of width {width!r} at nu = {nu} "
             f"({error}); a start this narrow is too stiff for it: take a wider one"
         ) from error
-    return Relaxation(times[: len(distances)], np.array(distances))
+    _check_recorded(where, len(recorded), samples)
+    return Relaxation(np.array(recorded), np.array(distances))
+
+
+def _check_recorded(where: str, recorded: int, samples: int) -> None:
+    """A run that returned without a sample it was asked for is no result (py-pde fires a
+    tracker only within float tolerances of its times; see NonlinearDiffusionPDE.solve)."""
+    if recorded != samples:
+        raise RuntimeError(f"{where}: the solver recorded {recorded} of the {samples} samples")
 
 
 @dataclass(frozen=True)

@@ -116,10 +116,17 @@ class MomentTracker(TrackerBase):
         }
 
     def fitted_exponent(self) -> float:
-        """Least-squares slope of ln <x^2> against ln t."""
+        """Least-squares slope of ln <x^2> against ln t: the exponent of a point source at
+        t = 0 (NaN with fewer than 3 samples or a vanishing moment)."""
         t, moment = np.array(self.times), np.array(self.second_moments)
         if t.size < 3 or not np.all(moment > 0):
             return math.nan
+        if np.any(t <= 0):
+            raise InputError(
+                f"MomentTracker.fitted_exponent: needs recorded times t > 0 (the power law "
+                f"<x^2> ~ t^alpha is of a point source at t = 0), got t = {t.min():g}: record "
+                "from a t_start > 0"
+            )
         return float(np.polyfit(np.log(t), np.log(moment), 1)[0])
 
 

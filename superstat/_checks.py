@@ -48,11 +48,18 @@ def _condition(low: float, high: float, inclusive: tuple[bool, bool]) -> str:
     if math.isinf(low) and math.isinf(high):
         return "finite"
     if math.isinf(low):
-        return f"finite and {below} {high:g}"
+        return f"finite and {below} {_bound(high)}"
     if math.isinf(high):
-        return f"finite and {above} {low:g}"
+        return f"finite and {above} {_bound(low)}"
     left, right = ("[" if inclusive[0] else "("), ("]" if inclusive[1] else ")")
-    return f"in {left}{low:g}, {high:g}{right}"
+    return f"in {left}{_bound(low)}, {_bound(high)}{right}"
+
+
+def _bound(value: float) -> str:
+    """A limit as short as it stays exact: 1.5 as 1.5, 5/3 as 1.6666666666666667 (not
+    1.66667, which a value just above the limit would seem to satisfy)."""
+    short = f"{value:g}"
+    return short if float(short) == value else repr(float(value))
 
 
 def real(where: str, name: str, value) -> float:

@@ -238,19 +238,20 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     else:
         edges, e_fold = (-math.inf, math.inf), 1.0
     points = law.points[(law.points >= edges[0]) & (law.points <= edges[1])]
+    # a smooth integrand converges in ~20 intervals; a law with a noisy logpdf (a narrow g)
+    # never meets rtol, and more intervals only cost time
+    # g's component weighted to the densities' size: beside densities ~1e13 (chi-squared
+    # c = 0.01) the max-norm left its integral unconverged (1.065 for 0.99916), and the
+    # bound 1e11 times too loose
+    probes = np.array([integrand(t) for t in (*points, 0.0)])
+    largest = float(np.max(probes[:, :-1], initial=0.0))
+    weight = largest / float(np.max(probes[:, -1])) if largest > 0 and probes[:, -1].max() else 1.0
+    weights = np.append(np.ones(flat_u.size), weight)
     density, error = integrate.quad_vec(
-        integrand,
-        -np.inf,
-        np.inf,
-        epsrel=rtol,
-        epsabs=0.0,
-        norm="max",
-        # a smooth integrand converges in ~20 intervals; a law with a noisy logpdf (a narrow
-        # g) never meets rtol, and more intervals only cost time
-        limit=200,
-        points=points,
-    )
-    density, mass = density[:-1] * sqrt_m, density[-1]
+        lambda t: integrand(t) * weights, -np.inf, np.inf, epsrel=rtol, epsabs=0.0, norm="max",
+        limit=200, points=points,
+    )  # fmt: skip
+    density, mass = density[:-1] * sqrt_m, density[-1] / weight
     # the integral of g against its own cdf: a logpdf too inexact to integrate (scipy's gamma
     # at shape 1e20 is off by e^25; at 1e40 it is 0 everywhere, and so were density and bound)
     if not abs(mass - (1.0 - law.outside)) <= 0.5:
@@ -264,12 +265,14 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     # weighs there (sqrt(beta) g(beta) beta ~ beta^-a with a small: the inverse chi-squared
     # class near n = 1, whose p(0) is infinite for n <= 1) that tail is part of the error
     cut = sum(
-        _edge_tail(integrand, edge, inward, e_fold)[:-1]
+        _edge_tail(integrand, edge, inward, e_fold, lambda t: law.centre + law.width * t)[:-1]
         for edge, inward in ((edges[1], -1.0), (edges[0], 1.0))
         if math.isfinite(edge)
     )
     error = (error + float(np.max(cut, initial=0.0))) * sqrt_m
-    error += abs(mass - 1.0) * float(np.max(density, initial=0.0))
+    # g's own inexactness: its integral against its cdf over the float64 range of Z (what
+    # lies beyond is in the cut tails above)
+    error += abs(mass - (1.0 - law.outside)) * float(np.max(density, initial=0.0))
     if not (np.all(np.isfinite(density)) and error >= 0.0):
         raise InputError(
             f"marginal_pdf: the quadrature of Eq. 4.2 must be finite, got densities "
@@ -279,21 +282,41 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     return MarginalEstimate(density.reshape(u.shape), float(error))
 
 
-def _edge_tail(integrand, edge: float, inward: float, e_fold: float = 1.0) -> np.ndarray:
-    """A bound on the integral of ``integrand`` beyond ``edge``, from its decay over the
-    outermost e-fold of Z (``e_fold`` in the variable of integration) inside where it is not
-    0 (a law's logpdf may fail a few e-folds short of the float64 edge): v/a for
-    v ~ exp(-a |x|), counting what lies between that point and the edge twice; inf where it
-    does not decay."""
-    for step in range(1, 30):
-        outer = integrand(edge + step * e_fold * inward)
-        if np.any(outer[:-1] > 0):
-            break
-    else:
-        return np.zeros(outer.size)
-    inner = integrand(edge + (step + 1) * e_fold * inward)
+def _edge_tail(integrand, edge: float, inward: float, e_fold: float, log_z_of) -> np.ndarray:
+    """A bound on the integral of ``integrand`` beyond ``edge``, from its decay over one
+    e-fold of Z (``e_fold`` in the variable of integration) at the outermost point inside
+    where the law's pdf is a normal float64: v/a for v ~ exp(-a |x|), counting what lies
+    between that point and the edge twice; inf where it does not decay. Short of the edge a
+    law's logpdf may be inexact or -inf (0 here) where its density is not: scipy's pareto is
+    the log of its pdf, denormal from beta ~ 1e205 and 0 from ~1e216. So the search goes
+    inward, up to the centre (t = 0), past every point whose pdf (``log_z_of``: ln Z at t)
+    is below float64's smallest normal number (by bisection, to within an e-fold)."""
+
+    def measured(x):  # the integrand at x, and whether it is there to measure the decay
+        values = integrand(x)
+        log_pdf = math.log(values[-1]) - log_z_of(x) if values[-1] > 0 else -math.inf
+        return values, bool(np.any(values[:-1] > 0) and log_pdf > _LOG_SMALLEST)
+
+    x = edge + e_fold * inward
+    outer, usable = measured(x)
+    if not usable:
+        unusable, x = x, 0.0  # the centre, the median of g
+        outer, usable = measured(x)
+        if not usable:
+            return np.zeros(outer.size)
+        while abs(x - unusable) > min(e_fold, 1.0):  # t is in units of the law's width
+            middle = 0.5 * (x + unusable)
+            values, fine = measured(middle)
+            if fine:
+                x, outer = middle, values
+            else:
+                unusable = middle
+    # one e-fold inward, or half the way to the centre where that is nearer (a log-normal
+    # law narrower than 1e-100 has an e-fold of 1e100 in t, far beyond its whole density)
+    step = min(e_fold, max(0.5 * abs(x), np.finfo(float).tiny))
+    inner = integrand(x + step * inward)
     with np.errstate(divide="ignore", invalid="ignore"):
-        rate = np.log(inner / outer) / e_fold
+        rate = np.log(inner / outer) / step
         return np.where(outer > 0, np.where(rate > 0, outer / rate, np.inf), 0.0)
 
 

@@ -573,6 +573,7 @@ def superstatistics_from_series(
         if not isinstance(window, int | np.integer) or not 2 <= window <= longest // 2:
             raise InputError(
                 f"superstatistics_from_series: window must be an integer in [2, {longest // 2}]"
+                f" (half the longest series), got {window!r}"
             )
         chosen, from_kurtosis = int(window), False
 

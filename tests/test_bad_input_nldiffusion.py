@@ -416,8 +416,10 @@ def test_relaxation_check_blames_the_width():
     # a start wider than the domain designed for t1 would lose mass through its edges
     with pytest.raises(ValueError, match=r"relaxation_check: width must be small .* 0.29 of"):
         nldiffusion.relaxation_check(2.0, width=10.0)
-    with pytest.raises(ValueError, match=r"relaxation_check: t1 must be >="):
+    with pytest.raises(ValueError, match=r"relaxation_check: D t1 must be finite and >="):
         nldiffusion.relaxation_check(2.0, t1=1e-310)
+    with pytest.raises(ValueError, match=r"relaxation_check: D t1 must be finite and >="):
+        nldiffusion.relaxation_check(2.0, t1=1e200, D=1e200)
 
 
 def test_relaxation_check_names_the_width_when_the_solver_fails():
@@ -456,3 +458,12 @@ if __name__ == "__main__":
             continue  # a parameter the version under test does not have
         verdict, error = outcome(label, name, value)
         print(f"{index} {verdict} {label}({name}={value!r:.30}): {error!r:.150}", flush=True)
+
+
+def test_a_moment_fit_from_t_0_is_named_not_a_linear_algebra_error():
+    tracker = nldiffusion.MomentTracker(GEOMETRY, 1.0)
+    EQUATION.solve(STATE.copy(), t_range=(0.0, 3.0), tracker=tracker)
+    assert tracker.times[0] == 0.0
+    with pytest.raises(ValueError, match=r"MomentTracker.fitted_exponent: needs recorded "
+                                         r"times t > 0 .* got t = 0"):  # fmt: skip
+        tracker.fitted_exponent()

@@ -297,3 +297,27 @@ def test_marginal_of_a_law_too_narrow_for_its_logpdf_is_bounded_or_refused():
             mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 1.0 / c))
     with pytest.raises(ValueError, match="logpdf must give a density of ln beta below"):
         mixtures.marginal_pdf(u, mixtures.inverse_chi_squared_beta(1e18, 1.0))
+
+
+# Review: scipy's pareto logpdf is the log of its pdf, -inf from beta ~ 1e216: the integrand
+# was cut there unbounded (p(0) 20.20 for 20.35 at a = 0.51, error 1e-4); and for c <~ 0.02
+# the integral of g, beside densities 1e13 times its size, was left unconverged under the
+# max-norm, so the bound was 0.56 of p(0) at c = 1e-3
+@pytest.mark.parametrize("a", [0.502, 0.51, 0.55, 0.7])
+def test_the_error_covers_a_law_whose_logpdf_fails_short_of_float64(a):
+    # beta ~ Pareto(a) on [1, inf): p(0) = E[sqrt(beta / (2 pi))] = a / (a - 1/2) / sqrt(2 pi)
+    estimate = mixtures.marginal_pdf(np.array([0.0]), stats.pareto(a))
+    exact = a / (a - 0.5) / np.sqrt(2 * np.pi)
+    assert (
+        abs(estimate.density[0] - exact)
+        <= estimate.error
+        < 5 * abs(estimate.density[0] - exact) + 1e-9 * exact
+    )
+
+
+@pytest.mark.parametrize("c", [1e-3, 1e-2, 0.02])
+def test_the_bound_is_tight_at_a_tiny_chi_squared_shape(c):
+    u = np.array([0.0, 1.0, 30.0])
+    estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 1.0))
+    exact = _eq_4_4(u, c, 1.0)
+    assert np.max(np.abs(estimate.density - exact)) <= estimate.error < 1e-8 * exact.max()

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from nldiffusion import exact
-from superstat import qgaussian
 
 
 def _mp_barenblatt(nu, dimension=1, D=1, mass=1):
@@ -74,13 +73,26 @@ def test_barenblatt_solves_the_pde(nu, dimension):
         assert float(dp_dt) == pytest.approx(float(rhs), rel=2e-5)
 
 
-@pytest.mark.parametrize("nu", [0.3, 0.5, 1.0, 1.0 + 1e-9, 1.0 - 1e-9, 2.0])
-def test_one_dimensional_solution_is_superstats_qgaussian(nu):
+def test_one_dimensional_solution_is_the_textbook_barenblatt_profile():
+    # Written out, not through qgaussian (which barenblatt uses): p = t^-1/3 F(x t^-1/3),
+    # F = (C - k xi^2)_+^(1/(nu - 1)) with k = (nu - 1)/(2 D nu (nu + 1)); the mass gives C
     t, D, mass = 4.0, 2.0, 3.0
-    sigma = float(exact.barenblatt_scale(t, nu, D, mass))
-    x = np.linspace(-6 * sigma, 6 * sigma, 25)
-    expected = mass * qgaussian.pdf(x, 2 - nu, scale=sigma)
-    np.testing.assert_allclose(exact.barenblatt(x, t, nu, D, mass), expected, rtol=1e-14)
+    x = np.linspace(-12.0, 12.0, 49)
+    xi = x * t ** (-1 / 3)
+    # nu = 2, the porous medium equation: int (C - k xi^2)_+ = 4 C^(3/2) / (3 sqrt(k))
+    k = 1 / (12 * D)
+    c = (3 * mass * math.sqrt(k) / 4) ** (2 / 3)
+    medium = t ** (-1 / 3) * np.maximum(c - k * xi**2, 0.0)
+    # (x = +-6 lies on the front itself, where C - k xi^2 rounds to +-1e-16)
+    np.testing.assert_allclose(exact.barenblatt(x, t, 2.0, D, mass), medium, rtol=1e-13,
+                               atol=1e-14 * medium.max())  # fmt: skip
+    # nu = 1/2, fast diffusion (q = 3/2): F = (C + a xi^2)^-2, a = 1/(3 D) (beta = 2/3 here:
+    # p = t^-2/3 F(x t^-2/3)); int = pi / (2 C^(3/2) sqrt(a))
+    a = 1 / (3 * D)
+    c = (math.pi / (2 * mass * math.sqrt(a))) ** (2 / 3)
+    xi = x * t ** (-2 / 3)
+    fast = t ** (-2 / 3) * (c + a * xi**2) ** -2
+    np.testing.assert_allclose(exact.barenblatt(x, t, 0.5, D, mass), fast, rtol=1e-13)
 
 
 def test_scale_is_continuous_through_nu_equal_one():

@@ -525,3 +525,27 @@ def test_scaling_check_refuses_tails_beyond_any_domain():
     # there and the run stopped at the wall, which the advice to widen could not help
     with pytest.raises(ValueError, match=r"at nu = 0.34 in d = 3, 0.13 of the mass lies beyond"):
         scaling_check(0.34, dimension=3)
+
+
+@pytest.mark.parametrize(("t0", "t1"), [(1e4, 1e5), (1e7, 1e8)])
+def test_a_sample_at_a_late_t_end_is_recorded(t0, t1):
+    # py-pde fires a tracker at t_end when t > t_end - atol (strictly): with its default
+    # atol of 1e-12, below the float resolution at t_end > ~1.6e4, the last sample was lost
+    check = scaling_check(2.0, t0=t0, t1=t1, samples=5)
+    np.testing.assert_allclose(check.times, np.geomspace(t0, t1, 5), rtol=1e-12)
+    # a user's own tracker, on the solver's default path
+    domain = design_grid(2.0, 1.0, 2e4)
+    equation = NonlinearDiffusionPDE(2.0, stretch=domain.stretch)
+    geometry = equation.geometry(domain.grid)
+    state = ScalarField(domain.grid, exact.cell_masses(geometry.faces, 1.0, 2.0) / geometry.volumes)
+    tracker = MomentTracker(geometry, [1e4, 2e4])
+    equation.solve(state, t_range=(1.0, 2e4), tracker=tracker)
+    assert tracker.times == [1e4, 2e4]
+
+
+def test_relaxation_depends_on_d_t_alone():
+    # D and t trade exactly (the equation holds D t only): at D = 1e-4, LSODA failed before
+    one = relaxation_check(0.5, start="box", width=0.1, t1=100.0, samples=4)
+    slow = relaxation_check(0.5, start="box", width=0.1, t1=1e6, D=1e-4, samples=4)
+    np.testing.assert_array_equal(slow.l1_distance, one.l1_distance)
+    np.testing.assert_allclose(slow.times, 1e4 * one.times, rtol=1e-12)
