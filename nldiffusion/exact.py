@@ -337,7 +337,14 @@ def second_moment(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: in
     denominator = 2.0 - (q - 1.0) * (dimension + 2)
     if denominator <= 0:
         return np.full_like(sigma, np.inf)
-    return 2.0 * dimension * sigma**2 / denominator
+    with np.errstate(over="ignore"):
+        moment = 2.0 * dimension * sigma**2 / denominator
+    if not np.all(np.isfinite(moment)):  # finite in theory: inf here would read "diverges"
+        raise InputError(
+            f"{where}: <r^2> is finite at nu = {nu:g} but exceeds float64 here (sigma up to "
+            f"{float(np.max(sigma)):.3g}): take a smaller t, D or mass"
+        )
+    return moment
 
 
 def front_position(t, nu: float, D: float = 1.0, mass: float = 1.0, dimension: int = 1):

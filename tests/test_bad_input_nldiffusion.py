@@ -467,3 +467,11 @@ def test_a_moment_fit_from_t_0_is_named_not_a_linear_algebra_error():
     with pytest.raises(ValueError, match=r"MomentTracker.fitted_exponent: needs recorded "
                                          r"times t > 0 .* got t = 0"):  # fmt: skip
         tracker.fitted_exponent()
+
+
+def test_a_finite_second_moment_beyond_float64_is_named_not_inf():
+    # inf means "diverges" (nu <= d/(d + 2)); at nu = 0.5 <x^2> is finite, only too large
+    assert exact.second_moment(1.0, 0.3) == math.inf
+    with pytest.raises(ValueError, match=r"second_moment: <r\^2> is finite at nu = 0.5 but "
+                                         r"exceeds float64"):  # fmt: skip
+        exact.second_moment(1e300, 0.5)
