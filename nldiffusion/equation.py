@@ -166,7 +166,9 @@ class NonlinearDiffusionPDE(PDEBase):
         (py-pde's default step over a shorter span), raise ``ValueError``;
         trackers keep what they recorded. A span below 1e-4 gets ``dt`` = 1e-6 of it for
         py-pde's ``scipy`` solvers: py-pde's absolute time tolerances (1e-12 to end a run,
-        1e-8 for trackers) are otherwise not small against it.
+        1e-8 for trackers) are otherwise not small against it; beyond t ~ 300 they are below
+        float resolution, and ``dt`` is 1e6 resolutions (at most half the span), so that a
+        tracker's sample at ``t_end`` is kept. A state whose p^nu leaves float64 is refused.
         """
         where = "NonlinearDiffusionPDE.solve"
         if not isinstance(state, ScalarField):
@@ -182,6 +184,13 @@ class NonlinearDiffusionPDE(PDEBase):
         if np.any(data < -1e-6 * peak):
             raise InputError(
                 f"{where}: state must be a density >= 0, got min {float(data.min()):.3g}"
+            )
+        # the peak never grows (a maximum principle), so p^nu stays finite if it starts so
+        if peak > 0 and self.nu * math.log(peak) > _LOG_LARGEST:
+            raise InputError(
+                f"{where}: p^nu leaves float64: the largest density {peak:.3g} to the power "
+                f"nu = {self.nu:g} is e^{self.nu * math.log(peak):.4g}; rescale the density "
+                "(p = a p' turns D into D a^(nu - 1))"
             )
         self.geometry(state.grid)  # validates the grid
         t_start, t_end = _time_range(where, t_range)
@@ -323,6 +332,7 @@ class NonlinearDiffusionPDE(PDEBase):
 
 # Length of each fixed-step explicit scheme's stability interval on the negative real axis,
 # in units of Euler's (2 / |lambda|): classical RK4 2.785, two-step Adams-Bashforth 1.
+_LOG_LARGEST = math.log(np.finfo(float).max)
 _EXPLICIT_STABILITY = {
     "euler": 1.0,
     "explicit_mpi": 1.0,

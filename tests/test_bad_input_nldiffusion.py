@@ -475,3 +475,12 @@ def test_a_finite_second_moment_beyond_float64_is_named_not_inf():
     with pytest.raises(ValueError, match=r"second_moment: <r\^2> is finite at nu = 0.5 but "
                                          r"exceeds float64"):  # fmt: skip
         exact.second_moment(1e300, 0.5)
+
+
+def test_a_state_whose_p_to_the_nu_leaves_float64_is_named():
+    # nu = 200 at p ~ 100: p^nu = 1e400, where py-pde stopped at a bare "NaN in evolution"
+    equation = nldiffusion.NonlinearDiffusionPDE(200.0)
+    state = ScalarField(GRID, 100.0 * STATE.data / STATE.data.max())
+    with pytest.raises(ValueError, match=r"p\^nu leaves float64: the largest density 100 to "
+                                         r"the power nu = 200 is e\^921"):  # fmt: skip
+        equation.solve(state, t_range=(0.0, 1.0), tracker=None)
