@@ -27,7 +27,14 @@ from . import __version__, checks
 from .measure import discharge as measure
 from .measure.structure import packing_report
 from .measure.velocity_field import coarse_grained_fields
-from .runfile import RunRecord, check_writable, exclusive, read_summary, source_digest
+from .runfile import (
+    RunBusy,
+    RunRecord,
+    check_writable,
+    exclusive,
+    read_summary,
+    source_digest,
+)
 from .scenes.silo import SiloScene, filling_silo, hopper_bottom, outlet_floor, outlet_gap, select
 from .simulation import DEMError, Simulation, Writer
 from .state import State
@@ -233,24 +240,26 @@ class SiloRun:
     # -- the protocol ---------------------------------------------------------------------
     def execute(self) -> str:
         """Run (or continue) to the end; returns the status written to the file. The run file
-        (and a packing this run writes) is locked meanwhile: a second process that runs it
-        gets :class:`dem.runfile.RunBusy`, and the file is left to the first."""
-        with contextlib.ExitStack() as locks:
-            locks.enter_context(exclusive(self.path))
-            if self.packing is not None and self.progress.phase == "fill":
-                locks.enter_context(exclusive(self.packing))
+        is locked meanwhile, and a packing file while this run's fill writes it: a second
+        process that would run either gets :class:`dem.runfile.RunBusy` (before anything is
+        written), and the file is left to the first."""
+        with exclusive(self.path):
             return self._execute()
 
     def _execute(self) -> str:
         try:
             if self.progress.phase == "fill":
-                self.fill()
+                writes = self.packing is not None and not self.packing.is_file()
+                with exclusive(self.packing) if writes else contextlib.nullcontext():
+                    self.fill()  # which reuses a packing made meanwhile by another process
             if self.progress.phase == "open":
                 self.open()
             if self.progress.phase == "discharge":
                 self.discharge()
         except KeyboardInterrupt as stop:
             self._interrupted(stop)
+        except RunBusy:  # the packing: nothing of this run has been written
+            raise
         except DEMError as error:
             self._finish("failed", str(error))
             raise

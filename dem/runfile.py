@@ -26,6 +26,8 @@ import functools
 import hashlib
 import json
 import os
+import tempfile
+import threading
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,16 +91,15 @@ def create_dataset(group: h5py.Group, name: str, data: np.ndarray, *,
 def check_writable(where: str, name: str, path: str | os.PathLike) -> None:
     """Fail now, before any compute, if a run file cannot be written at ``path`` (its folder
     missing or read-only, ``path`` a folder, ...): :class:`InputError` naming ``name`` and
-    the operating system's reason. The probe is the file a flush writes first
-    (``NAME.partial``), made and removed."""
+    the operating system's reason. The probe is a file of its own beside ``path``, made
+    and removed: never ``NAME.partial``, which another process running this file may be
+    writing (before 2026-12-25 a refused second resume truncated it mid-save)."""
     path = Path(path)
     if path.is_dir():
         raise InputError(f"{where}: {name} = {str(path)!r} is a folder, not a run file")
-    partial = path.with_name(path.name + ".partial")
     try:
-        with open(partial, "wb"):
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.probe-"):
             pass
-        partial.unlink()
     except OSError as error:
         raise InputError(
             f"{where}: {name} = {str(path)!r} cannot be written: {error.strerror or error}"
@@ -219,7 +220,7 @@ class RunBusy(InputError):
     """Another process is running this run file (:func:`exclusive`)."""
 
 
-_HELD: set[str] = set()  # the lock files this process holds
+_HELD: dict[str, int] = {}  # the lock files this process holds: key -> the holding thread
 
 
 @contextlib.contextmanager
@@ -228,10 +229,14 @@ def exclusive(path: str | os.PathLike) -> Iterator[None]:
     process (a second ``dem run --resume``, a second ensemble over one folder) gets
     :class:`RunBusy` at once instead of racing the first one's saves. The lock is fcntl's
     advisory ``flock``: the system drops it when its process dies, so it is never stale, and
-    the lock file is removed on release. Re-entrant within a process. Where there is no
-    ``flock`` (Windows), or the folder cannot hold a lock file, no lock is taken."""
-    key = os.path.abspath(path)
+    the lock file is removed on release. Re-entrant within a thread; another thread of the
+    process (a dask worker of several threads) gets RunBusy as another process does. Where
+    there is no ``flock`` (Windows), or the folder cannot hold a lock file, no lock is
+    taken."""
+    key, thread = os.path.realpath(path), threading.get_ident()
     if key in _HELD:
+        if _HELD[key] != thread:
+            raise RunBusy(f"{path}: another thread of this process is running this run")
         yield
         return
     lock = key + ".lock"
@@ -239,11 +244,11 @@ def exclusive(path: str | os.PathLike) -> Iterator[None]:
     if handle is None:
         yield
         return
-    _HELD.add(key)
+    _HELD[key] = thread
     try:
         yield
     finally:
-        _HELD.discard(key)
+        del _HELD[key]
         with contextlib.suppress(OSError):
             os.unlink(lock)  # before the release: a process waiting on it opens a fresh one
         os.close(handle)
@@ -269,8 +274,10 @@ def _lock(lock: str, path) -> int | None:
                 f"{path}: another process{f' ({holder})' if holder else ''} is running this "
                 f"run (it holds {os.path.basename(lock)}): wait for it, or stop it and resume"
             ) from None
-        except OSError:  # a file system without locks
+        except OSError:  # a file system without locks: no lock, and no lock file left
             os.close(handle)
+            with contextlib.suppress(OSError):
+                os.unlink(lock)
             return None
         try:  # the previous holder may have removed the file between our open and our lock
             if os.path.samestat(os.fstat(handle), os.stat(lock)):

@@ -93,6 +93,8 @@ class _Standardised:
     points: np.ndarray  # breakpoints in t
     name: str
     outside: float  # the law's mass where Z is not a normal float64, from its cdf
+    # the law's mass beyond t, (t, upper) -> sf of Z at t (upper) or its cdf (lower)
+    mass_beyond: object = None
 
 
 def _standardised(beta_distribution, where: str) -> _Standardised:
@@ -117,8 +119,9 @@ def _standardised(beta_distribution, where: str) -> _Standardised:
         with np.errstate(divide="ignore", over="ignore"):  # a width of 1e-310: +-inf
             outside = stats.norm.cdf(_LOG_SMALLEST / width) + stats.norm.sf(_LOG_LARGEST / width)
         return _Standardised(
-            low, scale, 1.0, 0.0, width, _normal_log_density, points, name, float(outside)
-        )
+            low, scale, 1.0, 0.0, width, _normal_log_density, points, name, float(outside),
+            lambda t, upper: float(stats.norm.sf(t) if upper else stats.norm.cdf(t)),
+        )  # fmt: skip
     standard = law(*shapes)
     median = float(standard.median()) - start
     if not 0.0 < median < math.inf:
@@ -145,6 +148,11 @@ def _standardised(beta_distribution, where: str) -> _Standardised:
     def log_density(t, log_z, z):  # of ln Z: Z g(Z)
         return float(standard.logpdf(start + z)) + log_z
 
+    def mass_beyond(t, upper):
+        with np.errstate(over="ignore"):
+            z = start + math.exp(min(math.log(median) + t, _LOG_LARGEST))
+        return float(standard.sf(z) if upper else standard.cdf(z))
+
     with np.errstate(over="ignore", invalid="ignore"):
         outside = float(standard.cdf(start + _SMALLEST_NORMAL) + standard.sf(start + _LARGEST))
     return _Standardised(
@@ -157,6 +165,7 @@ def _standardised(beta_distribution, where: str) -> _Standardised:
         points[np.isfinite(points)],
         name,
         outside,
+        mass_beyond,
     )
 
 
@@ -265,7 +274,7 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     # weighs there (sqrt(beta) g(beta) beta ~ beta^-a with a small: the inverse chi-squared
     # class near n = 1, whose p(0) is infinite for n <= 1) that tail is part of the error
     cut = sum(
-        _edge_tail(integrand, edge, inward, e_fold, lambda t: law.centre + law.width * t)[:-1]
+        _edge_tail(integrand, edge, inward, e_fold, law)[:-1]
         for edge, inward in ((edges[1], -1.0), (edges[0], 1.0))
         if math.isfinite(edge)
     )
@@ -282,24 +291,38 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     return MarginalEstimate(density.reshape(u.shape), float(error))
 
 
-def _edge_tail(integrand, edge: float, inward: float, e_fold: float, log_z_of) -> np.ndarray:
+def _edge_tail(integrand, edge: float, inward: float, e_fold: float, law) -> np.ndarray:
     """A bound on the integral of ``integrand`` beyond ``edge``, from its decay over one
     e-fold of Z (``e_fold`` in the variable of integration) at the outermost point inside
     where the law's pdf is a normal float64: v/a for v ~ exp(-a |x|), counting what lies
-    between that point and the edge twice; inf where it does not decay. Short of the edge a
-    law's logpdf may be inexact or -inf (0 here) where its density is not: scipy's pareto is
-    the log of its pdf, denormal from beta ~ 1e205 and 0 from ~1e216. So the search goes
-    inward, up to the centre (t = 0), past every point whose pdf (``log_z_of``: ln Z at t)
-    is below float64's smallest normal number (by bisection, to within an e-fold)."""
+    between that point and the edge twice; inf where it does not decay.
+
+    Short of the edge a law's logpdf may be inexact or -inf (0 here) where its density is
+    not: a few e-folds for most, but scipy's pareto is the log of its pdf, denormal from
+    beta ~ 1e205 and 0 from ~1e216. So where the outermost 30 e-folds hold nothing usable and
+    the law (``law.mass_beyond``) still has mass beyond them, the point is found by bisection
+    towards the centre (t = 0), past every point whose pdf is below float64's smallest
+    normal number; with no mass beyond (a bounded support, a narrow Gamma law) the bound is
+    0."""
+    upper = inward < 0
 
     def measured(x):  # the integrand at x, and whether it is there to measure the decay
         values = integrand(x)
-        log_pdf = math.log(values[-1]) - log_z_of(x) if values[-1] > 0 else -math.inf
+        log_z = law.centre + law.width * x
+        log_pdf = math.log(values[-1]) - log_z if values[-1] > 0 else -math.inf
         return values, bool(np.any(values[:-1] > 0) and log_pdf > _LOG_SMALLEST)
 
-    x = edge + e_fold * inward
-    outer, usable = measured(x)
+    usable, x = False, edge
+    for step in range(1, 30):
+        if inward * (edge + step * e_fold * inward) > 0:  # past the centre
+            break
+        x = edge + step * e_fold * inward
+        outer, usable = measured(x)
+        if usable:
+            break
     if not usable:
+        if not law.mass_beyond(x, upper) > 0:
+            return np.zeros(integrand(0.0).size)
         unusable, x = x, 0.0  # the centre, the median of g
         outer, usable = measured(x)
         if not usable:

@@ -680,8 +680,11 @@ def superstatistics_from_series(
     )
     b_interval = tuple(float(v) * unit for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
     interval_method = "block bootstrap"
-    if group_of_series is not None and np.unique(group_of_series).size >= 3:
+    # the groups that hold windows (a group of series all shorter than T holds none)
+    group_of_window = None
+    if group_of_series is not None:
         group_of_window = np.repeat(group_of_series, [s.size for s in starts])
+    if group_of_window is not None and np.unique(group_of_window).size >= 3:
         jackknifed = _group_jackknife(
             beta, group_of_window, noise, (c, c_noise_free, b), confidence
         )
@@ -690,7 +693,7 @@ def superstatistics_from_series(
         else:
             c_interval, (low, high) = jackknifed
             b_interval = (low * unit, high * unit)
-            interval_method = f"jackknife over {np.unique(group_of_series).size} groups"
+            interval_method = f"jackknife over {np.unique(group_of_window).size} groups"
     _check_units(b_interval, spread_data, scale_of_beta)
     q_interval = (
         _q_of_c(c_interval[1]),

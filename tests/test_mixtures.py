@@ -321,3 +321,36 @@ def test_the_bound_is_tight_at_a_tiny_chi_squared_shape(c):
     estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 1.0))
     exact = _eq_4_4(u, c, 1.0)
     assert np.max(np.abs(estimate.density - exact)) <= estimate.error < 1e-8 * exact.max()
+
+
+# Review: the bisection first made the bound inf for a bounded support and a narrow Gamma
+# law (nothing lies beyond their last nonzero point, and nothing is cut)
+def _uniform(u):
+    return [float(_mp_marginal(lambda b: 0.5, 1, 3, x)) for x in u]
+
+
+def _beta(u):
+    return [float(_mp_marginal(lambda b: 12 * (b - 1) * (2 - b) ** 2, 1, 2, x)) for x in u]
+
+
+@pytest.mark.parametrize(
+    ("law", "exact"),
+    [
+        (stats.uniform(1, 2), _uniform),
+        (stats.beta(2, 3, loc=1), _beta),
+        (mixtures.chi_squared_beta(1e4, 1.0), mixtures.chi_squared_marginal(1e4, 1.0).pdf),
+    ],
+)
+def test_a_law_with_nothing_beyond_its_support_keeps_a_tight_bound(law, exact):
+    u = np.array([0.0, 0.01, 1.0])
+    estimate = mixtures.marginal_pdf(u, law)
+    expected = np.asarray(exact(u))
+    assert np.max(np.abs(estimate.density - expected)) <= estimate.error < 1e-9 * expected.max()
+
+
+def _mp_marginal(weight, low, high, u):
+    import mpmath as mp
+
+    with mp.workdps(30):
+        return mp.quad(lambda b: weight(b) * mp.sqrt(b / (2 * mp.pi)) * mp.exp(-b * u * u / 2),
+                       [low, high])  # fmt: skip

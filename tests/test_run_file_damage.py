@@ -598,6 +598,40 @@ def test_a_resume_of_a_run_another_process_runs_is_refused_untouched(runs, tmp_p
     copy = _copy(interrupted, tmp_path)
     before = copy.read_bytes()
     held(copy)
-    assert main(["run", "--resume", str(copy), "--quiet"]) == 2
-    assert f"{copy}: another process (pid " in _one_line_error(capsys)
-    assert copy.read_bytes() == before
+    # the holder's save in flight: the refused process must not touch it (its probe of the
+    # folder truncated and removed NAME.partial, and the holder's save then failed)
+    partial = copy.with_name(copy.name + ".partial")
+    partial.write_bytes(b"the holder's save, half written")
+    for command in (["run", "--resume", str(copy), "--quiet"],
+                    ["run", str(TINY), "--out", str(copy), "--overwrite", "--quiet"]):  # fmt: skip
+        assert main(command) == 2
+        assert f"{copy}: another process (pid " in _one_line_error(capsys)
+        assert copy.read_bytes() == before
+        assert partial.read_bytes() == b"the holder's save, half written"
+
+
+def test_another_thread_is_refused_as_another_process_is(tmp_path):
+    import threading
+
+    from dem.runfile import RunBusy, exclusive
+
+    path, holding, done, refused = tmp_path / "run.h5", threading.Event(), threading.Event(), []
+
+    def hold():
+        with exclusive(path):
+            holding.set()
+            done.wait(30)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    try:
+        assert holding.wait(30)
+        with pytest.raises(RunBusy, match="another thread of this process is running this run"):
+            with exclusive(path):
+                refused.append("entered")
+    finally:
+        done.set()
+        holder.join()
+    assert not refused and not (tmp_path / "run.h5.lock").exists()
+    with exclusive(path):  # free again
+        pass

@@ -229,17 +229,20 @@ def _start_and_stop_in_the_discharge(path, stop_signal, packing=None):
         [sys.executable, "-c", code, str(path), str(packing or "")],
         cwd=Path(__file__).parents[1], stderr=subprocess.DEVNULL,
     )  # fmt: skip
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
+    deadline, reached = time.monotonic() + 300, False  # minutes on a loaded machine
+    while not reached and time.monotonic() < deadline and process.poll() is None:
         if path.is_file():
             with h5py.File(path, "r") as f:  # written by rename: always a whole file
                 # a checkpoint with window frames in it (the damage tests cut them in half)
                 lengths = json.loads(f["checkpoint"].attrs["state"]).get("lengths", {})
-                if f.attrs["phase"] == "discharge" and lengths.get("tracking/id", 0) > 1:
-                    break
+                reached = f.attrs["phase"] == "discharge" and lengths.get("tracking/id", 0) > 1
         time.sleep(0.02)
     if process.poll() is not None:
         pytest.skip("the run ended before it could be stopped (machine too fast for the test)")
+    if not reached:  # stopped anyway, the tests would damage a file of another phase
+        process.kill()
+        process.wait(timeout=60)
+        pytest.fail("the tiny run held no discharge checkpoint after 300 s")
     os.kill(process.pid, stop_signal)
     process.wait(timeout=60)
 

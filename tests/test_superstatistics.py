@@ -362,6 +362,10 @@ def test_grouped_intervals_are_the_jackknife_of_the_fits_without_each_group():
     assert two.interval_method == "block bootstrap" and two.c_interval == alone.c_interval
     with pytest.raises(InputError, match="groups must be one integer or string label per series"):
         superstatistics_from_series(tracks, groups=groups[:-1], **options)
+    # a group whose series are all shorter than T holds no window: it is not a group here
+    short = superstatistics_from_series([*tracks[:24], rng.standard_normal(20)],
+                                        groups=[*groups[:24], 9], **options)  # fmt: skip
+    assert short.interval_method == "block bootstrap"  # 2 groups with windows, not 3
 
 
 def test_tracks_that_share_their_runs_flow_need_the_jackknife_over_runs():
