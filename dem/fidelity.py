@@ -110,7 +110,7 @@ class LevelResult:
 
 def paired_shift(mine: PerSeed, theirs: PerSeed, confidence: float = 0.95):
     """(shift, half-width of its interval) of ``mine`` from ``theirs`` over the seeds both
-    ran, or None with fewer than 3 (or a replicate missing).
+    ran, or None with fewer than 3 in common (or a replicate missing).
 
     "runs": the Student t interval of the per-seed differences (the paired t test's).
     "jackknife": each seed left out of both levels in turn (a seed one level lacks leaves
@@ -126,7 +126,7 @@ def paired_shift(mine: PerSeed, theirs: PerSeed, confidence: float = 0.95):
             return None
         return shifts.mean, shifts.interval[1] - shifts.mean
     seeds = sorted(set(mine.by_seed) | set(theirs.by_seed))
-    if len(seeds) < 3 or not set(mine.by_seed) & set(theirs.by_seed):
+    if len(set(mine.by_seed) & set(theirs.by_seed)) < 3:  # as the runs' paired t needs
         return None
     left_out = [mine.by_seed.get(s, mine.value) - theirs.by_seed.get(s, theirs.value)
                 for s in seeds]  # fmt: skip
@@ -413,13 +413,15 @@ def conclusion(rows: list[LevelResult]) -> str:
             if name in row.per_seed and name in base.per_seed:
                 pair = paired_shift(row.per_seed[name], base.per_seed[name])
             bounds = (mine.low, mine.high, theirs.low, theirs.high)
+            shift = mine.value - theirs.value
             if pair is not None and math.isfinite(pair[1]):
-                mark = "*" if abs(pair[0]) > pair[1] else ""
+                # the shift the star tests: over the seeds both levels measured
+                shift, mark = pair[0], "*" if abs(pair[0]) > pair[1] else ""
             elif pair is None and all(math.isfinite(v) for v in bounds):
                 mark = "*" if mine.separated_from(theirs) else ""
             else:
                 mark = " (no interval)"
-            shifts.append(f"{NUMBERS[name][0]} {mine.value - theirs.value:+.3f}{mark}")
+            shifts.append(f"{NUMBERS[name][0]} {shift:+.3f}{mark}")
         if missing:
             shifts.append("not measured: " + ", ".join(missing))
         parts.append(f"{row.level} ({row.outlet}): " + ", ".join(shifts))

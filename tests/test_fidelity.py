@@ -98,6 +98,32 @@ def test_paired_shifts_are_the_paired_t_test_s():
     assert conclusion(rows).startswith(f"other (11 d): phi {a.value - b.value:+.3f},")
 
 
+def test_a_missing_per_run_value_moves_the_printed_shift_with_the_tested_one():
+    # the star tests the mean of the per-seed differences over the seeds both measured; the
+    # line printed the difference of the two levels' means over their own seeds (a review:
+    # "-0.002*" for a tested +0.054 where the reference's seed 5 had no q)
+    seeds = list(range(6))
+    preset = np.array([1.40, 1.45, 1.38, 1.42, 1.47, 1.10])
+    level = preset[:5] + 0.05 + np.array([0.002, -0.003, 0.001, 0.004, -0.002])
+    mine = PerSeed("runs", float(level.mean()), dict(zip(seeds[:5], level, strict=True)))
+    values = dict(zip(seeds, preset, strict=True))
+    theirs = PerSeed("runs", float(preset.mean()), values)
+    shift, half = paired_shift(mine, theirs)
+    assert shift == pytest.approx(float(np.mean(level - preset[:5])), rel=1e-12) and half < shift
+    rows = [
+        LevelResult("f", "preset", "11 d", 6, 6, {"phi": Estimate(theirs.value, 1.0, 1.5)},
+                    (1.0, 1.0), {"phi": theirs}),
+        LevelResult("f", "other", "11 d", 6, 5, {"phi": Estimate(mine.value, 1.4, 1.5)},
+                    (1.0, 1.0), {"phi": mine}),
+    ]  # fmt: skip
+    assert conclusion(rows).startswith(f"other (11 d): phi {shift:+.3f}*")
+    assert abs(mine.value - theirs.value - shift) > 0.04  # the two differ here
+    # a jackknife needs 3 seeds in common too, not 3 in all
+    one = PerSeed("jackknife", 1.0, {0: 1.0, 1: 1.1})
+    other = PerSeed("jackknife", 1.2, {1: 1.3, 2: 1.25, 3: 1.2})
+    assert paired_shift(one, other) is None
+
+
 def _t_interval(values):
     half = stats.t.ppf(0.975, len(values) - 1) * np.std(values, ddof=1) / math.sqrt(len(values))
     return float(np.mean(values)), float(np.mean(values) - half), float(np.mean(values) + half)
