@@ -4,6 +4,7 @@ file is read once (:func:`dem.runfile.read_run`), the runs are grouped by scene 
 :func:`dem.analysis.report.write_report`.
 """
 
+import sys
 from pathlib import Path
 
 from tqdm.auto import tqdm
@@ -91,6 +92,9 @@ def analyze(paths: list[str | Path], out: str | Path, *, seed: int = 0, title: s
             groups.setdefault(run.summary.scene.key(), []).append(run)
         if not groups:
             raise InputError("analyze: none of the run files holds a finished discharge")
+        if skipped and progress:  # on the terminal too, not only in report.md
+            for line in skipped:
+                print(f"analyze: skipped {line}", file=sys.stderr)
         ordered = sorted(groups.values(), key=lambda g: (g[0].summary.scene.silo.outlet_width,
                                                          g[0].summary.scene.name))  # fmt: skip
         widths = [g[0].summary.scene.silo.outlet_width for g in ordered]

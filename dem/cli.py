@@ -103,7 +103,11 @@ def _use_threads(requested: int | None, chunks: int) -> None:
     import numba
 
     cores = numba.config.NUMBA_NUM_THREADS
-    numba.set_num_threads(max(1, min(requested or chunks, cores, chunks)))
+    used = max(1, min(requested or chunks, cores, chunks))
+    if requested is not None and used < requested:  # said, not done silently
+        print(f"dem: --threads {requested}: {used} thread{'s' * (used > 1)}, at most one a "
+              f"chunk ({chunks}) and one a core ({cores})", file=sys.stderr)  # fmt: skip
+    numba.set_num_threads(used)
 
 
 def _kernel_cache(law: ContactLaw, chunks: int) -> str:
@@ -238,20 +242,30 @@ def _run(args) -> int:
     if not args.quiet:
         _say_if_compiling(run.scene.law, run.chunks)
 
+    terminated = []
+
     def terminate(_signal, _frame):
+        terminated.append(True)
         raise Terminated
 
     # a scheduler's SIGTERM stops the run as Ctrl-C does: saved, status "interrupted"
     previous = signal.signal(signal.SIGTERM, terminate)
     try:
         status = run.execute()
-    except (RunInterrupted, RunFailed) as error:
+    except RunInterrupted as error:  # resumable: the shell's codes of SIGINT and SIGTERM
+        print(f"dem: {error}", file=sys.stderr)
+        return 143 if terminated else 130
+    except RunFailed as error:
         print(f"dem: {error}", file=sys.stderr)
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)
     print(f"{run.path}: {status}")
-    return 0 if status in ("complete", "clogged") else 1
+    if status in ("complete", "clogged"):
+        return 0
+    message = run.record.attrs.get("message", "")  # a failed fill, a timeout: say why
+    print(f"dem: {run.path}: {status}" + (f": {message}" if message else ""), file=sys.stderr)
+    return 1
 
 
 def _info(args) -> int:
@@ -359,7 +373,7 @@ def _analyze_tracks(args) -> int:
     summary = analyze_tracks(
         args.files, args.out, diameter=args.diameter, fps=args.fps, time=args.time, x=args.x,
         y=args.y, frame=args.frame, particle=args.particle, run=args.run, up=args.up,
-        seed=args.seed,
+        seed=args.seed, progress=True,
     )  # fmt: skip
     _print_report(summary, args)
     return 0
@@ -484,8 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(handler=_run)
     info = commands.add_parser("info", help="summary of a run file")
     info.add_argument("file")
-    info.add_argument("--json", action="store_true", help="one JSON object, every field")
-    info.add_argument("--scene", action="store_true", help="the run's scene as TOML")
+    shown = info.add_mutually_exclusive_group()
+    shown.add_argument("--json", action="store_true", help="one JSON object, every field")
+    shown.add_argument("--scene", action="store_true", help="the run's scene as TOML")
     info.set_defaults(handler=_info)
     ensemble = commands.add_parser("ensemble", help="independent runs on dask.distributed")
     ensemble.add_argument("scenes", nargs="+", help="presets or scene files")

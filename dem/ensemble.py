@@ -265,8 +265,9 @@ def run_ensemble(
     if scheduler is None:
         workers = workers or max(1, min(cores, max(counts)))
         threads = threads or max(1, cores // workers)
+        # a free port: None still asks for 8787, and warns where another cluster holds it
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)  # fmt: skip
+                               dashboard_address=":0")  # fmt: skip
         client = Client(cluster)
     else:
         threads = threads or 1

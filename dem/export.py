@@ -19,6 +19,8 @@ from .checks import InputError, integer, same_file
 from .runfile import Snapshots, read_snapshots
 
 FORMATS = ("xyz", "gsd")
+#: the file names each format takes (OVITO and ASE pick the reader by the suffix)
+SUFFIXES = {"xyz": (".xyz", ".extxyz"), "gsd": (".gsd",)}
 #: GSD particle types, by the fixed flag
 GSD_TYPES = ["grain", "fixed"]
 
@@ -40,10 +42,27 @@ def require_folder(out: str | os.PathLike, what: str) -> Path:
 
 def require_other_file(out: str | os.PathLike, source: str | os.PathLike, what: str) -> None:
     """:class:`InputError` if ``out`` is the input file ``source`` (the same path, or a link
-    to the same file): the output would replace the input."""
+    to the same file), or any other run file: the output would replace a simulation."""
     if same_file(out, source):
         raise InputError(f"{what}: --out {str(out)!r} is the input file {str(source)!r}: "
                          "writing it would replace the run file")  # fmt: skip
+    if _is_run_file(out):
+        raise InputError(f"{what}: --out {str(out)!r} is a run file: writing it would replace "
+                         "that simulation (name another file)")  # fmt: skip
+
+
+def _is_run_file(path: str | os.PathLike) -> bool:
+    import h5py
+
+    from .runfile import FORMAT
+
+    if not Path(path).is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("format") == FORMAT
+    except OSError:  # not HDF5
+        return False
 
 
 @contextmanager
@@ -160,6 +179,10 @@ def export(runfile: str | os.PathLike, out: str | os.PathLike, fmt: str, every: 
     if fmt == "gsd":
         _gsd()  # the missing extra is named before any work
     require_other_file(out, runfile, "export")
+    suffixes = SUFFIXES[fmt]
+    if Path(out).suffix.lower() not in suffixes:
+        raise InputError(f"export: --out {str(out)!r} must end in {' or '.join(suffixes)} for "
+                         f"format {fmt} (its readers go by the name)")  # fmt: skip
     require_folder(out, "export")
     snapshots = read_snapshots(runfile)
     _frames(snapshots, every)
@@ -177,7 +200,8 @@ def add_parser(commands) -> None:
     parser.add_argument("runfile", help="a run file with snapshots")
     parser.add_argument("--format", dest="fmt", required=True,
                         help=f"one of {', '.join(FORMATS)}")  # fmt: skip
-    parser.add_argument("--out", required=True, help="output file")
+    parser.add_argument("--out", required=True,
+                        help="output file: .xyz or .extxyz, .gsd; not a run file")  # fmt: skip
     parser.add_argument("--every", type=positive_int, default=1,
                         help="every N-th snapshot (default 1: all)")  # fmt: skip
     parser.set_defaults(handler=_command)

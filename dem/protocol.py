@@ -276,7 +276,9 @@ class SiloRun:
         """Save the run as interrupted, saying by what, and raise RunInterrupted."""
         how = "by SIGTERM" if isinstance(stop, Terminated) else "by the user (Ctrl-C)"
         self._finish("interrupted", f"stopped {how}; resume with --resume")
-        raise RunInterrupted(f"{self.path}: interrupted; resume with dem run --resume") from None
+        raise RunInterrupted(
+            f"{self.path}: interrupted; resume with: dem run --resume {self.path}"
+        ) from None
 
     def _settings(self, phase: str) -> dict:
         integration = self.scene.integration
@@ -296,9 +298,9 @@ class SiloRun:
         packing = RunRecord.load(self.packing)
         mismatch = self.scene.packing_differences(summary.scene)
         if mismatch or summary.seed != self.seed:
+            differs = ", ".join(mismatch) or f"seed: {summary.seed}, not {self.seed}"
             raise checks.InputError(
-                f"packing {self.packing}: made for another scene or seed (differs in "
-                f"{', '.join(mismatch) or 'seed'})"
+                f"packing {self.packing}: made for another scene or seed (differs in {differs})"
             )
         if packing.checkpoint_attrs.get("phase") != "open":
             raise checks.InputError(f"packing {self.packing}: not a settled packing")
@@ -459,6 +461,10 @@ class SiloRun:
                         status = "clogged"
                 elif t >= d.max_duration:
                     status = "timeout"
+                    self.record.attrs["message"] = (
+                        f"max_duration = {d.max_duration:g} tau reached before the top dropped "
+                        f"target_drop = {d.target_drop:g} d (it dropped {drop:.3g} d)"
+                    )
                 if status or clock.checkpoint_due(simulation.steps):
                     progress.wall_time["discharge"] += time.perf_counter() - started
                     started = time.perf_counter()

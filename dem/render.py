@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 
 from .analysis.report.figures import disk_axes, draw_disks
 from .checks import InputError, integer
-from .export import atomic_output, require_folder
+from .export import atomic_output, require_folder, require_other_file
 from .runfile import Snapshots, read_snapshots
 
 #: --colour: the label of the colour bar (with units) and the colour map
@@ -100,6 +100,11 @@ def render(runfile: str | os.PathLike, out: str | os.PathLike, *, colour: str = 
     frames."""
     out = require_folder(out, "render")
     writer = writer_for(out)
+    require_other_file(out, runfile, "render")
+    if writer == "png" and every != 1:
+        raise InputError("render: every applies to animations (.gif, .mp4), not to a .png")
+    if writer != "png" and frame is not None:
+        raise InputError("render: frame applies to a .png, not to an animation (.gif, .mp4)")
     if colour not in COLOURS:
         raise InputError(f"render: colour must be one of {', '.join(COLOURS)}, got {colour!r}")
     every = integer("render", "every", every, 1)  # numpy integers too

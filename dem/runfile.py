@@ -613,10 +613,15 @@ def read_snapshots(path: str | os.PathLike) -> Snapshots:
     before snapshots were recorded, or stopped before the discharge)."""
     with open_run(path) as f:
         if "snapshots/time" not in f or f["snapshots/time"].size == 0:
+            stopped = _attribute(f, "status", path, _text, "") in ("running", "interrupted")
+            remedy = (
+                f"resume it (dem run --resume {path}) to get frames to export or render"
+                if stopped
+                else "rerun the scene to get frames to export or render"
+            )
             raise InputError(
                 f"{path}: the run file holds no snapshots (it was written before the library "
-                "recorded them, or stopped before the discharge): rerun the scene to get "
-                "frames to export or render"
+                f"recorded them, or stopped before the discharge): {remedy}"
             )
         scene = SiloScene.from_toml(
             _attribute(f, "scene", path, _text), source=f"{path} (scene)", recorded=True

@@ -126,7 +126,7 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
                    fps: float | None = None, time: str | None = None, x: str = "x",
                    y: str = "y", frame: str = "frame", particle: str = "particle",
                    run: str | None = None, up: int = +1, seed: int = 0,
-                   title: str = "") -> dict:  # fmt: skip
+                   title: str = "", progress: bool = False) -> dict:  # fmt: skip
     """The report of ``dem analyze`` (figures, ``report.md``, ``report.json`` in ``out``)
     from tables of tracks in trackpy's layout, each file one run; returns the JSON.
 
@@ -138,7 +138,8 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
     ``run``: a column whose distinct values are separate runs (default: each file one run; a
     file with a column named ``run`` of more than one value is refused without it). A file
     that is another's (a copy, a link) or holds the same tracks as another run is refused:
-    each run must count once.
+    each run must count once, and so are two of ``x``, ``y``, ``frame``, ``particle``,
+    ``time`` and ``run`` naming one column. ``progress``: the statistics' bar on stderr.
     """
     where = "analyze-tracks"
     paths = [Path(p) for p in paths]
@@ -146,6 +147,13 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
         raise InputError(f"{where}: give at least one table of tracks")
     diameter = positive(where, "diameter", diameter)
     seed = integer(where, "seed", seed, 0)
+    named = {"x": x, "y": y, "frame": frame, "particle": particle, "time": time, "run": run}
+    given = [(option, column) for option, column in named.items() if column is not None]
+    for k, (option, column) in enumerate(given):
+        twice = [other for other, same in given[k + 1 :] if same == column]
+        if twice:
+            raise InputError(f"{where}: {option} and {twice[0]} name the same column "
+                             f"{column!r}: each must be its own")  # fmt: skip
     if fps is not None and time is not None:
         raise InputError(f"{where}: give fps or a time column, not both")
     if fps is not None:
@@ -163,7 +171,7 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
             paper_case=None, summaries=None, tracks=tracks, resolution=None,
             time_unit=time_unit, source=source,
         )  # fmt: skip
-        return write_report([data], out, seed=seed,
+        return write_report([data], out, seed=seed, progress=progress,
                             title=title or "Tracks: the paper's statistics")  # fmt: skip
 
 

@@ -100,7 +100,7 @@ def test_a_file_without_snapshots_says_so(old_run, tmp_path, capsys):
     with pytest.raises(InputError, match="holds no snapshots"):
         read_snapshots(old_run)
     assert read_run(old_run).settled is None  # the analysis still reads it
-    for command in (["export", str(old_run), "--format", "xyz", "--out", str(tmp_path / "a")],
+    for command in (["export", str(old_run), "--format", "xyz", "--out", str(tmp_path / "a.xyz")],
                     ["render", str(old_run), "--out", str(tmp_path / "a.png")]):  # fmt: skip
         capsys.readouterr()
         assert main(command) == 2
@@ -206,6 +206,27 @@ def test_export_refuses_to_overwrite_its_run_file(tiny_run, tmp_path, capsys):
         assert err.count("\n") == 1 and f"--out {str(out)!r} is the input file" in err
         assert run.read_bytes() == before
     assert _listing(tmp_path) == ["hard.h5", "link.h5", "run.h5"]
+    # nor any other run file (a typo in --out destroyed a simulation), nor a file whose name
+    # says another format; render and tracks keep run files as export does
+    other = tmp_path / "other.h5"
+    shutil.copy(tiny_run, other)
+    kept = other.read_bytes()
+    for command, words in (
+        (["export", str(run), "--format", "xyz", "--out", str(other)], "is a run file"),
+        (["render", str(run), "--out", str(other)], "must end in"),
+        (["tracks", str(run), "--csv", "--out", str(other)], "is a run file"),
+        (["export", str(run), "--format", "xyz", "--out", str(tmp_path / "a.gsd")],
+         "must end in .xyz or .extxyz for format xyz"),
+        (["render", str(run), "--out", str(tmp_path / "a.gif"), "--frame", "1"],
+         "frame applies to a .png"),
+        (["render", str(run), "--out", str(tmp_path / "a.png"), "--every", "2"],
+         "every applies to animations"),
+    ):  # fmt: skip
+        assert main(command) == 2, command
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
+    assert other.read_bytes() == kept
+    assert _listing(tmp_path) == ["hard.h5", "link.h5", "other.h5", "run.h5"]
 
 
 # -- render -------------------------------------------------------------------------------------
@@ -306,7 +327,7 @@ def test_beverloo_figure_marks_an_out_of_sample_outlet(tmp_path):
 
     class Run:
         def __init__(self, D):
-            self.flow_rate = C * rho * (D - k) ** 1.5
+            self.flow_rate, self.seed = C * rho * (D - k) ** 1.5, 0
 
     class Data:
         def __init__(self, case):

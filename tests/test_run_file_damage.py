@@ -251,7 +251,9 @@ def test_an_interrupted_run_with_ragged_observables_is_skipped_not_refused(runs,
     assert (
         f"{ragged} (interrupted: no finished discharge)"
         in (tmp_path / "report" / "report.md").read_text()
-    )
+    )  # and on the terminal, not only in the report
+    skipped = f"analyze: skipped {ragged} (interrupted: no finished discharge)\n"
+    assert skipped in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("item", ["velocity_field/x", "velocity_field/stage_time"])

@@ -361,9 +361,9 @@ def test_ctrl_c_message_is_the_last_line_not_a_redrawn_bar(phase, tmp_path, caps
 
     monkeypatch.setattr(target, name, ctrl_c)
     out = tmp_path / "r.h5"
-    assert main(["run", TINY, "--out", str(out), "--threads", "1"]) == 1
+    assert main(["run", TINY, "--out", str(out), "--threads", "1"]) == 130  # resumable
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert lines[-1] == f"dem: {out}: interrupted; resume with dem run --resume", lines[-3:]
+    assert lines[-1] == f"dem: {out}: interrupted; resume with: dem run --resume {out}", lines[-3:]
 
 
 def test_ctrl_c_while_the_command_loads_is_one_line_and_130(monkeypatch, capsys):
@@ -405,7 +405,7 @@ def test_sigterm_stops_dem_run_as_ctrl_c_does(tmp_path):
         pytest.skip("the run ended before it could be stopped (machine too fast for the test)")
     process.send_signal(signal.SIGTERM)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 1 and "interrupted; resume with dem run --resume" in err
+    assert process.returncode == 143 and f"interrupted; resume with: dem run --resume {out}" in err
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "interrupted"
         assert f.attrs["message"] == "stopped by SIGTERM; resume with --resume"
@@ -423,3 +423,37 @@ def test_a_sigterm_wrapped_by_a_library_is_still_named():
     except RuntimeError as error:
         assert isinstance(_caused_by_ctrl_c(error), Terminated)
     assert _caused_by_ctrl_c(RuntimeError("no stop")) is None
+
+
+def test_a_run_that_times_out_or_fails_says_why(tmp_path, capsys):
+    # the reason was in the file only: "r.h5: failed" and rc 1, stderr empty
+    text = Path(TINY).read_text()
+    timeout = tmp_path / "short.toml"
+    timeout.write_text(text.replace("max_duration = 30.0", "max_duration = 0.2"))
+    out = tmp_path / "t.h5"
+    assert main(["run", str(timeout), "--out", str(out), "--threads", "1", "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"dem: {out}: timeout: max_duration = 0.2 tau reached before the "
+                          "top dropped target_drop = 1 d (it dropped ")  # fmt: skip
+    from dem.runfile import read_summary
+
+    assert read_summary(out).message == err.split(": timeout: ", 1)[1]
+    unsettled = tmp_path / "unsettled.toml"
+    unsettled.write_text(text.replace("max_fill_time = 100.0", "max_fill_time = 0.5"))
+    out = tmp_path / "f.h5"
+    assert main(["run", str(unsettled), "--out", str(out), "--threads", "1", "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"dem: {out}: failed: not settled after max_fill_time = 0.5 tau")
+
+
+def test_threads_beyond_what_a_run_can_use_are_said_not_silently_capped(capsys):
+    # the verification scenes are serial (one chunk): --threads 4 runs one thread, and says so
+    assert main(["verify", "collision", "--speed", "1", "--threads", "4", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "dem: --threads 4: 1 thread, at most one a chunk (1) and one a core (" in err
+
+
+def test_info_takes_json_or_scene_not_both(capsys):
+    assert main(["info", "x.h5", "--json", "--scene"]) == 2  # --scene was ignored
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "argument --scene: not allowed with argument --json" in err

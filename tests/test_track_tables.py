@@ -669,3 +669,17 @@ def test_a_paper_case_that_is_not_one_of_the_papers_outlets_is_named_before_read
     with pytest.raises(InputError, match=words + ", got '3.8'"):
         analyze([tmp_path / "absent.h5"], tmp_path / "out", paper_cases={"k": "3.8"})
     assert not (tmp_path / "out").exists()
+
+
+def test_two_column_options_naming_one_column_are_refused(tmp_path, capsys):
+    table = tmp_path / "take.csv"
+    _detections().to_csv(table, index=False)
+    out = tmp_path / "report"
+    cases = ((["--x", "y"], "x and y name the same column 'y'"),
+             (["--time", "frame"], "frame and time name the same column 'frame'"))  # fmt: skip
+    for options, words in cases:
+        assert main(["analyze-tracks", str(table), "--diameter", "1", *options, "--out",
+                     str(out)]) == 2  # fmt: skip
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
+    assert not out.exists()

@@ -80,7 +80,8 @@ def _checked(section: str, f, value):
     if not (math.isfinite(value) and inside):
         raise InputError(
             f"scene: [{section}] {f.name} = {value!r} outside the allowed range "
-            f"{'[' if low_inclusive else '('}{low:g}, {high:g}{']' if high_inclusive else ')'}"
+            f"{'[' if low_inclusive and math.isfinite(low) else '('}{low:g}, {high:g}"
+            f"{']' if high_inclusive and math.isfinite(high) else ')'}"
         )
     return value
 
