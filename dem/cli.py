@@ -187,16 +187,22 @@ def _table(args) -> int:
     _use_threads(args.threads, 1)  # the verification scenes are serial: one chunk each
     _say_if_compiling(ContactLaw(), 1)
     rows = verify.verification_table(progress=True)
+    failed = [row["scene"] for row in rows if not row["passed"]]
     if args.json:
         print(json.dumps(rows))
-        return 0
-    print(f"{'scene':44s} {'engine':>13s} {'reference':>13s} {'rel. diff':>10s}")
-    for row in rows:
-        diff = row["relative_difference"]
-        print(
-            f"{row['scene']:44s} {row['engine']:13.7g} {row['reference']:13.7g} "
-            f"{diff:10.1e}" + (f"  {row['note']}" if row.get("note") else "")
-        )
+    else:
+        print(f"{'scene':44s} {'engine':>13s} {'reference':>13s} {'rel. diff':>10s}  "
+              f"{'verdict':7s} criterion")  # fmt: skip
+        for row in rows:
+            print(
+                f"{row['scene']:44s} {row['engine']:13.7g} {row['reference']:13.7g} "
+                f"{row['relative_difference']:10.1e}  {'pass' if row['passed'] else 'FAIL':7s} "
+                f"{row['criterion']}" + (f"; {row['note']}" if row.get("note") else "")
+            )
+    if failed:  # a verification that cannot fail is no verification: exit 1, and say which
+        print(f"dem: verify table: {len(failed)} of {len(rows)} rows fail: {', '.join(failed)}",
+              file=sys.stderr)  # fmt: skip
+        return 1
     return 0
 
 

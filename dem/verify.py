@@ -575,8 +575,10 @@ def stability_map(stiffness_factors=(1.0, 10.0, 100.0)) -> list[StabilityRow]:
 
 
 def verification_table(*, progress: bool = False) -> list[dict]:
-    """Every verification quantity with its independent reference (``dem verify table``);
-    ``progress``: a bar over the scenes on stderr (about a minute on one core in all)."""
+    """Every verification quantity with its independent reference (``dem verify table``),
+    each with the criterion it must meet (the bound ``tests/test_dem_engine.py`` asserts) and
+    whether it does; ``progress``: a bar over the scenes on stderr (about a minute on one core
+    in all)."""
     rows = []
     scenes = ("collisions", "elastic box", "resting grain", "column", "inclines",
               "stability map")  # fmt: skip
@@ -586,10 +588,19 @@ def verification_table(*, progress: bool = False) -> list[dict]:
         bar.update(0 if name == scenes[0] else 1)
         bar.set_postfix_str(name)
 
-    def add(scene, engine, reference, note=""):
+    def add(scene, engine, reference, note="", within=1e-3, ratio=None):
+        """A row passes where its relative difference is <= ``within`` or, given ``ratio``
+        (low, high), where low <= engine / reference < high: the bounds the tests assert."""
         difference = abs(engine - reference) / abs(reference) if reference else abs(engine)
+        if ratio is None:
+            criterion, passed = f"rel. diff <= {within:.0e}", difference <= within
+        else:
+            share = engine / reference
+            criterion = f"{ratio[0]:g} <= engine/reference < {ratio[1]:g}"
+            passed = ratio[0] <= share < ratio[1]
         rows.append({"scene": scene, "engine": float(engine), "reference": float(reference),
-                     "relative_difference": float(difference), "note": note})  # fmt: skip
+                     "relative_difference": float(difference), "criterion": criterion,
+                     "passed": bool(passed), "note": note})  # fmt: skip
 
     try:  # closed before a Ctrl-C's message, not redrawn after it at exit
         next_scene("collisions")
@@ -611,41 +622,45 @@ def verification_table(*, progress: bool = False) -> list[dict]:
         next_scene("elastic box")
         energy = elastic_energy()
         for row in energy:
-            add(f"elastic box dt={row.dt:.3g}: max |dE|/E", row.max_relative_energy_error, 0.0)
+            add(f"elastic box dt={row.dt:.3g}: max |dE|/E", row.max_relative_energy_error, 0.0,
+                within=1e-3)  # fmt: skip
         order = math.log(energy[-1].max_relative_energy_error / energy[0].max_relative_energy_error)
         order /= math.log(energy[-1].dt / energy[0].dt)
-        add("elastic box: order of the energy error in dt", order, 2.0)
+        add("elastic box: order of the energy error in dt", order, 2.0, within=0.07)
         next_scene("resting grain")
         resting = resting_grain()
-        add("resting grain: floor force / weight", -resting["floor_force"][1], resting["weight"])
+        add("resting grain: floor force / weight", -resting["floor_force"][1], resting["weight"],
+            within=1e-9)  # fmt: skip
         next_scene("column")
         stack = column()
-        add("column of 10: floor force / N m g", -stack["floor_force"][1], stack["weight"])
+        add("column of 10: floor force / N m g", -stack["floor_force"][1], stack["weight"],
+            within=1e-9)  # fmt: skip
         next_scene("inclines")
         trapped = trapped_on_incline()
         add("incline 15 deg, trapped: force along slope", trapped["incline_force"][0],
-            trapped["expected"][0])  # fmt: skip
+            trapped["expected"][0], within=1e-8)  # fmt: skip
         add("incline 15 deg, trapped: force normal", trapped["incline_force"][1],
-            trapped["expected"][1])  # fmt: skip
+            trapped["expected"][1], within=1e-8)  # fmt: skip
         rolling = rolling_on_incline()
         add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
             rolling["momentum_balance"],
             "vs m g cos + m dv_n / T: the step's momentum bookkeeping (third law, kicks), "
-            "true for any contact law; the next row tests the contact")  # fmt: skip
+            "true for any contact law; the next row tests the contact", within=1e-6)  # fmt: skip
         add("incline 33 deg, rolling: mean normal force", rolling["mean_normal_force"],
-            rolling["weight_normal"], "vs m g cos (hops)")  # fmt: skip
+            rolling["weight_normal"], "vs m g cos (hops)", within=0.1)  # fmt: skip
         next_scene("stability map")
         law = ContactLaw()
         estimate = stability_estimate(law)
         normal, tangential = damping_rates(dense_pile(law), law)
+        # a finite pile's rates approach the infinite packing's from below
         add("triangular pile: largest normal damping rate", normal, 2.0 / estimate.normal_damping,
-            "vs the infinite packing's 6 gamma_n/m")  # fmt: skip
+            "vs the infinite packing's 6 gamma_n/m", ratio=(0.9, 1.0 + 1e-12))  # fmt: skip
         add("triangular pile: largest tangential damping rate", tangential,
             2.0 / estimate.tangential_damping,
-            "vs the infinite packing's 24 gamma_s/m")  # fmt: skip
-        for row in stability_map():
+            "vs the infinite packing's 24 gamma_s/m", ratio=(0.85, 1.0 + 1e-12))  # fmt: skip
+        for row in stability_map():  # stable up to the estimate, and not far beyond it
             add(f"largest stable dt, k_n = {row.k_n:.0e}", row.measured, row.estimate,
-                "vs min(spring, damping) estimate")  # fmt: skip
+                "vs min(spring, damping) estimate", ratio=(1.0, 1.5))  # fmt: skip
         bar.update(1)
     finally:
         bar.close()

@@ -647,3 +647,12 @@ def test_unequal_disks_collide_as_an_independent_ode_says(diameters, velocities,
         errors.append(float(np.max(np.abs(engine - reference))))
     assert errors[0] < 1e-5
     assert errors[0] / errors[1] > 10  # second order: 16 for a step four times shorter
+
+
+@pytest.mark.slow  # every verification scene: about a minute on one core
+def test_every_row_of_the_verification_table_meets_its_criterion():
+    rows = verify.verification_table()
+    assert len(rows) >= 30
+    failed = [(r["scene"], r["engine"], r["reference"], r["criterion"]) for r in rows
+              if not r["passed"]]  # fmt: skip
+    assert not failed, failed

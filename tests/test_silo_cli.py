@@ -457,3 +457,24 @@ def test_info_takes_json_or_scene_not_both(capsys):
     assert main(["info", "x.h5", "--json", "--scene"]) == 2  # --scene was ignored
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "argument --scene: not allowed with argument --json" in err
+
+
+def test_verify_table_says_which_rows_fail_and_exits_1(monkeypatch, capsys):
+    # the table had no verdict: rows at 1e-14 and at 0.27 looked alike, and it exited 0
+    import dem.verify
+
+    rows = [
+        {"scene": "a collision", "engine": 1.0, "reference": 1.0, "relative_difference": 0.0,
+         "criterion": "rel. diff <= 1e-03", "passed": True, "note": ""},
+        {"scene": "a pile", "engine": 2.0, "reference": 1.0, "relative_difference": 1.0,
+         "criterion": "1 <= engine/reference < 1.5", "passed": False, "note": "vs an estimate"},
+    ]  # fmt: skip
+    monkeypatch.setattr(dem.verify, "verification_table", lambda progress: rows)
+    assert main(["verify", "table"]) == 1
+    out, err = capsys.readouterr()
+    assert "  pass    rel. diff <= 1e-03" in out and "  FAIL    1 <= engine/reference < 1.5" in out
+    assert err.endswith("dem: verify table: 1 of 2 rows fail: a pile\n")
+    assert main(["verify", "table", "--json"]) == 1
+    assert [r["passed"] for r in json.loads(capsys.readouterr().out)] == [True, False]
+    rows.pop()
+    assert main(["verify", "table"]) == 0
