@@ -157,14 +157,17 @@ def _collision(args) -> int:
     _use_threads(args.threads, 1)  # the verification scenes are serial: one chunk each
     _say_if_compiling(law, 1)
     result = verify.collision(args.speed, law, tangential_speed=args.tangential)
-    if args.json:
-        print(
-            json.dumps(
-                {**result.as_dict(), "contact_law": law.as_dict(), "dt": verify.PAPER_TIME_STEP}
-            )
-        )
-        return 0
     reference = verify.collision_ode(args.speed, law, tangential_speed=args.tangential)
+    if args.json:  # the reference beside the engine, as the text gives it
+        compared = {}
+        for name in ("restitution", "contact_duration", "max_overlap", "tangential_impulse"):
+            ours, theirs = getattr(result, name), getattr(reference, name)
+            if ours is not None and theirs is not None:
+                compared[name] = abs(ours - theirs) / abs(theirs) if theirs else abs(ours)
+        print(json.dumps({**result.as_dict(), "contact_law": law.as_dict(),
+                          "dt": verify.PAPER_TIME_STEP, "reference": reference.as_dict(),
+                          "relative_difference": compared}))  # fmt: skip
+        return 0
     print(
         f"two-disk collision at impact speed {args.speed:g} (clip_attractive={law.clip_attractive})"
     )

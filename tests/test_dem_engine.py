@@ -412,7 +412,12 @@ def test_cli_collision_json():
     result = json.loads(completed.stdout)
     assert set(result) >= {"restitution", "contact_duration", "max_overlap"}
     assert result["contact_law"]["clip_attractive"] is True
-    assert result["restitution"] == pytest.approx(verify.collision_ode(1.0).restitution, rel=1e-3)
+    ode = verify.collision_ode(1.0)
+    assert result["restitution"] == pytest.approx(ode.restitution, rel=1e-3)
+    assert result["reference"]["restitution"] == ode.restitution  # the reference beside it
+    assert result["relative_difference"]["restitution"] == pytest.approx(
+        abs(result["restitution"] - ode.restitution) / ode.restitution, rel=1e-12
+    )
     glued = subprocess.run(
         [sys.executable, "-m", "dem.cli", "verify", "collision", "--speed", "1", "--no-clip",
          "--json"],
