@@ -17,6 +17,7 @@ import json
 import math
 import os
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -399,6 +400,14 @@ class SiloRun:
         window_low = measures.window_height * top - 0.5 * size
         window = [scene.axis - 0.5 * size, scene.axis + 0.5 * size, window_low,
                   window_low + size]  # fmt: skip
+        if window_low < 0.0 or window_low + size > top:  # said, not analysed silently
+            warnings.warn(
+                f"{self.path}: the tracking window z = {window_low:.3g} to "
+                f"{window_low + size:.3g} d reaches outside the pile (floor at 0, top at "
+                f"{top:.3g} d): its tracks include grains in the outlet's jet or above the "
+                "surface; take a smaller [measure] window_size or more grains",
+                stacklevel=2,
+            )
         record.group_attrs["tracking"] = {"window": window, "resolution": measures.resolution}
         record.group_attrs["velocity_field"] = {"kernel_width": measures.kernel_width}
         record.attrs["outlet_gap"] = outlet_gap(opened, scene.axis)

@@ -278,3 +278,18 @@ def test_beverloo_is_solved_through_the_same_two_outlets_in_the_table_and_the_fi
     monkeypatch.setattr(table, "beverloo_constants", solve)
     assert figures.figure_beverloo(results, tmp_path / "beverloo.png")
     assert [p[0] for p in drawn[0]] == [3.8, 11.0]
+
+
+def test_an_omega_without_a_bulk_is_a_dash_not_nan():
+    from types import SimpleNamespace
+
+    from dem.analysis.report.table import omega_row
+
+    low = SimpleNamespace(label="D = 4 d", packing_fraction_start=math.nan,
+                          packing_fraction_end=math.nan, packing_fraction=math.nan)  # fmt: skip
+    row = omega_row(low)
+    assert row.text == "- (no bulk to measure phi in: the pile too low)" and row.value is None
+    pile = SimpleNamespace(label="D = 4 d", packing_fraction_start=0.80,
+                           packing_fraction_end=0.79, packing_fraction=0.85)  # fmt: skip
+    row = omega_row(pile)
+    assert row.value == pytest.approx(0.01 / 0.64) and row.text.startswith("1.56e-02 (phi 0.800")

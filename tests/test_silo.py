@@ -714,3 +714,13 @@ def test_analyze_says_what_it_is_doing_and_ctrl_c_is_one_line(tiny_run, tmp_path
     err = capsys.readouterr().err
     assert "statistics (fits, bootstrap)" in err and "D = 4 d, 1 runs" in err
     assert err.rstrip().splitlines()[-1] == "dem: interrupted (Ctrl-C)"
+
+
+def test_a_window_reaching_outside_the_pile_is_said(tmp_path):
+    # 200 grains fill ~15 d: a 12 d window at 0.75 H runs from below ~6 d to above the top
+    # (a review's scene ran and was analysed without a word)
+    scene = load_scene(str(TINY)).replace(window_size=12.0, target_drop=0.2)
+    run = SiloRun(scene, 3, tmp_path / "wide.h5", chunks=1)
+    with pytest.warns(UserWarning, match=r"wide.h5: the tracking window z = .* reaches outside "
+                                         r"the pile \(floor at 0, top at "):  # fmt: skip
+        run.execute()

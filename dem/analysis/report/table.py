@@ -335,15 +335,7 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
             ))  # fmt: skip
         if r.runs is None:  # tracks without a silo: no packing, no clogs
             continue
-        phi, dphi = r.packing_fraction_start, r.packing_fraction_start - r.packing_fraction_end
-        omega = abs(dphi) / phi**2 if math.isfinite(dphi) else math.nan
-        rows.append(Row(
-            D, "spot omega = dphi/phi^2 (bulk, first to last stage)",
-            "~1e-3 as stated (its inputs phi 0.8, dphi/phi 1 % give 1.25e-2)",
-            f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f}; packing "
-            f"{r.packing_fraction:.3f})",
-            "- (orders compared: no interval)", _number(omega),
-        ))  # fmt: skip
+        rows.append(omega_row(r))
         clogged = sum(s.clogged for s in r.runs)
         words = _paper(r, "clogging")
         rows.append(Row(D, "runs clogged", words or "- (not stated)",
@@ -351,6 +343,22 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                         n=len(r.runs)))  # fmt: skip
     rows.extend(beverloo_rows(results))
     return rows
+
+
+def omega_row(r: OutletResult) -> Row:
+    """The spot model's omega = dphi/phi^2 from the bulk's packing fraction at the first and
+    the last velocity stage; "-" where there is no bulk to measure phi in."""
+    phi, dphi = r.packing_fraction_start, r.packing_fraction_start - r.packing_fraction_end
+    omega = abs(dphi) / phi**2 if math.isfinite(dphi) else math.nan
+    measured = "- (no bulk to measure phi in: the pile too low)"
+    if math.isfinite(omega):
+        measured = (f"{omega:.2e} (phi {phi:.3f} -> {r.packing_fraction_end:.3f}; packing "
+                    f"{r.packing_fraction:.3f})")  # fmt: skip
+    return Row(
+        r.label, "spot omega = dphi/phi^2 (bulk, first to last stage)",
+        "~1e-3 as stated (its inputs phi 0.8, dphi/phi 1 % give 1.25e-2)", measured,
+        "- (orders compared: no interval)", _number(omega),
+    )  # fmt: skip
 
 
 def beck_row(outlet: str, s) -> Row:
