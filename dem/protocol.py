@@ -291,7 +291,10 @@ class SiloRun:
 
     def _load_packing(self) -> RunRecord:
         """The packing file's record, checked against this run (InputError otherwise)."""
-        summary = read_summary(self.packing)
+        try:
+            summary = read_summary(self.packing)
+        except checks.InputError as error:  # it is the packing file, not a run file, here
+            raise type(error)(f"packing {self.packing}: {error}") from None
         _check_version(
             f"packing {self.packing}", summary.library_version,
             "not used (delete it to fill it anew, or name another packing file)",

@@ -217,7 +217,8 @@ class RunRecord:
 
 
 class RunBusy(InputError):
-    """Another process is running this run file (:func:`exclusive`)."""
+    """Another process (or another thread of this one) is running this run file
+    (:func:`exclusive`)."""
 
 
 _HELD: dict[str, int] = {}  # the lock files this process holds: key -> the holding thread

@@ -377,8 +377,14 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
     theirs, _ = _datasets(reference)
     for name in theirs:
         np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
-    with pytest.raises(ValueError, match="another scene or seed"):
+    with pytest.raises(ValueError, match=r"another scene or seed \(differs in seed: 3, not 4\)"):
         SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
+    # a packing that is no HDF5 file is named as the packing, not as a run file
+    text = tmp_path / "text.h5"
+    text.write_text("not a packing")
+    with pytest.raises(ValueError, match=rf"^packing {re.escape(str(text))}: run file .* is not "
+                                         r"an HDF5 file"):  # fmt: skip
+        SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=text)
     # a finished run of the seed is no settled packing: its state is the discharge's end
     with pytest.raises(ValueError, match="not a settled packing"):
         SiloRun(scene, 3, tmp_path / "third.h5", chunks=1, packing=tmp_path / "first.h5")
