@@ -302,7 +302,8 @@ class SiloRun:
         packing = RunRecord.load(self.packing)
         mismatch = self.scene.packing_differences(summary.scene)
         if mismatch or summary.seed != self.seed:
-            differs = ", ".join(mismatch) or f"seed: {summary.seed}, not {self.seed}"
+            seed = [f"seed: {summary.seed}, not {self.seed}"] if summary.seed != self.seed else []
+            differs = ", ".join([*mismatch, *seed])
             raise checks.InputError(
                 f"packing {self.packing}: made for another scene or seed (differs in {differs})"
             )

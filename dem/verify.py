@@ -576,9 +576,8 @@ def stability_map(stiffness_factors=(1.0, 10.0, 100.0)) -> list[StabilityRow]:
 
 def verification_table(*, progress: bool = False) -> list[dict]:
     """Every verification quantity with its independent reference (``dem verify table``),
-    each with the criterion it must meet (the bound ``tests/test_dem_engine.py`` asserts) and
-    whether it does; ``progress``: a bar over the scenes on stderr (about a minute on one core
-    in all)."""
+    each with the criterion it must meet (docs/dem.md lists them) and whether it does;
+    ``progress``: a bar over the scenes on stderr (about a minute on one core in all)."""
     rows = []
     scenes = ("collisions", "elastic box", "resting grain", "column", "inclines",
               "stability map")  # fmt: skip
@@ -588,16 +587,16 @@ def verification_table(*, progress: bool = False) -> list[dict]:
         bar.update(0 if name == scenes[0] else 1)
         bar.set_postfix_str(name)
 
-    def add(scene, engine, reference, note="", within=1e-3, ratio=None):
+    def add(scene, engine, reference, note="", within=1e-3, ratio=None, up_to=False):
         """A row passes where its relative difference is <= ``within`` or, given ``ratio``
-        (low, high), where low <= engine / reference < high: the bounds the tests assert."""
+        (low, high), where low <= engine / reference < high (<= high with ``up_to``)."""
         difference = abs(engine - reference) / abs(reference) if reference else abs(engine)
         if ratio is None:
             criterion, passed = f"rel. diff <= {within:.0e}", difference <= within
         else:
-            share = engine / reference
-            criterion = f"{ratio[0]:g} <= engine/reference < {ratio[1]:g}"
-            passed = ratio[0] <= share < ratio[1]
+            share, below = engine / reference, "<=" if up_to else "<"
+            criterion = f"{ratio[0]:g} <= engine/reference {below} {ratio[1]:g}"
+            passed = ratio[0] <= share and (share <= ratio[1] if up_to else share < ratio[1])
         rows.append({"scene": scene, "engine": float(engine), "reference": float(reference),
                      "relative_difference": float(difference), "criterion": criterion,
                      "passed": bool(passed), "note": note})  # fmt: skip
@@ -654,10 +653,10 @@ def verification_table(*, progress: bool = False) -> list[dict]:
         normal, tangential = damping_rates(dense_pile(law), law)
         # a finite pile's rates approach the infinite packing's from below
         add("triangular pile: largest normal damping rate", normal, 2.0 / estimate.normal_damping,
-            "vs the infinite packing's 6 gamma_n/m", ratio=(0.9, 1.0 + 1e-12))  # fmt: skip
+            "vs the infinite packing's 6 gamma_n/m", ratio=(0.9, 1.0), up_to=True)  # fmt: skip
         add("triangular pile: largest tangential damping rate", tangential,
             2.0 / estimate.tangential_damping,
-            "vs the infinite packing's 24 gamma_s/m", ratio=(0.85, 1.0 + 1e-12))  # fmt: skip
+            "vs the infinite packing's 24 gamma_s/m", ratio=(0.85, 1.0), up_to=True)  # fmt: skip
         for row in stability_map():  # stable up to the estimate, and not far beyond it
             add(f"largest stable dt, k_n = {row.k_n:.0e}", row.measured, row.estimate,
                 "vs min(spring, damping) estimate", ratio=(1.0, 1.5))  # fmt: skip

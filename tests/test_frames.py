@@ -208,12 +208,14 @@ def test_export_refuses_to_overwrite_its_run_file(tiny_run, tmp_path, capsys):
     assert _listing(tmp_path) == ["hard.h5", "link.h5", "run.h5"]
     # nor any other run file (a typo in --out destroyed a simulation), nor a file whose name
     # says another format; render and tracks keep run files as export does
-    other = tmp_path / "other.h5"
+    other, disguised = tmp_path / "other.h5", tmp_path / "other.png"  # a run file named .png
     shutil.copy(tiny_run, other)
+    shutil.copy(tiny_run, disguised)
     kept = other.read_bytes()
     for command, words in (
         (["export", str(run), "--format", "xyz", "--out", str(other)], "is a run file"),
         (["render", str(run), "--out", str(other)], "must end in"),
+        (["render", str(run), "--out", str(disguised)], "is a run file"),
         (["tracks", str(run), "--csv", "--out", str(other)], "is a run file"),
         (["export", str(run), "--format", "xyz", "--out", str(tmp_path / "a.gsd")],
          "must end in .xyz or .extxyz for format xyz"),
@@ -225,8 +227,8 @@ def test_export_refuses_to_overwrite_its_run_file(tiny_run, tmp_path, capsys):
         assert main(command) == 2, command
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and words in err, err
-    assert other.read_bytes() == kept
-    assert _listing(tmp_path) == ["hard.h5", "link.h5", "other.h5", "run.h5"]
+    assert other.read_bytes() == kept and disguised.read_bytes() == kept
+    assert _listing(tmp_path) == ["hard.h5", "link.h5", "other.h5", "other.png", "run.h5"]
 
 
 # -- render -------------------------------------------------------------------------------------

@@ -379,6 +379,9 @@ def test_packing_reuse_gives_the_same_discharge(tiny_run, tmp_path):
         np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
     with pytest.raises(ValueError, match=r"another scene or seed \(differs in seed: 3, not 4\)"):
         SiloRun(scene, 4, tmp_path / "third.h5", chunks=1, packing=packing)
+    other = scene.replace(grains=190)  # the seed is named beside a scene's field too
+    with pytest.raises(ValueError, match=r"\(differs in grains, seed: 3, not 4\)"):
+        SiloRun(other, 4, tmp_path / "third.h5", chunks=1, packing=packing)
     # a packing that is no HDF5 file is named as the packing, not as a run file
     text = tmp_path / "text.h5"
     text.write_text("not a packing")
