@@ -187,3 +187,11 @@ def test_maps_refuse_arguments_whose_q_rounds_to_one(function, name, largest, ex
     for too_large in (float(np.nextafter(largest, np.inf)), 1e17, 1e300):
         with pytest.raises(ValueError, match=f"{name} must be at most {re.escape(repr(largest))} "):
             function(too_large)
+
+
+def test_a_limit_in_an_error_is_printed_exactly():
+    # "< 1.66667" read as if q = 1.6666666666666667 (the float just above 5/3) were allowed
+    with pytest.raises(ValueError, match=r"q must be finite and < 1.6666666666666667 "):
+        maps.msd_exponent_from_q(5 / 3)
+    with pytest.raises(ValueError, match=r"q must lie in \(1, 3\) "):  # short where exact
+        maps.c_from_q(3.0)
