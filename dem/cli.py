@@ -156,7 +156,14 @@ def _collision(args) -> int:
     law = ContactLaw(clip_attractive=not args.no_clip)
     _use_threads(args.threads, 1)  # the verification scenes are serial: one chunk each
     _say_if_compiling(law, 1)
-    result = verify.collision(args.speed, law, tangential_speed=args.tangential)
+    try:
+        result = verify.collision(args.speed, law, tangential_speed=args.tangential)
+    except DEMError as error:  # the arguments' fault: bad input, naming them
+        raise BadInput(
+            f"verify collision: --speed {args.speed:g} and --tangential {args.tangential:g} "
+            f"take the two disks beyond the engine's trustworthy range at the paper's dt "
+            f"({error}): take smaller speeds"
+        ) from None
     reference = verify.collision_ode(args.speed, law, tangential_speed=args.tangential)
     if args.json:  # the reference beside the engine, as the text gives it
         compared = {}

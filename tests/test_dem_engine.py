@@ -207,10 +207,22 @@ def test_the_slowest_collision_compared_agrees_and_a_slower_one_is_refused(capsy
     assert err.startswith("dem: collision: speed must be") and err.count("\n") == 1
 
 
-def test_collision_too_fast_for_the_step_is_an_error_not_a_restitution():
+def test_collision_too_fast_for_the_step_is_an_error_not_a_restitution(capsys):
+    from dem.cli import main
+
     for speed in (3e4, 1e6):
         with pytest.raises(DEMError, match="in one step"):
             verify.collision(speed)
+    # on the command line it is the arguments' fault: bad input naming them (was exit 1)
+    for options in (["--speed", "200"], ["--speed", "1", "--tangential", "1e9"]):
+        assert main(["verify", "collision", *options]) == 2
+        err = capsys.readouterr().err
+        assert (
+            err.count("\n") == 1
+            and " take the two disks beyond the engine's trustworthy range at the paper's dt ("
+            in err
+            and err.startswith("dem: verify collision: --speed")
+        )
 
 
 @pytest.mark.parametrize("chunks", [1, 2])
