@@ -394,10 +394,11 @@ def test_cli_bad_arguments_exit_2_with_one_line(arguments, capsys):
     assert "--" in lines[0] or "required" in lines[0]  # names the argument
 
 
-def test_cli_collision_too_fast_for_the_step_exits_1_with_one_line(capsys):
-    assert cli.main(["verify", "collision", "--speed", "1e6"]) == 1
+def test_cli_collision_too_fast_for_the_step_is_bad_input_in_one_line(capsys):
+    # the speeds are the scene's only inputs: bad input naming them (exit 2; was 1)
+    assert cli.main(["verify", "collision", "--speed", "1e6"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and "in one step" in lines[0], lines
+    assert len(lines) == 1 and "in one step" in lines[0] and "--speed 1e+06" in lines[0], lines
 
 
 def test_cli_entry_point_prints_no_traceback():
