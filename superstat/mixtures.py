@@ -234,9 +234,9 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
             half_log_ratio = 0.5 * math.log((offset + z) / (offset + law.median))
         else:
             half_log_ratio = 0.0
-        gaussian = (
-            math.exp(log_weight + half_log_ratio) / _SQRT_2PI * np.exp(-(half_low_u2 + z * half_v2))
-        )
+        with np.errstate(over="ignore"):  # Z u^2/2 beyond float64: inf, and exp(-inf) = 0
+            exponent = half_low_u2 + z * half_v2
+        gaussian = math.exp(log_weight + half_log_ratio) / _SQRT_2PI * np.exp(-exponent)
         # the last component integrates g itself, to 1 where its logpdf is exact
         return np.append(gaussian, math.exp(log_weight))
 

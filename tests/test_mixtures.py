@@ -354,3 +354,13 @@ def _mp_marginal(weight, low, high, u):
     with mp.workdps(30):
         return mp.quad(lambda b: weight(b) * mp.sqrt(b / (2 * mp.pi)) * mp.exp(-b * u * u / 2),
                        [low, high])  # fmt: skip
+
+
+def test_a_gaussian_factor_beyond_float64_is_zero_without_a_warning():
+    # Z u^2/2 overflowed to inf with numpy's RuntimeWarning (exp(-inf) = 0 is the answer)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        estimate = mixtures.marginal_pdf(np.array([1.0]), mixtures.log_normal_beta(1e308, 1e3))
+    assert np.all(np.isfinite(estimate.density))
