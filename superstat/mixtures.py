@@ -253,8 +253,8 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     # c = 0.01) the max-norm left its integral unconverged (1.065 for 0.99916), and the
     # bound 1e11 times too loose
     probes = np.array([integrand(t) for t in (*points, 0.0)])
-    largest = float(np.max(probes[:, :-1], initial=0.0))
-    weight = largest / float(np.max(probes[:, -1])) if largest > 0 and probes[:, -1].max() else 1.0
+    largest, largest_g = float(np.max(probes[:, :-1], initial=0.0)), float(probes[:, -1].max())
+    weight = largest / largest_g if largest > 0 and largest_g > 0 else 1.0
     weights = np.append(np.ones(flat_u.size), weight)
     density, error = integrate.quad_vec(
         lambda t: integrand(t) * weights, -np.inf, np.inf, epsrel=rtol, epsabs=0.0, norm="max",

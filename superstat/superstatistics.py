@@ -57,6 +57,7 @@ from numba import njit
 from scipy import fft, special, stats
 
 from ._checks import InputError, InputTypeError
+from ._jackknife import jackknife_half_width
 from .fit import _non_negative_int, _positive_int
 from .maps import LARGEST_C, q_from_c
 from .mixtures import chi_squared_beta, inverse_chi_squared_beta, log_normal_beta
@@ -498,13 +499,11 @@ def _group_jackknife(beta, group_of_window, noise: float, whole, confidence: flo
         excess = float(np.var(np.log(kept), ddof=1)) - noise
         free = float(_trigamma_inverse(excess)) if excess > 0 else math.inf
         replicates.append((c_left, free, b_left))
-    logs = np.log(np.array(replicates))
-    groups = len(logs)
-    t = stats.t.ppf(0.5 + 0.5 * confidence, groups - 1)
-    with np.errstate(invalid="ignore"):  # an infinite noise-free c: an open upper end
-        half = t * np.sqrt((groups - 1) / groups * np.sum((logs - logs.mean(axis=0)) ** 2, 0))
+    with np.errstate(invalid="ignore"):  # an infinite noise-free c: nan, an open upper end
+        half = jackknife_half_width(np.log(np.array(replicates)), confidence)
     c, free, b = whole
-    high = free * math.exp(half[1]) if math.isfinite(free * math.exp(half[1])) else math.inf
+    high = free * math.exp(half[1])
+    high = high if math.isfinite(high) else math.inf
     return (c * math.exp(-half[0]), high), (b * math.exp(-half[2]), b * math.exp(half[2]))
 
 

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from superstat._jackknife import jackknife_half_width  # noqa: F401 (the analysis's name)
+
 CONFIDENCE = 0.95
 
 
@@ -20,15 +22,6 @@ class MeanOverRuns:
     interval: tuple[float, float]
     spread: float  # standard deviation over runs
     runs: int
-
-
-def jackknife_half_width(left_out, confidence: float = CONFIDENCE):
-    """t_{n-1} times the jackknife standard error sqrt((n - 1)/n sum (x_i - mean)^2) of the
-    n leave-one-out replicates ``left_out`` (along the first axis: one per column)."""
-    left_out = np.asarray(left_out, dtype=float)
-    count = left_out.shape[0]
-    error = np.sqrt((count - 1) / count * np.sum((left_out - left_out.mean(axis=0)) ** 2, axis=0))
-    return stats.t.ppf(0.5 + confidence / 2, count - 1) * error
 
 
 def mean_over_runs(values: Sequence[float], confidence: float = CONFIDENCE) -> MeanOverRuns:
