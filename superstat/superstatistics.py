@@ -28,9 +28,9 @@ variance beta that changes slowly compared with the time u takes to decorrelate.
    Var y = Var(ln beta)/4 + pi^2/8, so rho_lnbeta(k) = [Cov_y(k) - arcsin(rho_u(k))^2/2] /
    [Var y - pi^2/8]. Each integrated time is 1 + 2 sum of its autocorrelation up to (not
    including) the first value <= 0. The separation holds when the lower end of the
-   bootstrap interval of tau_beta/tau_u is >= ``SEPARATION_RATIO``.
-6. Intervals, from block bootstraps (``resamples`` each): tau_u, tau_beta and their ratio
-   resample segments of the series (at least 5 times the longest correlation cut-off);
+   interval of tau_beta/tau_u is >= ``SEPARATION_RATIO``.
+6. Intervals, from block bootstraps (``resamples`` each): the ratio tau_beta/tau_u
+   resamples segments of the series (at least 5 times the longest correlation cut-off);
    c, b resample blocks of consecutive windows (at least twice tau_beta long). The window
    variances carry their own sampling noise, which lowers c, while a beta that changes
    within a window raises it; the c interval runs from the lower bootstrap quantile of the
@@ -41,10 +41,13 @@ variance beta that changes slowly compared with the time u takes to decorrelate.
 Several independent series (tracks) are pooled: windows, segments and surrogates never
 straddle two series, and the surrogates share one autocovariance (one constant beta for all).
 Series that are not independent of each other (the tracks of one silo run share its flow)
-make the block bootstrap's c and b intervals too narrow: given ``groups`` (a label per series,
-e.g. its run) with at least 3 groups, those intervals are delete-one-group jackknife t
-intervals instead (groups - 1 degrees of freedom), refitted at the same window T and noise
-level: the lower end of c's from the ML c, the upper from ``c_noise_free``, as above.
+make every block bootstrap's interval too narrow: given ``groups`` (a label per series, e.g.
+its run) with at least 3 groups, the intervals are delete-one-group jackknife t intervals
+instead (groups - 1 degrees of freedom) on the logarithms: c and b refitted at the same
+window T and noise level (the lower end of c's from the ML c, the upper from
+``c_noise_free``, as above), tau_beta/tau_u from the series outside each group, centred and
+scaled as the whole. The fluctuation test's surrogates stay independent from series to
+series: a beta that differs between groups is a fluctuation of beta.
 """
 
 import math
@@ -128,6 +131,7 @@ class SuperstatisticsEstimate:
     beta_correlation_time: float  # tau_beta, samples, from ln|u| (window independent)
     separation_ratio: float  # tau_beta / tau_u
     separation_interval: tuple[float, float]
+    separation_method: str  # "block bootstrap" or "jackknife over N groups"
     separation_holds: bool
     resamples: int
     superstatistical: bool  # fluctuation_resolved and separation_holds
@@ -507,6 +511,17 @@ def _group_jackknife(beta, group_of_window, noise: float, whole, confidence: flo
     return (c * math.exp(-half[0]), high), (b * math.exp(-half[2]), b * math.exp(half[2]))
 
 
+def _separation_jackknife(x_sums, y_sums, group_of_series, ratio: float, confidence: float):
+    """tau_beta/tau_u's interval from the delete-one-group jackknife of its logarithm (t on
+    groups - 1 degrees of freedom), each replicate the ratio of the series outside one group
+    (step 5 with those series' weights set to 0)."""
+    labels = np.unique(group_of_series)
+    kept = (group_of_series[None, :] != labels[:, None]).astype(float)
+    tau_u, tau_beta, _, _ = _time_scales(x_sums, y_sums, kept)
+    half = float(jackknife_half_width(np.log(tau_beta / tau_u), confidence))
+    return ratio * math.exp(-half), ratio * math.exp(half)
+
+
 def superstatistics_from_series(
     series,
     *,
@@ -521,12 +536,13 @@ def superstatistics_from_series(
 
     ``series``: a 1-D array (or a list of numbers), or a sequence of 1-D arrays (e.g. the
     increments of each track). ``groups``: one label per series (e.g. the run of each
-    track) where series within a group are not independent; with >= 3 groups the c and b
-    intervals are jackknifed over them (module docstring), with fewer the bootstrap's.
+    track) where series within a group are not independent; with >= 3 groups the c, b and
+    time-scale ratio intervals are jackknifed over them (module docstring), with fewer the
+    bootstrap's.
     ``window``: T in samples; by default where the mean local kurtosis crosses 3.
     ``surrogates``: constant-beta Gaussian series of the fluctuation test (p-value floor
-    1/(surrogates + 1)); ``resamples``: block-bootstrap resamples of every interval; ``seed``
-    seeds the one Generator behind both.
+    1/(surrogates + 1)); ``resamples``: resamples of each block-bootstrap interval;
+    ``seed`` seeds the one Generator behind both.
     """
     pieces = _as_series(series)
     confidence, surrogates, resamples, seed = _check_settings(
@@ -620,25 +636,29 @@ def superstatistics_from_series(
     }
     preferred = min(classes, key=lambda name: classes[name].aic)
 
-    # 5: time scales of u and of ln beta, window independent, with a segment bootstrap
+    # 5: time scales of u and of ln beta, window independent; the interval of their ratio
+    # from a jackknife over groups where there are 3, else from a segment bootstrap
     logs = [np.log(np.maximum(np.abs(p), _SMALLEST_ABS)) for p in standard]
     max_lag = max(1, longest // 4)
     whole = np.ones((1, len(standard)))
-    tau_u, tau_beta, cut_u, cut_beta = (
-        float(v[0])
-        for v in _time_scales(_lag_sums(standard, max_lag), _lag_sums(logs, max_lag), whole)
-    )
-    length = max(_SEGMENT_CUTOFFS * int(max(cut_u, cut_beta, 1)), math.isqrt(pooled.size))
-    x_segments, y_segments = _segments(standard, length), _segments(logs, length)
-    segment_lag = min(max(s.size for s in x_segments) - 1, max_lag)
-    weights = _bootstrap_counts(rng, len(x_segments), resamples)
-    tau_u_star, tau_beta_star, _, _ = _time_scales(
-        _lag_sums(x_segments, segment_lag), _lag_sums(y_segments, segment_lag), weights
-    )
+    x_whole, y_whole = _lag_sums(standard, max_lag), _lag_sums(logs, max_lag)
+    tau_u, tau_beta, cut_u, cut_beta = (float(v[0]) for v in _time_scales(x_whole, y_whole, whole))
     ratio = tau_beta / tau_u
-    ratio_interval = tuple(
-        float(v) for v in np.quantile(tau_beta_star / tau_u_star, [level / 2, 1 - level / 2])
-    )
+    if group_of_series is not None and np.unique(group_of_series).size >= 3:
+        ratio_interval = _separation_jackknife(x_whole, y_whole, group_of_series, ratio, confidence)
+        separation_method = f"jackknife over {np.unique(group_of_series).size} groups"
+    else:
+        length = max(_SEGMENT_CUTOFFS * int(max(cut_u, cut_beta, 1)), math.isqrt(pooled.size))
+        x_segments, y_segments = _segments(standard, length), _segments(logs, length)
+        segment_lag = min(max(s.size for s in x_segments) - 1, max_lag)
+        weights = _bootstrap_counts(rng, len(x_segments), resamples)
+        tau_u_star, tau_beta_star, _, _ = _time_scales(
+            _lag_sums(x_segments, segment_lag), _lag_sums(y_segments, segment_lag), weights
+        )
+        ratio_interval = tuple(
+            float(v) for v in np.quantile(tau_beta_star / tau_u_star, [level / 2, 1 - level / 2])
+        )
+        separation_method = "block bootstrap"
     holds = ratio_interval[0] >= SEPARATION_RATIO
 
     # 4: is a fluctuation of beta resolved? Constant-beta Gaussian surrogates
@@ -710,7 +730,7 @@ def superstatistics_from_series(
         + ("resolved" if resolved else "NOT resolved")
         + f"; ln beta decorrelates in {tau_beta:.3g} samples, u in {tau_u:.3g} (ratio "
         f"{ratio:.3g}, {confidence:.0%} interval [{ratio_interval[0]:.3g}, "
-        f"{ratio_interval[1]:.3g}]): "
+        f"{ratio_interval[1]:.3g}], {separation_method}): "
     )
     if holds:
         statement += "the time-scale separation holds"
@@ -767,6 +787,7 @@ def superstatistics_from_series(
         beta_correlation_time=tau_beta,
         separation_ratio=ratio,
         separation_interval=ratio_interval,
+        separation_method=separation_method,
         separation_holds=holds,
         resamples=resamples,
         superstatistical=resolved and holds,

@@ -388,3 +388,53 @@ def test_tracks_that_share_their_runs_flow_need_the_jackknife_over_runs():
         jackknife.append(runs.c - runs.c_interval[0])
     spread = np.std(estimates, ddof=1)  # a 95 % lower end lies about 2 spreads below
     assert np.mean(bootstrap) < 1.4 * spread < 1.7 * spread < np.mean(jackknife)
+
+
+def test_grouped_separation_interval_is_the_jackknife_of_the_ratio_without_each_group():
+    # the reference replicates: the whole method run on the series without each group
+    # (each track of mean 0: the method centres ln|u| on the pooled mean, which the
+    # replicates keep from the whole data, and every subset's is then the whole's)
+    rng = np.random.default_rng(43)
+    groups = np.repeat(np.arange(4), 10)
+    tracks = [rng.standard_normal(300) / math.sqrt(rng.gamma(1.5, 2 / 3)) for _ in groups]
+    tracks = [t - t.mean() for t in tracks]
+    options = {"window": 30, "surrogates": 19, "resamples": 100}
+    whole = superstatistics_from_series(tracks, groups=groups, **options)
+    assert whole.separation_method == "jackknife over 4 groups"
+    assert "jackknife over 4 groups): the time-scale separation" in whole.statement
+    left = [superstatistics_from_series([t for t, g in zip(tracks, groups, strict=True)
+                                         if g != k], **options) for k in range(4)]  # fmt: skip
+    logs = np.log([r.separation_ratio for r in left])
+    half = stats.t.ppf(0.975, 3) * math.sqrt(3 / 4 * np.sum((logs - logs.mean()) ** 2))
+    ratio = superstatistics_from_series(tracks, **options).separation_ratio
+    assert whole.separation_ratio == ratio
+    assert whole.separation_interval == pytest.approx(
+        (ratio * math.exp(-half), ratio * math.exp(half)), rel=1e-12
+    )
+    assert whole.separation_holds == (whole.separation_interval[0] >= SEPARATION_RATIO)
+    two = superstatistics_from_series(tracks, groups=groups % 2, **options)
+    assert two.separation_method == "block bootstrap"
+
+
+def test_tracks_that_share_their_runs_beta_need_the_jackknife_for_the_separation():
+    # each run's tracks share one slowly varying precision (an AR(1) ln beta, correlation
+    # time 19 samples): the segment bootstrap takes the 120 tracks as independent and its
+    # lower end of tau_beta/tau_u lies too close for the spread of the ratio from one set of
+    # runs to the next (a 95 % lower end lies about 2 spreads below); the jackknife over
+    # the 6 runs does not
+    rng = np.random.default_rng(44)
+    groups = np.repeat(np.arange(6), 20)
+    estimates, bootstrap, jackknife = [], [], []
+    for _ in range(12):
+        log_beta = 0.8 * lfilter([math.sqrt(1 - 0.9**2)], [1.0, -0.9],
+                                 rng.standard_normal((6, 200)), axis=1)  # fmt: skip
+        tracks = [rng.standard_normal(200) * np.exp(-log_beta[g] / 2) for g in groups]
+        options = {"window": 10, "surrogates": 19, "resamples": 200}
+        free = superstatistics_from_series(tracks, **options)
+        runs = superstatistics_from_series(tracks, groups=groups, **options)
+        assert runs.separation_ratio == free.separation_ratio
+        estimates.append(math.log(free.separation_ratio))
+        bootstrap.append(math.log(free.separation_ratio / free.separation_interval[0]))
+        jackknife.append(math.log(runs.separation_ratio / runs.separation_interval[0]))
+    spread = np.std(estimates, ddof=1)
+    assert np.mean(bootstrap) < 1.5 * spread < 1.7 * spread < np.mean(jackknife)
