@@ -5,7 +5,9 @@ outlets, on the ensemble machinery (finished run files are reused, so a second c
 analyses). Per level and outlet: the MSD exponents on both clocks, the q of the one-frame
 displacements (readings a and b), the standard deviation per frame, neighbours, packing
 fraction, psi_6, fill height and flow rate, each with its interval. The noise row (the preset
-on fresh seeds) is what every other row is read against.
+on fresh seeds) is what every other row is read against, and with the preset's own runs it
+calibrates the stars: how often the paired test stars a key number between two random halves
+of one scene's runs (:func:`placebo_rates`), where there is no effect at all.
 
 Factors (docs/fidelity.md): the clock and lag range (no new runs), the tracking window,
 packing order (polydispersity), the time step, the contact law's clip, and the seed alone.
@@ -148,17 +150,22 @@ EXPONENTS = [k for k in NUMBERS if k.startswith(("alpha", "q_", "std"))]
 PACKING = [k for k in NUMBERS if k not in EXPONENTS]
 
 
+def _replicates(fit, component: int, seeds=None) -> PerSeed | None:
+    """An MSD fit's jackknife replicates over runs, by seed (run k is ``seeds[k]``, a list or
+    a dict; by run label without ``seeds``); None where the fit's unit is not the run."""
+    if fit is None or fit.unit != "runs":
+        return None
+    return PerSeed("jackknife", float(fit.exponent[component]), {
+        int(label) if seeds is None else seeds[int(label)]: float(fit.replicates[k, component])
+        for k, label in enumerate(fit.unit_labels)
+    })  # fmt: skip
+
+
 def _fit_per_seed(fit, seeds: list, prefix: str, suffix: str) -> dict:
-    """The jackknife replicates of an MSD fit over runs, by seed (run k is ``seeds[k]``)."""
+    """The jackknife replicates of an MSD fit over runs, by seed, for x and z."""
     if fit is None or fit.unit != "runs":
         return {}
-    return {
-        f"{prefix}_{axis}_{suffix}": PerSeed("jackknife", float(fit.exponent[c]), {
-            seeds[int(label)]: float(fit.replicates[k, c])
-            for k, label in enumerate(fit.unit_labels)
-        })
-        for c, axis in enumerate("xz")
-    }  # fmt: skip
+    return {f"{prefix}_{axis}_{suffix}": _replicates(fit, c, seeds) for c, axis in enumerate("xz")}
 
 
 def _runs_per_seed(values, seeds: list) -> PerSeed:
@@ -282,6 +289,98 @@ def _wall_times(runs: list) -> tuple[float, float]:
     return median(after), median(fills)
 
 
+PLACEBO_SPLITS = 100  # random halvings of the reference scene's seeds
+
+
+def placebo_rates(tracks, per_run: dict, splits: int, rng: np.random.Generator) -> dict:
+    """How often the paired test stars each key number where there is no effect at all:
+    the runs of one scene (the preset's seeds and the noise row's; ``tracks`` labelled by
+    run 0..R-1, ``per_run``: name -> each run's value, for the per-run numbers) split into
+    two random halves of R // 2, paired in order, ``splits`` times, each half analysed as a
+    level is (:func:`paired_shift`; the exponents refitted on each half's tracks, frame
+    drift and fit range included). Returns name -> (stars, splits tested); a name either
+    half could not measure in a split is not tested in it."""
+    labels = np.unique(tracks.run)
+    if not np.array_equal(labels, np.arange(labels.size)):
+        raise InputError("placebo_rates: the tracks' runs must be labelled 0..R-1")
+    for name, values in per_run.items():
+        if len(values) != labels.size:
+            raise InputError(
+                f"placebo_rates: per_run[{name!r}] holds {len(values)} values for {labels.size} "
+                "runs"
+            )
+    half = labels.size // 2
+    counts = {name: [0, 0] for name in KEY_NUMBERS}
+    fits: dict = {}  # a half's time-clock fit, by its sorted runs
+    for _ in range(splits):
+        order = rng.permutation(labels)
+        a, b = np.sort(order[:half]), np.sort(order[half : 2 * half])
+        pair_of = {int(run): k for runs in (a, b) for k, run in enumerate(runs)}
+        shifts = {}
+        for name in KEY_NUMBERS:
+            if name in per_run:
+                values = np.asarray(per_run[name], dtype=float)
+                mine, theirs = (PerSeed("runs", float(np.mean(values[h])),
+                                        {pair_of[int(r)]: float(values[r]) for r in h})
+                                for h in (a, b))  # fmt: skip
+            elif name.startswith("alpha"):
+                c = "xz".index(name.split("_")[1])
+                for h in (a, b):
+                    if tuple(h) not in fits:
+                        fits[tuple(h)] = _time_clock_fit(_subset(tracks, h))
+                mine, theirs = (_replicates(fits[tuple(h)], c, pair_of) for h in (a, b))
+                if mine is None or theirs is None:
+                    continue
+            else:  # a per-run number this scene has no values of
+                continue
+            shifts[name] = paired_shift(mine, theirs)
+        for name, shift in shifts.items():
+            if shift is not None and math.isfinite(shift[1]):
+                counts[name][0] += int(abs(shift[0]) > shift[1])
+                counts[name][1] += 1
+    return {name: tuple(count) for name, count in counts.items()}
+
+
+def _placebo_of(reference: tuple, fresh: tuple, rng: np.random.Generator) -> dict:
+    """:func:`placebo_rates` of the preset's finished runs and the noise row's (``cache``
+    entries of :func:`study`)."""
+    from .analyze import outlet_data
+
+    done = [*reference[1], *fresh[1]]
+    per_seed = reference[3], fresh[3]
+    per_run = {}
+    for name in KEY_NUMBERS:
+        if all(name in p and p[name].kind == "runs" for p in per_seed):
+            by_seed = per_seed[0][name].by_seed | per_seed[1][name].by_seed
+            per_run[name] = [by_seed.get(run.summary.seed, math.nan) for run in done]
+    tracks = outlet_data(done, "", None).tracks
+    return placebo_rates(tracks, per_run, PLACEBO_SPLITS, rng)
+
+
+def _time_clock_fit(tracks):
+    """The report's time-clock MSD fit of reading (b) over the default lags (None where it
+    cannot be made), as :func:`level_numbers` reads it from the outlet's statistics."""
+    from .analysis.drift import frame_drift
+    from .analysis.msd import default_fit_range
+    from .analysis.report.statistics import _fit, _frame_interval
+
+    corrected = frame_drift(tracks).corrected_tracks()
+    interval, (low, high) = _frame_interval(corrected), default_fit_range(corrected)
+    return _fit(corrected, [], "", time_range=(low * interval, high * interval))
+
+
+def _subset(tracks, runs):
+    """The tracks of the given runs."""
+    from .analysis.tracks import build_tracks
+
+    keep = np.isin(tracks.run, runs)
+    lengths = np.diff(tracks.offsets)
+    samples = np.repeat(keep, lengths)
+    offsets = np.concatenate([[0], np.cumsum(lengths[keep])])
+    return build_tracks(tracks.positions[samples], offsets, tracks.frame[samples],
+                        tracks.time[samples], tracks.run[keep])  # fmt: skip
+
+
 def fidelity(
     *, scale: str = "quick", runs: int | None = None, workers: int | None = None,
     scheduler: str | None = None, threads: int | None = None, out: str | Path = "fidelity",
@@ -360,8 +459,14 @@ def study(
             clocks[case] = fits
         rows.append(LevelResult(name, level.label, case, count, len(done), numbers,
                                 _wall_times(done), per_seed))  # fmt: skip
+    placebo = {}
+    for case, base in bases.items():
+        reference, fresh_seeds = cache.get((base.name, 0)), cache.get((base.name, runs))
+        if reference and fresh_seeds and reference[1] and fresh_seeds[1]:
+            placebo[case] = _placebo_of(reference, fresh_seeds, rng)
     report = write_fidelity(out, rows, clocks, scale=scale, runs=runs,
-                            ensemble_time=ensemble_time, failed=failed)  # fmt: skip
+                            ensemble_time=ensemble_time, failed=failed,
+                            placebo=placebo)  # fmt: skip
     _say(progress, f"done in {time.perf_counter() - started:.0f} s: {report}")
     return report
 
@@ -373,6 +478,8 @@ def _say(progress: bool, message: str) -> None:
 
 # -- the report ------------------------------------------------------------------------------
 KEY_NUMBERS = ("alpha_x_time", "alpha_z_time", "q_z_b", "phi")  # the conclusions' numbers
+# the clock table's shifts are read from the paper's clock over the default lags
+CLOCK_REFERENCE = ("default lags", "time")
 
 
 PAPER_PACKING_FRACTION = 0.8  # section 2: "phi = 0.8 what we typically find"
@@ -429,8 +536,10 @@ def conclusion(rows: list[LevelResult]) -> str:
 
 
 def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: str, runs: int,
-                   ensemble_time: float, failed: list) -> Path:  # fmt: skip
-    """``fidelity.md`` and one figure per factor (``fidelity_<factor>.png``) in ``out``."""
+                   ensemble_time: float, failed: list,
+                   placebo: dict | None = None) -> Path:  # fmt: skip
+    """``fidelity.md`` and one figure per factor (``fidelity_<factor>.png``) in ``out``;
+    ``placebo``: outlet -> :func:`placebo_rates`."""
     by_factor: dict[str, list[LevelResult]] = {}
     for row in rows:
         by_factor.setdefault(row.factor, []).append(row)
@@ -452,6 +561,7 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
         f"failed runs: {len(failed)}.",
         *[f"- FAILED: {r.scene} seed {r.seed}: {r.message}" for r in failed], "",
     ]  # fmt: skip
+    lines += _placebo_table(placebo or {}, runs)
     lines += _clock_table(clocks)
     if clocks:
         _clock_figure(clocks, out / "fidelity_clock_and_lag_range.png")
@@ -478,6 +588,26 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
     return path
 
 
+def _placebo_table(placebo: dict, runs: int) -> list[str]:
+    lines = ["## How often chance stars a shift (placebo)", ""]
+    if not placebo:
+        return [*lines, "Not measured: it needs the noise row (the factor seed only).", ""]
+    lines += [f"The preset's {runs} seeds and the noise row's {runs} fresh ones, {2 * runs} "
+              f"runs of one scene, split at random into two halves of {runs}, paired in "
+              "order and compared as a level is with the preset: no effect at all, so every "
+              "star is chance. A test that held its 5 % would star 5 % of the splits; read "
+              "each factor's stars below against its number's rate here.", "",
+              "| outlet | " + " | ".join(NUMBERS[n][0] for n in KEY_NUMBERS) + " |",
+              "|---|" + "---|" * len(KEY_NUMBERS)]  # fmt: skip
+    for case, rates in placebo.items():
+        cells = []
+        for name in KEY_NUMBERS:
+            stars, tested = rates[name]
+            cells.append(f"{100 * stars / tested:.0f} % ({stars} of {tested})" if tested else "-")
+        lines.append(f"| {case} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
 def _clock_table(clocks: dict) -> list[str]:
     lines = ["## clock and lag range (the preset's runs, no new runs)", "",
              "| outlet | stretch | alpha_x dist | alpha_z dist | alpha_x time | alpha_z time |",
@@ -495,7 +625,30 @@ def _clock_table(clocks: dict) -> list[str]:
             lines.append(f"| {case} | {stretch} | " + " | ".join(cells) + " |")
     lines += ["", "The time clock's stretches are the frame lags times the median frame "
               "interval (the fall per frame is fixed, its duration is not).", ""]  # fmt: skip
-    return lines
+    lines += ["Each fit's shift from the paper's clock (time) over the default lags, paired "
+              "over the same runs: the difference refitted without each run (the delete-one-"
+              "run jackknife, t on runs - 1), shift +- half-width, * where the 95 % interval "
+              "excludes 0:", "",
+              "| outlet | stretch | alpha_x dist | alpha_z dist | alpha_x time | alpha_z time |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
+    for case, fits in clocks.items():
+        reference = fits.get(CLOCK_REFERENCE[0], (None, None))[1]
+        for stretch, pair in fits.items():
+            cells = []
+            for clock, fit in zip(("distance", "time"), pair, strict=True):
+                for c in range(2):
+                    if (stretch, clock) == CLOCK_REFERENCE:
+                        cells.append("(reference)")
+                        continue
+                    mine, theirs = _replicates(fit, c), _replicates(reference, c)
+                    shift = None if mine is None or theirs is None else paired_shift(mine, theirs)
+                    cells.append("-" if shift is None else _shift_text(*shift))
+            lines.append(f"| {case} | {stretch} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _shift_text(shift: float, half: float) -> str:
+    return f"{shift:+.3f} +- {half:.3f}" + ("*" if abs(shift) > half else "")
 
 
 def _table(group: list[LevelResult], columns: list[str]) -> list[str]:

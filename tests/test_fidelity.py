@@ -7,6 +7,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from dem.analysis.drift import frame_drift
+from dem.analysis.msd import default_fit_range, fit_msd_exponent
+from dem.analysis.synthetic import brownian_tracks_with_drift, fractional_brownian_tracks
+from dem.analysis.tracks import Tracks
 from dem.checks import InputError
 from dem.ensemble import run_path
 from dem.fidelity import (
@@ -14,11 +18,13 @@ from dem.fidelity import (
     Estimate,
     LevelResult,
     PerSeed,
+    _clock_table,
     conclusion,
     factors,
     fidelity,
     level_scene,
     paired_shift,
+    placebo_rates,
     study,
 )
 from dem.runfile import read_summary
@@ -122,6 +128,100 @@ def test_a_missing_per_run_value_moves_the_printed_shift_with_the_tested_one():
     one = PerSeed("jackknife", 1.0, {0: 1.0, 1: 1.1})
     other = PerSeed("jackknife", 1.2, {1: 1.3, 2: 1.25, 3: 1.2})
     assert paired_shift(one, other) is None
+
+
+def test_the_clock_table_pairs_each_fit_with_the_reference_over_the_same_runs():
+    # steps with a drift: the MSD 0.01 k + 0.0025 k^2 steepens from ~1 to ~2 with the lag,
+    # so short and long lags fitted over the same 5 runs differ by far more than the runs
+    # scatter; the reference shift is refitted from scratch without each run
+    rng = np.random.default_rng(12)
+    runs = np.repeat(np.arange(5), 8)
+    tracks = brownian_tracks_with_drift(np.full(runs.size, 120), (0.05, 0.05), 0.1, rng)
+    stretches = {"default lags": (1, 6), "late": (20, 60)}
+
+    def fits(keep):
+        chosen = Tracks.from_arrays([t for t, k in zip(tracks, keep, strict=True) if k],
+                                    runs=runs[keep])  # fmt: skip
+        return {name: fit_msd_exponent(chosen, lag_range=lags) for name, lags in stretches.items()}
+
+    every = fits(np.ones(runs.size, bool))
+    clocks = {"11 d": {"default lags": (every["late"], every["default lags"]),
+                       "late": (None, every["late"])}}  # fmt: skip
+    lines = _clock_table(clocks)
+    start = next(k for k, line in enumerate(lines) if "paired over the same runs" in line)
+    shifts = [line for line in lines[start:] if line.startswith("| 11 d |")]
+    left = [fits(runs != r) for r in range(5)]
+    cells = []
+    for c in range(2):  # the distance column of "default lags" holds the late fit
+        difference = [f["late"].exponent[c] - f["default lags"].exponent[c] for f in left]
+        d = np.asarray(difference)
+        half = stats.t.ppf(0.975, 4) * math.sqrt(4 / 5 * np.sum((d - d.mean()) ** 2))
+        shift = every["late"].exponent[c] - every["default lags"].exponent[c]
+        assert abs(shift) > 5 * half  # the test's premise: a real difference
+        cells.append(f"{shift:+.3f} +- {half:.3f}*")
+    assert (
+        shifts[0]
+        == f"| 11 d | default lags | {cells[0]} | {cells[1]} | (reference) | (reference) |"
+    )
+    # no fit is no shift; the late fit on the time column pairs as well
+    assert shifts[1] == f"| 11 d | late | - | - | {cells[0]} | {cells[1]} |"
+
+
+def test_placebo_rates_count_the_paired_tests_stars_between_random_halves():
+    # the reference decisions, split by split: scipy's paired t test for a per-run number,
+    # and for an exponent each half's fit and its refits without each run from scratch,
+    # the pair left out together (the half's drift-corrected tracks and fit range kept)
+    # (three runs of a far lower exponent and spread, as a few slow, intermittent runs at
+    # 3.8 d: the halves' fits differ and stars are many)
+    rng = np.random.default_rng(13)
+    runs = np.repeat(np.arange(12), 5)
+    alphas, scales = np.r_[np.full(9, 1.6), np.full(3, 0.6)], np.r_[np.ones(9), np.full(3, 3.0)]
+    tracks = Tracks.from_arrays([t for alpha, scale in zip(alphas, scales, strict=True)
+                                 for t in fractional_brownian_tracks(np.full(5, 150), alpha, rng,
+                                                                     scale=scale)],
+                                runs=runs)  # fmt: skip
+    phi = rng.normal(0.89, 0.004, 12)
+    splits = 20
+    rates = placebo_rates(tracks, {"phi": phi}, splits, np.random.default_rng(3))
+    draws = np.random.default_rng(3)
+    stars = {"phi": 0, "alpha_x_time": 0, "alpha_z_time": 0}
+    for _ in range(splits):
+        order = draws.permutation(12)
+        halves = np.sort(order[:6]), np.sort(order[6:])
+        stars["phi"] += stats.ttest_rel(phi[halves[0]], phi[halves[1]]).pvalue < 0.05
+        whole, left = [], []
+        for half in halves:
+            chosen = [t for t, r in zip(_arrays(tracks), runs, strict=True) if r in half]
+            corrected = frame_drift(Tracks.from_arrays(chosen, runs=runs[np.isin(runs, half)]))
+            corrected = corrected.corrected_tracks()
+            low, high = default_fit_range(corrected)
+            interval = float(np.median(np.diff(tracks.time[: tracks.offsets[1]])))
+            span = (low * interval, high * interval)
+            whole.append(fit_msd_exponent(corrected, time_range=span).exponent)
+            left.append([fit_msd_exponent(_without(corrected, r), time_range=span).exponent
+                         for r in half])  # fmt: skip
+        d = np.asarray(left[0]) - np.asarray(left[1])
+        half_width = stats.t.ppf(0.975, 5) * np.sqrt(5 / 6 * np.sum((d - d.mean(0)) ** 2, 0))
+        for c, axis in enumerate("xz"):
+            stars[f"alpha_{axis}_time"] += abs(whole[0][c] - whole[1][c]) > half_width[c]
+    assert stars["alpha_z_time"] and stars["phi"]  # the premise: some stars to count
+    assert rates == {"alpha_x_time": (stars["alpha_x_time"], splits),
+                     "alpha_z_time": (stars["alpha_z_time"], splits), "q_z_b": (0, 0),
+                     "phi": (stars["phi"], splits)}  # fmt: skip
+    with pytest.raises(InputError, match=r"labelled 0\.\.R-1"):
+        placebo_rates(Tracks.from_arrays(_arrays(tracks), runs=runs + 1), {}, 1, draws)
+    with pytest.raises(InputError, match="holds 11 values for 12 runs"):
+        placebo_rates(tracks, {"phi": phi[:11]}, 1, draws)
+
+
+def _arrays(tracks):
+    return np.split(tracks.positions, tracks.offsets[1:-1])
+
+
+def _without(tracks, run):
+    keep = tracks.run != run
+    return Tracks.from_arrays([a for a, k in zip(_arrays(tracks), keep, strict=True) if k],
+                              runs=tracks.run[keep])  # fmt: skip
 
 
 def _t_interval(values):
