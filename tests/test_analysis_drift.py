@@ -14,6 +14,8 @@ from dem.analysis import (
     mean_squared_displacement,
 )
 from dem.analysis.synthetic import brownian_tracks_with_drift
+from dem.analysis.tracks import increments
+from dem.checks import InputError
 
 
 def test_global_drift_removes_a_constant_drift():
@@ -75,6 +77,27 @@ def test_frame_standardised_makes_every_frame_unit_gaussian():
     # Pooled standardised values: Gaussian (excess kurtosis 0 within its sampling error).
     values = reading.standardised[:, 1]
     assert abs(stats.kurtosis(values)) < 5 * np.sqrt(24 / values.size)
+
+
+def test_a_frame_of_grains_at_rest_is_dropped_from_reading_c_not_the_whole_reading():
+    # one frame whose 3 increments are equal in z (grains at rest) has no spread: it refused
+    # every frame ("a standard deviation is zero"); now it is dropped as a frame of too few
+    # increments is, and the other frames keep their reading
+    rng = np.random.default_rng(23)
+    tracks = [np.column_stack([np.cumsum(rng.normal(0, 1, 6)), np.cumsum(rng.normal(0, 1, 6))])
+              for _ in range(3)]  # fmt: skip
+    for track in tracks:  # frames 2-4: z at rest, then moving as one block (to rounding)
+        track[3:, 1] = track[2, 1] + [0.0, 0.0, 0.1]
+    reading = frame_standardised(Tracks.from_arrays(tracks))
+    steps = increments(Tracks.from_arrays(tracks))
+    assert np.array_equal(np.unique(steps.frame[reading.keep]), [0, 1])  # frames 2-4 gone
+    for frame in (0, 1):  # each kept frame as it would be alone: mean removed, ddof 1
+        values = steps.displacement[steps.frame == frame]
+        expected = (values - values.mean(axis=0)) / values.std(axis=0, ddof=1)
+        np.testing.assert_allclose(reading.standardised[steps.frame[reading.keep] == frame],
+                                   expected, rtol=1e-12)  # fmt: skip
+    with pytest.raises(InputError, match="every frame's increments are equal in a component"):
+        frame_standardised(Tracks.from_arrays([np.column_stack([np.arange(4.0)] * 2)] * 3))
 
 
 def _tracks_in_a_shear_flow(rng, count=200, length=30, sigma=0.01):

@@ -176,10 +176,16 @@ def test_frame_times_of_one_run_are_refused_for_several():
     assert lags == pytest.approx([7.0]) and lags == pytest.approx(
         mean_squared_displacement(one, lag_edges=[0.5, 1000.0], frame_times=times).lags
     )
-    with pytest.raises(ValueError, match=r"frame_times labels the frames of one run; .* 2 runs"):
+    with pytest.raises(ValueError, match=r"frame_times labels the frames of run 0; .* 2 runs"):
         mean_squared_displacement(tracks, lag_edges=[0.5, 1000.0], frame_times=times)
-    with pytest.raises(ValueError, match=r"frame_times labels the frames of one run"):
+    with pytest.raises(ValueError, match=r"frame_times labels the frames of run 0"):
         fit_msd_exponent(tracks, time_range=(1.0, 10.0), frame_times=times)
+    # one run labelled 1 alone has its labels shifted too: a time table long enough gave it
+    # other frames' times in silence (mean lag 2.660 for 2.667; a review, 2026-12-25)
+    lone = Tracks.from_arrays([track], frame_times=times, runs=[1])
+    assert mean_squared_displacement(lone, lag_edges=[0.5, 1000.0]).lags == pytest.approx([7.0])
+    with pytest.raises(ValueError, match=r"these tracks come from run 1 \(not run 0\)"):
+        mean_squared_displacement(lone, lag_edges=[0.5, 1000.0], frame_times=times)
 
 
 def test_time_clock_brownian_is_two_d_tau():
@@ -351,6 +357,19 @@ def test_one_track_has_no_interval_and_says_why():
     fit = fit_msd_exponent(fractional_brownian_tracks([2000], 1.0, rng))
     assert np.all(np.isfinite(fit.exponent)) and np.all(np.isnan(fit.interval))
     assert "one track only" in fit.note
+
+
+def test_a_component_that_moves_in_one_track_only_says_so():
+    # z constant in every track but one: the replicate without it has no motion in z; the
+    # note blamed the pairs ("a fitted lag has pairs from one track only") though every lag
+    # has pairs from all 6 (a review, 2026-12-25)
+    paths = fractional_brownian_tracks(np.full(6, 300), 1.0, np.random.default_rng(4))
+    tracks = [np.column_stack([t[:, 0], t[:, 1] if i == 0 else np.full(len(t), 2.0)])
+              for i, t in enumerate(paths)]  # fmt: skip
+    fit = fit_msd_exponent(tracks)
+    assert np.all(np.isfinite(fit.interval[0])) and np.all(np.isnan(fit.interval[1]))
+    assert "z: a fitted lag moves in one track only: no interval" in fit.note
+    assert "pairs from" not in fit.note
 
 
 def test_a_component_that_never_moves_has_no_exponent_and_says_why():

@@ -83,8 +83,9 @@ def test_velocity_stages_average_momentum_over_density(tmp_path):
     # Both runs have v_z = -1 in the last stage; the empty cell is NaN on purpose.
     np.testing.assert_allclose(velocity[1, 1:, :, 1], -1.0)
     assert np.isnan(velocity[:, 0, 0]).all()
-    # Mass weighting: run b (density 3, momentum -3) and run a (0, 0) at stage 0 would give
-    # -(3)/(1 + 3) = -0.75 for the mean of momentum over the mean of density.
+    # Mass weighting: run a (density 1, momentum 0) and run b (density 3, momentum -3) give
+    # -3/(1 + 3) = -0.75 for the mean of momentum over the mean of density (the mean of
+    # their velocities would be -0.5).
     density = np.stack([np.ones((1, 1, 1)), 3 * np.ones((1, 1, 1))])
     momentum = np.stack([np.zeros((1, 1, 1, 2)), np.full((1, 1, 1, 2), -3.0)])
     np.testing.assert_allclose(stage_average_velocity(density, momentum, min_density=0.1), -0.75)

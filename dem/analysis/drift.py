@@ -125,7 +125,9 @@ def frame_drift(tracks) -> DriftReading:
 def frame_standardised(tracks) -> DriftReading:
     """Reading (c): each frame's increments less their mean, over their std (ddof = 1).
 
-    Frames with fewer than 3 increments are dropped (their std is not a spread).
+    Frames with fewer than 3 increments are dropped (their std is not a spread), and so are
+    frames whose increments are equal in a component to rounding (grains at rest or moving
+    as one block: no spread to divide by).
     """
     tracks = as_tracks(tracks)
     steps = increments(tracks)
@@ -136,9 +138,17 @@ def frame_standardised(tracks) -> DriftReading:
     means = _group_means(values, group, counts)
     residual = values - means[group]
     variance = _group_means(residual**2, group, counts) * (counts / (counts - 1))[:, None]
-    return _reading(
-        "c: frame standardised", steps, keep, means[group], np.sqrt(variance)[group], tracks
-    )
+    # increments are differences of positions, each off by about eps |position|: a spread
+    # below that is rounding (grains at rest, or moving as one block), not a fluctuation
+    floor = 16 * np.finfo(float).eps * float(np.max(np.abs(tracks.positions)))
+    spread = np.all(np.sqrt(variance) > floor, axis=1)[group]
+    if not spread.any():
+        raise InputError(
+            "frame_standardised: every frame's increments are equal in a component (no spread)"
+        )
+    keep[np.flatnonzero(keep)[~spread]] = False
+    return _reading("c: frame standardised", steps, keep, means[group][spread],
+                    np.sqrt(variance)[group][spread], tracks)  # fmt: skip
 
 
 class GriddedVelocity:

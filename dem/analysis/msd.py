@@ -49,16 +49,6 @@ class MeanSquaredDisplacement(NamedTuple):
     pairs: np.ndarray  # (K,) number of pairs averaged at each lag (in each bin)
 
 
-def _check_lags(lags, longest: int) -> np.ndarray:
-    lags = np.asarray(lags, dtype=np.int64)
-    if lags.ndim != 1 or lags.size == 0 or lags.min() < 1 or lags.max() >= longest:
-        raise checks.InputError(
-            f"lags must be a 1-D array of integers in [1, {longest - 1}] (the longest track "
-            f"spans {longest} frames), got {lags}"
-        )
-    return lags
-
-
 def displacement_sums(tracks: Tracks, lags: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per track, the sum of squared displacements (T, K, 2) and pair counts (T, K) at frame
     lags ``lags``."""
@@ -234,13 +224,16 @@ def _sample_times(where: str, tracks: Tracks, frame_times) -> np.ndarray:
         if not np.all(np.isfinite(times)):
             raise checks.InputError(f"{where}: the tracks' sample times must be finite")
     else:
-        if np.unique(tracks.run).size > 1:
+        runs = np.unique(tracks.run)
+        if runs.size > 1 or runs[0] != 0:
             # labels are made unique across runs (run k's frame f is f + k F): one array of
             # times per label would have to restart at each run, and a shared one's entries
-            # beyond the first run's labels belong to no frame of those runs
+            # beyond the first run's labels belong to no frame of those runs; a lone run k's
+            # labels start at k F, where frame_times[label] would read another frame's time
+            which = f"{runs.size} runs" if runs.size > 1 else f"run {runs[0]} (not run 0)"
             raise checks.InputError(
-                f"{where}: frame_times labels the frames of one run; these tracks come from "
-                f"{np.unique(tracks.run).size} runs: give each run's times with the tracks "
+                f"{where}: frame_times labels the frames of run 0; these tracks come from "
+                f"{which}: give each run's times with the tracks "
                 "(Tracks.from_arrays(frame_times=...) per run, or a time column)"
             )
         times = checks.real_array(where, "frame_times", frame_times, (-1,))
@@ -484,7 +477,9 @@ def fit_msd_exponent(
             continue
         replicates, _ = _estimates(msd, pairs, lag_sums, leave_one_out=True)
         if not np.all(np.isfinite(replicates)):
-            notes.append(f"{axis}: a fitted lag has pairs from one {unit[:-1]} only: no interval")
+            # a unit left out leaves a fitted lag with no pair, or with no motion at all
+            cause = "has pairs from" if np.any(pairs.sum(axis=0) - pairs <= 0) else "moves in"
+            notes.append(f"{axis}: a fitted lag {cause} one {unit[:-1]} only: no interval")
             continue
         all_replicates[:, component] = replicates
         half = jackknife_half_width(replicates, confidence)
