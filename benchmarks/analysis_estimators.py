@@ -1,13 +1,14 @@
 """Bias and spread of the analysis estimators against sample size, and their run time.
 
 Known answers: exact fBm tracks (MSD exponent alpha) and Gamma-redrawn precision series
-(c, q). Prints Markdown tables for docs/analysis.md and draws docs/analysis_estimators.png.
+(c, q). Prints Markdown tables for docs/analysis.md and, with --plot, draws the figure.
 
-    python benchmarks/analysis_estimators.py --repeats 20
+    python benchmarks/analysis_estimators.py --repeats 20 [--plot docs/analysis_estimators.png]
 """
 
 import argparse
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -80,8 +81,14 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--seed", type=int, default=2024)
+    parser.add_argument("--plot", type=Path, default=None)
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
+    # compile and cache outside the timings (the first call of each took up to 2x longer)
+    warm = np.random.default_rng(0)
+    fit_msd_exponent(fractional_brownian_tracks(np.full(30, 200), 1.5, warm))
+    superstatistics_from_series(gamma_precision_series(20_000, 50, 1.5, 2.0, warm)[0])
+    mean_squared_displacement(fractional_brownian_tracks(np.full(10, 100), 1.5, warm))
 
     sample = fractional_brownian_tracks(np.full(10_000, 1000), 1.5, rng)
     start = time.perf_counter()
@@ -98,6 +105,11 @@ def main():
     print("|---|---|---|---|---|---|---|---|")
     for row in ss_rows:
         print("| {} | {} | {:.0f} | {:+.3f} | {:.3f} | {:+.4f} | {:.4f} | {:.2f} |".format(*row))
+    if args.plot:
+        _plot(msd_rows, ss_rows, args.plot)
+
+
+def _plot(msd_rows, ss_rows, path: Path) -> None:
 
     figure, (left, right) = plt.subplots(1, 2, figsize=(9, 3.5))
     for alpha in (1.33, 1.5):
@@ -137,7 +149,9 @@ def main():
     right.axhline(0, color="k", lw=0.5)
     right.legend()
     figure.tight_layout()
-    figure.savefig("docs/analysis_estimators.png", dpi=120)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=120)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

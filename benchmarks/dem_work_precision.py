@@ -4,10 +4,12 @@
 
 For dt = 1/4, 1/2, 1, 2 x the paper's 1.25e-4 (the largest just below the paper's law's
 stability estimate for a dense pile, 2.8e-4):
-* elastic box (gamma_n = gamma_s = mu = 0): largest relative energy deviation, wall time;
+* elastic box (gamma_n = gamma_s = mu = 0): largest relative energy deviation, wall time
+  (without the energy probe's);
 * head-on collision at V = 1 (paper's law): restitution error against the DOP853 reference,
-  with the contact starting on a step and inside a step (gap 1e-3 d: the jump of Eq. 2.1 at
-  xi = 0+ then falls inside a step, a first-order error).
+  and its wall time, with the contact starting on a step and inside a step (gap 1e-3 d: the
+  jump of Eq. 2.1 at xi = 0+ then falls inside a step, a first-order error; its time, a
+  Python loop of single steps, is not the method's and is not printed).
 """
 
 import argparse
@@ -62,18 +64,24 @@ def main():
         print(f"{row.dt:10.3g} {row.max_relative_energy_error:11.2e} {row.wall_time:11.2f}s "
               f"{on_step[-1]:16.2e} {in_step[-1]:16.2e} {walls[-1]:14.2f}s")  # fmt: skip
     if args.plot:
-        figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+        figure, (left, middle, right) = plt.subplots(1, 3, figsize=(14, 4))
         left.loglog([r.wall_time for r in energy], [r.max_relative_energy_error for r in energy],
                     "o-")  # fmt: skip
         for r in energy:
             left.annotate(f"dt={r.dt:.2g}", (r.wall_time, r.max_relative_energy_error), fontsize=7)
-        left.set(xlabel="wall time [s] (24 disks, 5 tau)", ylabel="max |dE|/E",
-                 title="elastic box: second order")  # fmt: skip
+        left.set(xlabel="wall time [s] (24 disks, 5 tau, run without the energy probe)",
+                 ylabel="max |dE|/E", title="elastic box: second order")  # fmt: skip
+        middle.loglog(walls, on_step, "o-")
+        for dt, wall, error in zip(dts, walls, on_step, strict=True):
+            middle.annotate(f"dt={dt:.2g}", (wall, error), fontsize=7)
+        middle.set(xlabel="wall time [s] (one collision, V = 1)", ylabel="relative error of e",
+                   title="collision vs ODE: error against time")  # fmt: skip
         right.loglog(dts, on_step, "o-", label="contact starts on a step")
         right.loglog(dts, in_step, "s--", label="contact starts inside a step")
         right.loglog(dts, on_step[0] * (dts / dts[0]) ** 2, "k:", lw=0.8, label="dt^2")
         right.loglog(dts, in_step[0] * dts / dts[0], "k-.", lw=0.8, label="dt")
-        right.set(xlabel="dt", ylabel="relative error of e (V = 1)", title="collision vs ODE")
+        right.set(xlabel="dt", ylabel="relative error of e (V = 1)",
+                  title="collision vs ODE: order in dt")  # fmt: skip
         right.legend(frameon=False, fontsize=8)
         figure.tight_layout()
         args.plot.parent.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,13 @@ def main():
     parser.add_argument("--seed", type=int, default=31)
     parser.add_argument("--sizes", type=int, nargs="*", default=SIZES)
     args = parser.parse_args()
-    os.environ["SUPERSTAT_CACHE_DIR"] = tempfile.mkdtemp(prefix="eq31-calibration-")
+    # a fresh cache, removed at the end: the first call's time is the null's computation
+    with tempfile.TemporaryDirectory(prefix="eq31-calibration-") as cache:
+        os.environ["SUPERSTAT_CACHE_DIR"] = cache
+        calibrate(args)
+
+
+def calibrate(args) -> None:
     compare_to_equation_3_1(np.arange(10.0), draws=9)  # compile the kernel outside the timings
     print("| n | exact samples | rejected at 0.05 | its s.e. | first call (s) | later call (ms) |")
     print("|---|---|---|---|---|---|")

@@ -53,7 +53,7 @@ def main():
     parser.add_argument("--n", type=int, default=100_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--samples", type=int, default=300)
-    parser.add_argument("--coverage-n", type=int, nargs="*", default=[1000, 10_000])
+    parser.add_argument("--coverage-n", type=int, nargs="*", default=[1000, 2000, 10_000])
     parser.add_argument("--cpu-time", action="store_true", help="CPU time, not wall clock")
     args = parser.parse_args()
     clock = time.process_time if args.cpu_time else time.perf_counter

@@ -7,7 +7,8 @@ the exact solution at t1 (relative to the mass), the relative error of the fitte
 of <x^2> ~ t^alpha (20 log-spaced samples), and the wall time after compilation. Sweeps:
 formulation (uniform grid on [-L, L] vs sinh-stretched), grid size, tolerance, solver (py-pde
 euler / runge-kutta / implicit / crank-nicolson, scipy BDF / LSODA / Radau). Runs that exceed
-``--budget`` seconds of wall time are stopped and reported as such. The plain-py-pde baseline
+``--budget`` seconds of wall time are stopped and reported as such (checked at the 20 sample
+times, so a run may overrun by one sample interval). The plain-py-pde baseline
 ``PDE({'p': 'laplace(p**nu)'})`` on a uniform grid (L = 100, N = 400) is timed including its
 compilation, the way a user meets it.
 """
@@ -57,7 +58,10 @@ def _measure(nu, grid, stretch, solver, budget, **options):
         if time.perf_counter() - start > budget:
             raise OverBudget
 
-    trackers = [moments, CallbackTracker(guard, interrupts="0:01")]
+    # the budget is checked where the moments are sampled: a check on the wall clock would
+    # interrupt the solver at moments set by the machine's load, and adaptive solvers would
+    # take other steps (L1 moved in its 11th digit from one call to the next)
+    trackers = [moments, CallbackTracker(guard, FixedInterrupts(np.geomspace(T0, T1, SAMPLES)))]
     try:
         final = equation.solve(state, t_range=(T0, T1), tracker=trackers, solver=solver, **options)
     except OverBudget:

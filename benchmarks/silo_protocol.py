@@ -99,7 +99,7 @@ def main():
 
     # dem first: it chooses OpenMP's wait policy, read when the threads start
     from dem.protocol import SiloRun
-    from dem.runfile import read_summary
+    from dem.runfile import read_run
     from dem.scenes.silo import PRESETS
 
     numba.set_num_threads(args.threads)
@@ -117,9 +117,13 @@ def main():
         start = time.perf_counter()
         SiloRun(scene, args.seed, path, chunks=args.threads, packing=packing).execute()
         total = time.perf_counter() - start
-        s = read_summary(path).as_dict()
+        run = read_run(path)
+        s = run.summary.as_dict()
         steps = 1.0 / scene.integration.dt
         fill_wall = s["wall_time_phases"]["fill"]
+        # the grains present, summed over the discharge: a grain that left stops counting (as
+        # in dem_throughput.py; the opening's count times the steps was 4 % high at quick-11d)
+        present = s["mobile_grains"] * s["duration"] - float((s["duration"] - run.exit_times).sum())
         rows.append({
             "scene": scene.name, "status": s["status"], "fill_tau": s["fill_time"],
             "settle_tau": s["settle_time"], "discharge_tau": s["duration"],
@@ -127,7 +131,7 @@ def main():
             "process_wall_s": total,
             "fill_particle_steps_per_s": scene.silo.grains * s["settle_time"] * steps / fill_wall
             if fill_wall > 0 else None,
-            "discharge_particle_steps_per_s": s["mobile_grains"] * s["duration"] * steps
+            "discharge_particle_steps_per_s": present * steps
             / max(s["wall_time_phases"]["discharge"], 1e-9),
             "exits": s["exits"], "flow_rate": s["flow_rate"], "drop_time": s["drop_time"],
             "packing": s["packing"],

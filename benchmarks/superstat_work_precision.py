@@ -58,7 +58,8 @@ def quadrature_sweep():
 def quantile_table(points=1_000_000):
     print("\n# 2. Quantile: worst round-trip error vs mpmath (p in [1e-300, 1/2]), time / 1e6")
     print(f"{'q':>6s} {'method':>12s} {'max rel err':>12s} {'time [ms]':>10s} {'scored':>7s}")
-    probabilities = np.geomspace(1e-300, 0.5, 40)
+    # the far tails, and the bulk where q < 1's quantiles are resolvable (p >~ 5e-11 at 0.5)
+    probabilities = np.union1d(np.geomspace(1e-300, 0.5, 40), np.geomspace(1e-10, 0.5, 20))
     bulk = np.random.default_rng(0).random(points)
     rows = []
     for q in (0.5, 1.5, 2.5):

@@ -257,8 +257,9 @@ def elastic_energy(
 ) -> list[EnergyRow]:
     """Elastic frictionless disks (gamma_n = gamma_s = mu = 0) in a box of fixed disks.
 
-    Returns the largest relative deviation of the kinetic energy from its start, sampled
-    between contacts' worth of steps, for each dt; it should fall as dt^2.
+    Returns the largest relative deviation of the energy (kinetic plus elastic) from its
+    start, sampled every 0.01 tau, for each dt (it should fall as dt^2), and the wall time
+    of the same run without the probe.
     """
     where = "elastic_energy"
     dts = checks.real_array(where, "dts", dts, (-1,))
@@ -272,21 +273,29 @@ def elastic_energy(
     law = ContactLaw(gamma_n=0.0, gamma_s=0.0, mu=0.0)
     rows = []
     for dt in dts.tolist():
-        state = State.concatenate(_gas(count, 12.0, 12.0, 1.0, seed), _box(12.0, 12.0))
-        simulation = Simulation(state, law, dt=dt, gravity=(0.0, 0.0))
-        energies = []
+        simulation, energies = _elastic_box(count, seed, law, dt), []
         sample_every = max(1, round(0.01 / dt))
-        started = time.perf_counter()
         simulation.run(
             round(duration / dt),
             writers=(
                 Writer(sample_every, lambda sim, out=energies: out.append(_energy(sim, law))),
             ),
         )
+        # timed: the same run again without the probe, a Python pass over the pairs as
+        # often whatever dt (and a return from the kernel each time): 0.16 of the 0.19 s at
+        # dt = 2.5e-4 was the measuring's
+        bare = _elastic_box(count, seed, law, dt)
+        started = time.perf_counter()
+        bare.run(round(duration / dt))
         wall = time.perf_counter() - started
         energies = np.array(energies)
         rows.append(EnergyRow(dt, float(np.max(np.abs(energies / energies[0] - 1))), wall))
     return rows
+
+
+def _elastic_box(count: int, seed: int, law: ContactLaw, dt: float) -> Simulation:
+    state = State.concatenate(_gas(count, 12.0, 12.0, 1.0, seed), _box(12.0, 12.0))
+    return Simulation(state, law, dt=dt, gravity=(0.0, 0.0))
 
 
 def _energy(simulation: Simulation, law: ContactLaw) -> float:
