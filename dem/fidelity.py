@@ -13,6 +13,7 @@ Factors (docs/fidelity.md): the clock and lag range (no new runs), the tracking 
 packing order (polydispersity), the time step, the contact law's clip, and the seed alone.
 """
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -289,17 +290,21 @@ def _wall_times(runs: list) -> tuple[float, float]:
     return median(after), median(fills)
 
 
-PLACEBO_SPLITS = 100  # random halvings of the reference scene's seeds
+# Every halving of the reference scene's runs when there are at most this many (462 for 2 x 6
+# runs: the placebo's rates are then exact, and draw nothing), else this many at random.
+PLACEBO_SPLITS = 500
 
 
-def placebo_rates(tracks, per_run: dict, splits: int, rng: np.random.Generator) -> dict:
+def placebo_rates(tracks, per_run: dict, *, splits: int = PLACEBO_SPLITS, seed: int = 0) -> dict:
     """How often the paired test stars each key number where there is no effect at all:
     the runs of one scene (the preset's seeds and the noise row's; ``tracks`` labelled by
     run 0..R-1, ``per_run``: name -> each run's value, for the per-run numbers) split into
-    two random halves of R // 2, paired in order, ``splits`` times, each half analysed as a
-    level is (:func:`paired_shift`; the exponents refitted on each half's tracks, frame
-    drift and fit range included). Returns name -> (stars, splits tested); a name either
-    half could not measure in a split is not tested in it."""
+    two halves of R // 2, paired in order, each half analysed as a level is
+    (:func:`paired_shift`; the exponents refitted on each half's tracks, frame drift and fit
+    range included). Every halving when R is even and there are at most ``splits`` (the
+    test is the same with the halves swapped: C(R, R/2)/2 of them), else ``splits`` random
+    ones drawn from ``seed``. Returns name -> (stars, splits tested); a name either half
+    could not measure in a split is not tested in it."""
     labels = np.unique(tracks.run)
     if not np.array_equal(labels, np.arange(labels.size)):
         raise InputError("placebo_rates: the tracks' runs must be labelled 0..R-1")
@@ -309,12 +314,9 @@ def placebo_rates(tracks, per_run: dict, splits: int, rng: np.random.Generator) 
                 f"placebo_rates: per_run[{name!r}] holds {len(values)} values for {labels.size} "
                 "runs"
             )
-    half = labels.size // 2
     counts = {name: [0, 0] for name in KEY_NUMBERS}
     fits: dict = {}  # a half's time-clock fit, by its sorted runs
-    for _ in range(splits):
-        order = rng.permutation(labels)
-        a, b = np.sort(order[:half]), np.sort(order[half : 2 * half])
+    for a, b in _halvings(labels.size, splits, seed):
         pair_of = {int(run): k for runs in (a, b) for k, run in enumerate(runs)}
         shifts = {}
         for name in KEY_NUMBERS:
@@ -341,20 +343,42 @@ def placebo_rates(tracks, per_run: dict, splits: int, rng: np.random.Generator) 
     return {name: tuple(count) for name, count in counts.items()}
 
 
-def _placebo_of(reference: tuple, fresh: tuple, rng: np.random.Generator) -> dict:
+def _halvings(runs: int, splits: int, seed: int):
+    """Pairs of sorted halves of runs // 2 labels: every halving (those holding label 0, so
+    each once) when runs is even and there are at most ``splits``, else ``splits`` random
+    ones."""
+    half = runs // 2
+    if runs % 2 == 0 and math.comb(runs, half) // 2 <= splits:
+        for first in itertools.combinations(range(1, runs), half - 1):
+            a = np.array((0, *first))
+            yield a, np.setdiff1d(np.arange(runs), a)
+        return
+    rng = np.random.default_rng(seed)
+    for _ in range(splits):
+        order = rng.permutation(runs)
+        yield np.sort(order[:half]), np.sort(order[half : 2 * half])
+
+
+def _placebo_of(reference: tuple, fresh: tuple) -> dict:
     """:func:`placebo_rates` of the preset's finished runs and the noise row's (``cache``
     entries of :func:`study`)."""
+    from .analysis.tracks import build_tracks
     from .analyze import outlet_data
 
     done = [*reference[1], *fresh[1]]
+    tracks = outlet_data(done, "", None).tracks
+    # a run that left no track has no label: the others are labelled 0..R-1 again
+    present = np.unique(tracks.run)
+    tracks = build_tracks(tracks.positions, tracks.offsets, tracks.frame, tracks.time,
+                          np.searchsorted(present, tracks.run))  # fmt: skip
+    done = [done[k] for k in present]
     per_seed = reference[3], fresh[3]
     per_run = {}
     for name in KEY_NUMBERS:
         if all(name in p and p[name].kind == "runs" for p in per_seed):
             by_seed = per_seed[0][name].by_seed | per_seed[1][name].by_seed
             per_run[name] = [by_seed.get(run.summary.seed, math.nan) for run in done]
-    tracks = outlet_data(done, "", None).tracks
-    return placebo_rates(tracks, per_run, PLACEBO_SPLITS, rng)
+    return placebo_rates(tracks, per_run)
 
 
 def _time_clock_fit(tracks):
@@ -463,7 +487,7 @@ def study(
     for case, base in bases.items():
         reference, fresh_seeds = cache.get((base.name, 0)), cache.get((base.name, runs))
         if reference and fresh_seeds and reference[1] and fresh_seeds[1]:
-            placebo[case] = _placebo_of(reference, fresh_seeds, rng)
+            placebo[case] = _placebo_of(reference, fresh_seeds)
     report = write_fidelity(out, rows, clocks, scale=scale, runs=runs,
                             ensemble_time=ensemble_time, failed=failed,
                             placebo=placebo)  # fmt: skip
@@ -592,11 +616,15 @@ def _placebo_table(placebo: dict, runs: int) -> list[str]:
     lines = ["## How often chance stars a shift (placebo)", ""]
     if not placebo:
         return [*lines, "Not measured: it needs the noise row (the factor seed only).", ""]
+    total = math.comb(2 * runs, runs) // 2
+    how = (f"in every one of its {total} ways" if total <= PLACEBO_SPLITS
+           else f"in {PLACEBO_SPLITS} of its {total} ways, drawn at random (seed 0)")  # fmt: skip
     lines += [f"The preset's {runs} seeds and the noise row's {runs} fresh ones, {2 * runs} "
-              f"runs of one scene, split at random into two halves of {runs}, paired in "
-              "order and compared as a level is with the preset: no effect at all, so every "
-              "star is chance. A test that held its 5 % would star 5 % of the splits; read "
-              "each factor's stars below against its number's rate here.", "",
+              f"runs of one scene, split into two halves of {runs} {how} (less a run that "
+              f"left no track, if any: then {PLACEBO_SPLITS} random ways of the rest), paired "
+              "in order and compared as a level is with the preset: no effect at all, so "
+              "every star is chance. A test that held its 5 % would star 5 % of the splits; "
+              "read each factor's stars below against its number's rate here.", "",
               "| outlet | " + " | ".join(NUMBERS[n][0] for n in KEY_NUMBERS) + " |",
               "|---|" + "---|" * len(KEY_NUMBERS)]  # fmt: skip
     for case, rates in placebo.items():

@@ -1,6 +1,7 @@
 """The nonlinear diffusion equation (paper Eq. 4.9) as a py-pde PDE class."""
 
 import math
+from contextlib import nullcontext
 
 import numba
 import numpy as np
@@ -267,7 +268,13 @@ class NonlinearDiffusionPDE(PDEBase):
             elif span < 1e-4:
                 dt = max(1e-6 * span, resolution)
         try:
-            result = super().solve(state, (t_start, t_end), dt, tracker, solver=solver, **kwargs)
+            # scipy's BDF can meet inf - inf in the difference update of an accepted step
+            # (bdf.py's "D[order + 2] = d - D[order + 1]", at nu = 1 in scaling_check, whose
+            # results meet their targets), and numpy's warning reached the user's screen in
+            # dem reproduce; the result is checked below: a NaN is refused, never returned
+            with np.errstate(invalid="ignore") if solver == "scipy" else nullcontext():
+                result = super().solve(state, (t_start, t_end), dt, tracker, solver=solver,
+                                       **kwargs)  # fmt: skip
         except UnstableRunError as error:
             if fixed_step:
                 raise type(error)(

@@ -45,9 +45,10 @@ make every block bootstrap's interval too narrow: given ``groups`` (a label per 
 its run) with at least 3 groups, the intervals are delete-one-group jackknife t intervals
 instead (groups - 1 degrees of freedom) on the logarithms: c and b refitted at the same
 window T and noise level (the lower end of c's from the ML c, the upper from
-``c_noise_free``, as above), tau_beta/tau_u from the series outside each group, centred and
-scaled as the whole. The fluctuation test's surrogates stay independent from series to
-series: a beta that differs between groups is a fluctuation of beta.
+``c_noise_free``, as above), tau_beta/tau_u from the series outside each group (centred on
+their own mean, as the method run on them alone). The fluctuation test's surrogates stay
+independent from series to series: a beta that differs between groups is a fluctuation of
+beta.
 """
 
 import math
@@ -511,14 +512,22 @@ def _group_jackknife(beta, group_of_window, noise: float, whole, confidence: flo
     return (c * math.exp(-half[0]), high), (b * math.exp(-half[2]), b * math.exp(half[2]))
 
 
-def _separation_jackknife(x_sums, y_sums, group_of_series, ratio: float, confidence: float):
+def _separation_jackknife(standard, group_of_series, ratio: float, confidence: float):
     """tau_beta/tau_u's interval from the delete-one-group jackknife of its logarithm (t on
-    groups - 1 degrees of freedom), each replicate the ratio of the series outside one group
-    (step 5 with those series' weights set to 0)."""
-    labels = np.unique(group_of_series)
-    kept = (group_of_series[None, :] != labels[:, None]).astype(float)
-    tau_u, tau_beta, _, _ = _time_scales(x_sums, y_sums, kept)
-    half = float(jackknife_half_width(np.log(tau_beta / tau_u), confidence))
+    groups - 1 degrees of freedom), each replicate step 5 on the series outside one group:
+    u centred on their own pooled mean before ln|u| (ln|u - c| moves with c wherever u is
+    near 0), lags to a quarter of their longest."""
+    replicates = []
+    for label in np.unique(group_of_series):
+        kept = [p for p, g in zip(standard, group_of_series, strict=True) if g != label]
+        centre = float(np.concatenate(kept).mean())
+        logs = [np.log(np.maximum(np.abs(p - centre), _SMALLEST_ABS)) for p in kept]
+        max_lag = max(1, max(p.size for p in kept) // 4)
+        tau_u, tau_beta, _, _ = _time_scales(
+            _lag_sums(kept, max_lag), _lag_sums(logs, max_lag), np.ones((1, len(kept)))
+        )
+        replicates.append(float(tau_beta[0] / tau_u[0]))
+    half = float(jackknife_half_width(np.log(replicates), confidence))
     return ratio * math.exp(-half), ratio * math.exp(half)
 
 
@@ -645,7 +654,7 @@ def superstatistics_from_series(
     tau_u, tau_beta, cut_u, cut_beta = (float(v[0]) for v in _time_scales(x_whole, y_whole, whole))
     ratio = tau_beta / tau_u
     if group_of_series is not None and np.unique(group_of_series).size >= 3:
-        ratio_interval = _separation_jackknife(x_whole, y_whole, group_of_series, ratio, confidence)
+        ratio_interval = _separation_jackknife(standard, group_of_series, ratio, confidence)
         separation_method = f"jackknife over {np.unique(group_of_series).size} groups"
     else:
         length = max(_SEGMENT_CUTOFFS * int(max(cut_u, cut_beta, 1)), math.isqrt(pooled.size))

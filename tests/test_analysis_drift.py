@@ -25,6 +25,7 @@ def test_global_drift_removes_a_constant_drift():
     reading = global_drift(tracks)
     m = reading.displacement.shape[0]
     np.testing.assert_allclose(reading.drift[0], drift, atol=5 * sigma / np.sqrt(m))
+    # the documented convention, ddof 1 (ddof 0 would give sqrt(m / (m - 1)) here)
     np.testing.assert_allclose(reading.standardised.std(axis=0, ddof=1), 1.0, rtol=1e-12)
     np.testing.assert_allclose(reading.spread[0], sigma, rtol=5 / np.sqrt(m))
     # The rebuilt tracks diffuse: MSD = sigma^2 k (a drift would add (drift k)^2).

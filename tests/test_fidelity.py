@@ -1,5 +1,6 @@
 """The fidelity study: its levels, its reading of differences, and a small study end to end."""
 
+import itertools
 import math
 from pathlib import Path
 
@@ -10,7 +11,7 @@ from scipy import stats
 from dem.analysis.drift import frame_drift
 from dem.analysis.msd import default_fit_range, fit_msd_exponent
 from dem.analysis.synthetic import brownian_tracks_with_drift, fractional_brownian_tracks
-from dem.analysis.tracks import Tracks
+from dem.analysis.tracks import Tracks, build_tracks
 from dem.checks import InputError
 from dem.ensemble import run_path
 from dem.fidelity import (
@@ -167,51 +168,57 @@ def test_the_clock_table_pairs_each_fit_with_the_reference_over_the_same_runs():
     assert shifts[1] == f"| 11 d | late | - | - | {cells[0]} | {cells[1]} |"
 
 
-def test_placebo_rates_count_the_paired_tests_stars_between_random_halves():
-    # the reference decisions, split by split: scipy's paired t test for a per-run number,
-    # and for an exponent each half's fit and its refits without each run from scratch,
-    # the pair left out together (the half's drift-corrected tracks and fit range kept)
-    # (three runs of a far lower exponent and spread, as a few slow, intermittent runs at
-    # 3.8 d: the halves' fits differ and stars are many)
+def test_placebo_rates_count_the_paired_tests_stars_over_every_halving():
+    # the reference decisions, halving by halving: scipy's paired t test for a per-run
+    # number, and for an exponent each half's fit and its refits without each run from
+    # scratch, the pair left out together (the half's drift-corrected tracks, fit range and
+    # frame interval kept); every halving of 8 runs (35), then 5 drawn from a seed
+    # (two runs of a far lower exponent and spread, as the slow, intermittent runs at 3.8 d:
+    # the halves' fits differ and stars are many; irregular frame times, as in the silo)
     rng = np.random.default_rng(13)
-    runs = np.repeat(np.arange(12), 5)
-    alphas, scales = np.r_[np.full(9, 1.6), np.full(3, 0.6)], np.r_[np.ones(9), np.full(3, 3.0)]
-    tracks = Tracks.from_arrays([t for alpha, scale in zip(alphas, scales, strict=True)
-                                 for t in fractional_brownian_tracks(np.full(5, 150), alpha, rng,
-                                                                     scale=scale)],
-                                runs=runs)  # fmt: skip
-    phi = rng.normal(0.89, 0.004, 12)
-    splits = 20
-    rates = placebo_rates(tracks, {"phi": phi}, splits, np.random.default_rng(3))
+    runs = np.repeat(np.arange(8), 5)
+    alphas, scales = np.r_[np.full(6, 1.6), np.full(2, 0.6)], np.r_[np.ones(6), np.full(2, 3.0)]
+    times = np.cumsum(rng.uniform(0.04, 0.08, 150))
+    paths = [t for alpha, scale in zip(alphas, scales, strict=True)
+             for t in fractional_brownian_tracks([150] * 5, alpha, rng, scale=scale)]  # fmt: skip
+    tracks = Tracks.from_arrays(paths, runs=runs, frame_times=times)
+    phi = rng.normal(0.89, 0.004, 8)
+    every = [(np.array((0, *rest)), np.setdiff1d(np.arange(8), (0, *rest)))
+             for rest in itertools.combinations(range(1, 8), 3)]  # fmt: skip
     draws = np.random.default_rng(3)
-    stars = {"phi": 0, "alpha_x_time": 0, "alpha_z_time": 0}
-    for _ in range(splits):
-        order = draws.permutation(12)
-        halves = np.sort(order[:6]), np.sort(order[6:])
-        stars["phi"] += stats.ttest_rel(phi[halves[0]], phi[halves[1]]).pvalue < 0.05
-        whole, left = [], []
-        for half in halves:
-            chosen = [t for t, r in zip(_arrays(tracks), runs, strict=True) if r in half]
-            corrected = frame_drift(Tracks.from_arrays(chosen, runs=runs[np.isin(runs, half)]))
-            corrected = corrected.corrected_tracks()
-            low, high = default_fit_range(corrected)
-            interval = float(np.median(np.diff(tracks.time[: tracks.offsets[1]])))
-            span = (low * interval, high * interval)
-            whole.append(fit_msd_exponent(corrected, time_range=span).exponent)
-            left.append([fit_msd_exponent(_without(corrected, r), time_range=span).exponent
-                         for r in half])  # fmt: skip
-        d = np.asarray(left[0]) - np.asarray(left[1])
-        half_width = stats.t.ppf(0.975, 5) * np.sqrt(5 / 6 * np.sum((d - d.mean(0)) ** 2, 0))
-        for c, axis in enumerate("xz"):
-            stars[f"alpha_{axis}_time"] += abs(whole[0][c] - whole[1][c]) > half_width[c]
-    assert stars["alpha_z_time"] and stars["phi"]  # the premise: some stars to count
-    assert rates == {"alpha_x_time": (stars["alpha_x_time"], splits),
-                     "alpha_z_time": (stars["alpha_z_time"], splits), "q_z_b": (0, 0),
-                     "phi": (stars["phi"], splits)}  # fmt: skip
+    drawn = [(np.sort(o[:4]), np.sort(o[4:])) for o in (draws.permutation(8) for _ in range(5))]
+    for halvings, options in ((every, {}), (drawn, {"splits": 5, "seed": 3})):
+        stars = {"phi": 0, "alpha_x_time": 0, "alpha_z_time": 0}
+        for halves in halvings:
+            stars["phi"] += stats.ttest_rel(phi[halves[0]], phi[halves[1]]).pvalue < 0.05
+            whole, left = [], []
+            for half in halves:
+                keep = np.isin(runs, half)
+                chosen = Tracks.from_arrays([p for p, k in zip(paths, keep, strict=True) if k],
+                                            runs=runs[keep], frame_times=times)  # fmt: skip
+                corrected = frame_drift(chosen).corrected_tracks()
+                low, high = default_fit_range(corrected)
+                steps = [np.diff(t) for t in np.split(corrected.time, corrected.offsets[1:-1])]
+                interval = float(np.median(np.concatenate(steps)))
+                span = (low * interval, high * interval)
+                whole.append(fit_msd_exponent(corrected, time_range=span).exponent)
+                left.append([fit_msd_exponent(_without(corrected, r), time_range=span).exponent
+                             for r in half])  # fmt: skip
+            d = np.asarray(left[0]) - np.asarray(left[1])
+            width = stats.t.ppf(0.975, 3) * np.sqrt(3 / 4 * np.sum((d - d.mean(0)) ** 2, 0))
+            for c, axis in enumerate("xz"):
+                stars[f"alpha_{axis}_time"] += abs(whole[0][c] - whole[1][c]) > width[c]
+        rates = placebo_rates(tracks, {"phi": phi}, **options)
+        n = len(halvings)
+        assert rates == {"alpha_x_time": (stars["alpha_x_time"], n),
+                         "alpha_z_time": (stars["alpha_z_time"], n), "q_z_b": (0, 0),
+                         "phi": (stars["phi"], n)}  # fmt: skip
+        if halvings is every:  # the premise: some stars to count
+            assert stars["alpha_z_time"] and stars["alpha_x_time"] and stars["phi"]
     with pytest.raises(InputError, match=r"labelled 0\.\.R-1"):
-        placebo_rates(Tracks.from_arrays(_arrays(tracks), runs=runs + 1), {}, 1, draws)
-    with pytest.raises(InputError, match="holds 11 values for 12 runs"):
-        placebo_rates(tracks, {"phi": phi[:11]}, 1, draws)
+        placebo_rates(Tracks.from_arrays(paths, runs=runs + 1), {})
+    with pytest.raises(InputError, match="holds 7 values for 8 runs"):
+        placebo_rates(tracks, {"phi": phi[:7]})
 
 
 def _arrays(tracks):
@@ -219,9 +226,14 @@ def _arrays(tracks):
 
 
 def _without(tracks, run):
+    """The tracks of every other run, each sample's frame and time kept."""
     keep = tracks.run != run
-    return Tracks.from_arrays([a for a, k in zip(_arrays(tracks), keep, strict=True) if k],
-                              runs=tracks.run[keep])  # fmt: skip
+    pieces = [np.split(a, tracks.offsets[1:-1]) for a in (tracks.positions, tracks.frame,
+                                                          tracks.time)]  # fmt: skip
+    kept = [[p for p, k in zip(column, keep, strict=True) if k] for column in pieces]
+    offsets = np.concatenate([[0], np.cumsum([len(p) for p in kept[0]])])
+    return build_tracks(np.concatenate(kept[0]), offsets, np.concatenate(kept[1]),
+                        np.concatenate(kept[2]), tracks.run[keep])  # fmt: skip
 
 
 def _t_interval(values):

@@ -23,6 +23,9 @@ from nldiffusion import (
 )
 
 
+# silently: at nu = 1 scipy's BDF step update warned "invalid value encountered in
+# subtract" on the user's screen (the result was right, and is checked)
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("nu", [0.4, 0.5, 0.6, 1.0, 1.5, 2.0, 3.0])
 def test_scaling_check_meets_its_targets(nu):
     result = scaling_check(nu)

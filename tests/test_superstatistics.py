@@ -392,12 +392,13 @@ def test_tracks_that_share_their_runs_flow_need_the_jackknife_over_runs():
 
 def test_grouped_separation_interval_is_the_jackknife_of_the_ratio_without_each_group():
     # the reference replicates: the whole method run on the series without each group
-    # (each track of mean 0: the method centres ln|u| on the pooled mean, which the
-    # replicates keep from the whole data, and every subset's is then the whole's)
+    # (each group offset by its own mean: the method centres u on the pooled mean before
+    # ln|u|, so a replicate that kept the whole's centre would not be these; a review's
+    # offsets of 0.1 per group gave [137, 256] for the refits' [78, 451])
     rng = np.random.default_rng(43)
     groups = np.repeat(np.arange(4), 10)
-    tracks = [rng.standard_normal(300) / math.sqrt(rng.gamma(1.5, 2 / 3)) for _ in groups]
-    tracks = [t - t.mean() for t in tracks]
+    tracks = [0.1 * g + rng.standard_normal(300) / math.sqrt(rng.gamma(1.5, 2 / 3))
+              for g in groups]  # fmt: skip
     options = {"window": 30, "surrogates": 19, "resamples": 100}
     whole = superstatistics_from_series(tracks, groups=groups, **options)
     assert whole.separation_method == "jackknife over 4 groups"
