@@ -6,8 +6,8 @@ analyses). Per level and outlet: the MSD exponents on both clocks, the q of the 
 displacements (readings a and b), the standard deviation per frame, neighbours, packing
 fraction, psi_6, fill height and flow rate, each with its interval. The noise row (the preset
 on fresh seeds) is what every other row is read against, and with the preset's own runs it
-calibrates the stars: how often the paired test stars a key number between two random halves
-of one scene's runs (:func:`placebo_rates`), where there is no effect at all.
+calibrates the stars: how often the paired test stars a key number between two halves of
+one scene's runs, over every halving (:func:`placebo_rates`), where there is no effect at all.
 
 Factors (docs/fidelity.md): the clock and lag range (no new runs), the tracking window,
 packing order (polydispersity), the time step, the contact law's clip, and the seed alone.
