@@ -39,8 +39,11 @@ def main():
     args = parser.parse_args()
     from dem.reproduce import reproduce
 
-    if args.out is not None and args.out.exists() and any(args.out.iterdir()):
-        raise SystemExit(f"--out {args.out} is not empty: the job would reuse its runs")
+    if args.out is not None and args.out.exists():
+        if not args.out.is_dir():
+            raise SystemExit(f"--out {args.out} is not a folder")
+        if any(args.out.iterdir()):
+            raise SystemExit(f"--out {args.out} is not empty: the job would reuse its runs")
     scratch = None if args.out else Path(tempfile.mkdtemp(prefix="reproduce-wall-"))
     out = args.out or scratch
     load_before = os.getloadavg()

@@ -121,8 +121,9 @@ def main():
         s = run.summary.as_dict()
         steps = 1.0 / scene.integration.dt
         fill_wall = s["wall_time_phases"]["fill"]
-        # the grains present, summed over the discharge: a grain that left stops counting (as
-        # in dem_throughput.py; the opening's count times the steps was 4 % high at quick-11d)
+        # the grains above the floor, summed over the discharge: a grain stops counting when
+        # it leaves (the opening's count times the steps was 3.5 % high at quick-11d; the
+        # engine benchmark counts a grain until a rebuild removes it 5 d below, a little more)
         present = s["mobile_grains"] * s["duration"] - float((s["duration"] - run.exit_times).sum())
         rows.append({
             "scene": scene.name, "status": s["status"], "fill_tau": s["fill_time"],

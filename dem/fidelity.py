@@ -616,15 +616,14 @@ def _placebo_table(placebo: dict, runs: int) -> list[str]:
     lines = ["## How often chance stars a shift (placebo)", ""]
     if not placebo:
         return [*lines, "Not measured: it needs the noise row (the factor seed only).", ""]
-    total = math.comb(2 * runs, runs) // 2
-    how = (f"in every one of its {total} ways" if total <= PLACEBO_SPLITS
-           else f"in {PLACEBO_SPLITS} of its {total} ways, drawn at random (seed 0)")  # fmt: skip
-    lines += [f"The preset's {runs} seeds and the noise row's {runs} fresh ones, {2 * runs} "
-              f"runs of one scene, split into two halves of {runs} {how} (less a run that "
-              f"left no track, if any: then {PLACEBO_SPLITS} random ways of the rest), paired "
-              "in order and compared as a level is with the preset: no effect at all, so "
-              "every star is chance. A test that held its 5 % would star 5 % of the splits; "
-              "read each factor's stars below against its number's rate here.", "",
+    lines += [f"The preset's {runs} seeds and the noise row's {runs} fresh ones, up to "
+              f"{2 * runs} runs of one scene (a run that left no track is left out), split "
+              "into two halves in every way where there are at most "
+              f"{PLACEBO_SPLITS} ways (each counted below), else in {PLACEBO_SPLITS} ways "
+              "drawn at random (seed 0), paired in order and compared as a level is with the "
+              "preset: no effect at all, so every star is chance. A test that held its 5 % "
+              "would star 5 % of the splits; read each factor's stars below against its "
+              "number's rate here.", "",
               "| outlet | " + " | ".join(NUMBERS[n][0] for n in KEY_NUMBERS) + " |",
               "|---|" + "---|" * len(KEY_NUMBERS)]  # fmt: skip
     for case, rates in placebo.items():

@@ -97,6 +97,13 @@ def test_a_frame_of_grains_at_rest_is_dropped_from_reading_c_not_the_whole_readi
         expected = (values - values.mean(axis=0)) / values.std(axis=0, ddof=1)
         np.testing.assert_allclose(reading.standardised[steps.frame[reading.keep] == frame],
                                    expected, rtol=1e-12)  # fmt: skip
+    # the rounding floor is the frame's own: a spread of 1e-10 near 0.5 is a spread, even
+    # beside tracks at 1e5 in later frames (a floor from every position dropped it)
+    small = [0.5 + np.cumsum(rng.normal(0, 1e-10, (6, 2)), axis=0) for _ in range(4)]
+    far = [1e5 + np.cumsum(rng.normal(0, 1.0, (12, 2)), axis=0) for _ in range(4)]
+    both = Tracks.from_arrays(small + far, first_frames=[0] * 4 + [6] * 4)
+    kept = increments(both).frame[frame_standardised(both).keep]
+    assert np.array_equal(np.unique(kept), np.r_[0:5, 6:17])  # no increment in frame 5
     with pytest.raises(InputError, match="every frame's increments are equal in a component"):
         frame_standardised(Tracks.from_arrays([np.column_stack([np.arange(4.0)] * 2)] * 3))
 

@@ -139,9 +139,11 @@ def frame_standardised(tracks) -> DriftReading:
     residual = values - means[group]
     variance = _group_means(residual**2, group, counts) * (counts / (counts - 1))[:, None]
     # increments are differences of positions, each off by about eps |position|: a spread
-    # below that is rounding (grains at rest, or moving as one block), not a fluctuation
-    floor = 16 * np.finfo(float).eps * float(np.max(np.abs(tracks.positions)))
-    spread = np.all(np.sqrt(variance) > floor, axis=1)[group]
+    # below that, for the frame's own largest |position|, is rounding (grains at rest, or
+    # moving as one block), not a fluctuation
+    reach = np.zeros((counts.size, 2))
+    np.maximum.at(reach, group, np.abs(steps.midpoint[keep]) + 0.5 * np.abs(values))
+    spread = np.all(np.sqrt(variance) > 16 * np.finfo(float).eps * reach, axis=1)[group]
     if not spread.any():
         raise InputError(
             "frame_standardised: every frame's increments are equal in a component (no spread)"

@@ -226,10 +226,11 @@ def _sample_times(where: str, tracks: Tracks, frame_times) -> np.ndarray:
     else:
         runs = np.unique(tracks.run)
         if runs.size > 1 or runs[0] != 0:
-            # labels are made unique across runs (run k's frame f is f + k F): one array of
-            # times per label would have to restart at each run, and a shared one's entries
-            # beyond the first run's labels belong to no frame of those runs; a lone run k's
-            # labels start at k F, where frame_times[label] would read another frame's time
+            # labels are made unique across runs (offset by the frames of the runs before):
+            # one array of times per label would have to restart at each run, and a shared
+            # one's entries beyond the first run's labels belong to no frame of those runs;
+            # a lone run k's labels start past that offset, where frame_times[label] would
+            # read another frame's time
             which = f"{runs.size} runs" if runs.size > 1 else f"run {runs[0]} (not run 0)"
             raise checks.InputError(
                 f"{where}: frame_times labels the frames of run 0; these tracks come from "
