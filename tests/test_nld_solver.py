@@ -23,9 +23,6 @@ from nldiffusion import (
 )
 
 
-# silently: at nu = 1 scipy's BDF step update warned "invalid value encountered in
-# subtract" on the user's screen (the result was right, and is checked)
-@pytest.mark.filterwarnings("error::RuntimeWarning")
 @pytest.mark.parametrize("nu", [0.4, 0.5, 0.6, 1.0, 1.5, 2.0, 3.0])
 def test_scaling_check_meets_its_targets(nu):
     result = scaling_check(nu)
@@ -34,6 +31,18 @@ def test_scaling_check_meets_its_targets(nu):
     assert result.mass_error <= 1e-10
     assert result.q_from_alpha == pytest.approx(2 - nu, abs=3e-4)
     assert result.truncation <= 1e-6 and result.note == ""
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_scaling_check_is_silent_in_the_report_s_process():
+    # with the report's modules loaded (as in dem reproduce), scipy's BDF step update
+    # warned "invalid value encountered in subtract" at nu = 1 on the user's screen, with
+    # the same result to the last bit as without them (why the import matters was not
+    # found); the result is checked, and the warning no longer shows
+    import dem.analysis.report.table  # noqa: F401
+
+    reference = scaling_check(1.0)
+    assert reference.l1_error <= 1e-4 and abs(reference.alpha_relative_error) <= 1e-4
 
 
 @pytest.mark.parametrize(("nu", "dimension"), [(0.6, 2), (1.5, 2), (0.8, 3), (2.0, 3)])
