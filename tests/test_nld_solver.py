@@ -34,11 +34,13 @@ def test_scaling_check_meets_its_targets(nu):
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")
-def test_scaling_check_is_silent_in_the_report_s_process():
-    # with the report's modules loaded (as in dem reproduce), scipy's BDF step update
-    # warned "invalid value encountered in subtract" at nu = 1 on the user's screen, with
-    # the same result to the last bit as without them (why the import matters was not
-    # found); the result is checked, and the warning no longer shows
+def test_scaling_check_is_silent():
+    # scipy's BDF subtracts a row of np.empty memory in its first steps: where that garbage
+    # held a NaN, numpy warned "invalid value encountered in subtract" on the user's screen
+    # (dem reproduce, at nu = 1), the result the same to the last bit. Memory's garbage is
+    # not ours to set: with the report's modules imported first (their allocations leave
+    # the memory), this test failed 1 run in 3 on the code before the fix, and never
+    # without them in 6
     import dem.analysis.report.table  # noqa: F401
 
     reference = scaling_check(1.0)
