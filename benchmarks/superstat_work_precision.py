@@ -3,9 +3,11 @@
     python benchmarks/superstat_work_precision.py [--plot docs/superstat_work_precision.png]
 
 1. Quadrature of the superstatistical marginal (Eq. 4.2), swept over the tolerance: max
-   relative error against the closed form Eq. 4.4 on |u| <= 6 sigma, and wall time.
+   relative error against the closed form Eq. 4.4, and wall time: c = 3/2 on |u| <= 6
+   sigma, and the fat-tailed c = 0.2 out to |u| = 1e3.
 2. Quantile function: max relative round-trip error |cdf(ppf(p)) - p|/p over
-   p in [1e-300, 1/2] (measured against the mpmath cdf at 40 points) and time per 1e6
+   p in [1e-300, 1/2] (against the mpmath cdf at 59 points: 40 log-spaced, 20 more in
+   [1e-10, 1/2], where q < 1's quantiles are resolvable) and time per 1e6
    points, for superstat, numba-stats (q >= 1 only) and scipy.stats.t.ppf.
 3. Samplers: KS distance to the exact cdf against sample size and time, for the generalised
    Box-Muller transform and for the chi-squared mixture (beta, then u | beta).
@@ -40,18 +42,31 @@ def timed(function, repeat=3):
     return result, best
 
 
+# (c, label, u): the paper's c on |u| <= 6 sigma, where quad_vec is at float64's resolution
+# from the loosest tolerance, and a fat-tailed c = 0.2 (q = 2.43) out to |u| = 1e3, where the
+# tolerance buys its digits
+QUADRATURE_CASES = (
+    (1.5, "c = 3/2, |u| <= 6 sigma", np.linspace(-6, 6, 121)),
+    (0.2, "c = 0.2, |u| <= 1e3", np.concatenate([[0.0], np.geomspace(1e-3, 1e3, 60)])),
+)
+
+
 def quadrature_sweep():
-    print("\n# 1. Eq. 4.2 by quadrature (c = 3/2, b = 2; 121 points) vs the closed form")
-    print(f"{'rtol':>8s} {'max rel err':>12s} {'reported abs err':>17s} {'time [ms]':>10s}")
-    beta_law = mixtures.chi_squared_beta(1.5, 2.0)
-    u = np.linspace(-6, 6, 121)  # unit variance: |u| <= 6 sigma
-    exact = mixtures.chi_squared_marginal(1.5, 2.0).pdf(u)
+    print("\n# 1. Eq. 4.2 by quadrature (b = 2) vs the closed form Eq. 4.4")
+    print(f"{'case':>24s} {'rtol':>8s} {'max rel err':>12s} {'reported abs err':>17s} "
+          f"{'time [ms]':>10s}")  # fmt: skip
     rows = []
-    for rtol in 10.0 ** -np.arange(2, 14):
-        estimate, seconds = timed(lambda r=rtol: mixtures.marginal_pdf(u, beta_law, rtol=r))
-        error = float(np.max(np.abs(estimate.density / exact - 1)))
-        rows.append((rtol, error, seconds))
-        print(f"{rtol:8.0e} {error:12.2e} {estimate.error:17.2e} {1e3 * seconds:10.2f}")
+    for c, label, u in QUADRATURE_CASES:
+        beta_law = mixtures.chi_squared_beta(c, 2.0)
+        exact = mixtures.chi_squared_marginal(c, 2.0).pdf(u)
+        for rtol in 10.0 ** -np.arange(2, 14):
+            estimate, seconds = timed(
+                lambda r=rtol, u=u, law=beta_law: mixtures.marginal_pdf(u, law, rtol=r)
+            )
+            error = float(np.max(np.abs(estimate.density / exact - 1)))
+            rows.append((label, rtol, error, seconds))
+            print(f"{label:>24s} {rtol:8.0e} {error:12.2e} {estimate.error:17.2e} "
+                  f"{1e3 * seconds:10.2f}")  # fmt: skip
     return rows
 
 
@@ -117,11 +132,14 @@ def sampler_sweep():
 
 def plot(quadrature, quantiles, samplers, path):
     figure, axes = plt.subplots(1, 3, figsize=(12, 3.6))
-    rtol, error, seconds = map(np.array, zip(*quadrature, strict=True))
-    axes[0].loglog(seconds * 1e3, error, "o-")
-    for r, e, s in zip(rtol, error, seconds, strict=True):
-        axes[0].annotate(f"{r:.0e}", (s * 1e3, e), fontsize=6)
+    for (_, label, _), marker in zip(QUADRATURE_CASES, ("o-", "s--"), strict=True):
+        rtol, error, seconds = map(np.array, zip(*[r[1:] for r in quadrature if r[0] == label],
+                                                 strict=True))  # fmt: skip
+        axes[0].loglog(seconds * 1e3, error, marker, label=label)
+        for r, e, s in zip(rtol, error, seconds, strict=True):
+            axes[0].annotate(f"{r:.0e}", (s * 1e3, e), fontsize=6)
     axes[0].set(xlabel="time [ms]", ylabel="max relative error", title="Eq. 4.2 quadrature")
+    axes[0].legend(frameon=False, fontsize=7)
     for name, marker in (("superstat", "o"), ("numba-stats", "s"), ("scipy t.ppf", "^")):
         chosen = [row for row in quantiles if row[1] == name]
         if chosen:
