@@ -618,8 +618,8 @@ def _placebo_table(placebo: dict, runs: int) -> list[str]:
         return [*lines, "Not measured: it needs the noise row (the factor seed only).", ""]
     lines += [f"The preset's {runs} seeds and the noise row's {runs} fresh ones, up to "
               f"{2 * runs} runs of one scene (a run that left no track is left out), split "
-              "into two halves in every way where there are at most "
-              f"{PLACEBO_SPLITS} ways (each counted below), else in {PLACEBO_SPLITS} ways "
+              "into two halves in every way where the runs are even in number and the ways "
+              f"at most {PLACEBO_SPLITS} (each counted below), else in {PLACEBO_SPLITS} ways "
               "drawn at random (seed 0), paired in order and compared as a level is with the "
               "preset: no effect at all, so every star is chance. A test that held its 5 % "
               "would star 5 % of the splits; read each factor's stars below against its "

@@ -268,11 +268,12 @@ class NonlinearDiffusionPDE(PDEBase):
             elif span < 1e-4:
                 dt = max(1e-6 * span, resolution)
         try:
-            # scipy's BDF keeps its differences in np.empty rows and, in its first steps,
+            # scipy's BDF keeps its differences in np.empty rows and, at its first step,
             # subtracts a row not yet written ("D[order + 2] = d - D[order + 1]"): garbage
-            # that is sometimes NaN made numpy warn "invalid value encountered in subtract"
-            # on the user's screen (dem reproduce), though the row is overwritten before use
-            # and the result is the same to the last bit; the result is checked below
+            # that is sometimes a signalling NaN made numpy warn "invalid value encountered
+            # in subtract" on the user's screen (dem reproduce), though the row is
+            # overwritten before use and the result is the same to the last bit; the
+            # result is checked below
             with np.errstate(invalid="ignore") if solver == "scipy" else nullcontext():
                 result = super().solve(state, (t_start, t_end), dt, tracker, solver=solver,
                                        **kwargs)  # fmt: skip
