@@ -221,6 +221,43 @@ def test_placebo_rates_count_the_paired_tests_stars_over_every_halving():
         placebo_rates(tracks, {"phi": phi[:7]})
 
 
+def test_a_run_without_tracks_leaves_the_placebo_the_others_relabelled(monkeypatch):
+    # a finished run that left no track has no label in the outlet's tracks: the placebo
+    # refused the gap ("labelled 0..R-1") and aborted the study after its whole analysis
+    from types import SimpleNamespace
+
+    import dem.analyze
+    import dem.fidelity as fidelity_module
+
+    rng = np.random.default_rng(14)
+    seeds = [0, 1, 2, 6, 7, 8]
+    runs = [SimpleNamespace(summary=SimpleNamespace(seed=s)) for s in seeds]
+    labels = np.repeat([0, 2, 3, 4, 5], 3)  # run 1 (seed 1) left no track
+    tracks = Tracks.from_arrays(fractional_brownian_tracks([60] * labels.size, 1.5, rng),
+                                runs=labels)  # fmt: skip
+    monkeypatch.setattr(dem.analyze, "outlet_data", lambda done, *_: SimpleNamespace(tracks=tracks))
+    seen = {}
+    monkeypatch.setattr(fidelity_module, "placebo_rates",
+                        lambda t, per_run: seen.update(tracks=t, per_run=per_run))  # fmt: skip
+    phi = {s: 0.88 + 0.001 * s for s in seeds}
+
+    def entry(chosen):
+        values = {s: phi[s] for s in chosen}
+        return (
+            3,
+            [r for r in runs if r.summary.seed in chosen],
+            {},
+            {"phi": PerSeed("runs", float(np.mean(list(values.values()))), values)},
+            {},
+        )
+
+    fidelity_module._placebo_of(entry([0, 1, 2]), entry([6, 7, 8]))
+    assert np.array_equal(np.unique(seen["tracks"].run), np.arange(5))
+    assert np.array_equal(seen["tracks"].positions, tracks.positions)
+    # the per-run values follow the runs that kept a label, seed 1's left out
+    assert seen["per_run"] == {"phi": [phi[s] for s in (0, 2, 6, 7, 8)]}
+
+
 def _arrays(tracks):
     return np.split(tracks.positions, tracks.offsets[1:-1])
 
