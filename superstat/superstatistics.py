@@ -512,19 +512,27 @@ def _group_jackknife(beta, group_of_window, noise: float, whole, confidence: flo
     return (c * math.exp(-half[0]), high), (b * math.exp(-half[2]), b * math.exp(half[2]))
 
 
-def _separation_jackknife(standard, group_of_series, ratio: float, confidence: float):
+def _separation_jackknife(standard, x_sums, group_of_series, ratio: float, confidence: float):
     """tau_beta/tau_u's interval from the delete-one-group jackknife of its logarithm (t on
     groups - 1 degrees of freedom), each replicate step 5 on the series outside one group:
     u centred on their own pooled mean before ln|u| (ln|u - c| moves with c wherever u is
-    near 0), lags to a quarter of their longest."""
+    near 0), lags to a quarter of their longest. ``x_sums``: the whole's lag sums of u,
+    which serve (their rows outside the group) wherever that lag count is the whole's."""
+    whole_lag = x_sums["products"].shape[1] - 1
     replicates = []
     for label in np.unique(group_of_series):
-        kept = [p for p, g in zip(standard, group_of_series, strict=True) if g != label]
+        outside = group_of_series != label
+        kept = [p for p, k in zip(standard, outside, strict=True) if k]
         centre = float(np.concatenate(kept).mean())
         logs = [np.log(np.maximum(np.abs(p - centre), _SMALLEST_ABS)) for p in kept]
         max_lag = max(1, max(p.size for p in kept) // 4)
+        rows = (
+            {name: values[outside] for name, values in x_sums.items()}
+            if max_lag == whole_lag
+            else _lag_sums(kept, max_lag)
+        )
         tau_u, tau_beta, _, _ = _time_scales(
-            _lag_sums(kept, max_lag), _lag_sums(logs, max_lag), np.ones((1, len(kept)))
+            rows, _lag_sums(logs, max_lag), np.ones((1, len(kept)))
         )
         replicates.append(float(tau_beta[0] / tau_u[0]))
     half = float(jackknife_half_width(np.log(replicates), confidence))
@@ -654,7 +662,9 @@ def superstatistics_from_series(
     tau_u, tau_beta, cut_u, cut_beta = (float(v[0]) for v in _time_scales(x_whole, y_whole, whole))
     ratio = tau_beta / tau_u
     if group_of_series is not None and np.unique(group_of_series).size >= 3:
-        ratio_interval = _separation_jackknife(standard, group_of_series, ratio, confidence)
+        ratio_interval = _separation_jackknife(
+            standard, x_whole, group_of_series, ratio, confidence
+        )
         separation_method = f"jackknife over {np.unique(group_of_series).size} groups"
     else:
         length = max(_SEGMENT_CUTOFFS * int(max(cut_u, cut_beta, 1)), math.isqrt(pooled.size))
