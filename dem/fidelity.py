@@ -109,6 +109,7 @@ class LevelResult:
     numbers: dict  # name -> Estimate
     wall_time: tuple[float, float]  # s of one core: median per run after the fill, and fill
     per_seed: dict = field(default_factory=dict)  # name -> PerSeed
+    notes: list = field(default_factory=list)  # what could not be measured, and why
 
 
 def paired_shift(mine: PerSeed, theirs: PerSeed, confidence: float = 0.95):
@@ -199,21 +200,22 @@ def _mean(values) -> Estimate:
 
 def level_numbers(
     runs: list, rng: np.random.Generator, stretch: tuple[float, float] | None = None
-) -> tuple[dict, dict, dict]:
+) -> tuple[dict, dict, dict, list]:
     """The study's numbers of one outlet's finished runs, the same by seed (:class:`PerSeed`,
-    for paired comparisons), and the clock/lag fits (for the analysis-only factor).
+    for paired comparisons), the clock/lag fits (for the analysis-only factor), and the
+    notes of the fits that could not be made (why a number is not measured).
     ``stretch``: the reference level's time-clock lag range (tau); where given, the time-clock
     exponents are fitted over it as well (``alpha_*_time_preset``): a level whose frames come
     at another interval spans another stretch of the discharge over the default lags."""
     from .analysis.drift import frame_drift, global_drift
-    from .analysis.report.statistics import _early_mean, _fit, outlet_statistics
+    from .analysis.report.statistics import _early_mean, outlet_statistics
     from .analyze import outlet_data
     from .runfile import tracks_from
 
     data = outlet_data(runs, "", None)
     result = outlet_statistics(data, rng=rng)
     seeds = [r.summary.seed for r in runs]
-    numbers, per_seed = {}, {}
+    numbers, per_seed, notes = {}, {}, list(result.notes)
     numbers |= _fit_estimates(result.msd_fit, "alpha", "distance")
     numbers |= _fit_estimates(result.msd_fit_time, "alpha", "time")
     per_seed |= _fit_per_seed(result.msd_fit, seeds, "alpha", "distance")
@@ -245,18 +247,30 @@ def level_numbers(
     # the clock and lag-range factor: fits over fixed stretches of mean fall
     corrected = frame_drift(data.tracks).corrected_tracks()
     if stretch is not None:
-        same = _fit(corrected, [], "", time_range=stretch)
+        same = _noted_fit(corrected, notes, "time clock, preset's stretch", time_range=stretch)
         numbers |= _fit_estimates(same, "alpha", "time_preset")
         per_seed |= _fit_per_seed(same, seeds, "alpha", "time_preset")
     interval, per_frame = result.frame_interval, data.resolution
     clocks = {"default lags": (result.msd_fit, result.msd_fit_time)}
     for low, high in ((0.0, 1.0), (1.0, 2.0)):
         lags = (max(1, round(low / per_frame)), round(high / per_frame))
-        notes: list = []
-        distance = _fit(corrected, notes, "", lag_range=lags)
-        in_time = _fit(corrected, notes, "", time_range=(lags[0] * interval, lags[1] * interval))
-        clocks[f"{low:g}-{high:g} d fallen"] = (distance, in_time)
-    return numbers, per_seed, clocks
+        fallen = f"{low:g}-{high:g} d fallen"
+        distance = _noted_fit(corrected, notes, f"distance clock, {fallen}", lag_range=lags)
+        in_time = _noted_fit(corrected, notes, f"time clock, {fallen}",
+                       time_range=(lags[0] * interval, lags[1] * interval))  # fmt: skip
+        clocks[fallen] = (distance, in_time)
+    return numbers, per_seed, clocks, notes
+
+
+def _noted_fit(tracks, notes: list, label: str, **options):
+    """The report's MSD fit (None where it cannot be made), with the reason in ``notes``, and
+    the fit's own note (an exponent or interval it could not give) as well."""
+    from .analysis.report.statistics import _fit
+
+    fit = _fit(tracks, notes, label, **options)
+    if fit is not None and fit.note:
+        notes.append(f"MSD fit ({label}): {fit.note}")
+    return fit
 
 
 Q_INCREMENTS = 20_000  # per run and component: the per-run fit's (random) share
@@ -487,22 +501,22 @@ def study(
         if key not in cache:
             paths = [run_path(runs_dir, scene, s) for s in range(level.seed0, level.seed0 + runs)]
             done = [r for r in (read_run(p) for p in paths if p.is_file()) if r.summary.finished]
-            numbers, per_seed, fits = (
+            numbers, per_seed, fits, notes = (
                 level_numbers(done, rng, _preset_stretch(cache, bases[case], level))
                 if done
-                else ({}, {}, {})
+                else ({}, {}, {}, ["no finished run"])
             )
             if not level.slug and not level.seed0:  # over its own stretch, by definition
                 for axis in "xz":
                     for table in (numbers, per_seed):
                         if f"alpha_{axis}_time" in table:
                             table[f"alpha_{axis}_time_preset"] = table[f"alpha_{axis}_time"]
-            cache[key] = (len(paths), done, numbers, per_seed, fits)
-        count, done, numbers, per_seed, fits = cache[key]
+            cache[key] = (len(paths), done, numbers, per_seed, fits, notes)
+        count, done, numbers, per_seed, fits, notes = cache[key]
         if not level.slug and not level.seed0:
             clocks[case] = fits
         rows.append(LevelResult(name, level.label, case, count, len(done), numbers,
-                                _wall_times(done), per_seed))  # fmt: skip
+                                _wall_times(done), per_seed, notes))  # fmt: skip
     placebo = {}
     for case, base in bases.items():
         reference, fresh_seeds = cache.get((base.name, 0)), cache.get((base.name, runs))
@@ -650,6 +664,9 @@ def write_fidelity(out: Path, rows: list[LevelResult], clocks: dict, *, scale: s
             lines += _table(group, [f"{q}_pooled" for q in pooled])
             lines += _table(group, [f"{q}_profile" for q in pooled])
         lines += [f"Shifts from {group[0].level}: {conclusion(group)}.", ""]
+        noted = [f"- {row.level} ({row.outlet}): {note}" for row in group for note in row.notes]
+        if noted:
+            lines += ["Not measured, and why:", "", *noted, ""]
     path = out / "fidelity.md"
     path.write_text("\n".join(lines))
     return path

@@ -26,10 +26,12 @@ from dem.fidelity import (
     conclusion,
     factors,
     fidelity,
+    level_numbers,
     level_scene,
     paired_shift,
     placebo_rates,
     study,
+    write_fidelity,
 )
 from dem.runfile import read_run, read_summary
 from dem.scenes.silo import PRESETS, load_scene
@@ -140,6 +142,22 @@ def test_the_time_clock_over_the_preset_s_stretch_is_paired_as_well():
     line = conclusion(rows)
     assert "preset's stretch" not in line
     assert "not measured: alpha_z time, q_z (b), phi" in line  # the key numbers only
+
+
+def test_why_a_number_is_not_measured_is_written_under_its_factor(tmp_path):
+    # a level's failed fit showed as "not measured" in the conclusion, its reason dropped
+    estimate = Estimate(0.9, 0.88, 0.92)
+    why = "MSD fit (time clock, preset's stretch) not made: fewer than 2 lags"
+    rows = [
+        LevelResult("f", "preset", "11 d", 6, 6, {"phi": estimate}, (1.0, 1.0)),
+        LevelResult("f", "other", "11 d", 6, 6, {"phi": estimate}, (1.0, 1.0), notes=[why]),
+        LevelResult("g", "preset", "11 d", 6, 6, {"phi": estimate}, (1.0, 1.0)),
+    ]
+    text = write_fidelity(tmp_path, rows, {}, scale="tiny", runs=6, ensemble_time=1.0,
+                          failed=[]).read_text()  # fmt: skip
+    factor_f, factor_g = text.split("## f\n")[1].split("## g\n")
+    assert f"Not measured, and why:\n\n- other (11 d): {why}\n" in factor_f
+    assert "Not measured" not in factor_g  # a factor whose fits were all made
 
 
 def test_the_preset_s_stretch_is_its_time_clock_fit_s_range():
@@ -370,6 +388,11 @@ def test_a_small_study_end_to_end(tmp_path):
         runs = [read_run(run_path(out / "runs", scene, seed)) for seed in (0, 1)]
         return outlet_data(runs, "", None).tracks
 
+    # a stretch the runs never reach: the fit fails, and says why
+    runs = [read_run(run_path(out / "runs", noclip, seed)) for seed in (0, 1)]
+    numbers, _, _, notes = level_numbers(runs, np.random.default_rng(0), (1e3, 2e3))
+    assert math.isnan(numbers["alpha_x_time_preset"].value)
+    assert any(n.startswith("MSD fit (time clock, preset's stretch) not made: ") for n in notes)
     stretch = _time_clock_fit(tracks_of(base)).time_range  # the report's default lags
     assert _time_clock_fit(tracks_of(noclip)).time_range != stretch  # else it could not tell
     same = fit_msd_exponent(frame_drift(tracks_of(noclip)).corrected_tracks(), time_range=stretch)
