@@ -68,9 +68,32 @@ class NonlinearDiffusionPDE(PDEBase):
 
     def _coefficients(self, grid):
         geometry = self.geometry(grid)
-        # D A / h at interior faces; the two outer faces carry no flux.
-        conductance = self.diffusivity * geometry.face_areas[1:-1] / geometry.centre_spacing
-        return conductance, 1.0 / geometry.volumes
+        # D A / h at interior faces; the two outer faces carry no flux. A/h first: D A alone
+        # overflowed where D A/h did not (D = 1e200 on a disk 4e147 wide)
+        with np.errstate(over="ignore"):  # refused below
+            conductance = self.diffusivity * (geometry.face_areas[1:-1] / geometry.centre_spacing)
+        if not np.all(np.isfinite(conductance)):
+            raise InputError(
+                f"NonlinearDiffusionPDE: the faces' conductance D A/h must be finite in "
+                f"float64, got inf with D = {self.diffusivity:g} on a grid of extent "
+                f"{float(np.max(np.abs(geometry.faces))):g} in {geometry.dimension}D: rescale "
+                "the coordinate (x -> x/L, D -> D/L^2) or time (t -> t/T, D -> D T)"
+            )
+        inverse_volume = 1.0 / geometry.volumes
+        coupling = np.zeros(inverse_volume.size)  # (G_left + G_right)/V: D/h^2, a rate
+        coupling[:-1] += conductance
+        coupling[1:] += conductance
+        with np.errstate(over="ignore"):
+            coupling *= inverse_volume
+        if not np.all(np.isfinite(coupling)):
+            cell = int(np.flatnonzero(~np.isfinite(coupling))[0])
+            raise InputError(
+                f"NonlinearDiffusionPDE: the rate D A/(h V) of cell {cell} must be finite in "
+                f"float64, got inf with D = {self.diffusivity:g} and cells "
+                f"{geometry.volumes[cell]:.3g} wide: rescale the coordinate (x -> x/L, "
+                "D -> D/L^2) or time (t -> t/T, D -> D T)"
+            )
+        return conductance, inverse_volume
 
     def evolution_rate(self, state: ScalarField, t: float = 0) -> ScalarField:
         conductance, inverse_volume = self._coefficients(state.grid)
@@ -119,12 +142,13 @@ class NonlinearDiffusionPDE(PDEBase):
         data = np.asarray(state.data)
         smallest = float(np.min(data[data > 0]))
         conductance, inverse_volume = self._coefficients(state.grid)
-        coefficient = 2.0 * float(np.max(conductance)) * float(np.max(inverse_volume))
+        # in logs: the product of the largest G and 1/V may itself leave float64
+        log_coefficient = (
+            math.log(2.0) + math.log(np.max(conductance)) + math.log(np.max(inverse_volume))
+        )
         # nu p^(nu - 1) times the largest G/V <= float64's largest needs p above this (the
         # Jacobian does not change under p = a p', D -> D a^(nu - 1): no rescaling helps)
-        floor = math.exp(
-            (_LOG_LARGEST - math.log(self.nu) - math.log(coefficient)) / (self.nu - 1.0)
-        )
+        floor = math.exp((_LOG_LARGEST - math.log(self.nu) - log_coefficient) / (self.nu - 1.0))
         raise InputError(
             f"{where}: the Jacobian nu p^(nu - 1) D A/(h V) overflows at the smallest density "
             f"{smallest:.3g} (nu = {self.nu:g}): set densities below about {floor:.3g} to 0 "

@@ -20,6 +20,8 @@ from pde import CartesianGrid, PolarSymGrid, SphericalSymGrid
 from superstat import _checks
 from superstat._checks import InputError, InputTypeError
 
+_SMALLEST_NORMAL = float(np.finfo(np.float64).tiny)
+
 
 @dataclass(frozen=True)
 class SinhStretch:
@@ -70,30 +72,41 @@ class Geometry:
         ``scaling_check``, 7e-4 radially (the reconstruction's own error is measured in
         ``docs/nldiffusion.md``).
         """
-        points, weights, centroids = self._cell_quadrature
-        slopes = np.gradient(density, centroids)
-        line = density[:, None] + slopes[:, None] * (points - centroids[:, None])
+        points, weights, centroids, extent = self._cell_quadrature
+        slopes = np.gradient(density, centroids / extent)
+        line = density[:, None] + slopes[:, None] * (points - (centroids / extent)[:, None])
         # in units of the grid's extent and of the peak, so that r^2 p dV cannot underflow
         # where <x^2> itself is a normal float (a Barenblatt of mass 1e-200 at nu = 2 spans
-        # 1e-66: its integrand was 1e-332, and <x^2> read 0)
-        extent, peak = np.max(np.abs(points)), np.max(np.abs(line))  # float64: no raise
+        # 1e-66: its integrand was 1e-332, and <x^2> read 0); the line keeps each cell's
+        # mass, so the same sum without r^2 is the mass
+        peak = np.max(np.abs(line))
         if peak == 0.0:
             return math.nan  # no mass: no mean
-        volume = extent**self.dimension
-        integral = np.sum((weights / volume) * (points / extent) ** 2 * (line / peak))
-        return float(integral * (peak / np.float64(self.mass(density)) * volume) * extent**2)
+        line = line / peak
+        ratio = float(np.sum(weights * points**2 * line) / np.sum(weights * line))
+        with np.errstate(over="ignore"):
+            moment = ratio * extent**2
+        if ratio > 0 and not _SMALLEST_NORMAL <= moment < math.inf:
+            raise InputError(
+                f"second_moment: <r^2> = {ratio:.6g} x (the grid's extent {extent:g})^2 is "
+                "outside float64's normal range: rescale the coordinate (and D with it)"
+            )
+        return moment
 
     @cached_property
-    def _cell_quadrature(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """3-point Gauss-Legendre nodes and weights (times the measure r^(d-1)) per cell."""
+    def _cell_quadrature(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """3-point Gauss-Legendre nodes and weights (times the measure r^(d-1)) per cell, in
+        units of the grid's extent (so that r^(d+1) stays in float64 on any grid whose cell
+        volumes do), the cells' centroids, and the extent."""
+        extent = float(np.max(np.abs(self.faces)))
         nodes, node_weights = np.polynomial.legendre.leggauss(3)
-        low, high = self.faces[:-1, None], self.faces[1:, None]
+        low, high = self.faces[:-1, None] / extent, self.faces[1:, None] / extent
         points = 0.5 * (low + high) + 0.5 * (high - low) * nodes
         weights = 0.5 * (high - low) * node_weights
         if self.dimension > 1:
             weights = weights * _sphere_area(self.dimension) * points ** (self.dimension - 1)
-        centroids = np.sum(weights * points, axis=1) / np.sum(weights, axis=1)
-        return points, weights, centroids
+        centroids = np.sum(weights * points, axis=1) / np.sum(weights, axis=1) * extent
+        return points, weights, centroids, extent
 
 
 def _sphere_area(dimension: int) -> float:
@@ -132,10 +145,18 @@ def geometry_of(grid, stretch: SinhStretch | None = None) -> Geometry:
         if faces[0] < 0:
             raise InputError("geometry_of: a radial grid must start at r >= 0")
         area = _sphere_area(dimension)
-        volumes = area * np.diff(faces**dimension) / dimension
-        face_areas = area * faces ** (dimension - 1)
-    if np.any(volumes <= 0):
-        raise InputError("geometry_of: cells must have positive volume")
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):  # refused below
+            volumes = area * np.diff(faces**dimension) / dimension
+            face_areas = area * faces ** (dimension - 1)
+    # the volumes r^(d-1) dr and areas r^(d-1) carry the mass: both must be normal floats
+    measures = np.concatenate([volumes, face_areas[face_areas > 0]])
+    normal = (measures >= _SMALLEST_NORMAL) & (measures < math.inf)
+    if not np.all(normal):
+        raise InputError(
+            f"geometry_of: the cells' volumes and face areas must be normal float64 numbers, "
+            f"got {measures[~normal][0]:.3g} on a grid of extent {float(np.max(np.abs(faces))):g}"
+            f" in {dimension}D: rescale the coordinate (and D with it)"
+        )
     return Geometry(dimension, centres, faces, volumes, face_areas)
 
 

@@ -213,14 +213,8 @@ def scaling_check(
     mass_error = float(np.max(np.abs(masses - masses[0])) / masses[0])
     finite = bool(np.isfinite(float(exact.second_moment(t1, nu, D, mass, dimension))))
     if finite:
+        # finite: second_moment refuses a <x^2> outside float64's normal range
         alpha = tracker.fitted_exponent()
-        if not math.isfinite(alpha):  # a finite <x^2> that float64 could not integrate
-            raise InputError(
-                f"{where}: <x^2> is finite at nu = {nu} in d = {dimension} but was not "
-                f"integrable in float64 on a grid of half-width {domain.half_width:.3g} "
-                f"(mass = {mass:g}, D = {D:g}): take a mass and D nearer 1 (the exponent "
-                "depends on neither)"
-            )
         alpha_exact = exact.msd_exponent(nu, dimension)
         # invert 2/(d (nu - 1) + 2) for nu, then q = 2 - nu (d = 1: q = 3 - 2/alpha)
         q_from_alpha = 2.0 - (1.0 + (2.0 / alpha - 2.0) / dimension)

@@ -520,6 +520,45 @@ def test_a_p_to_the_nu_that_underflows_during_the_run_is_named():
         tiny.solve(ScalarField(GRID, a * start), (1.0, 10.0), tracker=None)
 
 
+@pytest.mark.parametrize("dimension", [1, 2, 3])
+@pytest.mark.parametrize("extent", [1e-100, 1e100])
+def test_the_second_moment_is_scale_free(dimension, extent):
+    # in units of the grid's extent: r^(d+1) of the centroids' weights overflowed (2D at
+    # 1e150, 3D at 1e100) or underflowed to 0/0 (2D at 1e-150, 3D at 1e-100)
+    def moment(scale):
+        grid = CartesianGrid([(-scale, scale)], 64) if dimension == 1 else (
+            nldiffusion.radial_grid(scale, 64, dimension)[0])  # fmt: skip
+        r = grid.axes_coords[0] / scale
+        return nldiffusion.geometry_of(grid).second_moment(np.exp(-16 * r**2)) / scale**2
+
+    assert moment(extent) == pytest.approx(moment(1.0), rel=1e-12)
+
+
+def test_a_grid_or_moment_beyond_float64_is_named():
+    with pytest.raises(ValueError, match=r"geometry_of: the cells' volumes and face areas must "
+                                         r"be normal float64 numbers, got inf on a grid of "
+                                         r"extent 1e\+150 in 3D: rescale"):  # fmt: skip
+        nldiffusion.geometry_of(nldiffusion.radial_grid(1e150, 64, 3)[0])
+    with pytest.raises(ValueError, match=r"geometry_of: .* got 0 on a grid of extent 1e-150"):
+        nldiffusion.geometry_of(nldiffusion.radial_grid(1e-150, 64, 3)[0])
+    # <x^2> ~ 1e-401 on a line 1e-200 wide: it read 0
+    tiny = CartesianGrid([(-1e-200, 1e-200)], 64)
+    message = r"second_moment: <r\^2> = .* x \(the grid's extent 1e-200\)\^2 is outside float64"
+    with pytest.raises(ValueError, match=message):
+        nldiffusion.geometry_of(tiny).second_moment(np.ones(64))
+    # a rate D/h^2 beyond float64: scipy's "Factor is exactly singular" before
+    for D, width in ((1e300, 1e-3), (1.0, 1e-160)):
+        grid = CartesianGrid([(-width, width)], 64)
+        message = r"NonlinearDiffusionPDE: the rate D A/\(h V\) of cell 0 must be finite in float64"
+        with pytest.raises(ValueError, match=message):
+            nldiffusion.NonlinearDiffusionPDE(2.0, D).solve(ScalarField(grid, 1.0), 1e-3,
+                                                             tracker=None)  # fmt: skip
+    # a conductance D A/h beyond float64: a NaN in evolution before
+    with pytest.raises(ValueError, match=r"the faces' conductance D A/h must be finite"):
+        nldiffusion.NonlinearDiffusionPDE(2.0, 1e308).solve(ScalarField(GRID, 1.0), 1e-3,
+                                                           tracker=None)  # fmt: skip
+
+
 def test_a_jacobian_that_overflows_is_named():
     # nu p^(nu - 1) at p = 5e-324 and nu = 0.02 is inf: the solvers stopped with scipy's own
     # "Factor is exactly singular" (BDF) or a NaN in evolution (LSODA)

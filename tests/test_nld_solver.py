@@ -219,7 +219,6 @@ def test_the_exponent_does_not_depend_on_the_mass(nu, mass):
     assert tiny.l1_error == pytest.approx(unit.l1_error, rel=1e-3)
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # numpy's, at 1e100
 def test_a_mass_whose_start_leaves_float64_is_refused():
     # at nu = 0.5 a mass of 1e-250 spreads to densities below 5e-324: the start was all 0,
     # and the check returned l1_error 0 and mass_error nan without a word
@@ -229,11 +228,22 @@ def test_a_mass_whose_start_leaves_float64_is_refused():
         scaling_check(0.5, mass=1e-250)
     with pytest.raises(ValueError, match=r"p\^nu leaves float64's normal range"):
         scaling_check(2.0, mass=1e-250)  # the peak 7.8e-168 squared
-    # D = 1e100 in 3D: a grid 1e91 wide, whose r^2 dr weights times r overflow; alpha was nan
-    # with an empty note
-    with pytest.raises(ValueError, match=r"<x\^2> is finite at nu = 0.7 in d = 3 but was not "
-                                         r"integrable in float64"):  # fmt: skip
-        scaling_check(0.7, D=1e100, dimension=3)
+
+
+@pytest.mark.parametrize(
+    ("nu", "D", "dimension"), [(0.7, 1e100, 3), (0.7, 1e200, 2), (0.7, 1e-200, 2)]
+)
+def test_the_exponent_does_not_depend_on_D(nu, D, dimension):
+    # x = L x' with D = L^2 D' leaves the exponent alone. D = 1e100 in 3D (a ball 1e91 wide)
+    # was refused as not integrable: the quadrature's r^2 dr weights times r overflowed; D =
+    # 1e200 on a disk 4e147 wide was refused for a Jacobian overflow at "about inf": D A
+    # overflowed before the division by h
+    scaled, unit = (
+        scaling_check(nu, D=D, dimension=dimension),
+        scaling_check(nu, dimension=dimension),
+    )
+    assert scaled.alpha == pytest.approx(unit.alpha, rel=1e-9)
+    assert scaled.l1_error == pytest.approx(unit.l1_error, rel=1e-3)
 
 
 @pytest.mark.parametrize(("nu", "start"), [(2.0, "gaussian"), (2.0, "box"), (0.5, "gaussian")])
