@@ -37,8 +37,9 @@ variance beta that changes slowly compared with the time u takes to decorrelate.
    variances carry their own sampling noise, which lowers c, while a beta that changes
    within a window raises it; the c interval runs from the lower bootstrap quantile of the
    maximum-likelihood c to the upper one of ``c_noise_free``, c with the noise removed
-   (psi'(c) = Var ln beta - its surrogate mean, the Gamma law's log-variance). Coverage is
-   measured in docs/analysis.md.
+   (psi'(c) = Var ln beta - its surrogate mean, the Gamma law's log-variance), or, where
+   ``c_noise_free`` is the smaller (a law of beta that is not a Gamma law), from its lower
+   quantile to the ML c's upper one. Coverage is measured in docs/analysis.md.
 
 Several independent series (tracks) are pooled: windows, segments and surrogates never
 straddle two series, and the surrogates share one autocovariance (one constant beta for all).
@@ -509,9 +510,22 @@ def _group_jackknife(beta, group_of_window, noise: float, whole, confidence: flo
     with np.errstate(invalid="ignore"):  # an infinite noise-free c: nan, an open upper end
         half = jackknife_half_width(np.log(np.array(replicates)), confidence)
     c, free, b = whole
-    high = free * math.exp(half[1])
-    high = high if math.isfinite(high) else math.inf
-    return (c * math.exp(-half[0]), high), (b * math.exp(-half[2]), b * math.exp(half[2]))
+    with np.errstate(invalid="ignore"):
+        ml = (c * math.exp(-half[0]), c * math.exp(half[0]))
+        noise_free = (free * math.exp(-half[1]), free * math.exp(half[1]))
+    b_interval = (b * math.exp(-half[2]), b * math.exp(half[2]))
+    return _bracket(c, ml, free, noise_free), b_interval
+
+
+def _bracket(c: float, ml: tuple, free: float, noise_free: tuple) -> tuple[float, float]:
+    """c's interval: from the lower end of the smaller of the ML c and the noise-free c to
+    the upper end of the larger (the window noise lowers the first, a beta that changes
+    within a window raises the second: c lies between them). Where the noise-free c is the
+    smaller (a law of beta whose ln spreads more than a Gamma law's of the ML shape: 5 % of
+    the series at 6 times the spread) the bracket turns round, rather than running from
+    the ML c's lower end down to the noise-free c's upper one."""
+    low, high = (ml[0], noise_free[1]) if c <= free else (noise_free[0], ml[1])
+    return float(low), float(high) if math.isfinite(high) else math.inf
 
 
 def _floor_note(cut: float, unvarying: bool = False) -> str:
@@ -724,10 +738,12 @@ def superstatistics_from_series(
     free_star = np.full(resamples, np.inf)
     free_star[excess_star > 0] = _trigamma_inverse(excess_star[excess_star > 0])
     c_noise_free = float(_trigamma_inverse(statistic - noise)) if statistic > noise else math.inf
-    c_interval = (
-        float(np.quantile(c_star, level / 2)),
-        float(np.quantile(free_star, 1 - level / 2, method="inverted_cdf")),  # may be inf
-    )
+    c_interval = _bracket(
+        c,
+        tuple(np.quantile(c_star, [level / 2, 1 - level / 2])),
+        c_noise_free,
+        tuple(np.quantile(free_star, [level / 2, 1 - level / 2], method="inverted_cdf")),
+    )  # the noise-free c's quantiles may be inf
     b_interval = tuple(float(v) * unit for v in np.quantile(b_star, [level / 2, 1 - level / 2]))
     interval_method = "block bootstrap"
     # the groups that hold windows (a group of series all shorter than T holds none)
@@ -776,6 +792,13 @@ def superstatistics_from_series(
         f"q = {_q_of_c(c):.3g} "
         f"(a constant beta gives c = {float(np.median(null_shapes)):.3g} at this T)."
     )
+    if c_noise_free < c:
+        statement += (
+            f" The noise-free c {c_noise_free:.3g} lies below the ML c: ln beta spreads more "
+            "than a Gamma law of the ML shape allows, so the interval runs from the first's "
+            "lower end to the second's upper one, and the chi-squared class (Eq. 4.3) is in "
+            "doubt."
+        )
     reasons = []
     if not resolved:
         reasons.append(

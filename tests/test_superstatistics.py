@@ -368,6 +368,26 @@ def test_grouped_intervals_are_the_jackknife_of_the_fits_without_each_group():
     assert short.interval_method == "block bootstrap"  # 2 groups with windows, not 3
 
 
+def test_a_noise_free_c_below_the_ml_c_turns_the_bracket_round():
+    # 5 % of the series at 6 times the spread: ln beta spreads more than a Gamma law of the
+    # ML shape allows, so the noise-free c is the smaller; the interval ran from the ML c's
+    # lower end down to the noise-free c's upper one, (2.71, 2.16), and the report's verdict
+    # on it raised (no report was written)
+    from dem.analysis.report.table import beck_row
+
+    rng = np.random.default_rng(1)
+    series = [(6.0 if k % 20 == 0 else 1.0) * rng.standard_normal(399) for k in range(300)]
+    for groups in (None, np.arange(300) // 60):
+        s = superstatistics_from_series(series, groups=groups, surrogates=99, resamples=200)
+        assert s.c_noise_free < s.c
+        low, high = s.c_interval
+        assert low < s.c_noise_free < s.c < high
+        assert s.q_interval[0] < s.q < s.q_interval[1]
+        assert f"The noise-free c {s.c_noise_free:.3g} lies below the ML c" in s.statement
+    assert s.interval_method == "jackknife over 5 groups"
+    assert beck_row("11 d", s).cells[-1].split()[0] in ("agrees", "inconclusive", "differs")
+
+
 def test_tracks_that_share_their_runs_flow_need_the_jackknife_over_runs():
     # each run's tracks share its precision level (its flow): the bootstrap over blocks of
     # windows takes them as independent, and its c interval is too narrow for the spread of
