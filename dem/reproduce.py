@@ -316,7 +316,7 @@ def sensitivity_numbers(data: "OutletData") -> SensitivityNumbers:
     except InputError:  # no q-Gaussian fits: a nan row, as in the report
         q, interval = math.nan, [math.nan, math.nan]
     if runs.size >= JACKKNIFE_RUNS and math.isfinite(q):
-        interval = _jackknife_q(values, run, runs, q)
+        interval = _jackknife_q(values, run, runs, q)[0]
     msd_fit = _fit(reading.corrected_tracks(), [], "reading b, default lags")
     rates = [s.flow_rate for s in data.summaries if s.flow_rate is not None]
     stages = data.stages

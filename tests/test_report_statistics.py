@@ -17,7 +17,7 @@ def _runs(qs, size, rng):
 
 def _widths(values, run):
     fit = fit_qgaussian(values, loc=0.0)
-    low, high = _jackknife_q(values, run, np.unique(run), fit.q)
+    (low, high), _ = _jackknife_q(values, run, np.unique(run), fit.q)
     assert low < fit.q < high
     return high - low, fit.q_interval[1] - fit.q_interval[0], (low, high)
 
@@ -44,7 +44,8 @@ def test_a_run_that_fits_no_q_gaussian_gives_no_interval():
     values = np.array([0.0] * 50 + [1.0] * 5 + list(np.linspace(-1, 1, 20)))
     run = np.array([0] * 55 + [1] * 20)
     # leaving out run 1 leaves values on two points: no q-Gaussian fits them
-    assert np.all(np.isnan(_jackknife_q(values, run, np.array([0, 1]), 1.5)))
+    interval, left = _jackknife_q(values, run, np.array([0, 1]), 1.5)
+    assert np.all(np.isnan(interval)) and np.all(np.isnan(left))
 
 
 @pytest.mark.parametrize("seed", [3])
@@ -53,7 +54,8 @@ def test_the_jackknife_matches_its_definition(seed):
     q = fit_qgaussian(values, loc=0.0).q
     left = np.array([fit_qgaussian(values[run != r], loc=0.0).q for r in range(3)])
     error = np.sqrt(2 / 3 * np.sum((left - left.mean()) ** 2))
-    low, high = _jackknife_q(values, run, np.arange(3), q)
+    (low, high), replicates = _jackknife_q(values, run, np.arange(3), q)
+    np.testing.assert_allclose(replicates, left, rtol=1e-12)
     assert high - q == pytest.approx(4.3026527297 * error, rel=1e-9)  # t_{0.975, 2}
     assert q - low == pytest.approx(high - q, rel=1e-12)
 

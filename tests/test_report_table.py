@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from dem.analysis.report import Row, mean_over_runs, verdict
 
@@ -191,6 +192,12 @@ def test_intervals_over_dependent_units_give_no_verdict(one_numba_thread):
     # c is judged against Eq. 3.1's 1.5; the paper's own exponent's c is given beside it
     (c_x,) = [r for r in msd if r.quantity.startswith("c = 1/(q-1) - 1/2 from alpha_x")]
     assert c_x.paper_text == "1.5 (n = 3, from q = 3/2; the paper's alpha_x = 1.33 gives 1.52)"
+    # alpha = 2/(3 - q) with the data's own q: x is Gaussian (q of its PDF 1) but alpha 1.4
+    # gives q 1.57, which no row said before; one run gives no interval over runs
+    relation = [r for r in one if r.quantity.startswith("relation alpha = 2/(3-q)")]
+    assert len(relation) == 2 and all(r.label.startswith("- (not judged: ") for r in relation)
+    x_relation = next(r for r in three if r.quantity.startswith("relation alpha = 2/(3-q), x"))
+    assert x_relation.verdict == "differs" and x_relation.interval[0] > 0.3
 
 
 def test_an_unjudged_row_without_an_interval_says_so():
@@ -200,6 +207,37 @@ def test_an_unjudged_row_without_an_interval_says_so():
     assert missing.label == "inconclusive (no finite estimate or interval)"
     open_side = compared("D", "q", 1.5, 1.4, (-math.inf, 1.45), not_judged=NOT_JUDGED_PROFILE)
     assert open_side.label == NOT_JUDGED_PROFILE  # open, and still over dependent units
+
+
+def test_the_relation_row_pairs_q_from_alpha_with_the_pdf_s_q_run_by_run():
+    from types import SimpleNamespace
+
+    from dem.analysis.report.table import relation_rows
+
+    # the exponent and q refitted without each of 4 runs, labelled in another order
+    alpha_left, q_left = np.array([1.30, 1.36, 1.33, 1.35]), np.array([1.47, 1.52, 1.49, 1.50])
+    fit = SimpleNamespace(exponent=np.array([1.335, 0.9]), unit="runs",
+                          unit_labels=np.array([0, 1, 2, 3]),
+                          replicates=np.column_stack([alpha_left, alpha_left]))  # fmt: skip
+    order = [2, 0, 3, 1]
+    reading = SimpleNamespace(q=[1.495, 1.5], q_runs=np.array(order),
+                              q_replicates=np.column_stack([q_left[order]] * 2))  # fmt: skip
+    result = SimpleNamespace(msd_fit_time_late=None, msd_fit_time=fit, msd_fit=None,
+                             label="D", readings={"b": reading},
+                             data=SimpleNamespace(resolution=0.01, paper_case=None))  # fmt: skip
+    x, z = relation_rows(result)
+    d = (3 - 2 / alpha_left) - q_left  # the replicates of the difference
+    half = stats.t.ppf(0.975, 3) * math.sqrt(3 / 4 * np.sum((d - d.mean()) ** 2))
+    difference = (3 - 2 / 1.335) - 1.495
+    assert x.value == pytest.approx(difference, rel=1e-12)
+    assert x.interval == pytest.approx((difference - half, difference + half), rel=1e-12)
+    assert x.verdict == "agrees" and x.paper == 0.0  # 0.004 +- 0.018: within 0.15
+    assert z.verdict == "differs"  # alpha 0.9: q 0.78, against the PDF's 1.5
+    # a wider spread over runs: the interval holds 0 but reaches beyond the band
+    fit.replicates[:, 0] = [1.10, 1.60, 1.20, 1.45]
+    assert relation_rows(result)[0].verdict == "inconclusive"
+    reading.q_runs = np.array([0, 1, 2, 4])  # not the MSD fit's runs: no pairing
+    assert relation_rows(result)[0].label.startswith("- (not judged: the MSD fit's runs")
 
 
 def test_a_q_from_alpha_row_without_a_usable_interval_holds_q_not_alpha():

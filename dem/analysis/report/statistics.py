@@ -123,6 +123,10 @@ class ReadingResult:
     q_profile_interval: list  # the profile-likelihood interval (increments independent)
     delta_aic: list  # Gaussian AIC - q-Gaussian AIC (> 0 favours the q-Gaussian)
     pdf: list = field(repr=False)  # DisplacementPDF of x, z
+    # the jackknife's q refitted without each run, (runs, 2), and the runs' labels: for paired
+    # comparisons (empty without the jackknife; NaN for a component it could not make)
+    q_replicates: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 2)))
+    q_runs: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0, int))
 
 
 @dataclass
@@ -192,6 +196,7 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
     runs = np.unique(run)
     method = (f"jackknife over {runs.size} runs" if runs.size >= JACKKNIFE_RUNS
               else "profile likelihood")  # fmt: skip
+    replicates = np.full((runs.size if runs.size >= JACKKNIFE_RUNS else 0, 2), math.nan)
     for component in range(2):
         values = reading.standardised[:, component]
         stds.append(reading_std(reading, component))
@@ -206,7 +211,7 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
             q, profile, delta_aic = math.nan, [math.nan, math.nan], math.nan
         q_interval = profile
         if runs.size >= JACKKNIFE_RUNS and math.isfinite(q):
-            q_interval = _jackknife_q(values, run, runs, q)
+            q_interval, replicates[:, component] = _jackknife_q(values, run, runs, q)
         values_of["q_profile_interval"].append(profile)
         values_of["pvalue"].append(test.pvalue)
         values_of["pvalue_error"].append(test.pvalue_error)
@@ -217,22 +222,26 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         values_of["q_interval"].append(q_interval)
         values_of["delta_aic"].append(delta_aic)
     return ReadingResult(name, int(reading.displacement.shape[0]), stds, pdf=pdfs,
-                         q_interval_method=method, **values_of)  # fmt: skip
+                         q_interval_method=method, q_replicates=replicates,
+                         q_runs=runs if replicates.size else runs[:0], **values_of)  # fmt: skip
 
 
-def _jackknife_q(values: np.ndarray, run: np.ndarray, runs: np.ndarray, q: float) -> list:
+def _jackknife_q(
+    values: np.ndarray, run: np.ndarray, runs: np.ndarray, q: float
+) -> tuple[list, np.ndarray]:
     """The delete-one-run jackknife interval of the pooled q: q +- t_{R-1} times the
-    jackknife standard error. The runs are the independent units; the profile interval
-    treats every increment as one and is many times too narrow (docs/fidelity.md: fresh
-    seeds move q by 0.1-0.2 where the profile interval is +-0.006 wide)."""
-    left_out = []
-    for label in runs:
+    jackknife standard error, and the q refitted without each run. The runs are the
+    independent units; the profile interval treats every increment as one and is many
+    times too narrow (docs/fidelity.md: fresh seeds move q by 0.1-0.2 where the profile
+    interval is +-0.006 wide)."""
+    left_out = np.full(runs.size, math.nan)
+    for k, label in enumerate(runs):
         try:
-            left_out.append(fit_qgaussian(values[run != label], loc=0.0, intervals=False).q)
+            left_out[k] = fit_qgaussian(values[run != label], loc=0.0, intervals=False).q
         except InputError:  # the other runs' increments fit no q-Gaussian
-            return [math.nan, math.nan]
+            return [math.nan, math.nan], np.full(runs.size, math.nan)
     half = float(jackknife_half_width(left_out))
-    return [q - half, q + half]
+    return [q - half, q + half], left_out
 
 
 def _early_mean(observables: dict, name: str) -> float:

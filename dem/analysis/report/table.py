@@ -189,9 +189,7 @@ def theory_rows(result: OutletResult) -> list[Row]:
     from nldiffusion import scaling_check
 
     rows, D = [], result.label
-    fit = result.msd_fit_time_late or result.msd_fit_time
-    if fit is None and result.data.resolution is None:
-        fit = result.msd_fit  # frames at a fixed rate: the frame lag is a time lag
+    fit = _theory_fit(result)
     if fit is None:
         return rows
     for component, axis in enumerate("xz"):
@@ -257,6 +255,89 @@ def theory_rows(result: OutletResult) -> list[Row]:
     return rows
 
 
+def _theory_fit(result: OutletResult):
+    """The MSD fit the theory rows read alpha from: the time clock's (the NLDE's clock), over
+    the late range where there is one; for frames at a fixed rate without times, the frame
+    clock's; None where there is none."""
+    fit = result.msd_fit_time_late or result.msd_fit_time
+    if fit is None and result.data.resolution is None:
+        fit = result.msd_fit  # frames at a fixed rate: the frame lag is a time lag
+    return fit
+
+
+#: how far q from alpha may differ from the PDF's q and still agree: 10 % of Eq. 3.1's q, the
+#: band of the q rows' verdicts
+RELATION_BAND = TOLERANCE * PAPER_Q
+
+
+def relation_rows(result: OutletResult) -> list[Row]:
+    """Section 4's relation alpha = 2/(3 - q) on the data themselves: q from each MSD exponent
+    of :func:`_theory_fit` minus the q of the same component's PDF (reading
+    ``PRIMARY_READING``), paired run by run (the difference refitted without each run: the
+    delete-one-run jackknife, t on runs - 1). The paper reads q = 3/2 from <x^2> ~ t^(4/3),
+    the same as its PDF fit; the rows that judge q from alpha against the paper's alpha only
+    restate the MSD rows, and a Gaussian process with alpha = 4/3 passes them."""
+    fit = _theory_fit(result)
+    reading = result.readings.get(PRIMARY_READING)
+    if fit is None or reading is None:
+        return []
+    rows = []
+    for component, axis in enumerate("xz"):
+        alpha, q_pdf = float(fit.exponent[component]), float(reading.q[component])
+        quantity = (f"relation alpha = 2/(3-q), {axis}: q from alpha_{axis} minus q of the PDF "
+                    f"(reading {PRIMARY_READING})")  # fmt: skip
+        paper_text = "0 (q = 3/2 from both, section 4)"
+        if not (0 < alpha < 3 and math.isfinite(q_pdf)):
+            rows.append(Row(result.label, quantity, paper_text,
+                            f"alpha = {alpha:.3f}, q of the PDF = {q_pdf:.3f}",
+                            "- (no q from alpha, or no q of the PDF)", paper=0.0))  # fmt: skip
+            continue
+        q_alpha = maps.q_from_msd_exponent(alpha)
+        difference = q_alpha - q_pdf
+        text = f"{q_alpha:.3f} - {q_pdf:.3f} = {difference:+.3f}"
+        paired, why = _paired_relation(fit, reading, component)
+        if paired is None:
+            rows.append(Row(result.label, quantity, paper_text, text, f"- (not judged: {why})",
+                            difference, paper=0.0))  # fmt: skip
+            continue
+        interval = (difference - paired, difference + paired)
+        text += f" [{interval[0]:+.3f}, {interval[1]:+.3f}] ({why})"
+        rows.append(Row(result.label, quantity, paper_text, text,
+                        relation_verdict(difference, interval), difference, interval,
+                        0.0))  # fmt: skip
+    return rows
+
+
+def _paired_relation(fit, reading, component: int) -> tuple[float | None, str]:
+    """The half-width of q(alpha) - q(PDF) from the runs' paired replicates, or None and why."""
+    if fit.unit != "runs" or not reading.q_runs.size:
+        return None, "q and alpha need a jackknife over at least 3 runs each"
+    alphas = dict(zip(fit.unit_labels.tolist(), fit.replicates[:, component], strict=True))
+    qs = dict(zip(reading.q_runs.tolist(), reading.q_replicates[:, component], strict=True))
+    if alphas.keys() != qs.keys():
+        return None, "the MSD fit's runs and the PDF's are not the same"
+    runs = sorted(qs)
+    alpha_left = np.array([alphas[r] for r in runs], dtype=float)
+    q_left = np.array([qs[r] for r in runs], dtype=float)
+    if not (np.all(np.isfinite(q_left)) and np.all((alpha_left > 0) & (alpha_left < 3))):
+        return None, "a run left out leaves no exponent or no q"
+    left = (3.0 - 2.0 / alpha_left) - q_left
+    return float(jackknife_half_width(left)), f"paired over {len(runs)} runs"
+
+
+def relation_verdict(difference: float, interval) -> str:
+    """The relation's verdict: *differs* where the interval excludes 0, *agrees* where it
+    holds 0 and lies within +-:data:`RELATION_BAND`, else *inconclusive*."""
+    low, high = (float(v) for v in interval)
+    band = f"{RELATION_BAND:.2f}, {100 * TOLERANCE:g} % of q = 3/2"
+    if not low <= 0.0 <= high:
+        return f"differs (by {difference:+.3f}: the interval excludes 0)"
+    reach = max(-low, high)
+    if reach <= RELATION_BAND:
+        return f"agrees (within +-{reach:.3f} <= {band})"
+    return f"inconclusive (reaches {reach:.3f} > {band})"
+
+
 def _msd_rows(result: OutletResult) -> list[Row]:
     rows = []
     late = f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen"
@@ -318,6 +399,7 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                 ))  # fmt: skip
         rows += _msd_rows(r)
         rows += theory_rows(r)
+        rows += relation_rows(r)
         if r.superstatistics is not None:
             rows.append(beck_row(D, r.superstatistics))
         for name, measured, words in (

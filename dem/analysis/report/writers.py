@@ -9,7 +9,7 @@ from pathlib import Path
 from ... import __version__
 from ..._json import json_ready
 from .statistics import LATE_FALL, PRIMARY_READING, READINGS, SUBSAMPLE
-from .table import Row
+from .table import RELATION_BAND, Row
 
 READING_TEXT = (
     'The paper subtracts "the mean downward velocity of the flow" and rescales the '
@@ -178,7 +178,10 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
               "Rows without an interval compare orders and give no verdict; rows whose "
               "interval's units are not independent give none either. Several rows judge one "
               "paper value (readings, clocks, lag ranges): read them together, not as "
-              "independent tests.",
+              "independent tests. The relation rows test section 4's alpha = 2/(3-q) on our "
+              "own data, the q from alpha less the q of the PDF, paired run by run: *agrees* "
+              f"= the interval holds 0 and lies within +-{RELATION_BAND:.2f} (10 % of q = 3/2, "
+              "the q rows' band); *differs* = it excludes 0.",
               ""]  # fmt: skip
     lines += ["| quantity | paper | ours | verdict |", "|---|---|---|---|"]
     lines += ["| " + " | ".join(row.cells) + " |" for row in rows]
@@ -191,7 +194,9 @@ def write_markdown(path: Path, results, rows: list[Row], figures, title: str,
     notes = [f"- {r.label}: {note}" for r in results for note in r.notes]
     lines += ["", "## Notes", "", *notes,
               f"- p-values: calibrated Eq. 3.1 test on seeded subsamples of at most {SUBSAMPLE} "
-              "increments; increments are correlated, so read them as distances. q: "
+              "increments; increments are correlated, so read them as distances, not as "
+              "verdicts (q's verdict does not use them: exact Eq. 3.1 increments of 1000 "
+              "tracks, each at its own Gamma-distributed beta, gave p = 0.01). q: "
               "maximum likelihood on every increment, 95 % intervals by the delete-one-run "
               "jackknife (the profile-likelihood interval, which treats increments as "
               "independent, is many times narrower: it is given beside it, and used only "
