@@ -1,6 +1,7 @@
 """Bias and spread of the analysis estimators against sample size, and their run time.
 
-Known answers: exact fBm tracks (MSD exponent alpha) and Gamma-redrawn precision series
+Known answers: exact fBm tracks (MSD exponent alpha), exact Eq. 3.1 increments (the shift
+of q that removing each frame's mean, reading b, makes) and Gamma-redrawn precision series
 (c, q). Prints Markdown tables for docs/analysis.md and, with --plot, draws the figure.
 
     python benchmarks/analysis_estimators.py --repeats 20 [--plot docs/analysis_estimators.png]
@@ -16,9 +17,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from dem.analysis import fit_msd_exponent, mean_squared_displacement
+from dem.analysis import (
+    Tracks,
+    fit_msd_exponent,
+    frame_drift,
+    global_drift,
+    mean_squared_displacement,
+)
 from dem.analysis.synthetic import fractional_brownian_tracks, gamma_precision_series
-from superstat import superstatistics_from_series
+from superstat import fit_qgaussian, qgaussian, superstatistics_from_series
 
 
 def msd_exponent_table(repeats, rng):
@@ -45,6 +52,27 @@ def msd_exponent_table(repeats, rng):
                     seconds / repeats,
                 )
             )
+    return rows
+
+
+def frame_mean_table(repeats, rng, increments=60_000):
+    """q of reading (b) against reading (a) on exact Eq. 3.1 increments, by tracks a frame:
+    removing each frame's mean from n increments thins the tails (x - mean has weight
+    1 - 1/n on x and mixes in the others' mean)."""
+    rows = []
+    for per_frame in (3, 10, 30, 100, 300):
+        frames, shifts, seconds = increments // per_frame, [], 0.0
+        for _ in range(repeats):
+            steps = qgaussian.rvs(1.5, scale=0.5, size=(per_frame, frames, 2), random_state=rng)
+            start = np.zeros((per_frame, 1, 2))
+            tracks = Tracks.from_arrays(list(np.concatenate([start, steps.cumsum(axis=1)], 1)))
+            began = time.perf_counter()
+            b = fit_qgaussian(frame_drift(tracks).standardised[:, 0], loc=0.0, intervals=False)
+            seconds += time.perf_counter() - began
+            a = fit_qgaussian(global_drift(tracks).standardised[:, 0], loc=0.0, intervals=False)
+            shifts.append(b.q - a.q)
+        shifts = np.array(shifts)
+        rows.append((per_frame, shifts.mean(), shifts.std(ddof=1), seconds / repeats))
     return rows
 
 
@@ -100,6 +128,10 @@ def main():
     print("|---|---|---|---|---|---|")
     for row in msd_rows:
         print("| {} | {} | {:+.4f} | {:.4f} | {:.2f} | {:.3f} |".format(*row))
+    print("\n| increments a frame | q(b) - q(a) | its spread | time per reading and fit (s) |")
+    print("|---|---|---|---|")
+    for row in frame_mean_table(args.repeats, rng):
+        print("| {} | {:+.4f} | {:.4f} | {:.3f} |".format(*row))
     ss_rows = superstatistics_table(args.repeats, rng)
     print("\n| block | length | median T | bias c | spread c | bias q | spread q | time (s) |")
     print("|---|---|---|---|---|---|---|---|")

@@ -6,6 +6,7 @@ In: CSV or Parquet files of detections (one row per particle per frame), each fi
 file as such a table. pandas (and pyarrow for Parquet) are the ``tracks`` extra.
 """
 
+import contextlib
 import dataclasses
 import hashlib
 import os
@@ -32,7 +33,8 @@ def read_table(path: str | os.PathLike):
         raise InputError(f"{path}: a table of tracks must be .csv, .parquet or .pq, got "
                          f"{path.suffix or 'no suffix'!r}")  # fmt: skip
     if not path.is_file():
-        raise InputError(f"table of tracks {str(path)!r} does not exist")
+        what = "is a folder, not a file" if path.is_dir() else "does not exist"
+        raise InputError(f"table of tracks {str(path)!r} {what}")
     try:
         if kind == "csv":
             return pd.read_csv(path)
@@ -61,8 +63,11 @@ def write_table(df, path: str | os.PathLike, kind: str) -> Path:
             except ImportError:
                 raise MissingExtra(f"{path}: writing Parquet needs pyarrow: {EXTRA}") from None
         os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+    except BaseException as error:
+        with contextlib.suppress(OSError):  # a name too long to make is too long to remove
+            Path(temporary).unlink(missing_ok=True)
+        if isinstance(error, OSError):  # a folder not writable, a full disk, /proc
+            raise InputError(f"{path}: cannot write the table: {error}") from None
         raise
     return path
 
@@ -122,13 +127,14 @@ def _run_digests(tracks: Tracks) -> dict[int, str]:
     }
 
 
-def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, diameter: float,
-                   fps: float | None = None, time: str | None = None, x: str = "x",
-                   y: str = "y", frame: str = "frame", particle: str = "particle",
+def analyze_tracks(paths: list[str | os.PathLike] | str | os.PathLike, out: str | os.PathLike,
+                   *, diameter: float, fps: float | None = None, time: str | None = None,
+                   x: str = "x", y: str = "y", frame: str = "frame", particle: str = "particle",
                    run: str | None = None, up: int = +1, seed: int = 0,
                    title: str = "", progress: bool = False) -> dict:  # fmt: skip
     """The report of ``dem analyze`` (figures, ``report.md``, ``report.json`` in ``out``)
-    from tables of tracks in trackpy's layout, each file one run; returns the JSON.
+    from tables of tracks in trackpy's layout, each file one run (``paths``: a list of
+    files, or one); returns the JSON.
 
     ``diameter``: the grain diameter in the table's length unit (pixels): lengths are
     divided by it. ``up``: +1 if the ``y`` column points up, -1 if down (image rows). Times:
@@ -142,6 +148,8 @@ def analyze_tracks(paths: list[str | os.PathLike], out: str | os.PathLike, *, di
     ``time`` and ``run`` naming one column. ``progress``: the statistics' bar on stderr.
     """
     where = "analyze-tracks"
+    if isinstance(paths, (str, os.PathLike)):  # one table, not its characters
+        paths = [paths]
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError(f"{where}: give at least one table of tracks")

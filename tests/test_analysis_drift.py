@@ -198,3 +198,14 @@ def test_local_drift_takes_a_numpy_width_as_its_float():
     np.testing.assert_array_equal(ours.displacement, reference.displacement)
     with pytest.raises(ValueError, match="local_drift: width must be finite and > 0, got nan"):
         local_drift(tracks, width=np.float64("nan"))
+
+
+def test_a_single_track_and_motion_along_one_axis_are_named():
+    rng = np.random.default_rng(0)
+    one = np.cumsum(rng.standard_normal((50, 2)), axis=0)
+    with pytest.raises(InputError, match="a single track has no frame drift to remove"):
+        frame_drift([one])
+    falling = np.column_stack([np.zeros(50), one[:, 1]])  # x never moves
+    with pytest.raises(InputError, match=r"the x displacements have a standard deviation of "
+                                         r"zero .*moving along one axis only"):  # fmt: skip
+        global_drift([falling, falling + 1.0])

@@ -121,3 +121,64 @@ def test_a_q_rows_n_is_every_increment_q_was_fitted_on(monkeypatch):
     rows = [r for r in table_rows([result]) if " PDF, reading a" in r.quantity]
     assert [(r.n, r.pvalue_n) for r in rows] == [(4000, 1000)] * 2
     assert result.readings["a"].increments == 4000
+
+
+def test_a_q_that_no_q_gaussian_fits_says_why_and_sparse_frames_are_noted():
+    # three tracks: reading c divides each frame's 3 increments by their own std, which
+    # bounds them: no q-Gaussian fits (the row read "nan [nan, nan]", "inconclusive")
+    from dem.analysis.report import OutletData, outlet_statistics, table_rows
+    from dem.analysis.tracks import Tracks
+
+    rng = np.random.default_rng(0)
+    tracks = Tracks.from_arrays(list(np.cumsum(rng.standard_t(3, size=(3, 200, 2)), axis=1)))
+    data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
+                      paper_case=None, summaries=None, tracks=tracks, resolution=None,
+                      time_unit=None)  # fmt: skip
+    result = outlet_statistics(data, rng=np.random.default_rng(0))
+    row = next(r for r in table_rows([result]) if r.quantity == "q of x PDF, reading c")
+    assert row.label.startswith("- (no q: fit_qgaussian: the maximum-likelihood q lies on ")
+    assert row.text.startswith("no q fitted; Eq. 3.1 p ") and "nan" not in row.text
+    assert row.verdict is None
+    assert any(n.startswith("reading (b) removes each frame's mean from a median of 3 ")
+               for n in result.notes)  # fmt: skip
+
+
+def test_positions_on_a_lattice_and_sparse_frames_are_noted():
+    from dem.analysis import frame_drift
+    from dem.analysis.report.statistics import _sampling_notes
+    from dem.analysis.tracks import Tracks
+
+    rng = np.random.default_rng(3)
+    steps = qgaussian.rvs(1.5, scale=0.5, size=(40, 200, 2), random_state=rng)
+    positions = np.cumsum(steps, axis=1)
+    assert _sampling_notes(frame_drift(Tracks.from_arrays(list(positions)))) == []
+    pixels = np.round(positions / 2.0)  # a pixel of 2: most one-frame steps round to 0
+    notes = _sampling_notes(frame_drift(Tracks.from_arrays(list(pixels))))
+    share = np.mean(np.diff(pixels, axis=1)[:, :, 0] == 0)
+    expected = (f"x: {100 * share:.0f} % of the one-frame increments are exactly 0: positions "
+                "on a lattice (whole pixels?), so q and the tails describe the rounding as "
+                "much as the motion; sub-pixel positions are needed")  # fmt: skip
+    assert notes[0] == expected
+    assert notes[1].startswith("z: ") and len(notes) == 2
+    sparse = _sampling_notes(frame_drift(Tracks.from_arrays(list(positions[:10]))))
+    assert sparse == [sparse[0]] and "a median of 10 increments a frame" in sparse[0]
+
+
+@pytest.mark.parametrize(("growth", "noted"), [(1.0, False), (1.02, True)])
+def test_frames_that_do_not_come_at_a_fixed_rate_are_noted(growth, noted):
+    # a table's time column may put another interval between each pair of frames: the
+    # frame clock's lag is then no time lag, which the report's MSD note had said it was
+    from dem.analysis.report import OutletData, outlet_statistics
+    from dem.analysis.tracks import Tracks
+
+    rng = np.random.default_rng(0)
+    positions = list(np.cumsum(rng.standard_t(3, size=(40, 60, 2)), axis=1))
+    times = np.cumsum(growth ** np.arange(60))
+    data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
+                      paper_case=None, summaries=None, resolution=None, time_unit="s",
+                      tracks=Tracks.from_arrays(positions, frame_times=times))  # fmt: skip
+    notes = outlet_statistics(data, rng=np.random.default_rng(0)).notes
+    expected = (f"the frames do not come at a fixed rate: the tracks' times put {growth:.3g} to "
+                f"{growth ** 59:.3g} s between consecutive frames")  # fmt: skip
+    assert any(n.startswith(expected) for n in notes) == noted
+    assert not any("do not come at a fixed rate" in n for n in notes) or noted

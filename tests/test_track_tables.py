@@ -106,6 +106,17 @@ def test_to_dataframe_round_trip():
         (lambda t: t.assign(frame=2 * t["frame"]), {},
          "no particle is seen in two consecutive frames (column 'frame' steps by 2 or more"),
         (lambda t: t, {"up": 0}, "up must be 1 or -1"),
+        (lambda t: t, {"x": None}, "x must name a column of the table, got None"),
+        # squared displacements beyond float64: it read "the displacements have zero spread"
+        (lambda t: t.assign(x=1e160 * t["x"]), {},
+         "positions reach 5.8e+161 grain diameters (x / length_unit), at most 1e+150"),
+        # float32 counts by one only below 2**24: frames 2**24 and 2**24 + 1 were one frame,
+        # "particle 'a' appears twice"
+        (lambda t: t.assign(frame=(t["frame"] + 2**24).astype(np.float32)), {},
+         "held as floats (float32) must be below 2**24"),
+        (lambda t: t.assign(frame=t["frame"] + 2**62, run=(t["particle"] == "a").astype(int)),
+         {"run": "run"},
+         "the frame labels (frame + (largest frame + 1) x run) leave int64"),
         (lambda t: t, {"length_unit": 0.0}, "length_unit must be finite and > 0"),
     ],
 )  # fmt: skip
@@ -140,6 +151,26 @@ def test_integer_frames_stay_exact_and_huge_float_frames_are_refused():
         message = str(error.value)
         assert "frames (column 'frame') held as floats (float64) must be below 2**53" in message
         assert "-9223372036854775808" not in message
+
+
+def test_a_folder_given_as_a_table_and_an_unwritable_table_are_named(tmp_path):
+    (tmp_path / "dir.csv").mkdir()
+    with pytest.raises(InputError, match=r"table of tracks '.*dir.csv' is a folder, not a file"):
+        read_table(tmp_path / "dir.csv")
+    # a name the file system refuses: pandas' own traceback before
+    too_long = tmp_path / ("t" * 300 + ".csv")
+    with pytest.raises(InputError, match=r"cannot write the table: "):
+        write_table(_detections(), too_long, "csv")
+    assert list(tmp_path.iterdir()) == [tmp_path / "dir.csv"]  # no partial file left
+
+
+def test_one_table_given_as_a_string_is_one_table(tmp_path):
+    from dem.track_tables import analyze_tracks
+
+    # it was split into its characters: "m: a table of tracks must be .csv, ..."
+    missing = str(tmp_path / "missing.csv")
+    with pytest.raises(InputError, match=f"table of tracks '{missing}' does not exist"):
+        analyze_tracks(missing, tmp_path / "out", diameter=1.0)
 
 
 def test_without_pandas_the_extra_is_named(monkeypatch):

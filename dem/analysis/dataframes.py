@@ -47,6 +47,9 @@ def tracks_from_dataframe(df, *, x: str = "x", y: str = "y", frame: str = "frame
     length_unit = positive(where, "length_unit", length_unit)
     up = choice(where, "up", up, (1, -1))
     names = {"x": x, "y": y, "frame": frame, "particle": particle, "run": run, "time": time}
+    unnamed = [key for key in ("x", "y", "frame", "particle") if names[key] is None]
+    if unnamed:
+        raise InputError(f"{where}: {unnamed[0]} must name a column of the table, got None")
     missing = [f"{key}={name!r}" for key, name in names.items()
                if name is not None and name not in df.columns]  # fmt: skip
     if missing:
@@ -115,10 +118,26 @@ def tracks_from_dataframe(df, *, x: str = "x", y: str = "y", frame: str = "frame
     local_frame, run_code, sample_time = local_frame[keep], run_code[keep], sample_time[keep]
     position = position[keep] / length_unit
     position[:, 1] *= up
+    reach = float(np.max(np.abs(position)))
+    if reach >= _LARGEST_LENGTH:
+        raise InputError(
+            f"{where}: positions reach {reach:.3g} grain diameters (x / length_unit), at most "
+            f"{_LARGEST_LENGTH:g}: their squares (the MSD) leave float64; give length_unit "
+            "(--diameter) in the table's length unit"
+        )
     # frame labels unique across runs (as Tracks.from_arrays makes them)
-    label = local_frame + (int(local_frame.max()) + 1) * run_code
+    span, runs = int(local_frame.max()) + 1, int(run_code.max()) + 1
+    if span * runs > np.iinfo(np.int64).max:
+        raise InputError(
+            f"{where}: frames up to {span - 1} over {runs} runs: the frame labels (frame + "
+            f"(largest frame + 1) x run) leave int64: number the frames from 0"
+        )
+    label = local_frame + span * run_code
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     return build_tracks(position, offsets, label, sample_time, run_code[offsets[:-1]])
+
+
+_LARGEST_LENGTH = 1e150  # grain diameters: squared displacements summed stay in float64
 
 
 def _plain(value):
@@ -155,11 +174,15 @@ def _frames(column, where: str, name: str) -> np.ndarray:
             shown = _plain(column.iloc[int(np.argmin(integral))])
             raise InputError(f"{where}: frames (column {name!r}) must be integers, got "
                              f"{column.dtype} values such as {shown!r}")  # fmt: skip
-        large = np.abs(values) >= 2.0**53
+        try:  # the float's own precision: float32 counts by one only below 2**24
+            bits = np.finfo(np.dtype(str(column.dtype).lower())).nmant + 1
+        except TypeError:
+            bits = 53
+        large = np.abs(values) >= 2.0**bits
         if np.any(large):
             raise InputError(
                 f"{where}: frames (column {name!r}) held as floats ({column.dtype}) must be "
-                f"below 2**53 in magnitude (where floats still count by one), got "
+                f"below 2**{bits} in magnitude (where floats still count by one), got "
                 f"{values[np.argmax(large)]:g}: store them as integers"
             )
         frames = values.astype(np.int64)

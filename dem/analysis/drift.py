@@ -64,7 +64,13 @@ class DriftReading:
 def _reading(name, steps: Increments, keep, drift, spread, tracks) -> DriftReading:
     displacement = steps.displacement[keep] - drift
     if np.any(spread <= 0):
-        raise InputError(f"{name}: a standard deviation is zero (constant displacements)")
+        axes = [axis for axis, flat in zip("xz", np.any(spread <= 0, axis=0), strict=True)
+                if flat]  # fmt: skip
+        raise InputError(
+            f"{name}: the {' and '.join(axes)} displacements have a standard deviation of zero "
+            "(constant displacements: grains at rest, or moving along one axis only); the "
+            "analysis needs both components to move"
+        )
     return DriftReading(name, displacement, displacement / spread, drift, spread, keep, tracks)
 
 
@@ -115,7 +121,11 @@ def frame_drift(tracks) -> DriftReading:
     residual = values - means[group]
     dof = values.shape[0] - counts.size
     if dof < 1:
-        raise InputError("frame_drift: need frames with at least 2 increments")
+        raise InputError(
+            f"frame_drift: need frames with at least 2 increments (two grains tracked over "
+            f"the same frame step), got {steps.frame.size} increments, none sharing a frame "
+            "with another: a single track has no frame drift to remove"
+        )
     spread = np.sqrt((residual**2).sum(axis=0) / dof)
     return _reading(
         "b: frame drift", steps, keep, means[group], np.broadcast_to(spread, values.shape), tracks

@@ -123,6 +123,7 @@ class ReadingResult:
     q_profile_interval: list  # the profile-likelihood interval (increments independent)
     delta_aic: list  # Gaussian AIC - q-Gaussian AIC (> 0 favours the q-Gaussian)
     pdf: list = field(repr=False)  # DisplacementPDF of x, z
+    q_note: list = field(default_factory=lambda: ["", ""])  # why no q was fitted ("" if one was)
     # the jackknife's q refitted without each run, (runs, 2), and the runs' labels: for paired
     # comparisons (empty without the jackknife; NaN for a component it could not make)
     q_replicates: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 2)))
@@ -189,7 +190,7 @@ def reading_std(reading, component: int) -> float:
 def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
     """The x and z statistics of one drift reading (a ``DriftReading``)."""
     keys = ("pvalue", "pvalue_error", "pvalue_floor", "statistic", "sample_size", "q",
-            "q_interval", "q_profile_interval", "delta_aic")  # fmt: skip
+            "q_interval", "q_profile_interval", "delta_aic", "q_note")  # fmt: skip
     values_of = {key: [] for key in keys}
     pdfs, stds = [], []
     run = reading.tracks.run[increments(reading.tracks).track[reading.keep]]
@@ -203,12 +204,13 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         pdfs.append(displacement_pdf(values))
         sample = _subsample(values, rng, SUBSAMPLE)
         test = compare_to_equation_3_1(sample, seed=0)  # the shared, calibrated null
+        note = ""
         try:
             comparison = compare_with_gaussian(values, loc=0.0)  # every increment
             fit = comparison.qgaussian_fit
             q, profile, delta_aic = fit.q, list(fit.q_interval), comparison.delta_aic
-        except InputError:  # no q-Gaussian fits (an estimate on the search's bound): a nan row
-            q, profile, delta_aic = math.nan, [math.nan, math.nan], math.nan
+        except InputError as error:  # no q-Gaussian fits (an estimate on the search's bound)
+            q, profile, delta_aic, note = math.nan, [math.nan, math.nan], math.nan, str(error)
         q_interval = profile
         if runs.size >= JACKKNIFE_RUNS and math.isfinite(q):
             q_interval, replicates[:, component] = _jackknife_q(values, run, runs, q)
@@ -221,6 +223,7 @@ def _reading(name: str, reading, rng: np.random.Generator) -> ReadingResult:
         values_of["q"].append(q)
         values_of["q_interval"].append(q_interval)
         values_of["delta_aic"].append(delta_aic)
+        values_of["q_note"].append(note)
     return ReadingResult(name, int(reading.displacement.shape[0]), stds, pdf=pdfs,
                          q_interval_method=method, q_replicates=replicates,
                          q_runs=runs if replicates.size else runs[:0], **values_of)  # fmt: skip
@@ -285,6 +288,39 @@ def beck_series(tracks, reading, shortest: int = 8) -> tuple[list[np.ndarray], n
     return [pieces[k] for k in long], runs
 
 
+#: a share of one-frame increments exactly 0 beyond which positions are on a lattice
+LATTICE_SHARE = 0.05
+#: fewer increments a frame than this, and removing each frame's mean lowers q visibly
+FEW_PER_FRAME = 30
+
+
+def _sampling_notes(reading) -> list[str]:
+    """What the primary reading's increments say about the data's sampling: positions on a
+    lattice (pixels: ties at 0 that no continuous law gives; Eq. 3.1 tracks rounded to whole
+    pixels, 70 % of the increments 0, fitted q = 2.44 for 1.5 in a read-only probe), and
+    frames so sparse that removing their mean biases q (docs/analysis.md)."""
+    notes = []
+    steps = increments(reading.tracks).displacement[reading.keep]
+    for component, axis in enumerate("xz"):
+        share = float(np.mean(steps[:, component] == 0.0)) if steps.size else 0.0
+        if share > LATTICE_SHARE:
+            notes.append(
+                f"{axis}: {100 * share:.0f} % of the one-frame increments are exactly 0: "
+                "positions on a lattice (whole pixels?), so q and the tails describe the "
+                "rounding as much as the motion; sub-pixel positions are needed"
+            )
+    per_frame = np.unique(increments(reading.tracks).frame[reading.keep], return_counts=True)[1]
+    median = float(np.median(per_frame)) if per_frame.size else math.nan
+    if median < FEW_PER_FRAME:
+        notes.append(
+            f"reading ({PRIMARY_READING}) removes each frame's mean from a median of "
+            f"{median:g} increments a frame, which thins the tails: on exact Eq. 3.1 "
+            "increments it lowers q by about 0.06 at 10 a frame and 0.02 at 30 "
+            "(docs/analysis.md)"
+        )
+    return notes
+
+
 def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletResult:
     """Every statistic of one outlet's runs (the figures and the table are drawn from it)."""
     tracks, notes = data.tracks, []
@@ -302,6 +338,7 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
             notes.append(f"reading ({key}) not made: {error}")
             continue
         drifts[key] = drift
+    notes += _sampling_notes(drifts[PRIMARY_READING])
     corrected = drifts[PRIMARY_READING].corrected_tracks()
     msd = mean_squared_displacement(corrected)
     msd_fit = _fit(corrected, notes, "reading b, default lags")
@@ -336,6 +373,14 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     if data.time_unit is None:
         notes.append("MSD against time not computed: the tracks' only clock is the frame")
     else:
+        spread = _one_frame_intervals(corrected)
+        if data.resolution is None and spread.max() > 1.01 * spread.min():
+            notes.append(
+                f"the frames do not come at a fixed rate: the tracks' times put "
+                f"{spread.min():.3g} to {spread.max():.3g} {data.time_unit} between consecutive "
+                "frames, so the frame clock's lag is no time lag; read the time-clock rows "
+                "(the theory rows use them)"
+            )
         edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
         msd_time = mean_squared_displacement(corrected, lag_edges=edges)
         stretches = {"time": default_fit_range(corrected)}
@@ -445,13 +490,18 @@ def _statistics_task(data: OutletData, stream: np.random.SeedSequence) -> Outlet
     return result
 
 
-def _frame_interval(tracks: Tracks) -> float:
-    """The median time between consecutive samples of a track (one frame), tau."""
+def _one_frame_intervals(tracks: Tracks) -> np.ndarray:
+    """The times between consecutive samples of a track one frame apart."""
     steps = np.diff(tracks.time)
     within = np.ones(steps.size, dtype=bool)
     within[tracks.offsets[1:-1] - 1] = False  # a step from one track into the next
     frames = np.diff(tracks.frame)[within]
-    return float(np.median(steps[within][frames == 1]))
+    return steps[within][frames == 1]
+
+
+def _frame_interval(tracks: Tracks) -> float:
+    """The median time between consecutive samples of a track (one frame), tau."""
+    return float(np.median(_one_frame_intervals(tracks)))
 
 
 def _bulk_fraction(stages, height: float, stage: int) -> float:

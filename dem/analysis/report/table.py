@@ -386,6 +386,13 @@ def table_rows(results: list[OutletResult]) -> list[Row]:
                 p_text = pvalue_text(reading.pvalue[component], reading.pvalue_error[component],
                                      reading.pvalue_floor[component])  # fmt: skip
                 p = reading.pvalue[component]
+                if not math.isfinite(q):  # no q-Gaussian fits: say why, rather than "nan"
+                    rows.append(Row(D, f"q of {axis} PDF, reading {key}", "1.5 (Eq. 3.1)",
+                                    f"no q fitted; Eq. 3.1 p {p_text}",
+                                    f"- (no q: {reading.q_note[component]})", paper=PAPER_Q,
+                                    pvalue=_number(p), n=reading.increments,
+                                    pvalue_n=reading.sample_size[component]))  # fmt: skip
+                    continue
                 rows.append(compared(
                     D, f"q of {axis} PDF, reading {key}", PAPER_Q, q, interval,
                     paper_text="1.5 (Eq. 3.1)",

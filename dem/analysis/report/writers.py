@@ -141,10 +141,10 @@ def _msd_note(results) -> str:
     if results and results[0].data.resolution is None:
         return (
             f"- MSD: drift removed per frame (reading {PRIMARY_READING}). The frame clock "
-            "(fig3s_msd_frame, its rows): lags in frames, taken at a fixed rate, so the frame "
-            "lag is a time lag; Fig. 3 and the time-clock rows (where the tracks have times): "
-            "pairs of samples binned by their time difference. Default stretch: lags 10 to a "
-            "quarter of the median track. No late range of "
+            "(fig3s_msd_frame, its rows): lags in frames, a time lag where the frames come "
+            "at a fixed rate (a note says where they do not); Fig. 3 and the time-clock rows "
+            "(where the tracks have times): pairs of samples binned by their time difference. "
+            "Default stretch: lags 10 to a quarter of the median track. No late range of "
             f"{LATE_FALL[0]:g}-{LATE_FALL[1]:g} d fallen: frames at a fixed rate are no "
             "distance clock. The theory rows use the time clock, else the frame clock."
         )
