@@ -208,7 +208,7 @@ def level_numbers(
     exponents are fitted over it as well (``alpha_*_time_preset``): a level whose frames come
     at another interval spans another stretch of the discharge over the default lags."""
     from .analysis.drift import frame_drift, global_drift
-    from .analysis.report.statistics import _early_mean, outlet_statistics
+    from .analysis.report.statistics import _early_mean, _fit, outlet_statistics
     from .analyze import outlet_data
     from .runfile import tracks_from
 
@@ -247,7 +247,7 @@ def level_numbers(
     # the clock and lag-range factor: fits over fixed stretches of mean fall
     corrected = frame_drift(data.tracks).corrected_tracks()
     if stretch is not None:
-        same = _noted_fit(corrected, notes, "time clock, preset's stretch", time_range=stretch)
+        same = _fit(corrected, notes, "time clock, preset's stretch", time_range=stretch)
         numbers |= _fit_estimates(same, "alpha", "time_preset")
         per_seed |= _fit_per_seed(same, seeds, "alpha", "time_preset")
     interval, per_frame = result.frame_interval, data.resolution
@@ -255,22 +255,11 @@ def level_numbers(
     for low, high in ((0.0, 1.0), (1.0, 2.0)):
         lags = (max(1, round(low / per_frame)), round(high / per_frame))
         fallen = f"{low:g}-{high:g} d fallen"
-        distance = _noted_fit(corrected, notes, f"distance clock, {fallen}", lag_range=lags)
-        in_time = _noted_fit(corrected, notes, f"time clock, {fallen}",
+        distance = _fit(corrected, notes, f"distance clock, {fallen}", lag_range=lags)
+        in_time = _fit(corrected, notes, f"time clock, {fallen}",
                        time_range=(lags[0] * interval, lags[1] * interval))  # fmt: skip
         clocks[fallen] = (distance, in_time)
     return numbers, per_seed, clocks, notes
-
-
-def _noted_fit(tracks, notes: list, label: str, **options):
-    """The report's MSD fit (None where it cannot be made), with the reason in ``notes``, and
-    the fit's own note (an exponent or interval it could not give) as well."""
-    from .analysis.report.statistics import _fit
-
-    fit = _fit(tracks, notes, label, **options)
-    if fit is not None and fit.note:
-        notes.append(f"MSD fit ({label}): {fit.note}")
-    return fit
 
 
 Q_INCREMENTS = 20_000  # per run and component: the per-run fit's (random) share

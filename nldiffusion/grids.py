@@ -72,41 +72,79 @@ class Geometry:
         ``scaling_check``, 7e-4 radially (the reconstruction's own error is measured in
         ``docs/nldiffusion.md``).
         """
-        points, weights, centroids, extent = self._cell_quadrature
-        slopes = np.gradient(density, centroids / extent)
-        line = density[:, None] + slopes[:, None] * (points - (centroids / extent)[:, None])
-        # in units of the grid's extent and of the peak, so that r^2 p dV cannot underflow
-        # where <x^2> itself is a normal float (a Barenblatt of mass 1e-200 at nu = 2 spans
-        # 1e-66: its integrand was 1e-332, and <x^2> read 0); the line keeps each cell's
-        # mass, so the same sum without r^2 is the mass
-        peak = np.max(np.abs(line))
-        if peak == 0.0:
+        nodes, weights, centroids, scale = self._cell_quadrature
+        largest = float(np.max(np.abs(density)))
+        if largest == 0.0:
             return math.nan  # no mass: no mean
-        line = line / peak
-        ratio = float(np.sum(weights * points**2 * line) / np.sum(weights * line))
-        with np.errstate(over="ignore"):
-            moment = ratio * extent**2
-        if ratio > 0 and not _SMALLEST_NORMAL <= moment < math.inf:
+        # each cell in units of its own scale s (its farthest face from 0) and the density
+        # in units of its largest value, summed in logs: r^2 p dV spans r^(d+2), beyond
+        # float64 on grids whose volumes are not (a Barenblatt of mass 1e-200 at nu = 2
+        # spans 1e-66: r^2 p dV ~ 1e-332, and <x^2> read 0; a 3D grid 1e70 wide, stretched
+        # round a core of 1, read 0)
+        unit = density / largest
+        slopes = _slopes_in_own_scale(unit, centroids, scale)
+        line = unit[:, None] + slopes[:, None] * (nodes - (centroids / scale)[:, None])
+        # the line keeps each cell's mass, so the same sum without r^2 is the mass
+        d = self.dimension
+        log_scale = np.log(scale)
+        log_moment = _log_sum(np.sum(weights * nodes**2 * line, axis=1), d + 2, log_scale)
+        log_mass = _log_sum(np.sum(weights * line, axis=1), d, log_scale)
+        with np.errstate(over="ignore", under="ignore"):
+            moment = log_moment[1] / log_mass[1] * math.exp(log_moment[0] - log_mass[0])
+        if log_moment[1] != 0.0 and not _SMALLEST_NORMAL <= abs(moment) < math.inf:
+            extent = float(np.max(np.abs(self.faces)))
             raise InputError(
-                f"second_moment: <r^2> = {ratio:.6g} x (the grid's extent {extent:g})^2 is "
-                "outside float64's normal range: rescale the coordinate (and D with it)"
+                f"second_moment: <r^2> = e^{log_moment[0] - log_mass[0]:.6g} is outside "
+                f"float64's normal range (a grid of extent {extent:g}): rescale the "
+                "coordinate (and D with it)"
             )
-        return moment
+        return float(moment)
 
     @cached_property
-    def _cell_quadrature(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """3-point Gauss-Legendre nodes and weights (times the measure r^(d-1)) per cell, in
-        units of the grid's extent (so that r^(d+1) stays in float64 on any grid whose cell
-        volumes do), the cells' centroids, and the extent."""
-        extent = float(np.max(np.abs(self.faces)))
+    def _cell_quadrature(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """3-point Gauss-Legendre nodes and weights (times the measure r^(d-1)) per cell, each
+        cell in units of its own scale s (its farthest face from 0: nodes / s, weights / s^d,
+        all of order 1 on any grid), the cells' centroids, and s."""
+        low, high = self.faces[:-1, None], self.faces[1:, None]
+        scale = np.maximum(np.abs(low), np.abs(high))
         nodes, node_weights = np.polynomial.legendre.leggauss(3)
-        low, high = self.faces[:-1, None] / extent, self.faces[1:, None] / extent
+        low, high = low / scale, high / scale
         points = 0.5 * (low + high) + 0.5 * (high - low) * nodes
         weights = 0.5 * (high - low) * node_weights
         if self.dimension > 1:
             weights = weights * _sphere_area(self.dimension) * points ** (self.dimension - 1)
-        centroids = np.sum(weights * points, axis=1) / np.sum(weights, axis=1) * extent
-        return points, weights, centroids, extent
+        centroids = np.sum(weights * points, axis=1) / np.sum(weights, axis=1) * scale[:, 0]
+        return points, weights, centroids, scale[:, 0]
+
+
+def _slopes_in_own_scale(values, centres, scale) -> np.ndarray:
+    """np.gradient(values, centres) * scale (second order inside, first at the ends) as
+    weighted one-sided differences, each times scale / spacing: np.gradient's own products
+    of two spacings fell below float64 on cells of 1e-160 (a divide by zero)."""
+    slopes = np.zeros(values.size)
+    if values.size < 2:
+        return slopes
+    step, change = np.diff(centres), np.diff(values)
+    left, right = step[:-1], step[1:]
+    share = left / (left + right)  # the weight of the right difference
+    inner = scale[1:-1]
+    slopes[1:-1] = (share * change[1:] * (inner / right)
+                    + (1.0 - share) * change[:-1] * (inner / left))  # fmt: skip
+    slopes[0] = change[0] * (scale[0] / step[0])
+    slopes[-1] = change[-1] * (scale[-1] / step[-1])
+    return slopes
+
+
+def _log_sum(values: np.ndarray, power: int, log_scale: np.ndarray) -> tuple[float, float]:
+    """sum_i values_i s_i^power as (L, m) with the sum = m e^L, |m| of order 1 or less: the
+    terms rescaled by the largest's e^L, so that no term leaves float64 on the way."""
+    present = values != 0.0
+    if not np.any(present):
+        return 0.0, 0.0
+    logs = power * log_scale[present] + np.log(np.abs(values[present]))
+    top = float(np.max(logs))
+    with np.errstate(under="ignore"):  # terms below e^-745 of the largest do not count
+        return top, float(np.sum(np.sign(values[present]) * np.exp(logs - top)))
 
 
 def _sphere_area(dimension: int) -> float:
@@ -148,8 +186,9 @@ def geometry_of(grid, stretch: SinhStretch | None = None) -> Geometry:
         with np.errstate(over="ignore", under="ignore", invalid="ignore"):  # refused below
             volumes = area * np.diff(faces**dimension) / dimension
             face_areas = area * faces ** (dimension - 1)
-    # the volumes r^(d-1) dr and areas r^(d-1) carry the mass: both must be normal floats
-    measures = np.concatenate([volumes, face_areas[face_areas > 0]])
+    # the volumes r^(d-1) dr and the interior faces' areas r^(d-1) carry the mass and its
+    # flux (the outer faces carry none): all must be normal floats
+    measures = np.concatenate([volumes, face_areas[1:-1]])
     normal = (measures >= _SMALLEST_NORMAL) & (measures < math.inf)
     if not np.all(normal):
         raise InputError(

@@ -525,7 +525,9 @@ def _bracket(c: float, ml: tuple, free: float, noise_free: tuple) -> tuple[float
     the series at 6 times the spread) the bracket turns round, rather than running from
     the ML c's lower end down to the noise-free c's upper one."""
     low, high = (ml[0], noise_free[1]) if c <= free else (noise_free[0], ml[1])
-    return float(low), float(high) if math.isfinite(high) else math.inf
+    # no finite end (a replicate's noise-free c infinite: no spread to take): open, c > 0
+    low = float(low) if math.isfinite(low) else 0.0
+    return low, float(high) if math.isfinite(high) else math.inf
 
 
 def _floor_note(cut: float, unvarying: bool = False) -> str:

@@ -534,6 +534,19 @@ def test_the_second_moment_is_scale_free(dimension, extent):
     assert moment(extent) == pytest.approx(moment(1.0), rel=1e-12)
 
 
+@pytest.mark.parametrize(("dimension", "exact"), [(1, 0.8), (2, 4 / 3), (3, 12 / 7)])
+def test_the_second_moment_of_a_small_core_on_a_vast_stretched_grid(dimension, exact):
+    # a bump 1 - (r/2)^2 on a grid stretched round a core of 0.1 out to 1e100: in units of
+    # the extent the core's r^2 p dV fell below float64 and <x^2> read 0 (1D, 2D) or nan (3D)
+    options = {"stretch_length": 0.1}
+    grid, stretch = (nldiffusion.line_grid(1e100, 4000, **options) if dimension == 1
+                     else nldiffusion.radial_grid(1e100, 4000, dimension, **options))  # fmt: skip
+    geometry = nldiffusion.geometry_of(grid, stretch)
+    bump = np.maximum(1 - (geometry.centres / 2) ** 2, 0.0)
+    # the 64 cells across the bump, and its kink at r = 2, leave 0.06-0.5 % of discretisation
+    assert geometry.second_moment(bump) == pytest.approx(exact, rel=1e-2)
+
+
 def test_a_grid_or_moment_beyond_float64_is_named():
     with pytest.raises(ValueError, match=r"geometry_of: the cells' volumes and face areas must "
                                          r"be normal float64 numbers, got inf on a grid of "
@@ -543,7 +556,7 @@ def test_a_grid_or_moment_beyond_float64_is_named():
         nldiffusion.geometry_of(nldiffusion.radial_grid(1e-150, 64, 3)[0])
     # <x^2> ~ 1e-401 on a line 1e-200 wide: it read 0
     tiny = CartesianGrid([(-1e-200, 1e-200)], 64)
-    message = r"second_moment: <r\^2> = .* x \(the grid's extent 1e-200\)\^2 is outside float64"
+    message = r"second_moment: <r\^2> = e\^-921.* outside float64's .* extent 1e-200"
     with pytest.raises(ValueError, match=message):
         nldiffusion.geometry_of(tiny).second_moment(np.ones(64))
     # a rate D/h^2 beyond float64: scipy's "Factor is exactly singular" before

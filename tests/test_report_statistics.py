@@ -164,8 +164,15 @@ def test_positions_on_a_lattice_and_sparse_frames_are_noted():
     assert sparse == [sparse[0]] and "a median of 10 increments a frame" in sparse[0]
 
 
-@pytest.mark.parametrize(("growth", "noted"), [(1.0, False), (1.02, True)])
-def test_frames_that_do_not_come_at_a_fixed_rate_are_noted(growth, noted):
+@pytest.mark.parametrize(
+    ("times", "noted"),
+    [
+        (np.arange(60) / 30, False),
+        (np.round(np.arange(60) / 30, 3), False),  # 30 fps written in whole ms: 33 and 34 ms
+        (np.cumsum(1.02 ** np.arange(60)), True),  # each interval 2 % longer than the last
+    ],
+)
+def test_frames_that_do_not_come_at_a_fixed_rate_are_noted(times, noted):
     # a table's time column may put another interval between each pair of frames: the
     # frame clock's lag is then no time lag, which the report's MSD note had said it was
     from dem.analysis.report import OutletData, outlet_statistics
@@ -173,12 +180,29 @@ def test_frames_that_do_not_come_at_a_fixed_rate_are_noted(growth, noted):
 
     rng = np.random.default_rng(0)
     positions = list(np.cumsum(rng.standard_t(3, size=(40, 60, 2)), axis=1))
-    times = np.cumsum(growth ** np.arange(60))
     data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
                       paper_case=None, summaries=None, resolution=None, time_unit="s",
                       tracks=Tracks.from_arrays(positions, frame_times=times))  # fmt: skip
     notes = outlet_statistics(data, rng=np.random.default_rng(0)).notes
-    expected = (f"the frames do not come at a fixed rate: the tracks' times put {growth:.3g} to "
-                f"{growth ** 59:.3g} s between consecutive frames")  # fmt: skip
+    steps = np.diff(times)
+    expected = (f"the frames do not come at a fixed rate: the tracks' times put "
+                f"{steps.min():.3g} to {steps.max():.3g} s between consecutive frames, and "
+                "depart by up to ")  # fmt: skip
     assert any(n.startswith(expected) for n in notes) == noted
-    assert not any("do not come at a fixed rate" in n for n in notes) or noted
+    assert noted or not any("do not come at a fixed rate" in n for n in notes)
+
+
+def test_an_msd_fit_s_own_note_reaches_the_report_s_notes():
+    # a fit made, but without an interval: its note had stayed on the fit, and a level of the
+    # fidelity study showed the exponent's interval as "not measured" with no reason
+    from dem.analysis.report.statistics import _fit
+    from dem.analysis.tracks import Tracks
+
+    rng = np.random.default_rng(1)
+    long = [np.cumsum(rng.standard_normal((60, 2)), axis=0) for _ in range(4)]
+    short = [np.cumsum(rng.standard_normal((12, 2)), axis=0) for _ in range(4)]
+    tracks = Tracks.from_arrays(long + short, runs=[0] * 4 + [1] * 4)
+    notes = []
+    fit = _fit(tracks, notes, "late", lag_range=(20, 40))  # lags run 1 never reaches
+    assert np.all(np.isnan(fit.interval)) and fit.note
+    assert notes == [f"MSD fit (late): {fit.note}"]

@@ -9,7 +9,12 @@ from scipy.signal import lfilter
 
 from dem.analysis.synthetic import gamma_precision_series
 from superstat import InputError, superstatistics_from_series
-from superstat.superstatistics import SEPARATION_RATIO, _gamma_mle, _trigamma_inverse
+from superstat.superstatistics import (
+    SEPARATION_RATIO,
+    _bracket,
+    _gamma_mle,
+    _trigamma_inverse,
+)
 
 
 def _ar1(phi: float, length: int, rng: np.random.Generator) -> np.ndarray:
@@ -386,6 +391,9 @@ def test_a_noise_free_c_below_the_ml_c_turns_the_bracket_round():
         assert f"The noise-free c {s.c_noise_free:.3g} lies below the ML c" in s.statement
     assert s.interval_method == "jackknife over 5 groups"
     assert beck_row("11 d", s).cells[-1].split()[0] in ("agrees", "inconclusive", "differs")
+    # a replicate's infinite noise-free c leaves that estimate no spread: an open end
+    assert _bracket(2.0, (1.5, 2.5), 1.8, (math.nan, math.nan)) == (0.0, 2.5)
+    assert _bracket(2.0, (1.5, 2.5), 2.8, (2.1, math.nan)) == (1.5, math.inf)
 
 
 def test_tracks_that_share_their_runs_flow_need_the_jackknife_over_runs():

@@ -114,6 +114,8 @@ def test_to_dataframe_round_trip():
         # "particle 'a' appears twice"
         (lambda t: t.assign(frame=(t["frame"] + 2**24).astype(np.float32)), {},
          "held as floats (float32) must be below 2**24"),
+        (lambda t: t.assign(frame=(t["frame"] + 2.0**24).astype("float32[pyarrow]")), {},
+         "held as floats (float[pyarrow]) must be below 2**24"),
         (lambda t: t.assign(frame=t["frame"] + 2**62, run=(t["particle"] == "a").astype(int)),
          {"run": "run"},
          "the frame labels (frame + (largest frame + 1) x run) leave int64"),

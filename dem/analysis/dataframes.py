@@ -169,15 +169,15 @@ def _frames(column, where: str, name: str) -> np.ndarray:
         integral = np.zeros(len(column), dtype=bool)  # a column of text: no frame is an integer
         if pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column):
             values = column.to_numpy(dtype=np.float64, na_value=np.nan)
-            integral = np.isfinite(values) & (values % 1 == 0)
+            with np.errstate(invalid="ignore"):  # inf % 1: nan, and not an integer
+                integral = np.isfinite(values) & (values % 1 == 0)
         if not np.all(integral):
             shown = _plain(column.iloc[int(np.argmin(integral))])
             raise InputError(f"{where}: frames (column {name!r}) must be integers, got "
                              f"{column.dtype} values such as {shown!r}")  # fmt: skip
-        try:  # the float's own precision: float32 counts by one only below 2**24
-            bits = np.finfo(np.dtype(str(column.dtype).lower())).nmant + 1
-        except TypeError:
-            bits = 53
+        # the float's own precision: float32 counts by one only below 2**24 (pandas' and
+        # pyarrow's extension types name their numpy dtype)
+        bits = np.finfo(getattr(column.dtype, "numpy_dtype", column.dtype)).nmant + 1
         large = np.abs(values) >= 2.0**bits
         if np.any(large):
             raise InputError(

@@ -263,12 +263,16 @@ def _mean_observable(observables: Sequence[dict], name: str) -> MeanOverRuns | N
 
 
 def _fit(tracks, notes: list, label: str, **options):
-    """An MSD exponent fit, or None with the reason in ``notes`` (tracks too short...)."""
+    """An MSD exponent fit, or None with the reason in ``notes`` (tracks too short...); a
+    fit's own note (a component with no exponent or no interval) goes there too."""
     try:
-        return fit_msd_exponent(tracks, **options)
+        fit = fit_msd_exponent(tracks, **options)
     except InputError as error:
         notes.append(f"MSD fit ({label}) not made: {error}")
         return None
+    if fit.note:  # an exponent or an interval it could not give, and why
+        notes.append(f"MSD fit ({label}): {fit.note}")
+    return fit
 
 
 def beck_series(tracks, reading, shortest: int = 8) -> tuple[list[np.ndarray], np.ndarray]:
@@ -299,8 +303,8 @@ def _sampling_notes(reading) -> list[str]:
     lattice (pixels: ties at 0 that no continuous law gives; Eq. 3.1 tracks rounded to whole
     pixels, 70 % of the increments 0, fitted q = 2.44 for 1.5 in a read-only probe), and
     frames so sparse that removing their mean biases q (docs/analysis.md)."""
-    notes = []
-    steps = increments(reading.tracks).displacement[reading.keep]
+    notes, kept = [], increments(reading.tracks)
+    steps = kept.displacement[reading.keep]
     for component, axis in enumerate("xz"):
         share = float(np.mean(steps[:, component] == 0.0)) if steps.size else 0.0
         if share > LATTICE_SHARE:
@@ -309,13 +313,13 @@ def _sampling_notes(reading) -> list[str]:
                 "positions on a lattice (whole pixels?), so q and the tails describe the "
                 "rounding as much as the motion; sub-pixel positions are needed"
             )
-    per_frame = np.unique(increments(reading.tracks).frame[reading.keep], return_counts=True)[1]
+    per_frame = np.unique(kept.frame[reading.keep], return_counts=True)[1]
     median = float(np.median(per_frame)) if per_frame.size else math.nan
     if median < FEW_PER_FRAME:
         notes.append(
             f"reading ({PRIMARY_READING}) removes each frame's mean from a median of "
             f"{median:g} increments a frame, which thins the tails: on exact Eq. 3.1 "
-            "increments it lowers q by about 0.06 at 10 a frame and 0.02 at 30 "
+            "increments it lowers q by about 0.05 at 10 a frame and 0.02 at 30 "
             "(docs/analysis.md)"
         )
     return notes
@@ -373,13 +377,14 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     if data.time_unit is None:
         notes.append("MSD against time not computed: the tracks' only clock is the frame")
     else:
-        spread = _one_frame_intervals(corrected)
-        if data.resolution is None and spread.max() > 1.01 * spread.min():
+        departure = _rate_departure(corrected)
+        if data.resolution is None and departure > 0.5:
+            spread = _one_frame_intervals(corrected)
             notes.append(
                 f"the frames do not come at a fixed rate: the tracks' times put "
                 f"{spread.min():.3g} to {spread.max():.3g} {data.time_unit} between consecutive "
-                "frames, so the frame clock's lag is no time lag; read the time-clock rows "
-                "(the theory rows use them)"
+                f"frames, and depart by up to {departure:.3g} frame intervals from a fixed "
+                "rate, so the frame clock's lag is no time lag: read the time-clock rows"
             )
         edges = np.geomspace(0.5 * interval, float(np.max(msd.lags)) * interval * 1.01, 60)
         msd_time = mean_squared_displacement(corrected, lag_edges=edges)
@@ -497,6 +502,21 @@ def _one_frame_intervals(tracks: Tracks) -> np.ndarray:
     within[tracks.offsets[1:-1] - 1] = False  # a step from one track into the next
     frames = np.diff(tracks.frame)[within]
     return steps[within][frames == 1]
+
+
+def _rate_departure(tracks: Tracks) -> float:
+    """How far the samples' times depart from one fixed frame rate, in frame intervals: the
+    largest |t - t0 - (frame - frame0) / rate| over the tracks (t0, frame0: each track's
+    first sample; 1/rate: the median over tracks of a track's time per frame). Times
+    rounded when written (30 fps in whole ms: 33 and 34 ms) stay within half an interval;
+    a rate that changes drifts by many."""
+    first = tracks.offsets[:-1]
+    last = tracks.offsets[1:] - 1
+    period = float(np.median((tracks.time[last] - tracks.time[first])
+                             / (tracks.frame[last] - tracks.frame[first])))  # fmt: skip
+    track = np.repeat(np.arange(first.size), np.diff(tracks.offsets))
+    expected = tracks.time[first][track] + (tracks.frame - tracks.frame[first][track]) * period
+    return float(np.max(np.abs(tracks.time - expected)) / period)
 
 
 def _frame_interval(tracks: Tracks) -> float:

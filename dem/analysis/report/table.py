@@ -1,5 +1,7 @@
 """The report's table: each quantity of the paper, the paper's value, ours with its interval,
-and one :func:`verdict` (the only judge of a row that compares with the paper)."""
+and one :func:`verdict` (the judge of every row that compares with a paper's number), or for
+the relation rows, which test section 4's alpha = 2/(3-q) on our own data, one
+:func:`relation_verdict`."""
 
 import math
 from dataclasses import asdict, dataclass
@@ -257,11 +259,12 @@ def theory_rows(result: OutletResult) -> list[Row]:
 
 def _theory_fit(result: OutletResult):
     """The MSD fit the theory rows read alpha from: the time clock's (the NLDE's clock), over
-    the late range where there is one; for frames at a fixed rate without times, the frame
-    clock's; None where there is none."""
+    the late range where there is one; for a camera's frames without times (taken to come at
+    a fixed rate), the frame clock's; None where there is none (tracks with times whose
+    time-clock fit could not be made: their frames need not come at a fixed rate)."""
     fit = result.msd_fit_time_late or result.msd_fit_time
-    if fit is None and result.data.resolution is None:
-        fit = result.msd_fit  # frames at a fixed rate: the frame lag is a time lag
+    if fit is None and result.data.resolution is None and result.data.time_unit is None:
+        fit = result.msd_fit  # the frame is the only clock: its lag is the time lag
     return fit
 
 
@@ -287,9 +290,10 @@ def relation_rows(result: OutletResult) -> list[Row]:
         quantity = (f"relation alpha = 2/(3-q), {axis}: q from alpha_{axis} minus q of the PDF "
                     f"(reading {PRIMARY_READING})")  # fmt: skip
         paper_text = "0 (q = 3/2 from both, section 4)"
-        if not (0 < alpha < 3 and math.isfinite(q_pdf)):
+        if not (0 < alpha < math.inf and math.isfinite(q_pdf)):  # q = 3 - 2/alpha < 3
+            shown = f"{q_pdf:.3f}" if math.isfinite(q_pdf) else "none fitted"
             rows.append(Row(result.label, quantity, paper_text,
-                            f"alpha = {alpha:.3f}, q of the PDF = {q_pdf:.3f}",
+                            f"alpha = {alpha:.3f}, q of the PDF: {shown}",
                             "- (no q from alpha, or no q of the PDF)", paper=0.0))  # fmt: skip
             continue
         q_alpha = maps.q_from_msd_exponent(alpha)
@@ -319,7 +323,7 @@ def _paired_relation(fit, reading, component: int) -> tuple[float | None, str]:
     runs = sorted(qs)
     alpha_left = np.array([alphas[r] for r in runs], dtype=float)
     q_left = np.array([qs[r] for r in runs], dtype=float)
-    if not (np.all(np.isfinite(q_left)) and np.all((alpha_left > 0) & (alpha_left < 3))):
+    if not (np.all(np.isfinite(q_left)) and np.all((alpha_left > 0) & (alpha_left < math.inf))):
         return None, "a run left out leaves no exponent or no q"
     left = (3.0 - 2.0 / alpha_left) - q_left
     return float(jackknife_half_width(left)), f"paired over {len(runs)} runs"
@@ -330,6 +334,8 @@ def relation_verdict(difference: float, interval) -> str:
     holds 0 and lies within +-:data:`RELATION_BAND`, else *inconclusive*."""
     low, high = (float(v) for v in interval)
     band = f"{RELATION_BAND:.2f}, {100 * TOLERANCE:g} % of q = 3/2"
+    if not (math.isfinite(difference) and math.isfinite(low) and math.isfinite(high)):
+        return "inconclusive (no finite difference or interval)"
     if not low <= 0.0 <= high:
         return f"differs (by {difference:+.3f}: the interval excludes 0)"
     reach = max(-low, high)
