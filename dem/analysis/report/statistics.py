@@ -507,13 +507,14 @@ def _one_frame_intervals(tracks: Tracks) -> np.ndarray:
 def _rate_departure(tracks: Tracks) -> float:
     """How far the samples' times depart from one fixed frame rate, in frame intervals: the
     largest |t - t0 - (frame - frame0) / rate| over the tracks (t0, frame0: each track's
-    first sample; 1/rate: the median over tracks of a track's time per frame). Times
-    rounded when written (30 fps in whole ms: 33 and 34 ms) stay within half an interval;
-    a rate that changes drifts by many."""
+    first sample; 1/rate: the time per frame of the track spanning most frames, where the
+    rounding of its two ends weighs least). Times rounded when written (30 fps in whole ms:
+    33 and 34 ms) stay within a few roundings; a rate that changes drifts by many frames."""
     first = tracks.offsets[:-1]
     last = tracks.offsets[1:] - 1
-    period = float(np.median((tracks.time[last] - tracks.time[first])
-                             / (tracks.frame[last] - tracks.frame[first])))  # fmt: skip
+    longest = int(np.argmax(tracks.frame[last] - tracks.frame[first]))
+    period = float((tracks.time[last[longest]] - tracks.time[first[longest]])
+                   / (tracks.frame[last[longest]] - tracks.frame[first[longest]]))  # fmt: skip
     track = np.repeat(np.arange(first.size), np.diff(tracks.offsets))
     expected = tracks.time[first][track] + (tracks.frame - tracks.frame[first][track]) * period
     return float(np.max(np.abs(tracks.time - expected)) / period)
