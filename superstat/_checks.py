@@ -34,8 +34,13 @@ def _given(value) -> str:
 
 
 def _number(value) -> str:
-    """A numeric value as Python writes it: ``-1.0``, not ``np.float32(-1.0)``."""
-    return repr(int(value) if isinstance(value, Integral) else float(value))
+    """A numeric value as Python writes it: ``-1.0``, not ``np.float32(-1.0)``; an integer
+    beyond float64 by its size (10**400 has 401 digits)."""
+    if isinstance(value, Integral):
+        number = int(value)
+        digits = len(str(abs(number)))
+        return repr(number) if digits <= 30 else f"an integer of {digits} digits"
+    return repr(float(value))
 
 
 def _is_real(value) -> bool:
@@ -90,7 +95,10 @@ def in_range(
     if not _is_real(value):
         kind = f"a real number {condition}" if interval else f"a real number ({condition})"
         raise InputTypeError(f"{where}: {name} must be {kind}{why}, got {_given(value)}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond float64 (10**400)
+        number = math.inf if value > 0 else -math.inf
     above = number >= low if inclusive[0] else number > low
     below = number <= high if inclusive[1] else number < high
     if not (math.isfinite(number) and above and below):

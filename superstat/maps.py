@@ -108,7 +108,12 @@ def q_from_student_dof(dof: float) -> float:
 def q_from_nlde_exponent(nu: float) -> float:
     """q of the Barenblatt/Tsallis solution of the NLDE (Eq. 4.9): q = 2 - nu, nu > 0."""
     nu = _checks.in_range("q_from_nlde_exponent", "nu", nu, 0.0, math.inf, note="forward diffusion")
-    return 2.0 - nu
+    q = 2.0 - nu
+    if not q < 2.0:  # nu below ~1e-16: q rounds to 2, which nlde_exponent_from_q refuses
+        raise InputError(
+            f"q_from_nlde_exponent: nu = {nu!r} is too small to resolve q < 2 in float64"
+        )
+    return q
 
 
 def nlde_exponent_from_q(q: float) -> float:

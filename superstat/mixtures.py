@@ -391,7 +391,14 @@ def _check_beta_distribution(beta_distribution, where: str) -> None:
             f"{where}: beta_distribution must be {wanted}, got the discrete "
             f"{beta_distribution.dist.name}"
         )
-    low, high = (float(v) for v in beta_distribution.support())
+    support = [np.asarray(v) for v in beta_distribution.support()]
+    if any(v.size != 1 for v in support):  # stats.gamma([1.0, 2.0]): several laws at once
+        raise InputError(
+            f"{where}: beta_distribution must be one law, with scalar parameters, got "
+            f"{beta_distribution.dist.name} with args {beta_distribution.args} and kwds "
+            f"{beta_distribution.kwds}"
+        )
+    low, high = (float(v.item()) for v in support)
     if not (low >= 0.0 and high > low):
         raise InputError(
             f"{where}: beta_distribution must have its support in beta >= 0 (beta is an "
@@ -414,7 +421,9 @@ def sample_superstatistics(
     ``u = xi exp(-ln(beta)/2)``: exact, and +-inf only where ``|u|`` itself exceeds float64's
     largest (c below ~0.01: 24% of the draws at c = 0.001, b = 1). Their beta is returned as
     its float64 rounding, 0 or a subnormal. Any other law that draws beta below the normal
-    float64 range is refused.
+    float64 range is refused, and so is any law that draws a beta beyond float64's largest
+    (a Gamma law of scale 1e308: 32 % of the draws; ``inverse_chi_squared_beta(0.002, 1)``,
+    whose Gamma draws underflow: 49 %), where u would read 0.
     """
     if not isinstance(rng, np.random.Generator):
         raise InputTypeError(
@@ -422,7 +431,16 @@ def sample_superstatistics(
         )
     _check_beta_distribution(beta_distribution, "sample_superstatistics")
     size = _checks.integer("sample_superstatistics", "size", size, 1)
-    beta = beta_distribution.rvs(size=size, random_state=rng)
+    with np.errstate(over="ignore", divide="ignore"):  # beyond float64: refused below
+        beta = beta_distribution.rvs(size=size, random_state=rng)
+    if not np.all(beta < math.inf):
+        # u = xi/sqrt(beta) would read 0 where |u| (~1e-154 and below) is a float64
+        raise InputError(
+            f"sample_superstatistics: beta_distribution must draw beta below float64's "
+            f"largest, got {int(np.sum(~(beta < math.inf)))} of {size} draws beyond it from "
+            f"{beta_distribution.dist.name}: take a smaller scale of beta (u scales as "
+            "1/sqrt(scale))"
+        )
     xi = rng.standard_normal(size)
     law = beta_distribution.dist
     shapes, loc, scale = law._parse_args(*beta_distribution.args, **beta_distribution.kwds)

@@ -84,12 +84,11 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
     density of a heavy q with p = 1/(q - 1) in 1..4 (q = 2, 3/2, 4/3, 5/4) is the rational
     ``(1/Z) / (1 + z)^p``, exact to p ulps, without a logarithm and an exponential.
     """
-    if loc == 0.0 and scale == 1.0:  # the standard law (scipy's generic path): two passes less
-        y = x
-    else:
-        y = np.subtract(x, loc, out=out)
-        y /= scale
-    with np.errstate(over="ignore"):
+    y = x  # the standard law (scipy's generic path): two passes less
+    with np.errstate(over="ignore"):  # y or y^2 beyond float64: the far tail, below
+        if not (loc == 0.0 and scale == 1.0):
+            y = np.subtract(x, loc, out=out)
+            y /= scale
         np.multiply(y, y, out=out)
     # 1/(Z scale) itself must be finite (not for a scale below ~1e-308)
     rational = exponentiate and exponent in _RATIONAL_POWERS and -offset < _LOG_FLOAT_MAX
@@ -105,11 +104,15 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
             return
         np.log1p(out, out=out)
         out *= -exponent
-        # y^2 overflows beyond |y| ~ 1e154, where ln(1 + z) is ln k + 2 ln|y| to all digits
+        # y^2 overflows beyond |y| ~ 1e154, where ln(1 + z) is ln k + 2 ln|y| to all digits;
+        # ln|y| = ln|x - loc| - ln scale, as y itself overflows for a tiny scale (1e160 at
+        # scale 1e-150 read -inf)
         if np.fmin.reduce(out, initial=0.0) == -math.inf:
-            y = np.abs((x - loc) / scale)
-            huge = y > _kernels._HUGE
-            out[huge] = -exponent * (math.log(k) + 2.0 * np.log(y[huge]))
+            with np.errstate(over="ignore"):
+                distance = np.abs(np.subtract(x, loc))
+                huge = distance / scale > _kernels._HUGE
+            log_y = np.log(distance[huge]) - math.log(scale)
+            out[huge] = -exponent * (math.log(k) + 2.0 * log_y)
     else:
         out *= k
         if rational:  # m = 1/(1 - q) = 1..4
@@ -345,6 +348,9 @@ class qgaussian_gen(stats.rv_continuous):
         scale = values.get("scale", 1.0)
         if not all(isinstance(v, Real) and math.isfinite(v) for v in (q, loc, scale)):
             return None
+        if isinstance(x, Real) and not isinstance(x, bool | np.bool_):
+            x = np.asarray(x, dtype=np.float64)  # a scalar: scipy's path standardises it in
+            # float64 first, where (x - loc)/scale overflows (1e160 at scale 1e-150: -inf)
         if not (q < 3.0 and scale > 0.0) or not isinstance(x, np.ndarray):
             return None
         if x.dtype != np.float64:

@@ -17,7 +17,15 @@ from deadline import DEADLINE_S, verdict
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from superstat import fit, maps, mixtures, qgaussian, tsallis_entropy, unit_variance_scale
+from superstat import (
+    InputError,
+    fit,
+    maps,
+    mixtures,
+    qgaussian,
+    tsallis_entropy,
+    unit_variance_scale,
+)
 
 WRONG_TYPES = ("abc", None, [1.0, 2.0], 1j)
 NON_FINITE = (np.nan, np.inf, -np.inf)
@@ -197,3 +205,26 @@ def test_positive_parameters_refuse_values_up_to_zero(value):
 def test_fit_refuses_degenerate_samples(values):
     kind, detail = outcome(fit.fit_qgaussian, {"values": values}, "values")
     assert kind == "clear", f"fit_qgaussian({values!r:.60}): {kind}: {detail}"
+
+
+def test_an_integer_beyond_float64_and_a_law_of_several_parameters_are_named():
+    # OverflowError ("int too large to convert to float") and TypeError ("only 0-dimensional
+    # arrays can be converted") before (a read-only probe)
+    from scipy import stats
+
+    for value in (10**400, -(10**400)):
+        with pytest.raises(InputError, match=r"c_from_q: q must lie in \(1, 3\) .*, got an "
+                                             r"integer of 401 digits"):  # fmt: skip
+            maps.c_from_q(value)
+    for law in (stats.gamma([1.0, 2.0]), stats.gamma(1.0, scale=[1.0, 2.0])):
+        with pytest.raises(InputError, match="beta_distribution must be one law, with scalar "):
+            mixtures.marginal_pdf([0.0], law)
+
+
+def test_an_nlde_exponent_too_small_to_resolve_q_below_2_is_named():
+    # 2 - 1e-16 rounds to 2: q_from_nlde_exponent returned 2.0, which nlde_exponent_from_q
+    # refuses (a read-only probe); the smallest nu that still gives q < 2 round-trips
+    with pytest.raises(InputError, match=r"nu = 1e-16 is too small to resolve q < 2"):
+        maps.q_from_nlde_exponent(1e-16)
+    nu = 2.0**-52  # 2 - nu is the float below 2
+    assert maps.nlde_exponent_from_q(maps.q_from_nlde_exponent(nu)) == nu

@@ -256,6 +256,17 @@ def test_sampler_refuses_another_law_that_draws_beta_below_float64():
         mixtures.sample_superstatistics(stats.beta(0.001, 1.0), 1000, np.random.default_rng(0))
 
 
+@pytest.mark.parametrize(
+    "law", [mixtures.chi_squared_beta(1.5, 1e308), mixtures.inverse_chi_squared_beta(0.002, 1)]
+)
+def test_sampler_refuses_a_law_that_draws_beta_beyond_float64(law):
+    # beta = inf gave u = 0 where |u| ~ 1e-154 is a float64 (a read-only probe: 32 % and 49 %
+    # of the draws)
+    with pytest.raises(ValueError, match=r"beta_distribution must draw beta below float64's "
+                                         r"largest, got \d+ of 1000 draws beyond it"):  # fmt: skip
+        mixtures.sample_superstatistics(law, 1000, np.random.default_rng(0))
+
+
 def _eq_4_4(u, c, b):
     import mpmath as mp
 

@@ -238,6 +238,18 @@ def test_huge_arguments_stay_finite_and_exact():
                 assert _relative(s, reference) <= 1e-12
 
 
+@pytest.mark.parametrize("x", [1e160, np.array([1e160, -1e200, 1.0])])
+def test_far_tails_of_a_tiny_scale_stay_finite(x):
+    # (x - loc)/scale overflows: ln f read -inf (a scalar through scipy's path, an array
+    # through ours), where it is finite (a read-only probe: chi_squared_marginal(0.5, 1e300))
+    scale = 1e-150
+    for q in (1.5, 2.5):
+        values = np.atleast_1d(qgaussian.logpdf(x, q, scale=scale))
+        for xi, lp in zip(np.atleast_1d(x), values, strict=True):
+            reference = mpref.logpdf(mp.mpf(xi) / scale, q) - mp.log(scale)
+            assert _relative(lp, reference) <= 1e-13
+
+
 @pytest.mark.parametrize("q", [-2.0, 0.5, 1.0, 1.5, 2.5])
 def test_sampler_matches_the_distribution(q):
     rng = np.random.default_rng(20261212)
