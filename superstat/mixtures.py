@@ -145,8 +145,8 @@ def _standardised(beta_distribution, where: str) -> _Standardised:
     with np.errstate(divide="ignore"):  # a quantile below 1e-16 median: -inf, dropped
         points = np.unique(np.log1p((quantiles - median) / median))
 
-    def log_density(t, log_z, z):  # of ln Z: Z g(Z)
-        return float(standard.logpdf(start + z)) + log_z
+    def log_density(t, log_z, z):  # of ln Z: Z g(Z); numbers or arrays
+        return standard.logpdf(start + z) + log_z
 
     def mass_beyond(t, upper):
         with np.errstate(over="ignore"):
@@ -188,7 +188,8 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     estimate follow the first (until the estimates hold to 2x, at most 3), so that ``rtol``
     holds for each density relative to itself, not only for the largest (quad_vec's
     max-norm; a far tail 1e-33 of p(0) kept no digit in one pass); not below 1e-280 of the
-    largest, nor where no pass finds a far u's peak. ``error`` is quad_vec's estimate of the
+    largest. A far u's integrand peaks where Z ~ 1/u^2, far from g's bulk: its peak, found on
+    a grid, gets breakpoints round it. ``error`` is quad_vec's estimate of the
     absolute error (for each u the smaller of two valid bounds, its max over u), plus a bound
     on what lies beyond the float64 range of Z, plus
     ``|int g - 1|`` times the largest density: the density is only as exact as g's own logpdf
@@ -255,6 +256,11 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     else:
         edges, e_fold = (-math.inf, math.inf), 1.0
     points = law.points[(law.points >= edges[0]) & (law.points <= edges[1])]
+    # each u's own peak too: the quantiles of g point quad_vec at g's bulk only, and a far u
+    # peaks where Z ~ 1/u^2, hundreds of e-folds away (u = 1e40 at c = 1.5 read 0 with a
+    # bound of 2e-171 for a density of 6.4e-161)
+    peaks = _integrand_peaks(law, half_v2, offset, edges, e_fold, points)
+    points = np.unique(np.concatenate([points, peaks]))
     # a smooth integrand converges in ~20 intervals; a law with a noisy logpdf (a narrow g)
     # never meets rtol, and more intervals only cost time
     # g's component weighted to the densities' size: beside densities ~1e13 (chi-squared
@@ -268,7 +274,7 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
     def quadrature(weights):
         return integrate.quad_vec(
             lambda t: integrand(t) * weights, -np.inf, np.inf, epsrel=rtol, epsabs=0.0,
-            norm="max", limit=200, points=points,
+            norm="max", limit=200 + 2 * points.size, points=points,
         )  # fmt: skip
 
     first, error = quadrature(weights)
@@ -324,6 +330,48 @@ def marginal_pdf(u, beta_distribution, rtol: float = 1e-10) -> MarginalEstimate:
             "leaves float64)"
         )
     return MarginalEstimate(density.reshape(u.shape), float(error))
+
+
+_PEAK_GRID = 0.5  # e-folds of Z between the points at which each u's peak is sought
+_PEAK_POINTS = 40  # at most this many peaks give breakpoints (evenly among them)
+
+
+def _integrand_peaks(law, half_v2: np.ndarray, offset: float, edges, e_fold: float, near):
+    """Breakpoints round the t (of ln Z) at which each u's integrand peaks, found on a grid
+    of half an e-fold of Z over the float64 range: for the peaks farther than 3 e-folds from
+    every point of ``near`` (g's own breakpoints, among which quad_vec finds the rest), at
+    most :data:`_PEAK_POINTS` of them (evenly spaced among the sorted peaks: a run of nearby
+    peaks is found from one of them)."""
+    if not all(math.isfinite(e) for e in edges):
+        return np.empty(0)
+    grid = np.arange(edges[0], edges[1], _PEAK_GRID * e_fold)
+    log_z = law.centre + law.width * grid
+    z = np.exp(log_z)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        log_weight = np.asarray(law.log_density(grid, log_z, z), dtype=float)
+        if offset == 0.0:
+            log_weight = log_weight + 0.5 * (log_z - law.centre)
+        elif offset < math.inf:
+            log_weight = log_weight + 0.5 * np.log((offset + z) / (offset + law.median))
+    log_weight = np.where(np.isfinite(log_weight), log_weight, -np.inf)
+    peaks = []
+    for chunk in np.array_split(np.unique(half_v2), max(1, half_v2.size // 256)):
+        with np.errstate(over="ignore", invalid="ignore"):  # Z u^2/2 beyond float64: inf
+            logs = log_weight[None, :] - z[None, :] * chunk[:, None]
+        peaks.append(grid[np.argmax(np.where(np.isnan(logs), -np.inf, logs), axis=1)])
+    peaks = np.unique(np.concatenate(peaks))
+    if near.size:
+        index = np.clip(np.searchsorted(near, peaks), 1, near.size) - 1
+        gap = np.minimum(np.abs(peaks - near[index]),
+                         np.abs(peaks - near[np.minimum(index + 1, near.size - 1)]))  # fmt: skip
+        peaks = peaks[gap > 3.0 * e_fold]
+    if peaks.size > _PEAK_POINTS:
+        peaks = peaks[np.linspace(0, peaks.size - 1, _PEAK_POINTS).round().astype(int)]
+    # and points around each, out to 27 e-folds: a peak at the end of an interval hundreds
+    # of e-folds long was integrated 35 % short, with a bound of 1e-11 of it
+    around = peaks[:, None] + e_fold * np.array([-27.0, -9.0, -3.0, -1.0, 0.0, 1.0, 3.0, 9.0, 27.0])
+    around = around.ravel()
+    return around[(around > edges[0]) & (around < edges[1])]
 
 
 def _edge_tail(integrand, edge: float, inward: float, e_fold: float, law) -> np.ndarray:

@@ -45,6 +45,41 @@ def test_every_density_of_a_call_converges_relative_to_itself(law, u, exact):
     assert np.max(np.abs(estimate.density - reference)) <= estimate.error
 
 
+@pytest.mark.parametrize(
+    ("c", "u"),
+    [(0.2, [1e100]), (0.2, [0.0, 1e100]), (1.5, [1e40]), (1.5, [1e50]), (0.5, [1e80, 1e120]),
+     (1.5, [0.0, 1e20, 1e60, 1e150])],
+)  # fmt: skip
+def test_each_u_s_own_peak_is_a_breakpoint(c, u):
+    # g's quantiles pointed quad_vec at g's bulk only: a far u peaks hundreds of e-folds away,
+    # where Z ~ 1/u^2. A read-only probe: u = 1e40 at c = 1.5 read 0 with a bound of 2e-171
+    # (6.4e-161 exact), u = 1e100 at c = 0.2 read -1.9e-160 (1.6e-141)
+    u = np.asarray(u)
+    estimate = mixtures.marginal_pdf(u, mixtures.chi_squared_beta(c, 2.0))
+    exact = _eq_4_4(u, c, 2.0)
+    np.testing.assert_allclose(estimate.density, exact, rtol=1e-10)
+    assert np.max(np.abs(estimate.density - exact)) <= estimate.error
+
+
+def test_a_u_between_a_near_and_a_far_one_keeps_its_digits():
+    # log-normal class, s = 10: u = 1e10 read 7.8121e-17 for 7.80788e-17 beside u = 0 and
+    # 1e50 (a read-only probe), 2e-15 in a call of its own. References: p(0) = E[sqrt(beta)]
+    # / sqrt(2 pi) = e^(s^2/8) / sqrt(2 pi); at u = 1e10 mpmath over v = beta u^2/2, where
+    # the integrand is smooth (v^(-1/2) e^-v times a normal in ln v)
+    s = mp.mpf(10)
+    with mp.workdps(50):
+        x = mp.mpf(1e10)
+
+        def integrand(v):
+            t = mp.log(2 * v / (x * x))  # ln beta
+            return mp.exp(-t * t / (2 * s * s)) * mp.sqrt(2 * v) / x * mp.exp(-v) / v
+
+        far = mp.quad(integrand, [0, mp.mpf("1e-10"), mp.mpf("1e-3"), 1, 10, 100, mp.inf])
+        exact = [float(mp.exp(s * s / 8) / mp.sqrt(2 * mp.pi)), float(far / (2 * mp.pi * s))]
+    estimate = mixtures.marginal_pdf(np.array([0.0, 1e10, 1e50]), mixtures.log_normal_beta(1, 10))
+    np.testing.assert_allclose(estimate.density[:2], exact, rtol=1e-10)
+
+
 def test_the_reweighted_passes_reach_a_lone_far_u_and_keep_densities_near_underflow():
     # a lone u = 1e4 on the log-normal class: one pass gave 3.58e-67 for 1.72e-60 (the g
     # component beside it hid its peak); a review's reference, mpmath over ln beta
