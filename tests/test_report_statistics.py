@@ -123,17 +123,18 @@ def test_a_q_rows_n_is_every_increment_q_was_fitted_on(monkeypatch):
     assert result.readings["a"].increments == 4000
 
 
-def test_a_q_that_no_q_gaussian_fits_says_why_and_sparse_frames_are_noted():
+def test_a_q_that_no_q_gaussian_fits_says_why_and_sparse_frames_and_a_changing_rate_are_noted():
     # three tracks: reading c divides each frame's 3 increments by their own std, which
     # bounds them: no q-Gaussian fits (the row read "nan [nan, nan]", "inconclusive")
     from dem.analysis.report import OutletData, outlet_statistics, table_rows
     from dem.analysis.tracks import Tracks
 
     rng = np.random.default_rng(0)
-    tracks = Tracks.from_arrays(list(np.cumsum(rng.standard_t(3, size=(3, 200, 2)), axis=1)))
+    positions = list(np.cumsum(rng.standard_t(3, size=(3, 200, 2)), axis=1))
+    times = np.cumsum(1.02 ** np.arange(200))  # each frame interval 2 % longer than the last
     data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
-                      paper_case=None, summaries=None, tracks=tracks, resolution=None,
-                      time_unit=None)  # fmt: skip
+                      paper_case=None, summaries=None, resolution=None, time_unit="s",
+                      tracks=Tracks.from_arrays(positions, frame_times=times))  # fmt: skip
     result = outlet_statistics(data, rng=np.random.default_rng(0))
     row = next(r for r in table_rows([result]) if r.quantity == "q of x PDF, reading c")
     assert row.label.startswith("- (no q: fit_qgaussian: the maximum-likelihood q lies on ")
@@ -141,6 +142,13 @@ def test_a_q_that_no_q_gaussian_fits_says_why_and_sparse_frames_are_noted():
     assert row.verdict is None
     assert any(n.startswith("reading (b) removes each frame's mean from a median of 3 ")
                for n in result.notes)  # fmt: skip
+    # a table's time column may put another interval between each pair of frames: the frame
+    # clock's lag is then no time lag, which the report's MSD note had said it was
+    steps = np.diff(times)
+    expected = (f"the frames do not come at a fixed rate: the tracks' times put "
+                f"{steps.min():.3g} to {steps.max():.3g} s between consecutive frames, and "
+                "depart by up to ")  # fmt: skip
+    assert any(n.startswith(expected) for n in result.notes)
 
 
 def test_positions_on_a_lattice_and_sparse_frames_are_noted():
@@ -164,32 +172,17 @@ def test_positions_on_a_lattice_and_sparse_frames_are_noted():
     assert sparse == [sparse[0]] and "a median of 10 increments a frame" in sparse[0]
 
 
-@pytest.mark.parametrize(
-    ("times", "noted"),
-    [
-        (np.arange(60) / 30, False),
-        (np.round(np.arange(60) / 30, 3), False),  # 30 fps written in whole ms: 33 and 34 ms
-        (np.cumsum(1.02 ** np.arange(60)), True),  # each interval 2 % longer than the last
-    ],
-)
-def test_frames_that_do_not_come_at_a_fixed_rate_are_noted(times, noted):
-    # a table's time column may put another interval between each pair of frames: the
-    # frame clock's lag is then no time lag, which the report's MSD note had said it was
-    from dem.analysis.report import OutletData, outlet_statistics
+def test_a_fixed_rate_is_told_from_rounded_times_and_from_a_changing_rate():
+    # the fixed-rate note's test (a note of the report, checked end to end above): 30 fps
+    # written in whole ms (33 and 34 ms apart) is a fixed rate; 2 % longer each frame is not
+    from dem.analysis.report.statistics import _rate_departure
     from dem.analysis.tracks import Tracks
 
-    rng = np.random.default_rng(0)
-    positions = list(np.cumsum(rng.standard_t(3, size=(40, 60, 2)), axis=1))
-    data = OutletData(label="tracks", outlet_width=None, scene_name=None, scene_key=None,
-                      paper_case=None, summaries=None, resolution=None, time_unit="s",
-                      tracks=Tracks.from_arrays(positions, frame_times=times))  # fmt: skip
-    notes = outlet_statistics(data, rng=np.random.default_rng(0)).notes
-    steps = np.diff(times)
-    expected = (f"the frames do not come at a fixed rate: the tracks' times put "
-                f"{steps.min():.3g} to {steps.max():.3g} s between consecutive frames, and "
-                "depart by up to ")  # fmt: skip
-    assert any(n.startswith(expected) for n in notes) == noted
-    assert noted or not any("do not come at a fixed rate" in n for n in notes)
+    positions = list(np.zeros((3, 60, 2)))
+    for times, fixed in ((np.arange(60) / 30, True), (np.round(np.arange(60) / 30, 3), True),
+                         (np.cumsum(1.02 ** np.arange(60)), False)):  # fmt: skip
+        departure = _rate_departure(Tracks.from_arrays(positions, frame_times=times))
+        assert (departure < 0.5) == fixed
 
 
 def test_an_msd_fit_s_own_note_reaches_the_report_s_notes():
