@@ -98,9 +98,18 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
         out *= k
         if rational:
             out += 1.0
-            with np.errstate(over="ignore"):  # (1 + z)^p = inf: a density below 1e-308
+            with np.errstate(over="ignore"):  # (1 + z)^p = inf: refined below
                 _integer_power(out, int(exponent))
+            overflowed = np.isinf(out)
             np.divide(math.exp(-offset), out, out=out)
+            if overflowed.any():
+                # (1 + z)^p beyond float64 while 1/(Z scale) is huge (a scale of 1e-300):
+                # the density e^(-p ln(k y^2) - offset), in logs, need not be 0
+                with np.errstate(over="ignore"):
+                    distance = np.abs(np.subtract(x[overflowed], loc))
+                log_y = np.log(distance) - math.log(scale)
+                with np.errstate(under="ignore"):
+                    out[overflowed] = np.exp(-exponent * (math.log(k) + 2.0 * log_y) - offset)
             return
         np.log1p(out, out=out)
         out *= -exponent

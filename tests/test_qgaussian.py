@@ -250,6 +250,18 @@ def test_far_tails_of_a_tiny_scale_stay_finite(x):
             assert _relative(lp, reference) <= 1e-13
 
 
+@pytest.mark.parametrize(("q", "x", "loc"), [(1.5, 1e-200, 0.0), (2.0, -2.0000000002, -2.0)])
+def test_a_rational_density_at_a_tiny_scale_is_not_zero(q, x, loc):
+    # the rational (1/Z)/(1 + z)^p: (1 + z)^p overflowed where 1/(Z scale) was still huge,
+    # and pdf read 0 for 5.1e-100 (a read-only review)
+    scale = 1e-300
+    reference = mp.exp(mpref.logpdf((mp.mpf(x) - loc) / scale, q)) / scale
+    for value in (x, np.array([x])):
+        density = np.atleast_1d(qgaussian.pdf(value, q, loc=loc, scale=scale))[0]
+        # through ln f = -230 and -647: e^(ln f) keeps |ln f| eps, 1.4e-13 at most here
+        assert _relative(density, reference) <= 4 * float(abs(mp.log(reference))) * 2.2e-16
+
+
 @pytest.mark.parametrize("q", [-2.0, 0.5, 1.0, 1.5, 2.5])
 def test_sampler_matches_the_distribution(q):
     rng = np.random.default_rng(20261212)
