@@ -84,7 +84,7 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
     density of a heavy q with p = 1/(q - 1) in 1..4 (q = 2, 3/2, 4/3, 5/4) is the rational
     ``(1/Z) / (1 + z)^p``, exact to p ulps, without a logarithm and an exponential.
     """
-    y = x  # the standard law (scipy's generic path): two passes less
+    y = x  # as it is for the standard law (scipy's generic path): two passes less
     with np.errstate(over="ignore"):  # y or y^2 beyond float64: the far tail, below
         if not (loc == 0.0 and scale == 1.0):
             y = np.subtract(x, loc, out=out)
@@ -357,9 +357,10 @@ class qgaussian_gen(stats.rv_continuous):
         scale = values.get("scale", 1.0)
         if not all(isinstance(v, Real) and math.isfinite(v) for v in (q, loc, scale)):
             return None
+        # a scalar too: scipy's path standardises it in float64 first, where (x - loc)/scale
+        # overflows (1e160 at scale 1e-150: -inf)
         if isinstance(x, Real) and not isinstance(x, bool | np.bool_):
-            x = np.asarray(x, dtype=np.float64)  # a scalar: scipy's path standardises it in
-            # float64 first, where (x - loc)/scale overflows (1e160 at scale 1e-150: -inf)
+            x = np.asarray(x, dtype=np.float64)
         if not (q < 3.0 and scale > 0.0) or not isinstance(x, np.ndarray):
             return None
         if x.dtype != np.float64:
