@@ -76,6 +76,14 @@ def _integer_power(values: np.ndarray, power: int) -> None:
         np.multiply(values, values, out=values)
 
 
+def _log_k_y2(x: np.ndarray, loc: float, scale: float, k: float) -> np.ndarray:
+    """ln(k y^2), y = (x - loc)/scale, without forming y: ln|x - loc| - ln scale, finite where
+    y or y^2 overflows (a tiny scale)."""
+    with np.errstate(over="ignore"):
+        distance = np.abs(np.subtract(x, loc))
+    return math.log(k) + 2.0 * (np.log(distance) - math.log(scale))
+
+
 def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponentiate):
     """ln f (or f) of ``(x - loc)/scale`` into ``out``, by numpy's vectorised ufuncs.
 
@@ -105,11 +113,9 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
             if overflowed.any():
                 # (1 + z)^p beyond float64 while 1/(Z scale) is huge (a scale of 1e-300):
                 # the density e^(-p ln(k y^2) - offset), in logs, need not be 0
-                with np.errstate(over="ignore"):
-                    distance = np.abs(np.subtract(x[overflowed], loc))
-                log_y = np.log(distance) - math.log(scale)
+                log_z = _log_k_y2(x[overflowed], loc, scale, k)
                 with np.errstate(under="ignore"):
-                    out[overflowed] = np.exp(-exponent * (math.log(k) + 2.0 * log_y) - offset)
+                    out[overflowed] = np.exp(-exponent * log_z - offset)
             return
         np.log1p(out, out=out)
         out *= -exponent
@@ -118,10 +124,8 @@ def _log_density_block(x, out, regime, k, exponent, offset, loc, scale, exponent
         # scale 1e-150 read -inf)
         if np.fmin.reduce(out, initial=0.0) == -math.inf:
             with np.errstate(over="ignore"):
-                distance = np.abs(np.subtract(x, loc))
-                huge = distance / scale > _kernels._HUGE
-            log_y = np.log(distance[huge]) - math.log(scale)
-            out[huge] = -exponent * (math.log(k) + 2.0 * log_y)
+                huge = np.abs(np.subtract(x, loc)) / scale > _kernels._HUGE
+            out[huge] = -exponent * _log_k_y2(x[huge], loc, scale, k)
     else:
         out *= k
         if rational:  # m = 1/(1 - q) = 1..4

@@ -377,8 +377,9 @@ def outlet_statistics(data: OutletData, *, rng: np.random.Generator) -> OutletRe
     if data.time_unit is None:
         notes.append("MSD against time not computed: the tracks' only clock is the frame")
     else:
-        departure = _rate_departure(corrected)
-        if data.resolution is None and departure > 0.5:
+        # our runs' frames are a fixed fall, not a fixed rate: a camera's only
+        departure = _rate_departure(corrected) if data.resolution is None else 0.0
+        if departure > 0.5:
             spread = _one_frame_intervals(corrected)
             notes.append(
                 f"the frames do not come at a fixed rate: the tracks' times put "
